@@ -1,0 +1,81 @@
+"""Array layout shared by the batch kernels and :mod:`drillctl.simulate`.
+
+A batch of ``n`` runs is passed as
+
+``params``  float64 [n, N_PARAMS]
+    one row per run, columns below (internal units: min, rad, ft; servo in s).
+``rop_t_min``, ``rop_ft_per_min``  float64 [n, K]; ``rop_n`` int64 [n]
+    piecewise-constant rate of penetration: segment k starts at ``rop_t_min[i, k]``
+    (``rop_t_min[i, 0] == 0``); only the first ``rop_n[i]`` segments are used.
+``dist_t_min``, ``dist_alpha_rad_per_ft``, ``dist_vtr_rad_per_ft``  float64 [n, M]; ``dist_n`` int64 [n]
+    piecewise-constant formation: drop-rate constant alpha (V_dr = alpha sin(inc)) and
+    turn-rate bias V_tr from ``dist_t_min[i, m]`` on (first entry at t = 0).
+
+Outputs
+``rec``  float64 [n, n_rec, N_SIGNALS]
+    the time series at every ``rec_every`` steps, t = 0 included; signal columns below.
+``status``  int64 [n]
+    STATUS_OK or STATUS_DIVERGED (state non-finite or |error| above ERR_BOUND).
+``sat_steps``  int64 [n]
+    number of steps where the curvature demand was saturated (or would have been).
+"""
+
+# --- params columns -------------------------------------------------------------------
+INC0 = 0  # initial inclination [rad]
+AZI0 = 1  # initial azimuth [rad]
+R_INC = 2  # inclination target [rad]
+R_AZI = 3  # azimuth target [rad]
+KDLS = 4  # K_dls [rad/ft]
+D_T = 5  # sensor offset d_t [ft]
+DELAY = 6  # fixed delay [min]; NaN: depth-based delay from D_T and the ROP schedule
+KPI = 7  # [-]
+KII = 8  # [1/min]
+KPA = 9  # [-]
+KIA = 10  # [1/min]
+GAIN_SCALE = 11  # multiplies both controller outputs (1, or 1/(a_ref*1 min) for per-a)
+COMP = 12  # COMP_NONE | COMP_QB | COMP_EXACT
+SAT = 13  # 1.0: clip U_dls at K_dls
+AW = 14  # 1.0: conditional-integration anti-windup
+ERR_BOUND = 15  # divergence bound on |error| [rad]
+TA_S = 16  # servo actuator lag [s]
+KP_S = 17  # servo position gain [1/s]
+KVP = 18  # servo velocity proportional gain [-]
+KVI_S = 19  # servo velocity integral gain [1/s]
+CYCLE_S = 20  # drilling cycle [s]
+NUTATE_S = 21  # nutation rate demand [rad/s]
+U_INC_OL = 22  # openloop virtual control U_inc [-]
+U_AZI_OL = 23  # openloop virtual control U_azi [-]
+N_PARAMS = 24
+
+COMP_NONE = 0
+COMP_QB = 1
+COMP_EXACT = 2
+
+# --- rec signal columns ---------------------------------------------------------------
+S_T = 0  # time [min]
+S_INC = 1  # inclination [rad]
+S_AZI = 2  # azimuth [rad]
+S_INC_M = 3  # measured (delayed) inclination [rad]
+S_AZI_M = 4  # measured (delayed) azimuth [rad]
+S_U_INC = 5  # virtual control U_inc [-] (after saturation)
+S_U_AZI = 6  # virtual control U_azi [-] (after compensation and saturation)
+S_TF = 7  # toolface angle [rad] (HFM: actual servo angle)
+S_DLS = 8  # curvature demand U_dls [rad/ft] (HFM: demanded duty * K_dls)
+S_PHASE = 9  # HFM: 0 neutral, 1 bias; LFM: 1
+N_SIGNALS = 10
+
+SIGNAL_NAMES = (
+    "t_min",
+    "inc_rad",
+    "azi_rad",
+    "inc_meas_rad",
+    "azi_meas_rad",
+    "u_inc",
+    "u_azi",
+    "toolface_rad",
+    "dls_rad_per_ft",
+    "phase",
+)
+
+STATUS_OK = 0
+STATUS_DIVERGED = 1

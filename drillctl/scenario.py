@@ -1,0 +1,230 @@
+"""Plain data: the frozen dataclasses a scenario is made of.
+
+Everything here is already validated and in drillctl's internal units (minutes,
+radians, feet; servo parameters in seconds as the paper gives them).  Change a value
+with :func:`dataclasses.replace`.  :mod:`drillctl.spec` is the only producer from TOML.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+MODELS = ("lfm", "hfm", "openloop")
+CONTROLLER_KINDS = ("pi", "qbpi")
+COMPENSATORS = ("none", "quasi-bilinear", "exact")
+ANTIWINDUP = ("none", "conditional")
+GAIN_BASES = ("physical", "per-a")
+#: Default compensator of each controller kind (paper: PI has none, QBPI eq (60)).
+DEFAULT_COMPENSATOR = {"pi": "none", "qbpi": "quasi-bilinear"}
+
+
+@dataclass(frozen=True)
+class Solver:
+    """Integration settings.
+
+    Attributes
+    ----------
+    duration_min : float
+        Simulated time [min].
+    step_min : float
+        Fixed integration step [min] (LFM: RK4 step; HFM: attitude step).
+    record_every_min : float
+        Time-series decimation [min]; a multiple of ``step_min``.
+    error_bound_rad : float
+        A run whose attitude error exceeds this bound [rad] is marked diverged.
+    servo_step_s : float
+        HFM only: fixed step of the toolface servo [s].
+    """
+
+    duration_min: float = 400.0
+    step_min: float = 0.01
+    record_every_min: float = 0.5
+    error_bound_rad: float = 1.0
+    servo_step_s: float = 1e-3
+
+
+@dataclass(frozen=True)
+class Tool:
+    """The directional drilling tool and its sensor.
+
+    Attributes
+    ----------
+    kdls_rad_per_ft : float
+        Open-loop curvature capability K_dls [rad/ft].
+    rop_schedule : tuple of (float, float)
+        Piecewise-constant rate of penetration: ``(t_start_min, rop_ft_per_min)`` pairs,
+        sorted, the first at t = 0.
+    sensor_offset_ft : float
+        Distance d_t of the D&I sensor behind the bit [ft].
+    delay_min : float or None
+        Fixed measurement delay [min]; ``None`` means the delay follows the ROP:
+        the sensor reads at time t the attitude the bit had where the sensor now is,
+        i.e. the t_m with depth(t) - depth(t_m) = d_t, which is eq (72)
+        tau = d_t / V_rop for a constant ROP.
+    """
+
+    kdls_rad_per_ft: float
+    rop_schedule: tuple[tuple[float, float], ...]
+    sensor_offset_ft: float = 0.0
+    delay_min: float | None = None
+
+    @property
+    def rop_ft_per_min(self) -> float:
+        """Initial rate of penetration [ft/min]."""
+        return self.rop_schedule[0][1]
+
+    @property
+    def plant_gain_per_min(self) -> float:
+        """Plant gain a = V_rop * K_dls at t = 0 [rad/min] (eq 7)."""
+        return self.rop_ft_per_min * self.kdls_rad_per_ft
+
+    @property
+    def delay0_min(self) -> float:
+        """Measurement delay at t = 0 [min] (eq 72 unless a fixed delay is given)."""
+        if self.delay_min is not None:
+            return self.delay_min
+        return self.sensor_offset_ft / self.rop_ft_per_min
+
+
+@dataclass(frozen=True)
+class Attitude:
+    """An (inclination, azimuth) pair [rad]."""
+
+    inc_rad: float
+    azi_rad: float
+
+
+@dataclass(frozen=True)
+class FormationStep:
+    """A formation change at ``t_min``: drop/turn rates from then on [rad/ft]."""
+
+    t_min: float
+    drop_rate_rad_per_ft: float
+    turn_rate_rad_per_ft: float
+
+
+@dataclass(frozen=True)
+class RandomFormation:
+    """Seeded random formation disturbance.
+
+    Every ``interval_ft`` of drilled depth the drop and turn rates take a new value:
+    the current deterministic value plus a zero-mean normal draw with standard
+    deviations ``drop_std_rad_per_ft`` and ``turn_std_rad_per_ft``.  The draws come
+    from the run's own seed.
+    """
+
+    interval_ft: float
+    drop_std_rad_per_ft: float
+    turn_std_rad_per_ft: float
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Formation disturbances of eqs (2)-(3).
+
+    Attributes
+    ----------
+    drop_rate_rad_per_ft : float
+        alpha in V_dr = alpha * sin(theta_inc) [rad/ft] (NOTES.md: Table 3's V_dr is alpha).
+    turn_rate_rad_per_ft : float
+        Turn-rate bias V_tr [rad/ft].
+    steps : tuple of FormationStep
+        Formation changes, sorted by time.
+    random : RandomFormation or None
+    """
+
+    drop_rate_rad_per_ft: float = 0.0
+    turn_rate_rad_per_ft: float = 0.0
+    steps: tuple[FormationStep, ...] = ()
+    random: RandomFormation | None = None
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Attitude controller: PI of Panchal et al. or QBPI, eqs (56)-(61).
+
+    Attributes
+    ----------
+    kind : {"pi", "qbpi"}
+    compensator : {"none", "quasi-bilinear", "exact"}
+        U_azi = U~_azi (none), U~_azi / x3 (quasi-bilinear, eq 60 with NOTES item 4),
+        U~_azi * sin(theta_m) (exact).
+    kpi, kpa : float
+        Proportional gains [-].
+    kii_per_min, kia_per_min : float
+        Integral gains [1/min].
+    saturate : bool
+        Clip U_dls at K_dls, keeping the toolface direction.
+    antiwindup : {"none", "conditional"}
+        ``conditional``: an integrator stops while the demand is saturated and its
+        error would drive it further into saturation.
+    gain_basis : {"physical", "per-a"}
+        ``physical``: the gains act on the plant as written (paper's Table 3 literally).
+        ``per-a``: the gains are per unit of plant gain, i.e. the controller output is
+        divided by a_ref * 1 min with a_ref = V_rop(0) * K_dls, so the loop gain a*k_p
+        equals k_p per minute.  This is the normalisation under which the paper's
+        figures hold (NOTES.md, "A finding about units").
+    """
+
+    kind: str = "qbpi"
+    compensator: str = "quasi-bilinear"
+    kpi: float = 0.15
+    kii_per_min: float = 0.01
+    kpa: float = 0.13
+    kia_per_min: float = 0.01
+    saturate: bool = False
+    antiwindup: str = "none"
+    gain_basis: str = "physical"
+
+
+@dataclass(frozen=True)
+class Servo:
+    """Toolface servo and drilling cycle (Section 4, Fig 5, Table 4), in seconds.
+
+    Attributes
+    ----------
+    ta_s : float
+        Actuator lag T_a [s]: 1/(T_a s + 1) from command to toolface rate.
+    kp_per_s : float
+        Position-loop gain k_p [1/s].
+    kvp : float
+        Velocity-loop proportional gain k_vp [-].
+    kvi_per_s : float
+        Velocity-loop integral gain k_vi [1/s].
+    cycle_s : float
+        Drilling-cycle period t_cycle [s].
+    nutate_rate_rad_per_s : float
+        Neutral-phase toolface rate demand omega_tf [rad/s].
+    """
+
+    ta_s: float = 0.05
+    kp_per_s: float = 1.0
+    kvp: float = 0.5
+    kvi_per_s: float = 6.0
+    cycle_s: float = 10.0
+    nutate_rate_rad_per_s: float = 6.283185307179586
+
+
+@dataclass(frozen=True)
+class OpenLoop:
+    """Open-loop model comparison input (paper Fig 3): constant virtual controls."""
+
+    u_inc: float = 0.5
+    u_azi: float = 0.5
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One fully resolved simulation case."""
+
+    name: str
+    model: str
+    seed: int
+    solver: Solver
+    tool: Tool
+    initial: Attitude
+    target: Attitude
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    controller: Controller = field(default_factory=Controller)
+    servo: Servo = field(default_factory=Servo)
+    openloop: OpenLoop = field(default_factory=OpenLoop)

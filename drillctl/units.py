@@ -1,0 +1,109 @@
+"""Units: one pint registry, and parsing of quantities with an expected dimension.
+
+Drilling notation is accepted: ``"8 deg/100ft"`` means 8 degrees per 100 feet
+(pint alone would read it as ``8 deg / 100 * ft``), ``"°"`` is a degree.
+Values are converted to drillctl's internal unit system (see :mod:`drillctl`):
+minutes, radians, feet.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from functools import lru_cache
+
+import pint
+
+from .errors import SpecError
+
+UREG = pint.UnitRegistry()
+UREG.define("percent = 0.01 = pct")
+
+_PER_N_UNIT = re.compile(r"/\s*([0-9]+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)\s*([A-Za-z_]+)")
+
+#: Internal unit of each kind of quantity, and an example a user can copy.
+KINDS: dict[str, tuple[str, str]] = {
+    "angle": ("rad", "15 deg"),
+    "curvature": ("rad/ft", "8 deg/100ft"),
+    "speed": ("ft/min", "200 ft/hr"),
+    "length": ("ft", "14.997 ft"),
+    "time": ("min", "4.5 min"),
+    "rate": ("1/min", "0.01 /min"),
+    "angular_rate": ("rad/min", "2 pi rad/s"),
+}
+
+_DIM = {
+    "angle": UREG.Quantity(1, "rad").dimensionality,
+    "curvature": UREG.Quantity(1, "rad/ft").dimensionality,
+    "speed": UREG.Quantity(1, "ft/min").dimensionality,
+    "length": UREG.Quantity(1, "ft").dimensionality,
+    "time": UREG.Quantity(1, "min").dimensionality,
+    "rate": UREG.Quantity(1, "1/min").dimensionality,
+    "angular_rate": UREG.Quantity(1, "rad/min").dimensionality,
+}
+
+
+def _normalise(text: str) -> str:
+    text = text.strip().replace("°", " deg ").replace("µ", "u")
+    return _PER_N_UNIT.sub(r"/(\1 \2)", text)
+
+
+@lru_cache(maxsize=4096)
+def _parse(text: str) -> pint.Quantity:
+    return UREG.Quantity(_normalise(text))
+
+
+def parse_quantity(value: object, kind: str, unit: str | None = None) -> float:
+    """Parse ``value`` as a quantity of ``kind`` and return its magnitude in ``unit``.
+
+    Parameters
+    ----------
+    value : str
+        A quantity with its unit, e.g. ``"200 ft/hr"``.  A bare number is refused for
+        every kind (angles included: ``15`` could be degrees or radians).
+    kind : str
+        One of :data:`KINDS`.
+    unit : str, optional
+        Target unit; the internal unit of ``kind`` by default.
+
+    Returns
+    -------
+    float
+        The magnitude in ``unit``.
+
+    Raises
+    ------
+    SpecError
+        Without file/key: the caller adds them.
+    """
+    internal, example = KINDS[kind]
+    unit = unit or internal
+    expected = f"a {kind.replace('_', ' ')} with its unit as a string, e.g. \"{example}\""
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+        raise SpecError(f"expected {expected}, got {value!r}")
+    if isinstance(value, (int, float)):
+        raise SpecError(f"a bare number ({value!r}) has no unit; expected {expected}")
+    try:
+        q = _parse(value)
+    except Exception as exc:  # pint raises many kinds; all mean "not a quantity"
+        raise SpecError(f"cannot read {value!r} as a quantity ({exc}); expected {expected}")
+    if not isinstance(q, pint.Quantity) or q.unitless:
+        raise SpecError(f"{value!r} has no unit; expected {expected}")
+    if q.dimensionality != _DIM[kind]:
+        raise SpecError(
+            f"{value!r} has dimension {q.dimensionality}, expected {expected}"
+        )
+    mag = float(q.to(unit).magnitude)
+    if not math.isfinite(mag):
+        raise SpecError(f"{value!r} is not finite; expected {expected}")
+    return mag
+
+
+def to_unit(magnitude: float, unit_from: str, unit_to: str) -> float:
+    """Convert a plain magnitude between two units (e.g. rad/ft to deg/(100 ft))."""
+    return float(UREG.Quantity(magnitude, _normalise(unit_from)).to(_normalise(unit_to)).magnitude)
+
+
+#: Conversion factors used in output columns.
+RAD_PER_FT_TO_DEG_PER_100FT = to_unit(1.0, "rad/ft", "deg/100ft")
+FT_PER_MIN_TO_FT_PER_HR = 60.0
