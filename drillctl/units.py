@@ -86,7 +86,9 @@ def parse_quantity(value: object, kind: str, unit: str | None = None) -> float:
     try:
         q = _parse(value)
     except Exception as exc:  # pint raises many kinds; all mean "not a quantity"
-        raise SpecError(f"cannot read {value!r} as a quantity ({exc}); expected {expected}")
+        raise SpecError(
+            f"cannot read {value!r} as a quantity ({exc}); expected {expected}"
+        ) from None
     if not isinstance(q, pint.Quantity) or q.unitless:
         raise SpecError(f"{value!r} has no unit; expected {expected}")
     if q.dimensionality != _DIM[kind]:
@@ -101,7 +103,8 @@ def parse_quantity(value: object, kind: str, unit: str | None = None) -> float:
 
 def to_unit(magnitude: float, unit_from: str, unit_to: str) -> float:
     """Convert a plain magnitude between two units (e.g. rad/ft to deg/(100 ft))."""
-    return float(UREG.Quantity(magnitude, _normalise(unit_from)).to(_normalise(unit_to)).magnitude)
+    ratio = _parse(f"1 {unit_from}") / _parse(f"1 {unit_to}")
+    return float(magnitude * ratio.to("dimensionless").magnitude)
 
 
 #: Conversion factors used in output columns.

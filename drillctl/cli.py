@@ -1,0 +1,367 @@
+"""The ``drillctl`` command line: parse, call one library function, render, map errors.
+
+Exit codes: 0 success, 1 failure (a run failed or diverged where that counts, a store
+problem), 2 user error (bad file, key, unit or value).  Data goes to stdout, progress and
+messages to stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import asdict
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .errors import DrillctlError, SpecError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Attitude control of directional drilling tools: simulate, sweep, analyse, report.",
+    pretty_exceptions_enable=False,
+)
+runs_app = typer.Typer(no_args_is_help=True, help="Browse the run database.")
+app.add_typer(runs_app, name="runs")
+
+out = Console(soft_wrap=True)
+err = Console(stderr=True, soft_wrap=True)
+
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Override a key: section.key=VALUE (VALUE read as TOML)."),
+]
+
+
+def _fail(exc: DrillctlError) -> None:
+    err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
+    raise typer.Exit(exc.exit_code)
+
+
+class _Guard:
+    """Context manager turning DrillctlError into one message and an exit code."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, typ, exc, tb):
+        if exc is not None and isinstance(exc, DrillctlError):
+            _fail(exc)
+        return False
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "-"
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _json_default(o: object):
+    try:
+        import numpy as np
+
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+    except ImportError:  # pragma: no cover
+        pass
+    return str(o)
+
+
+def _clean(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    return v
+
+
+def _print_json(obj: object) -> None:
+    obj = json.loads(json.dumps(obj, default=_json_default))
+    sys.stdout.write(json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n")
+
+
+@app.command()
+def simulate(
+    file: Annotated[Path, typer.Argument(help="Scenario TOML file.")],
+    set_: SetOpt = None,
+    out_path: Annotated[
+        Path | None, typer.Option("--out", help="Write the time series to this Parquet file.")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Run one scenario and print its metrics."""
+    from . import single as R
+
+    with _Guard():
+        from .spec import load_scenario, parse_set_options
+
+        scen, _raw, _src = load_scenario(file, parse_set_options(set_))
+        result = R.run_scenario(scen)
+        if out_path is not None:
+            R.write_timeseries(result, out_path)
+    if as_json:
+        _print_json(result.summary())
+    else:
+        _render_summary(result.summary())
+    if out_path is not None:
+        err.print(f"time series written to {out_path}")
+    raise typer.Exit(0 if result.summary()["status"] == "ok" else 1)
+
+
+def _render_summary(summary: dict) -> None:
+    table = Table(title=f"{summary['name']} ({summary['model']}, {summary['controller']})")
+    if summary["model"] == "openloop":
+        table.add_column("model")
+        table.add_column("azimuth RMS diff vs nonlinear [rad]", justify="right")
+        table.add_column("max |diff| [rad]", justify="right")
+        for m, row in summary["models"].items():
+            table.add_row(m, _fmt(row["azi_rms_diff_rad"]), _fmt(row["azi_max_diff_rad"]))
+        out.print(table)
+        return
+    table.add_column("metric")
+    table.add_column("inclination", justify="right")
+    table.add_column("azimuth", justify="right")
+    for name in summary["channel_metrics"]:
+        table.add_row(
+            name,
+            _fmt(summary["metrics"][f"inc_{name}"]),
+            _fmt(summary["metrics"][f"azi_{name}"]),
+        )
+    out.print(table)
+    out.print(
+        f"status: [bold]{summary['status']}[/]   delay: {summary['delay_min']:.4g} min   "
+        f"plant gain a: {summary['plant_gain_per_min']:.4g} rad/min   "
+        f"saturated share: {summary['metrics']['saturated_share']:.3g}   "
+        f"max duty: {summary['max_duty']:.3g}"
+    )
+    for note in summary.get("notes", []):
+        out.print(f"note: {note}", highlight=False)
+
+
+@app.command()
+def validate(
+    file: Annotated[Path, typer.Argument(help="Scenario or study TOML file.")],
+    set_: SetOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Parse and check a file; print the resolved scenario (and the design of a study)."""
+    with _Guard():
+        from .spec import parse_set_options
+        from .study.plan import load_study
+
+        study = load_study(file, parse_set_options(set_))
+    resolved = asdict(study.scenario)
+    info = {"file": str(file), "scenario": resolved}
+    if study.design is not None:
+        info["design"] = {
+            "points": len(study.design),
+            "grid_points": study.design.n_grid,
+            "samples": study.design.n_samples,
+            "parameters": [asdict(p) for p in study.design.parameters],
+            "head": study.design.head(5),
+        }
+    if as_json:
+        _print_json(info)
+        return
+    out.print(f"[bold]{file}[/] is valid.  Resolved scenario (internal units: min, rad, ft):")
+    for section, body in resolved.items():
+        if isinstance(body, dict):
+            out.print(f"  [{section}]")
+            for k, v in body.items():
+                out.print(f"    {k} = {_fmt(v)}", highlight=False)
+        else:
+            out.print(f"  {section} = {_fmt(body)}", highlight=False)
+    if study.design is not None:
+        d = study.design
+        params = ", ".join(f"{p.key} [{p.unit or '-'}]" for p in d.parameters)
+        out.print(
+            f"design: {len(d)} runs = {d.n_grid} grid points x {d.n_samples} samples; "
+            f"parameters: {params}"
+        )
+        for row in d.head(5):
+            out.print(f"  {row}", highlight=False)
+
+
+DbOpt = Annotated[
+    str | None,
+    typer.Option("--db", help="Run database directory (default: $DRILLCTL_DB or data/db)."),
+]
+
+
+class _ProgressView:
+    """Progress on stderr: a live bar on a terminal, plain log lines otherwise."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.tty = err.is_terminal
+        self.bar = None
+        self.task = None
+        self.last_log = 0.0
+
+    def __call__(self, p) -> None:
+        import time
+
+        if self.tty:
+            if self.bar is None:
+                from rich.progress import (
+                    BarColumn,
+                    MofNCompleteColumn,
+                    Progress,
+                    TextColumn,
+                    TimeElapsedColumn,
+                    TimeRemainingColumn,
+                )
+
+                self.bar = Progress(TextColumn("{task.description}"), BarColumn(),
+                                    MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+                                    TimeElapsedColumn(), TimeRemainingColumn(), console=err)
+                self.bar.start()
+                self.task = self.bar.add_task(self.label, total=p.to_run, rate="")
+            self.bar.update(self.task, completed=p.done, rate=f"{p.rate_per_s:.0f} runs/s")
+            return
+        now = time.monotonic()
+        if p.done == 0 or p.done == p.to_run or now - self.last_log > 5.0:
+            self.last_log = now
+            eta = "" if p.done == 0 or p.done == p.to_run else f", eta {p.eta_s:.0f} s"
+            err.print(f"{self.label}: {p.done}/{p.to_run} runs ({p.skipped} already stored), "
+                      f"{p.rate_per_s:.0f} runs/s{eta}", highlight=False)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+@app.command()
+def sweep(
+    file: Annotated[Path, typer.Argument(help="Study TOML file.")],
+    set_: SetOpt = None,
+    db: DbOpt = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Worker processes (-1: all).")] = -1,
+    backend: Annotated[str, typer.Option(help="loky (local processes) or dask.")] = "loky",
+    scheduler: Annotated[
+        str | None, typer.Option(help="dask scheduler address, tcp://HOST:PORT.")
+    ] = None,
+    fresh: Annotated[bool, typer.Option("--fresh", help="Delete the study's runs first.")] = False,
+    fail_fast: Annotated[
+        bool, typer.Option("--fail-fast", help="Stop at the first failed or diverged run.")
+    ] = False,
+    batch_size: Annotated[int | None, typer.Option(help="Runs per batch.")] = None,
+    wait: Annotated[
+        float, typer.Option(help="Seconds to wait for another sweep holding the study lock.")
+    ] = 0.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Run a study: plan the design, skip stored runs, run the rest into the database."""
+    with _Guard():
+        from .spec import parse_set_options
+        from .store.db import RunDatabase, resolve_db_root
+        from .study.plan import load_study
+        from .study.runner import RunOptions, run_study
+
+        study = load_study(file, parse_set_options(set_))
+        database = RunDatabase(resolve_db_root(db))
+        view = _ProgressView(study.study_id)
+        try:
+            summary = run_study(
+                study, database,
+                RunOptions(jobs=jobs, backend=backend, scheduler=scheduler, fresh=fresh,
+                           fail_fast=fail_fast, batch_size=batch_size, lock_wait_s=wait),
+                progress=view,
+            )
+        finally:
+            view.close()
+    if as_json:
+        _print_json(summary.to_dict())
+    else:
+        err.print(
+            f"{summary.study_id}: {summary.planned} runs planned, {summary.skipped} already "
+            f"stored, {summary.ran} run: {summary.ok} ok, {summary.diverged} diverged, "
+            f"{summary.failed} failed; {summary.wall_s:.2f} s wall"
+            + (" (stopped early: --fail-fast)" if summary.stopped_early else "")
+            + f"; stored in {summary.db_root}",
+            highlight=False,
+        )
+    raise typer.Exit(summary.exit_code)
+
+
+@runs_app.command("list")
+def runs_list(
+    db: DbOpt = None,
+    fmt: Annotated[str, typer.Option("--format", help="table, csv or json.")] = "table",
+) -> None:
+    """List the studies in the database."""
+    with _Guard():
+        from .store.db import RunDatabase, resolve_db_root
+
+        df = RunDatabase(resolve_db_root(db)).list_studies()
+        _render_frame(df, fmt, title="studies")
+
+
+@runs_app.command("show")
+def runs_show(
+    study: Annotated[str, typer.Argument(help="Study id (see `drillctl runs list`).")],
+    db: DbOpt = None,
+    where: Annotated[str | None, typer.Option(help="pandas query, e.g. \"status == 'ok'\".")]
+    = None,
+    columns: Annotated[
+        str | None, typer.Option(help="Comma-separated columns to show.")
+    ] = None,
+    fmt: Annotated[str, typer.Option("--format", help="table, csv or json.")] = "table",
+    limit: Annotated[int, typer.Option(help="Rows shown in a table (0: all).")] = 50,
+) -> None:
+    """Show the runs of a study."""
+    with _Guard():
+        from .store.db import RunDatabase, resolve_db_root
+
+        cols = [c.strip() for c in columns.split(",")] if columns else None
+        df = RunDatabase(resolve_db_root(db)).read_runs(study, where=where, columns=cols)
+        if cols is None and fmt == "table":
+            default = [c for c in DEFAULT_SHOW if c in df.columns]
+            extra = [c for c in df.columns if c not in default and c not in HIDDEN_SHOW
+                     and not c.startswith(("inc_", "azi_"))]
+            df = df[default[:1] + extra + default[1:]]
+        _render_frame(df, fmt, title=study, limit=limit)
+
+
+DEFAULT_SHOW = ("run_id", "controller", "status", "inc_settling_time_min",
+                "azi_settling_time_min", "inc_final_abs_error_rad", "azi_final_abs_error_rad",
+                "azi_oscillations", "saturated_share")
+HIDDEN_SHOW = ("study_id", "message", "seed", "point_index", "grid_index", "sample_index",
+               "wall_time_s", "kernel_time_s", "model", "compensator", "gain_basis")
+
+
+def _render_frame(df, fmt: str, title: str, limit: int = 0) -> None:
+    if fmt == "csv":
+        sys.stdout.write(df.to_csv(index=False))
+    elif fmt == "json":
+        _print_json(json.loads(df.to_json(orient="records")))
+    elif fmt == "table":
+        table = Table(title=f"{title} ({len(df)} rows)")
+        for c in df.columns:
+            table.add_column(str(c), overflow="fold")
+        shown = df if not limit else df.head(limit)
+        for row in shown.itertuples(index=False):
+            table.add_row(*[_fmt(v) for v in row])
+        out.print(table)
+        if limit and len(df) > limit:
+            err.print(f"({len(df) - limit} more rows: --limit 0 shows all, --format csv exports)")
+    else:
+        _fail(SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format"))
+
+
+def main() -> None:  # pragma: no cover - console entry
+    try:
+        app()
+    except SpecError as exc:
+        _fail(exc)

@@ -1,0 +1,170 @@
+"""Per-run step-response metrics from recorded time series, vectorised over a batch.
+
+For each channel c in (inc, azi) the step is s = r - theta(0) and the error e(t) = r - theta(t)
+[rad].  The settling band is b = max(0.02 |s|, BAND_FLOOR_RAD) (2 % of the step; the floor
+keeps a zero step, i.e. attitude hold, meaningful).  On the recorded grid:
+
+``settling_time_min``
+    first time after which |e| stays <= b to the end of the run; NaN if |e| > b at the end.
+``overshoot_pct``
+    max over t of -e sign(s) / |s| * 100, clipped at 0 (how far past the target); NaN for s = 0.
+``rise_time_min``
+    time from 10 % to 90 % of the step (first crossings); NaN if 90 % is never reached.
+``iae_rad_min``, ``ise_rad2_min``
+    integral of |e| and of e^2 over the run (trapezoidal rule on the recorded grid).
+``final_abs_error_rad``, ``max_abs_error_rad``
+    |e| at the last sample, and its maximum.
+``converged``
+    |e| <= b over at least the final CONVERGED_TAIL fraction of the run.
+``oscillations``
+    number of full oscillations: half the count of sign reversals of e between -b and +b
+    (a reversal is counted only when e leaves the band on the other side: hysteresis b).
+
+All metrics of a diverged run are computed on its finite part; ``converged`` is then False.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import layout as L
+
+BAND_FRACTION = 0.02
+BAND_FLOOR_RAD = 1e-5
+CONVERGED_TAIL = 0.1
+CHANNELS = (("inc", L.S_INC), ("azi", L.S_AZI))
+METRIC_NAMES = (
+    "settling_time_min",
+    "overshoot_pct",
+    "rise_time_min",
+    "iae_rad_min",
+    "ise_rad2_min",
+    "final_abs_error_rad",
+    "max_abs_error_rad",
+    "converged",
+    "oscillations",
+)
+#: Unit of each metric column (stored as Parquet field metadata).
+METRIC_UNITS = {
+    "settling_time_min": "min",
+    "overshoot_pct": "%",
+    "rise_time_min": "min",
+    "iae_rad_min": "rad*min",
+    "ise_rad2_min": "rad^2*min",
+    "final_abs_error_rad": "rad",
+    "max_abs_error_rad": "rad",
+    "converged": "",
+    "oscillations": "",
+}
+
+
+def _first_true(mask: np.ndarray) -> np.ndarray:
+    """Index of the first True per row, -1 where none."""
+    idx = np.argmax(mask, axis=1)
+    return np.where(mask.any(axis=1), idx, -1)
+
+
+def channel_metrics(
+    t_min: np.ndarray, theta_rad: np.ndarray, target_rad: np.ndarray, initial_rad: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Metrics of one channel for a batch.
+
+    Parameters
+    ----------
+    t_min : ndarray [m]
+        Record times [min] (common to the batch).
+    theta_rad : ndarray [n, m]
+        Angle time series [rad]; NaN after divergence.
+    target_rad, initial_rad : ndarray [n]
+        Target and initial angle [rad].
+
+    Returns
+    -------
+    dict of ndarray [n]
+        Keys of :data:`METRIC_NAMES`.
+    """
+    n, m = theta_rad.shape
+    step = target_rad - initial_rad
+    band = np.maximum(BAND_FRACTION * np.abs(step), BAND_FLOOR_RAD)
+    e = target_rad[:, None] - theta_rad
+    finite = np.isfinite(e)
+    n_fin = finite.sum(axis=1)
+    last = np.maximum(n_fin - 1, 0)
+    rows = np.arange(n)
+    abs_e = np.where(finite, np.abs(e), np.nan)
+    complete = n_fin == m
+
+    outside = np.where(finite, abs_e > band[:, None], True)
+    # last index outside the band; settled after it
+    rev = outside[:, ::-1]
+    last_out = np.where(rev.any(axis=1), m - 1 - np.argmax(rev, axis=1), -1)
+    settle_idx = last_out + 1
+    settling = np.where(settle_idx < m, t_min[np.minimum(settle_idx, m - 1)], np.nan)
+    settling = np.where(complete, settling, np.nan)
+
+    sgn = np.sign(step)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        over = np.nanmax(np.where(finite, -e * sgn[:, None], np.nan), axis=1) / np.abs(step)
+    overshoot = np.where(step != 0, np.clip(over * 100.0, 0.0, None), np.nan)
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(finite, 1.0 - e / step[:, None], np.nan)  # progress 0 -> 1
+    i10 = _first_true(np.nan_to_num(frac, nan=-np.inf) >= 0.1)
+    i90 = _first_true(np.nan_to_num(frac, nan=-np.inf) >= 0.9)
+    rise = np.where((i10 >= 0) & (i90 >= 0) & (step != 0), t_min[i90] - t_min[i10], np.nan)
+
+    dt = np.diff(t_min)
+    a0 = np.nan_to_num(abs_e)
+    iae = np.sum(0.5 * (a0[:, 1:] + a0[:, :-1]) * dt, axis=1)
+    ise = np.sum(0.5 * (a0[:, 1:] ** 2 + a0[:, :-1] ** 2) * dt, axis=1)
+
+    final = abs_e[rows, last]
+    with np.errstate(invalid="ignore"):
+        max_err = np.nanmax(np.where(finite, abs_e, -np.inf), axis=1)
+
+    tail_start = t_min[-1] * (1.0 - CONVERGED_TAIL)
+    converged = complete & np.isfinite(settling) & (settling <= tail_start)
+
+    # oscillations: sign reversals with hysteresis +-band
+    state = np.where(e > band[:, None], 1, np.where(e < -band[:, None], -1, 0))
+    state = np.where(finite, state, 0)
+    reversals = np.zeros(n, dtype=np.int64)
+    prev = np.zeros(n, dtype=np.int64)
+    for j in range(m):  # m ~ 10^3: a loop over samples, vectorised over runs
+        s = state[:, j]
+        flip = (s != 0) & (prev != 0) & (s != prev)
+        reversals += flip
+        prev = np.where(s != 0, s, prev)
+    return {
+        "settling_time_min": settling,
+        "overshoot_pct": overshoot,
+        "rise_time_min": rise,
+        "iae_rad_min": iae,
+        "ise_rad2_min": ise,
+        "final_abs_error_rad": final,
+        "max_abs_error_rad": max_err,
+        "converged": converged,
+        "oscillations": reversals // 2,
+    }
+
+
+def batch_metrics(
+    t_min: np.ndarray, rec: np.ndarray, target: np.ndarray, initial: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Metrics of both channels for a batch, keys ``"{channel}_{metric}"``.
+
+    Parameters
+    ----------
+    t_min : ndarray [m]
+        Record times [min].
+    rec : ndarray [n, m, layout.N_SIGNALS]
+        Recorded signals (layout.S_*).
+    target, initial : ndarray [n, 2]
+        (inc, azi) target and initial attitude [rad].
+    """
+    t = np.asarray(t_min, dtype=float)
+    out: dict[str, np.ndarray] = {}
+    for c, (name, col) in enumerate(CHANNELS):
+        for k, v in channel_metrics(t, rec[:, :, col], target[:, c], initial[:, c]).items():
+            out[f"{name}_{k}"] = v
+    return out

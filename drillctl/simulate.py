@@ -1,0 +1,285 @@
+"""Front door for a batch of scenarios: pack into arrays, run the kernel, reduce to metrics.
+
+:func:`simulate_batch` takes scenarios that share model and solver settings (the study
+runner groups them so), packs them into the arrays of :mod:`drillctl.kernels.layout`, calls
+the model's compiled kernel once for the whole batch and returns a :class:`BatchResult`.
+A run whose state goes non-finite or whose error exceeds ``solver.error_bound_rad`` is a
+*diverged* result, not an exception.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from . import metrics as M
+from .errors import SimulationError
+from .kernels import layout as L
+from .scenario import Scenario
+from .units import RAD_PER_FT_TO_DEG_PER_100FT
+
+STATUS_NAMES = {L.STATUS_OK: "ok", L.STATUS_DIVERGED: "diverged"}
+_COMP_CODE = {"none": L.COMP_NONE, "quasi-bilinear": L.COMP_QB, "exact": L.COMP_EXACT}
+
+
+def gain_scale(scen: Scenario) -> float:
+    """Factor on the controller outputs: 1, or 1/(a_ref * 1 min) for ``gain_basis = "per-a"``."""
+    if scen.controller.gain_basis == "per-a":
+        return 1.0 / (scen.tool.plant_gain_per_min * 1.0)
+    return 1.0
+
+
+def formation_schedule(scen: Scenario) -> list[tuple[float, float, float]]:
+    """Piecewise-constant (t_min, alpha_rad_per_ft, vtr_rad_per_ft) of one run.
+
+    Deterministic steps of ``disturbance.steps``; with ``disturbance.random`` a new normal
+    draw (run seed) is added every ``interval_ft`` of drilled depth, converted to time through
+    the ROP schedule.
+    """
+    d = scen.disturbance
+    sched = [(0.0, d.drop_rate_rad_per_ft, d.turn_rate_rad_per_ft)]
+    for st in d.steps:
+        if st.t_min == 0.0:
+            sched[0] = (0.0, st.drop_rate_rad_per_ft, st.turn_rate_rad_per_ft)
+        else:
+            sched.append((st.t_min, st.drop_rate_rad_per_ft, st.turn_rate_rad_per_ft))
+    if d.random is None:
+        return sched
+    rnd = d.random
+    total_ft = depth_at(scen, scen.solver.duration_min)
+    n_draw = int(math.floor(total_ft / rnd.interval_ft)) + 1
+    rng = np.random.default_rng(scen.seed)
+    drops = rng.normal(0.0, 1.0, n_draw) * rnd.drop_std_rad_per_ft
+    turns = rng.normal(0.0, 1.0, n_draw) * rnd.turn_std_rad_per_ft
+    draw_t = np.array([time_at_depth(scen, k * rnd.interval_ft) for k in range(n_draw)])
+    base_t = np.array([x[0] for x in sched])
+    out = []
+    for t in sorted(set(draw_t.tolist()) | set(base_t.tolist())):
+        j = int(np.searchsorted(base_t, t, side="right")) - 1  # deterministic value in force
+        k = int(np.searchsorted(draw_t, t, side="right")) - 1  # draw in force
+        out.append((t, sched[j][1] + drops[k], sched[j][2] + turns[k]))
+    return out
+
+
+def depth_at(scen: Scenario, t_min: float) -> float:
+    """Drilled depth [ft] at time ``t_min`` from the piecewise-constant ROP schedule."""
+    depth, sched = 0.0, scen.tool.rop_schedule
+    for k, (t0, v) in enumerate(sched):
+        t1 = sched[k + 1][0] if k + 1 < len(sched) else math.inf
+        if t_min <= t0:
+            break
+        depth += v * (min(t_min, t1) - t0)
+    return depth
+
+
+def time_at_depth(scen: Scenario, depth_ft: float) -> float:
+    """Inverse of :func:`depth_at` [min]."""
+    depth, sched = 0.0, scen.tool.rop_schedule
+    for k, (t0, v) in enumerate(sched):
+        t1 = sched[k + 1][0] if k + 1 < len(sched) else math.inf
+        seg = v * (t1 - t0)
+        if depth + seg >= depth_ft:
+            return t0 + (depth_ft - depth) / v
+        depth += seg
+    return math.inf
+
+
+@dataclass(frozen=True)
+class Packed:
+    """A batch in kernel layout (see :mod:`drillctl.kernels.layout`)."""
+
+    params: np.ndarray
+    rop_t_min: np.ndarray
+    rop_ft_per_min: np.ndarray
+    rop_n: np.ndarray
+    dist_t_min: np.ndarray
+    dist_alpha_rad_per_ft: np.ndarray
+    dist_vtr_rad_per_ft: np.ndarray
+    dist_n: np.ndarray
+
+
+def pack(scenarios: Sequence[Scenario]) -> Packed:
+    """Pack scenarios into kernel arrays (internal units)."""
+    n = len(scenarios)
+    params = np.full((n, L.N_PARAMS), np.nan)
+    ropk = max(len(s.tool.rop_schedule) for s in scenarios)
+    forms = [formation_schedule(s) for s in scenarios]
+    distk = max(len(f) for f in forms)
+    rop_t = np.full((n, ropk), np.inf)
+    rop_v = np.ones((n, ropk))
+    rop_n = np.zeros(n, dtype=np.int64)
+    dist_t = np.full((n, distk), np.inf)
+    dist_a = np.zeros((n, distk))
+    dist_v = np.zeros((n, distk))
+    dist_n = np.zeros(n, dtype=np.int64)
+    for i, s in enumerate(scenarios):
+        p = params[i]
+        c, tool, sv = s.controller, s.tool, s.servo
+        p[L.INC0], p[L.AZI0] = s.initial.inc_rad, s.initial.azi_rad
+        p[L.R_INC], p[L.R_AZI] = s.target.inc_rad, s.target.azi_rad
+        p[L.KDLS], p[L.D_T] = tool.kdls_rad_per_ft, tool.sensor_offset_ft
+        p[L.DELAY] = np.nan if tool.delay_min is None else tool.delay_min
+        p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA] = c.kpi, c.kii_per_min, c.kpa, c.kia_per_min
+        p[L.GAIN_SCALE] = gain_scale(s)
+        p[L.COMP] = _COMP_CODE[c.compensator]
+        p[L.SAT] = float(c.saturate)
+        p[L.AW] = float(c.antiwindup == "conditional")
+        p[L.ERR_BOUND] = s.solver.error_bound_rad
+        p[L.TA_S], p[L.KP_S], p[L.KVP], p[L.KVI_S] = sv.ta_s, sv.kp_per_s, sv.kvp, sv.kvi_per_s
+        p[L.CYCLE_S], p[L.NUTATE_S] = sv.cycle_s, sv.nutate_rate_rad_per_s
+        p[L.U_INC_OL], p[L.U_AZI_OL] = s.openloop.u_inc, s.openloop.u_azi
+        k = len(tool.rop_schedule)
+        rop_n[i] = k
+        rop_t[i, :k] = [t for t, _ in tool.rop_schedule]
+        rop_v[i, :k] = [v for _, v in tool.rop_schedule]
+        f = forms[i]
+        dist_n[i] = len(f)
+        dist_t[i, : len(f)] = [x[0] for x in f]
+        dist_a[i, : len(f)] = [x[1] for x in f]
+        dist_v[i, : len(f)] = [x[2] for x in f]
+    return Packed(params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Results of one batch.
+
+    Attributes
+    ----------
+    t_min : ndarray [m]
+        Record times [min].
+    rec : ndarray [n, m, layout.N_SIGNALS]
+        Recorded signals (layout.S_*; NaN after divergence).
+    status : ndarray of str [n]
+        "ok" | "diverged".
+    saturated_share : ndarray [n]
+        Share of steps (LFM) or cycles (HFM) whose curvature demand exceeded K_dls.
+    metrics : dict of ndarray [n]
+        :func:`drillctl.metrics.batch_metrics` plus ``saturated_share``.
+    kernel_s : float
+        Wall time of the kernel call [s].
+    """
+
+    t_min: np.ndarray
+    rec: np.ndarray
+    status: np.ndarray
+    saturated_share: np.ndarray
+    metrics: dict
+    kernel_s: float
+
+    def __len__(self) -> int:
+        return self.rec.shape[0]
+
+    def metrics_frame(self) -> pd.DataFrame:
+        """One row per run, one column per metric, plus status."""
+        df = pd.DataFrame(self.metrics)
+        df.insert(0, "status", self.status)
+        return df
+
+    def timeseries_frame(self, i: int) -> pd.DataFrame:
+        """Time series of run ``i`` with the documented column names and units."""
+        r = self.rec[i]
+        keep = np.isfinite(r[:, L.S_T])
+        r = r[keep]
+        return pd.DataFrame(
+            {
+                "t_min": r[:, L.S_T],
+                "inc_rad": r[:, L.S_INC],
+                "azi_rad": r[:, L.S_AZI],
+                "inc_meas_rad": r[:, L.S_INC_M],
+                "azi_meas_rad": r[:, L.S_AZI_M],
+                "u_inc": r[:, L.S_U_INC],
+                "u_azi": r[:, L.S_U_AZI],
+                "toolface_rad": r[:, L.S_TF],
+                "dls_deg_per_100ft": r[:, L.S_DLS] * RAD_PER_FT_TO_DEG_PER_100FT,
+                "phase": r[:, L.S_PHASE].astype(np.int8),
+            }
+        )
+
+
+#: Units of the time-series columns (Parquet field metadata).
+TIMESERIES_UNITS = {
+    "t_min": "min",
+    "inc_rad": "rad",
+    "azi_rad": "rad",
+    "inc_meas_rad": "rad",
+    "azi_meas_rad": "rad",
+    "u_inc": "",
+    "u_azi": "",
+    "toolface_rad": "rad",
+    "dls_deg_per_100ft": "deg/100ft",
+    "phase": "0 neutral, 1 bias",
+}
+
+
+def _check_homogeneous(scenarios: Sequence[Scenario]) -> None:
+    if not scenarios:
+        raise SimulationError("empty batch")
+    m, solver = scenarios[0].model, scenarios[0].solver
+    for s in scenarios:
+        if s.model != m or s.solver != solver:
+            raise SimulationError("a batch must share model and solver settings")
+
+
+def record_times(scen: Scenario) -> np.ndarray:
+    """Record times [min] of a scenario's time series."""
+    sv = scen.solver
+    n_steps = int(round(sv.duration_min / sv.step_min))
+    every = int(round(sv.record_every_min / sv.step_min))
+    return np.arange(n_steps // every + 1) * every * sv.step_min
+
+
+def simulate_batch(scenarios: Sequence[Scenario]) -> BatchResult:
+    """Simulate scenarios sharing model and solver with one kernel call.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        Same ``model`` ("lfm" or "hfm") and identical ``solver``.
+
+    Returns
+    -------
+    BatchResult
+    """
+    _check_homogeneous(scenarios)
+    s0 = scenarios[0]
+    sv = s0.solver
+    pk = pack(scenarios)
+    args = (pk.params, pk.rop_t_min, pk.rop_ft_per_min, pk.rop_n, pk.dist_t_min,
+            pk.dist_alpha_rad_per_ft, pk.dist_vtr_rad_per_ft, pk.dist_n)
+    n_steps = int(round(sv.duration_min / sv.step_min))
+    every = int(round(sv.record_every_min / sv.step_min))
+    t0 = time.perf_counter()
+    if s0.model == "lfm":
+        from .kernels.lfm import simulate_lfm_batch
+
+        rec, status, sat = simulate_lfm_batch(*args, sv.step_min, n_steps, every)
+        denom = n_steps + 1
+    elif s0.model == "hfm":
+        from .kernels.hfm import simulate_hfm_batch
+
+        rec, status, sat = simulate_hfm_batch(
+            *args, sv.duration_min, sv.servo_step_s, sv.record_every_min
+        )
+        denom = max(1, int(math.ceil(sv.duration_min * 60.0 / s0.servo.cycle_s)))
+    else:
+        raise SimulationError(f"model {s0.model!r} has no batch kernel")
+    kernel_s = time.perf_counter() - t0
+    t_min = np.arange(rec.shape[1]) * sv.record_every_min
+    target = np.array([[s.target.inc_rad, s.target.azi_rad] for s in scenarios])
+    initial = np.array([[s.initial.inc_rad, s.initial.azi_rad] for s in scenarios])
+    met = M.batch_metrics(t_min, rec, target, initial)
+    sat_share = sat / denom
+    met["saturated_share"] = sat_share
+    names = np.array([STATUS_NAMES[int(x)] for x in status], dtype=object)
+    return BatchResult(t_min, rec, names, sat_share, met, kernel_s)
+
+
+def simulate(scenario: Scenario) -> BatchResult:
+    """Simulate one scenario (a batch of one)."""
+    return simulate_batch([scenario])

@@ -1,0 +1,106 @@
+"""One scenario, run and summarised: what ``drillctl simulate`` shows.
+
+Wraps :func:`drillctl.simulate.simulate` (LFM/HFM) and
+:func:`drillctl.models.openloop.run_openloop` (the Fig 3 comparison) into a
+:class:`ScenarioResult` with a JSON-ready summary and a time-series frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from . import metrics as M
+from .scenario import Scenario
+from .simulate import TIMESERIES_UNITS, BatchResult, gain_scale, simulate
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    """Result of one scenario: the batch result of one run, or an open-loop comparison."""
+
+    scenario: Scenario
+    batch: BatchResult | None = None
+    openloop: object | None = None
+
+    def timeseries(self) -> pd.DataFrame:
+        """Time series with the documented column names (units in :data:`TIMESERIES_UNITS`)."""
+        if self.batch is not None:
+            return self.batch.timeseries_frame(0)
+        return self.openloop.to_frame()
+
+    def summary(self) -> dict:
+        """JSON-ready summary: status, metrics, delay, plant gain, notes."""
+        s = self.scenario
+        base = {
+            "name": s.name,
+            "model": s.model,
+            "controller": f"{s.controller.kind}/{s.controller.compensator}",
+            "gain_basis": s.controller.gain_basis,
+            "delay_min": s.tool.delay0_min,
+            "plant_gain_per_min": s.tool.plant_gain_per_min,
+        }
+        if self.batch is None:
+            ol = self.openloop
+            base["status"] = "ok"
+            base["models"] = ol.summary()
+            return base
+        b = self.batch
+        met = {k: _scalar(v[0]) for k, v in b.metrics.items()}
+        duty = b.rec[0, :, 8] / s.tool.kdls_rad_per_ft
+        max_duty = float(np.nanmax(duty)) if np.isfinite(duty).any() else math.nan
+        notes = []
+        if s.controller.gain_basis == "per-a":
+            notes.append(
+                f"gains per unit of plant gain: controller output scaled by "
+                f"{gain_scale(s):.4g} (1/(a*1 min), a = {s.tool.plant_gain_per_min:.4g} rad/min)"
+            )
+        if not s.controller.saturate and max_duty > 1.0:
+            notes.append(
+                f"the curvature demand reached {max_duty:.3g} x K_dls: not achievable by a real "
+                "tool (set controller.saturate = true to clip it)"
+            )
+        if b.status[0] == "diverged":
+            notes.append("the run diverged: state non-finite or error beyond solver.error_bound")
+        base.update(
+            status=str(b.status[0]),
+            metrics=met,
+            channel_metrics=[m for m in M.METRIC_NAMES],
+            max_duty=max_duty,
+            notes=notes,
+            kernel_s=b.kernel_s,
+        )
+        return base
+
+
+def _scalar(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def run_scenario(scenario: Scenario) -> ScenarioResult:
+    """Run one scenario with the model it names."""
+    if scenario.model == "openloop":
+        from .models.openloop import run_openloop
+
+        return ScenarioResult(scenario, openloop=run_openloop(scenario))
+    return ScenarioResult(scenario, batch=simulate(scenario))
+
+
+def write_timeseries(result: ScenarioResult, path: str | Path) -> None:
+    """Write the time series to a Parquet file atomically (zstd), units in field metadata."""
+    from .store.db import atomic_write_table
+
+    df = result.timeseries()
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    fields = [
+        f.with_metadata({b"unit": TIMESERIES_UNITS.get(f.name, "").encode()}) for f in table.schema
+    ]
+    table = table.cast(pa.schema(fields))
+    atomic_write_table(table, Path(path))

@@ -1,0 +1,583 @@
+"""TOML scenario and study files -> validated :class:`~drillctl.scenario.Scenario`.
+
+The only place where user input is checked: units are resolved (pint, via
+:mod:`drillctl.units`), names and ranges validated, and every problem becomes one
+:class:`~drillctl.errors.SpecError` naming the file, the dotted key, the line when it
+can be found, and what was expected (with the closest valid key for a typo).
+
+The contract of a file (keys, kinds, defaults) is :data:`SCHEMA`.  ``--set section.key=VALUE``
+overrides are applied to the raw TOML before validation, so they are checked the same way.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import scenario as sc
+from .errors import SpecError
+from .units import parse_quantity
+
+# --------------------------------------------------------------------------------------
+# Schema: section -> key -> Field.  kind is a units.KINDS name, or float/int/bool/str/
+# enum/list; `unit` the magnitude's unit after parsing (None: the kind's internal unit).
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of a scenario file: its kind, target unit, allowed values and help."""
+
+    kind: str
+    help: str
+    unit: str | None = None
+    choices: tuple[str, ...] = ()
+
+
+_ANGLE = "angle"
+SCHEMA: dict[str, dict[str, Field]] = {
+    "study": {
+        "name": Field("str", "study name (used as study_id in the database)"),
+        "model": Field("enum", "simulation model", choices=sc.MODELS),
+        "seed": Field("int", "root seed of every random draw (0 is a seed)"),
+        "description": Field("str", "free text"),
+    },
+    "solver": {
+        "duration": Field("time", "simulated time, e.g. \"400 min\""),
+        "step": Field("time", "integration step, e.g. \"0.01 min\""),
+        "record_every": Field("time", "time-series decimation, e.g. \"0.5 min\""),
+        "error_bound": Field(_ANGLE, "attitude error beyond which a run is diverged"),
+        "servo_step": Field("time", "HFM toolface-servo step, e.g. \"1 ms\"", unit="s"),
+    },
+    "tool": {
+        "kdls": Field("curvature", "open-loop curvature capability K_dls, e.g. \"8 deg/100ft\""),
+        "rop": Field("speed", "rate of penetration, or a schedule [{t, rop}, ...]"),
+        "sensor_offset": Field("length", "D&I sensor distance behind the bit d_t"),
+        "delay": Field("time", "fixed measurement delay (default: sensor_offset / rop, eq 72)"),
+    },
+    "initial": {
+        "inc": Field(_ANGLE, "initial inclination"),
+        "azi": Field(_ANGLE, "initial azimuth"),
+    },
+    "target": {
+        "inc": Field(_ANGLE, "absolute inclination target"),
+        "azi": Field(_ANGLE, "absolute azimuth target"),
+        "inc_offset": Field(_ANGLE, "inclination target relative to initial"),
+        "azi_offset": Field(_ANGLE, "azimuth target relative to initial"),
+    },
+    "disturbance": {
+        "drop_rate": Field("curvature", "alpha in V_dr = alpha sin(inc), e.g. \"1 deg/100ft\""),
+        "turn_rate": Field("curvature", "turn-rate bias V_tr, e.g. \"0.5 deg/100ft\""),
+        "steps": Field("list", "formation changes [{t, drop_rate, turn_rate}, ...]"),
+        "random": Field("table", "random formation {interval, drop_std, turn_std}"),
+    },
+    "controller": {
+        "kind": Field("enum", "attitude controller", choices=sc.CONTROLLER_KINDS),
+        "compensator": Field("enum", "azimuth compensator", choices=sc.COMPENSATORS),
+        "kpi": Field("float", "inclination proportional gain [-]"),
+        "kii": Field("rate", "inclination integral gain, e.g. \"0.01 /min\""),
+        "kpa": Field("float", "azimuth proportional gain [-]"),
+        "kia": Field("rate", "azimuth integral gain, e.g. \"0.01 /min\""),
+        "saturate": Field("bool", "clip U_dls at K_dls"),
+        "antiwindup": Field("enum", "integrator anti-windup", choices=sc.ANTIWINDUP),
+        "gain_basis": Field(
+            "enum", "physical gains, or gains per unit of a", choices=sc.GAIN_BASES
+        ),
+    },
+    "servo": {
+        "ta": Field("time", "actuator lag T_a, e.g. \"0.05 s\"", unit="s"),
+        "kp": Field("rate", "position-loop gain k_p, e.g. \"1 /s\"", unit="1/s"),
+        "kvp": Field("float", "velocity-loop proportional gain k_vp [-]"),
+        "kvi": Field("rate", "velocity-loop integral gain k_vi, e.g. \"6 /s\"", unit="1/s"),
+        "cycle": Field("time", "drilling cycle t_cycle, e.g. \"10 s\"", unit="s"),
+        "nutate_rate": Field("angular_rate", "neutral-phase toolface rate", unit="rad/s"),
+    },
+    "openloop": {
+        "u_inc": Field("float", "constant virtual control U_inc [-] (Fig 3)"),
+        "u_azi": Field("float", "constant virtual control U_azi [-] (Fig 3)"),
+    },
+}
+
+#: Sections that belong to a study (design, storage, stability), checked elsewhere.
+STUDY_SECTIONS = ("sweep", "montecarlo", "storage", "stability")
+
+_SUB_FIELDS = {
+    "tool.rop": {"t": Field("time", "segment start"), "rop": Field("speed", "ROP from t on")},
+    "disturbance.steps": {
+        "t": Field("time", "time of the change"),
+        "drop_rate": Field("curvature", "drop rate from t on"),
+        "turn_rate": Field("curvature", "turn rate from t on"),
+    },
+    "disturbance.random": {
+        "interval": Field("length", "depth between new draws, e.g. \"30 ft\""),
+        "drop_std": Field("curvature", "std of the drop-rate draws"),
+        "turn_std": Field("curvature", "std of the turn-rate draws"),
+    },
+}
+
+MIN_INC_DEG = 1.0  # eq (3) has 1/sin(inc): keep away from 0 and 180 deg
+
+
+# --------------------------------------------------------------------------------------
+# Reading
+
+
+@dataclass(frozen=True)
+class Source:
+    """A file's text and name, to locate keys for error messages."""
+
+    name: str
+    text: str
+
+    def line_of(self, dotted: str) -> int | None:
+        """Best-effort 1-based line of a dotted key in the TOML text."""
+        parts = dotted.split(".")
+        lines = self.text.splitlines()
+        leaf = re.escape(parts[-1])
+        section = None
+        for i, line in enumerate(lines, 1):
+            stripped = line.strip()
+            m = re.match(r"^\[+\s*([^\]]+?)\s*\]+", stripped)
+            if m:
+                section = m.group(1)
+                if section == dotted:
+                    return i
+                continue
+            m = re.match(r"^([A-Za-z0-9_.\"' -]+?)\s*=", stripped)
+            if not m:
+                continue
+            key = m.group(1).replace('"', "").replace("'", "").replace(" ", "")
+            full = f"{section}.{key}" if section else key
+            if full == dotted or (re.fullmatch(leaf, key) and section == ".".join(parts[:-1])):
+                return i
+        return None
+
+
+def read_toml(path: str | Path) -> tuple[dict, Source]:
+    """Read a TOML file; syntax errors become :class:`SpecError` with the line."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SpecError("no such file", file=str(p)) from None
+    except OSError as exc:
+        raise SpecError(f"cannot read file ({exc.strerror})", file=str(p)) from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        raise SpecError(
+            f"not valid TOML: {exc}", file=str(p), line=int(m.group(1)) if m else None
+        ) from None
+    return raw, Source(str(p), text)
+
+
+def parse_set_value(text: str) -> Any:
+    """Read a ``--set`` VALUE as a TOML value, or as a string when it isn't one."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+
+
+def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
+    """Return a copy of ``raw`` with dotted-key overrides set (values already parsed)."""
+    out = _deepcopy(raw)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        if len(parts) < 2 or not all(parts):
+            raise SpecError(
+                "expected section.key=VALUE, e.g. --set \"tool.rop=150 ft/hr\"",
+                file="--set",
+                key=dotted,
+            )
+        node = out
+        for part in parts[:-1]:
+            nxt = node.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise SpecError(f"{part!r} is a value, not a section", file="--set", key=dotted)
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def parse_set_options(items: list[str] | None) -> dict[str, Any]:
+    """Parse ``--set`` strings ``section.key=VALUE`` into a dict of dotted keys."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise SpecError(
+                f"expected section.key=VALUE, got {item!r}", file="--set", key=item.strip()
+            )
+        key, value = item.split("=", 1)
+        out[key.strip()] = parse_set_value(value)
+    return out
+
+
+def _deepcopy(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _deepcopy(v) for k, v in d.items()}
+    if isinstance(d, list):
+        return [_deepcopy(v) for v in d]
+    return d
+
+
+# --------------------------------------------------------------------------------------
+# Validation helpers
+
+
+class _Ctx:
+    """Carries the source for error messages and reads typed values from a section."""
+
+    def __init__(self, source: Source, overridden: set[str]):
+        self.source = source
+        self.overridden = overridden
+
+    def error(self, key: str, message: str) -> SpecError:
+        if key in self.overridden:
+            return SpecError(message, file="--set", key=key)
+        return SpecError(message, file=self.source.name, key=key, line=self.source.line_of(key))
+
+    def value(self, key: str, raw: Any, f: Field) -> Any:
+        try:
+            return convert(raw, f)
+        except SpecError as exc:
+            raise self.error(key, exc.message) from None
+
+
+def convert(raw: Any, f: Field) -> Any:
+    """Convert one raw TOML value according to its field (no file/key in errors)."""
+    if f.kind == "float":
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise SpecError(f"expected a number ({f.help}), got {raw!r}")
+        if not math.isfinite(raw):
+            raise SpecError(f"expected a finite number, got {raw!r}")
+        return float(raw)
+    if f.kind == "int":
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise SpecError(f"expected an integer ({f.help}), got {raw!r}")
+        return int(raw)
+    if f.kind == "bool":
+        if not isinstance(raw, bool):
+            raise SpecError(f"expected true or false, got {raw!r}")
+        return raw
+    if f.kind == "str":
+        if not isinstance(raw, str):
+            raise SpecError(f"expected a string ({f.help}), got {raw!r}")
+        return raw
+    if f.kind == "enum":
+        if raw not in f.choices:
+            hint = difflib.get_close_matches(str(raw), f.choices, n=1)
+            did = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise SpecError(
+                f"expected one of {', '.join(map(repr, f.choices))}, got {raw!r}{did}"
+            )
+        return raw
+    return parse_quantity(raw, f.kind, f.unit)
+
+
+def _unknown(ctx: _Ctx, key: str, valid: list[str], what: str) -> SpecError:
+    leaf = key.rsplit(".", 1)[-1]
+    hint = difflib.get_close_matches(leaf, valid, n=1, cutoff=0.5)
+    did = f"; did you mean {hint[0]!r}?" if hint else ""
+    return ctx.error(key, f"unknown {what}{did} (valid: {', '.join(valid)})")
+
+
+def kind_of(dotted: str) -> str:
+    """Kind of a scenario key, for design parameters (``"tool.rop"`` -> ``"speed"``).
+
+    Raises
+    ------
+    SpecError
+        For an unknown key (with the closest valid one), or a key that cannot be swept.
+    """
+    parts = dotted.split(".")
+    valid = [f"{s}.{k}" for s, keys in SCHEMA.items() for k in keys]
+    if len(parts) == 2 and parts[0] in SCHEMA and parts[1] in SCHEMA[parts[0]]:
+        f = SCHEMA[parts[0]][parts[1]]
+        if f.kind in ("list", "table"):
+            raise SpecError(f"{dotted} is a {f.kind} and cannot be swept or sampled")
+        if f.kind == "enum":
+            return "str"
+        return f.kind
+    if len(parts) == 3 and ".".join(parts[:2]) in _SUB_FIELDS:
+        sub = _SUB_FIELDS[".".join(parts[:2])]
+        if parts[2] in sub and parts[:2] == ["disturbance", "random"]:
+            return sub[parts[2]].kind
+    hint = difflib.get_close_matches(dotted, valid, n=1, cutoff=0.6)
+    did = f"; did you mean {hint[0]!r}?" if hint else ""
+    raise SpecError(f"unknown scenario key{did}")
+
+
+def field_unit(dotted: str) -> str | None:
+    """Unit a key's magnitude is stored in (servo keys in s-based units), or None."""
+    parts = dotted.split(".")
+    if len(parts) == 2 and parts[0] in SCHEMA:
+        return SCHEMA[parts[0]].get(parts[1], Field("str", "")).unit
+    return None
+
+
+# --------------------------------------------------------------------------------------
+# Scenario
+
+
+def scenario_from_raw(
+    raw: Mapping[str, Any],
+    source: Source,
+    *,
+    overridden: set[str] | None = None,
+    allow_study_sections: bool = True,
+) -> sc.Scenario:
+    """Validate a raw TOML mapping into a :class:`Scenario`.
+
+    Parameters
+    ----------
+    raw : mapping
+        Parsed TOML (overrides already applied).
+    source : Source
+        For error messages.
+    overridden : set of str, optional
+        Dotted keys that came from ``--set`` (errors name ``--set`` instead of the file).
+    allow_study_sections : bool
+        Accept ``[sweep]``, ``[montecarlo]``, ``[storage]``, ``[stability]`` (checked elsewhere).
+    """
+    ctx = _Ctx(source, overridden or set())
+    valid_sections = list(SCHEMA) + (list(STUDY_SECTIONS) if allow_study_sections else [])
+    for section, body in raw.items():
+        if section not in valid_sections:
+            raise _unknown(ctx, section, valid_sections, "section")
+        if not isinstance(body, dict):
+            raise ctx.error(section, "expected a [section] table")
+        if section in SCHEMA:
+            for key in body:
+                if key not in SCHEMA[section]:
+                    raise _unknown(ctx, f"{section}.{key}", list(SCHEMA[section]), "key")
+
+    def get(section: str, key: str, default: Any = None) -> Any:
+        body = raw.get(section, {})
+        if key not in body:
+            return default
+        return ctx.value(f"{section}.{key}", body[key], SCHEMA[section][key])
+
+    def require(section: str, key: str) -> Any:
+        body = raw.get(section, {})
+        if key not in body:
+            f = SCHEMA[section][key]
+            raise ctx.error(f"{section}.{key}", f"missing; expected {f.help}")
+        return get(section, key)
+
+    name = get("study", "name", Path(source.name).stem)
+    model = get("study", "model", "lfm")
+    seed = get("study", "seed", 0)
+    if seed < 0:
+        raise ctx.error("study.seed", f"expected a non-negative integer, got {seed}")
+
+    solver = _solver(ctx, get, model)
+    tool = _tool(ctx, raw, require, get)
+    initial = sc.Attitude(require("initial", "inc"), require("initial", "azi"))
+    _check_inclination(ctx, "initial.inc", initial.inc_rad)
+    target = _target(ctx, raw, get, initial)
+    disturbance = _disturbance(ctx, raw, get, solver)
+    controller = _controller(ctx, get)
+    servo = _servo(ctx, get)
+    openloop = sc.OpenLoop(get("openloop", "u_inc", 0.5), get("openloop", "u_azi", 0.5))
+    return sc.Scenario(
+        name=name,
+        model=model,
+        seed=seed,
+        solver=solver,
+        tool=tool,
+        initial=initial,
+        target=target,
+        disturbance=disturbance,
+        controller=controller,
+        servo=servo,
+        openloop=openloop,
+    )
+
+
+def _positive(ctx: _Ctx, key: str, value: float, *, allow_zero: bool = False) -> float:
+    if value < 0 or (value == 0 and not allow_zero):
+        raise ctx.error(key, f"expected a {'non-negative' if allow_zero else 'positive'} value")
+    return value
+
+
+def _solver(ctx: _Ctx, get: Callable, model: str) -> sc.Solver:
+    d = sc.Solver()
+    duration = _positive(ctx, "solver.duration", get("solver", "duration", d.duration_min))
+    step = _positive(ctx, "solver.step", get("solver", "step", d.step_min))
+    if step > duration:
+        raise ctx.error("solver.step", f"step ({step} min) exceeds duration ({duration} min)")
+    rec = _positive(ctx, "solver.record_every", get("solver", "record_every", d.record_every_min))
+    ratio = rec / step
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        raise ctx.error(
+            "solver.record_every",
+            f"expected a whole multiple of solver.step ({step:g} min), got {rec:g} min",
+        )
+    bound = _positive(ctx, "solver.error_bound", get("solver", "error_bound", d.error_bound_rad))
+    servo_step = _positive(ctx, "solver.servo_step", get("solver", "servo_step", d.servo_step_s))
+    return sc.Solver(duration, step, rec, bound, servo_step)
+
+
+def _tool(ctx: _Ctx, raw: Mapping, require: Callable, get: Callable) -> sc.Tool:
+    kdls = _positive(ctx, "tool.kdls", require("tool", "kdls"))
+    rop_raw = raw.get("tool", {}).get("rop")
+    if rop_raw is None:
+        raise ctx.error("tool.rop", "missing; expected a speed, e.g. \"200 ft/hr\"")
+    if isinstance(rop_raw, list):
+        schedule = []
+        for i, seg in enumerate(rop_raw):
+            key = f"tool.rop[{i}]"
+            vals = _sub_table(ctx, key, seg, _SUB_FIELDS["tool.rop"], required=("t", "rop"))
+            schedule.append((vals["t"], _positive(ctx, key + ".rop", vals["rop"])))
+        if not schedule:
+            raise ctx.error("tool.rop", "empty ROP schedule")
+        if schedule[0][0] != 0.0:
+            raise ctx.error("tool.rop", "the ROP schedule must start at t = \"0 min\"")
+        times = [t for t, _ in schedule]
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            raise ctx.error("tool.rop", "schedule times must increase strictly")
+        rop_schedule = tuple(schedule)
+    else:
+        rop = _positive(ctx, "tool.rop", get("tool", "rop"))
+        rop_schedule = ((0.0, rop),)
+    offset = _positive(
+        ctx, "tool.sensor_offset", get("tool", "sensor_offset", 0.0), allow_zero=True
+    )
+    delay = get("tool", "delay", None)
+    if delay is not None:
+        _positive(ctx, "tool.delay", delay, allow_zero=True)
+    return sc.Tool(kdls, rop_schedule, offset, delay)
+
+
+def _sub_table(
+    ctx: _Ctx, key: str, body: Any, fields: dict[str, Field], required: tuple[str, ...]
+) -> dict:
+    if not isinstance(body, dict):
+        raise ctx.error(key, f"expected a table {{{', '.join(fields)}}}, got {body!r}")
+    out = {}
+    for k, v in body.items():
+        if k not in fields:
+            raise _unknown(ctx, f"{key}.{k}", list(fields), "key")
+        out[k] = ctx.value(f"{key}.{k}", v, fields[k])
+    for k in required:
+        if k not in out:
+            raise ctx.error(f"{key}.{k}", f"missing; expected {fields[k].help}")
+    return out
+
+
+def _check_inclination(ctx: _Ctx, key: str, inc_rad: float) -> None:
+    lo, hi = math.radians(MIN_INC_DEG), math.radians(180.0 - MIN_INC_DEG)
+    if not lo <= inc_rad <= hi:
+        raise ctx.error(
+            key,
+            f"inclination {math.degrees(inc_rad):.4g} deg is outside [{MIN_INC_DEG:g}, "
+            f"{180 - MIN_INC_DEG:g}] deg: eq (3) has 1/sin(inc), singular at 0 and 180 deg",
+        )
+
+
+def _target(ctx: _Ctx, raw: Mapping, get: Callable, initial: sc.Attitude) -> sc.Attitude:
+    body = raw.get("target", {})
+    out = {}
+    for ch in ("inc", "azi"):
+        if ch in body and f"{ch}_offset" in body:
+            raise ctx.error(f"target.{ch}", f"give target.{ch} or target.{ch}_offset, not both")
+        base = getattr(initial, f"{ch}_rad")
+        out[ch] = get("target", ch, None)
+        if out[ch] is None:
+            out[ch] = base + get("target", f"{ch}_offset", 0.0)
+    key = "target.inc" if "inc" in body else "target.inc_offset"
+    _check_inclination(ctx, key, out["inc"])
+    return sc.Attitude(out["inc"], out["azi"])
+
+
+def _disturbance(ctx: _Ctx, raw: Mapping, get: Callable, solver: sc.Solver) -> sc.Disturbance:
+    body = raw.get("disturbance", {})
+    drop = get("disturbance", "drop_rate", 0.0)
+    turn = get("disturbance", "turn_rate", 0.0)
+    steps = []
+    steps_raw = body.get("steps", [])
+    if not isinstance(steps_raw, list):
+        raise ctx.error("disturbance.steps", "expected a list of {t, drop_rate, turn_rate} tables")
+    prev_drop, prev_turn, prev_t = drop, turn, 0.0
+    for i, st in enumerate(steps_raw):
+        key = f"disturbance.steps[{i}]"
+        vals = _sub_table(ctx, key, st, _SUB_FIELDS["disturbance.steps"], required=("t",))
+        if vals["t"] <= prev_t and i > 0 or vals["t"] < 0:
+            raise ctx.error(key + ".t", "formation steps must be at increasing times >= 0")
+        prev_drop = vals.get("drop_rate", prev_drop)
+        prev_turn = vals.get("turn_rate", prev_turn)
+        prev_t = vals["t"]
+        steps.append(sc.FormationStep(prev_t, prev_drop, prev_turn))
+    random = None
+    if "random" in body:
+        vals = _sub_table(
+            ctx, "disturbance.random", body["random"], _SUB_FIELDS["disturbance.random"],
+            required=("interval",),
+        )
+        _positive(ctx, "disturbance.random.interval", vals["interval"])
+        for k in ("drop_std", "turn_std"):
+            _positive(ctx, f"disturbance.random.{k}", vals.get(k, 0.0), allow_zero=True)
+        random = sc.RandomFormation(
+            vals["interval"], vals.get("drop_std", 0.0), vals.get("turn_std", 0.0)
+        )
+    return sc.Disturbance(drop, turn, tuple(steps), random)
+
+
+def _controller(ctx: _Ctx, get: Callable) -> sc.Controller:
+    d = sc.Controller()
+    kind = get("controller", "kind", d.kind)
+    comp = get("controller", "compensator", sc.DEFAULT_COMPENSATOR[kind])
+    gains = {}
+    for key, default in (("kpi", d.kpi), ("kii", d.kii_per_min), ("kpa", d.kpa),
+                         ("kia", d.kia_per_min)):
+        gains[key] = get("controller", key, default)
+        if gains[key] < 0:
+            raise ctx.error(f"controller.{key}", "expected a non-negative gain")
+    return sc.Controller(
+        kind=kind,
+        compensator=comp,
+        kpi=gains["kpi"],
+        kii_per_min=gains["kii"],
+        kpa=gains["kpa"],
+        kia_per_min=gains["kia"],
+        saturate=get("controller", "saturate", d.saturate),
+        antiwindup=get("controller", "antiwindup", d.antiwindup),
+        gain_basis=get("controller", "gain_basis", d.gain_basis),
+    )
+
+
+def _servo(ctx: _Ctx, get: Callable) -> sc.Servo:
+    d = sc.Servo()
+    vals = {}
+    for key, default in (("ta", d.ta_s), ("kp", d.kp_per_s), ("kvp", d.kvp), ("kvi", d.kvi_per_s),
+                         ("cycle", d.cycle_s), ("nutate_rate", d.nutate_rate_rad_per_s)):
+        vals[key] = _positive(ctx, f"servo.{key}", get("servo", key, default))
+    return sc.Servo(
+        vals["ta"], vals["kp"], vals["kvp"], vals["kvi"], vals["cycle"], vals["nutate_rate"]
+    )
+
+
+def load_scenario(
+    path: str | Path, overrides: Mapping[str, Any] | None = None
+) -> tuple[sc.Scenario, dict, Source]:
+    """Read, override and validate a scenario file.
+
+    Returns
+    -------
+    scenario : Scenario
+    raw : dict
+        The raw TOML with overrides applied (designs re-resolve points from it).
+    source : Source
+    """
+    raw, source = read_toml(path)
+    overrides = dict(overrides or {})
+    raw = apply_overrides(raw, overrides)
+    scen = scenario_from_raw(raw, source, overridden=set(overrides))
+    return scen, raw, source

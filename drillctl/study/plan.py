@@ -1,0 +1,203 @@
+"""A study file -> :class:`Study`: base scenario, design, storage policy, planned runs.
+
+A study file is a scenario file plus ``[sweep]`` / ``[montecarlo]`` (see
+:mod:`drillctl.study.design`) and ``[storage]``::
+
+    [storage]
+    timeseries = "all"        # "all" | "none" | "failed" | { every = N }
+
+Planning resolves *every* design point into a validated :class:`~drillctl.scenario.Scenario`
+before anything runs, so a point that makes an invalid scenario (say a sampled inclination
+near 0 deg) fails the study up front with the key that caused it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import SpecError
+from ..scenario import Scenario
+from ..spec import Source, apply_overrides, kind_of, read_toml, scenario_from_raw
+from ..store.ids import run_id as content_run_id
+from ..store.ids import spec_hash, study_id_for
+from .design import Design, DesignPoint, build_design
+
+TIMESERIES_POLICIES = ("all", "none", "failed")
+
+
+@dataclass(frozen=True)
+class Storage:
+    """What a study keeps of each run's time series.
+
+    Attributes
+    ----------
+    timeseries : {"all", "none", "failed", "every"}
+        ``failed`` keeps runs whose status is not ok; ``every`` keeps every N-th design point.
+    every : int
+        N for ``every``.
+    """
+
+    timeseries: str = "all"
+    every: int = 1
+
+    def keep(self, point_index: int, status: str) -> bool:
+        """Whether the time series of a run is stored."""
+        if self.timeseries == "all":
+            return True
+        if self.timeseries == "none":
+            return False
+        if self.timeseries == "failed":
+            return status != "ok"
+        return point_index % self.every == 0
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: the base scenario, its design and storage policy."""
+
+    name: str
+    study_id: str
+    file: str
+    text: str
+    spec_hash: str
+    raw: Mapping[str, Any]
+    source: Source
+    scenario: Scenario
+    design: Design | None
+    storage: Storage
+    overrides: Mapping[str, Any]
+
+    @property
+    def seed(self) -> int:
+        return self.scenario.seed
+
+    def __len__(self) -> int:
+        return 1 if self.design is None else len(self.design)
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of a study: its design point, resolved scenario and content id."""
+
+    point: DesignPoint
+    scenario: Scenario
+    run_id: str
+
+
+def _storage(raw: Mapping, source: Source) -> Storage:
+    body = raw.get("storage", {})
+    for k in body:
+        if k != "timeseries":
+            raise SpecError(
+                "unknown key (valid: timeseries)", file=source.name, key=f"storage.{k}",
+                line=source.line_of(f"storage.{k}"),
+            )
+    ts = body.get("timeseries", "all")
+    where = {"file": source.name, "key": "storage.timeseries",
+             "line": source.line_of("storage.timeseries")}
+    if isinstance(ts, dict):
+        if set(ts) != {"every"} or isinstance(ts["every"], bool) or not isinstance(
+            ts["every"], int
+        ) or ts["every"] < 1:
+            raise SpecError("expected { every = N } with an integer N >= 1", **where)
+        return Storage("every", ts["every"])
+    if ts not in TIMESERIES_POLICIES:
+        raise SpecError(
+            f"expected one of {', '.join(map(repr, TIMESERIES_POLICIES))} or {{ every = N }}, "
+            f"got {ts!r}",
+            **where,
+        )
+    return Storage(ts)
+
+
+def _kind_of(source: Source, section: str):
+    def f(key: str) -> str:
+        try:
+            return kind_of(key)
+        except SpecError as exc:
+            full = f"{section}.{key}"
+            raise SpecError(exc.message, file=source.name, key=full,
+                            line=source.line_of(full)) from None
+
+    return f
+
+
+def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Study:
+    """Read and validate a study (or plain scenario) file, overrides applied.
+
+    Raises
+    ------
+    SpecError
+        For anything wrong in the file, before any run.
+    """
+    raw, source = read_toml(path)
+    overrides = dict(overrides or {})
+    raw = apply_overrides(raw, overrides)
+    base_raw = {k: v for k, v in raw.items() if k not in ("sweep", "montecarlo", "storage",
+                                                          "stability")}
+    scen = scenario_from_raw(raw, source, overridden=set(overrides))
+    storage = _storage(raw, source)
+    design = None
+    if "sweep" in raw or "montecarlo" in raw:
+        design = build_design(
+            raw.get("sweep"),
+            raw.get("montecarlo"),
+            seed=scen.seed,
+            kind_of=_kind_of(source, "sweep"),
+            file=source.name,
+        )
+    return Study(
+        name=scen.name,
+        study_id=study_id_for(scen.name),
+        file=str(path),
+        text=source.text,
+        spec_hash=spec_hash(source.text),
+        raw=base_raw,
+        source=source,
+        scenario=scen,
+        design=design,
+        storage=storage,
+        overrides=overrides,
+    )
+
+
+def run_payload(scenario: Scenario) -> dict:
+    """Everything that determines a run (hashed into its run_id): the resolved scenario
+    without its name, and the drillctl model version."""
+    d = dataclasses.asdict(scenario)
+    d.pop("name")
+    d["kernel_version"] = KERNEL_VERSION
+    return d
+
+
+#: Bump when a kernel's numerics change, so stored runs are not mistaken for new ones.
+KERNEL_VERSION = 1
+
+
+def resolve_point(study: Study, point: DesignPoint) -> Scenario:
+    """The scenario of one design point (base file + the point's values + its seed)."""
+    ov = study.design.overrides(point)
+    raw = apply_overrides(study.raw, ov)
+    try:
+        scen = scenario_from_raw(raw, study.source, overridden=set(study.overrides))
+    except SpecError as exc:
+        where = ", ".join(f"{k} = {v!r}" for k, v in ov.items())
+        raise SpecError(
+            f"design point {point.index} ({where}) is invalid: {exc}", file=study.file
+        ) from None
+    return dataclasses.replace(scen, seed=point.seed)
+
+
+def plan(study: Study) -> Iterator[PlannedRun]:
+    """Every run of the study, resolved and identified (lazily, in design order)."""
+    if study.design is None:
+        point = DesignPoint(0, 0, 0, study.seed, ())
+        yield PlannedRun(point, study.scenario, content_run_id(run_payload(study.scenario)))
+        return
+    for point in study.design.points:
+        scen = resolve_point(study, point)
+        yield PlannedRun(point, scen, content_run_id(run_payload(scen)))

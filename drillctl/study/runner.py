@@ -1,0 +1,365 @@
+"""Run a study: batches of planned runs -> joblib/dask workers -> kernels -> the database.
+
+The parent plans the study (every point resolved and identified by its content hash),
+skips the runs already committed in the database, cuts the rest into batches of runs that
+share model and solver settings, and hands the batches to joblib
+(``return_as="generator_unordered"``): results stream back as they finish and the parent
+writes each batch as one Parquet part, so memory stays bounded whatever the campaign size.
+A batch whose kernel raises is retried run by run; a run that still raises is recorded
+with status ``failed`` and its message.  Progress is reported through a callback.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from ..errors import DrillctlError, SpecError
+from ..metrics import METRIC_UNITS
+from ..simulate import TIMESERIES_UNITS, BatchResult, simulate_batch
+from ..store.db import RunDatabase
+from ..store.ids import provenance
+from .plan import PlannedRun, Study, plan
+
+BACKENDS = ("loky", "dask")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run a study.
+
+    Attributes
+    ----------
+    jobs : int
+        Worker processes (-1: all cores).
+    backend : {"loky", "dask"}
+    scheduler : str or None
+        dask.distributed scheduler address (``tcp://HOST:PORT``); None with ``dask`` starts
+        a LocalCluster.
+    fresh : bool
+        Delete the study's stored runs first.
+    fail_fast : bool
+        Stop at the first run that fails or diverges.
+    batch_size : int or None
+        Runs per batch (default: chosen from the number of runs and workers).
+    lock_wait_s : float
+        How long to wait for another process holding the study's lock.
+    """
+
+    jobs: int = -1
+    backend: str = "loky"
+    scheduler: str | None = None
+    fresh: bool = False
+    fail_fast: bool = False
+    batch_size: int | None = None
+    lock_wait_s: float = 0.0
+
+
+@dataclass
+class Progress:
+    """Progress of a study run, handed to the progress callback after every batch."""
+
+    total: int
+    skipped: int
+    done: int = 0
+    ok: int = 0
+    diverged: int = 0
+    failed: int = 0
+    started_s: float = field(default_factory=time.perf_counter)
+
+    @property
+    def to_run(self) -> int:
+        return self.total - self.skipped
+
+    @property
+    def elapsed_s(self) -> float:
+        return time.perf_counter() - self.started_s
+
+    @property
+    def rate_per_s(self) -> float:
+        return self.done / self.elapsed_s if self.elapsed_s > 0 else 0.0
+
+    @property
+    def eta_s(self) -> float:
+        r = self.rate_per_s
+        return (self.to_run - self.done) / r if r > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class StudySummary:
+    """What ``drillctl sweep`` reports at the end."""
+
+    study_id: str
+    db_root: str
+    planned: int
+    skipped: int
+    ran: int
+    ok: int
+    diverged: int
+    failed: int
+    wall_s: float
+    kernel_s: float
+    stopped_early: bool
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if (self.failed == 0 and not self.stopped_early) else 1
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+# ----------------------------------------------------------------------------- worker
+
+
+def _param_columns(study: Study, runs: Sequence[PlannedRun]) -> dict[str, list]:
+    if study.design is None:
+        return {}
+    cols: dict[str, list] = {p.key: [] for p in study.design.parameters}
+    for r in runs:
+        vals = dict(r.point.values)
+        for k in cols:
+            cols[k].append(vals.get(k))
+    return cols
+
+
+def _rows(study: Study, runs: Sequence[PlannedRun], res: BatchResult | None,
+          status: Sequence[str], message: Sequence[str], wall_s: float) -> pd.DataFrame:
+    n = len(runs)
+    df = pd.DataFrame(
+        {
+            "run_id": [r.run_id for r in runs],
+            "point_index": np.array([r.point.index for r in runs], dtype=np.int64),
+            "grid_index": np.array([r.point.grid_index for r in runs], dtype=np.int64),
+            "sample_index": np.array([r.point.sample_index for r in runs], dtype=np.int64),
+            **{k: v for k, v in _param_columns(study, runs).items()},
+            "model": [r.scenario.model for r in runs],
+            "controller": [r.scenario.controller.kind for r in runs],
+            "compensator": [r.scenario.controller.compensator for r in runs],
+            "gain_basis": [r.scenario.controller.gain_basis for r in runs],
+            "delay_min": [r.scenario.tool.delay0_min for r in runs],
+            "rop_ft_per_hr": [r.scenario.tool.rop_ft_per_min * 60.0 for r in runs],
+            "inc0_deg": [np.degrees(r.scenario.initial.inc_rad) for r in runs],
+            "seed": np.array([r.point.seed for r in runs], dtype=np.int64),
+            "status": list(status),
+            "message": list(message),
+            "wall_time_s": np.full(n, wall_s / max(n, 1)),
+        }
+    )
+    if res is not None:
+        for k, v in res.metrics.items():
+            df[k] = v
+    return df
+
+
+def _timeseries(study: Study, runs: Sequence[PlannedRun], res: BatchResult,
+                status: Sequence[str]) -> pd.DataFrame | None:
+    frames = []
+    for i, r in enumerate(runs):
+        if study.storage.keep(r.point.index, status[i]):
+            ts = res.timeseries_frame(i)
+            ts.insert(0, "run_id", r.run_id)
+            frames.append(ts)
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
+def run_batch(study: Study, runs: Sequence[PlannedRun]) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+    """Simulate a batch (worker side): the runs rows and the time series to store."""
+    t0 = time.perf_counter()
+    try:
+        res = simulate_batch([r.scenario for r in runs])
+    except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
+        if len(runs) == 1:
+            msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
+            return _rows(study, runs, None, ["failed"], [msg], time.perf_counter() - t0), None
+        parts = [run_batch(study, [r]) for r in runs]
+        rows = pd.concat([p[0] for p in parts], ignore_index=True)
+        ts = [p[1] for p in parts if p[1] is not None]
+        return rows, (pd.concat(ts, ignore_index=True) if ts else None)
+    wall = time.perf_counter() - t0
+    status = [str(s) for s in res.status]
+    message = ["" if s == "ok" else "state non-finite or error beyond solver.error_bound"
+               for s in status]
+    rows = _rows(study, runs, res, status, message, wall)
+    rows["kernel_time_s"] = res.kernel_s / len(runs)
+    return rows, _timeseries(study, runs, res, status)
+
+
+# ----------------------------------------------------------------------------- parent
+
+
+def units_of(study: Study) -> dict[str, str]:
+    """Units of the runs and timeseries columns (Parquet field metadata)."""
+    u = {k: v for k, v in METRIC_UNITS.items()}
+    units = {f"{c}_{k}": v for c in ("inc", "azi") for k, v in u.items()}
+    units.update(saturated_share="", delay_min="min", rop_ft_per_hr="ft/hr", inc0_deg="deg",
+                 wall_time_s="s", kernel_time_s="s")
+    if study.design is not None:
+        for p in study.design.parameters:
+            units[p.key] = p.unit or ""
+    units.update(TIMESERIES_UNITS)
+    return units
+
+
+def _batches(todo: list[PlannedRun], size: int) -> list[list[PlannedRun]]:
+    groups: dict[tuple, list[PlannedRun]] = {}
+    for r in todo:
+        groups.setdefault((r.scenario.model, r.scenario.solver), []).append(r)
+    out = []
+    for g in groups.values():
+        out.extend(g[i:i + size] for i in range(0, len(g), size))
+    return out
+
+
+def _n_jobs(jobs: int) -> int:
+    n = os.cpu_count() or 1
+    return n if jobs in (-1, 0) else max(1, min(jobs, 4 * n))
+
+
+def run_study(
+    study: Study,
+    db: RunDatabase,
+    options: RunOptions = RunOptions(),
+    progress: Callable[[Progress], None] | None = None,
+) -> StudySummary:
+    """Plan, skip what is stored, run the rest, store it.
+
+    Parameters
+    ----------
+    study : Study
+    db : RunDatabase
+    options : RunOptions
+    progress : callable, optional
+        Called with a :class:`Progress` after planning and after every stored batch.
+
+    Raises
+    ------
+    SpecError
+        If a design point is invalid (before anything runs).
+    LockedError
+        If another process writes the same study.
+    """
+    if options.backend not in BACKENDS:
+        raise SpecError(f"unknown backend {options.backend!r}; expected one of {BACKENDS}",
+                        key="--backend")
+    t_start = time.perf_counter()
+    planned = list(plan(study))  # validates every point before anything runs
+    sid = study.study_id
+    with db.lock(sid, wait=options.lock_wait_s):
+        if options.fresh:
+            db.delete_study(sid)
+        db.open_for_writing(sid)
+        done = db.done_run_ids(sid)
+        seen: set[str] = set()
+        todo = []
+        for r in planned:
+            if r.run_id not in done and r.run_id not in seen:
+                todo.append(r)
+            seen.add(r.run_id)
+        record = {
+            "name": study.name,
+            "file": study.file,
+            "spec_text": study.text,
+            "spec_hash": study.spec_hash,
+            "seed": study.seed,
+            "overrides": {k: str(v) for k, v in study.overrides.items()},
+            "planned_runs": len(planned),
+            "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+            "finished": None,
+            "drillctl_version": __version__,
+            **provenance(),
+        }
+        db.write_study(sid, record)
+        prog = Progress(total=len(seen), skipped=len(seen) - len(todo))
+        if progress:
+            progress(prog)
+        n_jobs = _n_jobs(options.jobs)
+        size = options.batch_size or max(1, min(256, -(-len(todo) // (4 * n_jobs))))
+        batches = _batches(todo, size)
+        units = units_of(study)
+        kernel_s = 0.0
+        stopped = False
+        for rows, ts in _execute(study, batches, n_jobs, options):
+            db.write_batch(sid, rows, ts, {k: v for k, v in units.items()
+                                           if k in rows.columns
+                                           or (ts is not None and k in ts.columns)})
+            counts = rows["status"].value_counts()
+            prog.done += len(rows)
+            prog.ok += int(counts.get("ok", 0))
+            prog.diverged += int(counts.get("diverged", 0))
+            prog.failed += int(counts.get("failed", 0))
+            if "kernel_time_s" in rows:
+                kernel_s += float(rows["kernel_time_s"].sum())
+            if progress:
+                progress(prog)
+            if options.fail_fast and (prog.failed or prog.diverged):
+                stopped = True
+                break
+        record["finished"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+        record["stopped_early"] = stopped
+        db.write_study(sid, record)
+    return StudySummary(
+        study_id=sid,
+        db_root=str(db.root),
+        planned=len(seen),
+        skipped=prog.skipped,
+        ran=prog.done,
+        ok=prog.ok,
+        diverged=prog.diverged,
+        failed=prog.failed,
+        wall_s=time.perf_counter() - t_start,
+        kernel_s=kernel_s,
+        stopped_early=stopped,
+    )
+
+
+def _execute(study: Study, batches: list, n_jobs: int, options: RunOptions):
+    """Yield (rows, timeseries) per batch as they finish."""
+    if not batches:
+        return
+    if n_jobs == 1 and options.backend == "loky":
+        for b in batches:
+            yield run_batch(study, b)
+        return
+    from joblib import Parallel, delayed, parallel_config
+
+    if options.backend == "dask":
+        yield from _execute_dask(study, batches, n_jobs, options)
+        return
+    with parallel_config(backend="loky", n_jobs=n_jobs):
+        par = Parallel(return_as="generator_unordered")
+        yield from par(delayed(run_batch)(study, b) for b in batches)
+
+
+def _execute_dask(study: Study, batches: list, n_jobs: int, options: RunOptions):
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - depends on the extra
+        raise DrillctlError(
+            "the dask backend needs the optional extra: pip install 'drillctl[dask]'"
+        ) from exc
+    from joblib import Parallel, delayed, parallel_config
+
+    cluster = None
+    if options.scheduler:
+        client = Client(options.scheduler, timeout="10s")
+    else:
+        cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, host="127.0.0.1",
+                               dashboard_address=None, processes=True)
+        client = Client(cluster)
+    try:
+        with parallel_config(backend="dask", wait_for_workers_timeout=30):
+            par = Parallel(return_as="generator_unordered")
+            yield from par(delayed(run_batch)(study, b) for b in batches)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
