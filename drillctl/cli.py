@@ -29,8 +29,8 @@ app = typer.Typer(
 runs_app = typer.Typer(no_args_is_help=True, help="Browse the run database.")
 app.add_typer(runs_app, name="runs")
 
-out = Console(soft_wrap=True)
-err = Console(stderr=True, soft_wrap=True)
+out = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 200)
+err = Console(stderr=True, soft_wrap=True, width=None if sys.stderr.isatty() else 200)
 
 SetOpt = Annotated[
     list[str] | None,
@@ -39,7 +39,9 @@ SetOpt = Annotated[
 
 
 def _fail(exc: DrillctlError) -> None:
-    err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
+    from rich.markup import escape
+
+    err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
     raise typer.Exit(exc.exit_code)
 
 
@@ -187,7 +189,7 @@ def validate(
         params = ", ".join(f"{p.key} [{p.unit or '-'}]" for p in d.parameters)
         out.print(
             f"design: {len(d)} runs = {d.n_grid} grid points x {d.n_samples} samples; "
-            f"parameters: {params}"
+            f"parameters: {params}", markup=False, highlight=False
         )
         for row in d.head(5):
             out.print(f"  {row}", highlight=False)
@@ -348,6 +350,8 @@ def _render_frame(df, fmt: str, title: str, limit: int = 0) -> None:
         _print_json(json.loads(df.to_json(orient="records")))
     elif fmt == "table":
         table = Table(title=f"{title} ({len(df)} rows)")
+        if "run_id" in df.columns:
+            df = df.assign(run_id=df["run_id"].str.slice(0, 10))
         for c in df.columns:
             table.add_column(str(c), overflow="fold")
         shown = df if not limit else df.head(limit)

@@ -1,0 +1,33 @@
+"""Stability analyses: Routh arrays, Kharitonov's theorem for the toolface servo
+(Section 4), eq (71) eigenvalues and the exact delay margins of the attitude loops.
+
+Modules: :mod:`.routh`, :mod:`.kharitonov`, :mod:`.margins`, :mod:`.analysis`
+(the front door: :func:`analyse`, :func:`servo_interval_report`).
+"""
+
+from .analysis import (
+    StabilityReport,
+    analyse,
+    qbpi_eigenvalues,
+    qbpi_system_matrix,
+    servo_interval_report,
+)
+from .kharitonov import kharitonov, kharitonov_polynomials
+from .margins import attitude_margins, delay_margin_vs_inclination, loop_margins, pi_loop
+from .routh import RouthResult, routh
+
+__all__ = [
+    "RouthResult",
+    "StabilityReport",
+    "analyse",
+    "attitude_margins",
+    "delay_margin_vs_inclination",
+    "kharitonov",
+    "kharitonov_polynomials",
+    "loop_margins",
+    "pi_loop",
+    "qbpi_eigenvalues",
+    "qbpi_system_matrix",
+    "routh",
+    "servo_interval_report",
+]

@@ -1,0 +1,532 @@
+"""Gain, phase and exact delay margins of the attitude loops (beyond the paper).
+
+The paper leaves stability under measurement delay open (NOTES item 10).  Each attitude loop
+of eqs (66)-(69), with the measurement delayed by ``tau`` (eq 72), is an LTI loop
+``L(s) e^{-s tau}``; its characteristic quasi-polynomial ``1 + L(s) e^{-s tau}`` has a root on
+the imaginary axis exactly when, at a gain crossover ``|L(j w_i)| = 1``,
+``w_i tau = PM_i (mod 2 pi)`` with ``PM_i = arg L(j w_i) + pi``.  Hence, for a loop that is
+stable without delay, the exact delay margin is
+
+    tau* = min_i  PM_i / w_i,    PM_i wrapped into (0, 2 pi],
+
+and the loop with delay ``tau`` is stable iff ``tau < tau*``.
+
+Loops.  The plant is general (``num``/``den`` polynomials in s, s in 1/min, highest power
+first).  The convenience :func:`pi_loop` is the PI loop on an integrating plant with
+effective gain ``g`` [rad/min per unit control]
+
+    L(s) = g (k_p s + k_i) / s^2,
+
+or, with the linearised drop-rate term of eq (2) (``V_dr = alpha sin(inc)``), the plant
+``g / (s + c)`` with ``c = V_rop alpha cos(inc0)`` [1/min]:
+``L(s) = g (k_p s + k_i) / (s (s + c))``.
+
+Effective gains from a :class:`drillctl.scenario.Scenario` (:func:`loop_gains_per_min`):
+``a = tool.plant_gain_per_min``; gain basis ``physical`` uses the gains as written, ``per-a``
+multiplies the controller output by ``1 / (a * 1 min)``.  Inclination loop ``g = a`` (both
+controllers, eq 67); azimuth loop without compensator (Panchal's PI, eq 58)
+``g = a / sin(inc0)``; with the quasi-bilinear (eq 60) or the exact compensator
+``g = a`` (x3 = 1/sin(inc0) at the operating point, eq 69).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..scenario import DEFAULT_COMPENSATOR, Scenario
+from .routh import routh
+
+TWO_PI = 2.0 * math.pi
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+# --------------------------------------------------------------------------------------
+# General loop L(s) = num(s) / den(s)
+# --------------------------------------------------------------------------------------
+def _poly_times_mirror(p: np.ndarray) -> np.ndarray:
+    # p(s) p(-s), highest power first
+    n = len(p) - 1
+    mirror = p * (-1.0) ** (n - np.arange(n + 1))
+    return np.polymul(p, mirror)
+
+
+def _even_in_s_to_w2(q: np.ndarray) -> np.ndarray:
+    # q(s) even in s, highest power first -> polynomial in x = w^2 with s^2 = -x
+    q = np.trim_zeros(np.asarray(q, dtype=float), "f")
+    deg = len(q) - 1
+    asc = q[::-1]
+    coeffs = [asc[2 * k] * (-1.0) ** k for k in range(deg // 2 + 1)]
+    return np.array(coeffs[::-1])
+
+
+def freqresp(num, den, w_rad_per_min) -> np.ndarray:
+    """L(j w) for L = num/den, w [rad/min]."""
+    s = 1j * np.asarray(w_rad_per_min, dtype=float)
+    return np.polyval(num, s) / np.polyval(den, s)
+
+
+def gain_crossovers(num, den) -> np.ndarray:
+    """All gain crossover frequencies ``|L(j w)| = 1``, w > 0 [rad/min], ascending.
+
+    Roots of ``|num(jw)|^2 - |den(jw)|^2``, a polynomial in ``w^2``, polished by Newton
+    steps; a double (tangential) root counts once.
+    """
+    num = np.atleast_1d(np.asarray(num, dtype=float))
+    den = np.atleast_1d(np.asarray(den, dtype=float))
+    q = np.polysub(_poly_times_mirror(num), _poly_times_mirror(den))
+    if not np.any(q):
+        raise ValueError("|L(jw)| = 1 at every frequency: crossovers undefined")
+    px = _even_in_s_to_w2(q)
+    if len(px) < 2:
+        return np.zeros(0)
+    roots = np.roots(px)
+    scale = max(1.0, float(np.max(np.abs(roots)))) if roots.size else 1.0
+    real = roots[np.abs(roots.imag) <= 1e-7 * scale].real
+    real = real[real > 0.0]
+    dpx = np.polyder(px)
+    out = []
+    for x in real:
+        for _ in range(3):
+            d = np.polyval(dpx, x)
+            if d == 0.0:
+                break
+            step = np.polyval(px, x) / d
+            if not np.isfinite(step) or abs(step) > 0.1 * x:
+                break
+            x -= step
+        out.append(math.sqrt(x))
+    out = np.sort(np.array(out))
+    if out.size > 1:  # a double root may come back as two nearly equal ones
+        keep = np.concatenate([[True], np.diff(out) > 1e-9 * out[1:]])
+        out = out[keep]
+    return out
+
+
+def closed_loop_polynomial(num, den) -> np.ndarray:
+    """``den + num``: characteristic polynomial of the delay-free unit-feedback loop."""
+    return np.polyadd(np.asarray(den, dtype=float), np.asarray(num, dtype=float))
+
+
+def phase_crossovers(num, den, delay_min: float, *, n_grid: int = 20000) -> np.ndarray:
+    """Phase crossovers of ``L(jw) e^{-j w tau}``: unwrapped phase ``= -(2k+1) pi``.
+
+    Searched on a log grid spanning four decades below and three above the gain crossovers
+    (or 1e-6..1e3 rad/min without one), refined by Brent's method.  Returns w [rad/min].
+    """
+    wc = gain_crossovers(num, den)
+    w_ref = float(wc.max()) if wc.size else 1.0
+    w = np.logspace(math.log10(w_ref) - 4.0, math.log10(w_ref) + 3.0, n_grid)
+    h = freqresp(num, den, w) * np.exp(-1j * w * delay_min)
+    phase = np.unwrap(np.angle(h))
+    # levels -(2k+1) pi crossed between grid points
+    level = np.floor((phase + math.pi) / TWO_PI)  # integer band index
+    idx = np.flatnonzero(level[1:] != level[:-1])
+    out = []
+    for i in idx:
+        target = TWO_PI * max(level[i], level[i + 1]) - math.pi
+        base_w, base_phase = w[i], phase[i]
+        h0 = freqresp(num, den, base_w) * np.exp(-1j * base_w * delay_min)
+
+        def f(x, h0=h0, base_phase=base_phase, target=target):
+            hx = freqresp(num, den, x) * np.exp(-1j * x * delay_min)
+            return base_phase + float(np.angle(hx / h0)) - target
+
+        fa, fb = f(w[i]), f(w[i + 1])
+        if fa == 0.0:
+            out.append(w[i])
+        elif fa * fb < 0.0:
+            out.append(brentq(f, w[i], w[i + 1], xtol=1e-14, rtol=1e-12))
+    return np.array(out)
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Margins of one loop ``L(s) e^{-s tau}``.
+
+    Attributes
+    ----------
+    num, den : tuple of float
+        L(s) = num/den, highest power first, s in 1/min.
+    delay_min : float
+        The delay tau the gain margin and the verdict refer to [min].
+    crossovers_rad_per_min : tuple of float
+        All gain crossovers of L (delay-free: the delay does not change |L|).
+    phase_margins_rad : tuple of float
+        ``arg L(j w_i) + pi`` wrapped into (-pi, pi], per crossover (delay-free).
+    delay_margins_min : tuple of float
+        ``PM_i / w_i`` with ``PM_i`` wrapped into (0, 2 pi], per crossover [min].
+    phase_margin_rad : float
+        Smallest delay-free phase margin (``inf`` without crossover).
+    delay_margin_min : float
+        Exact delay margin tau* [min]: 0 if the delay-free loop is unstable, ``inf`` if
+        it has no crossover.
+    critical_crossover_rad_per_min : float
+        The crossover at which tau* is reached (``nan`` without crossover).
+    gain_margin : float
+        ``1 / |L(j w_pc)|`` at the phase crossover of ``L e^{-j w tau}`` with the smallest
+        margin (``inf`` without phase crossover); below 1 means unstable.
+    phase_crossover_rad_per_min : float
+    stable_without_delay : bool
+        Routh test of ``den + num``.
+    stable : bool
+        With the delay ``delay_min``: ``stable_without_delay and delay_min < tau*``.
+    """
+
+    num: tuple[float, ...]
+    den: tuple[float, ...]
+    delay_min: float
+    crossovers_rad_per_min: tuple[float, ...]
+    phase_margins_rad: tuple[float, ...]
+    delay_margins_min: tuple[float, ...]
+    phase_margin_rad: float
+    delay_margin_min: float
+    critical_crossover_rad_per_min: float
+    gain_margin: float
+    phase_crossover_rad_per_min: float
+    stable_without_delay: bool
+    stable: bool
+
+    @property
+    def verdict(self) -> str:
+        """``"stable"`` or ``"unstable"`` with the delay ``delay_min``."""
+        return "stable" if self.stable else "unstable"
+
+    def to_dict(self) -> dict:
+        """Plain JSON-serialisable form; infinities and NaN become ``None``."""
+        return {
+            "num": list(self.num),
+            "den": list(self.den),
+            "delay_min": self.delay_min,
+            "crossovers_rad_per_min": list(self.crossovers_rad_per_min),
+            "phase_margins_rad": list(self.phase_margins_rad),
+            "delay_margins_min": list(self.delay_margins_min),
+            "phase_margin_rad": _finite_or_none(self.phase_margin_rad),
+            "delay_margin_min": _finite_or_none(self.delay_margin_min),
+            "critical_crossover_rad_per_min": _finite_or_none(
+                self.critical_crossover_rad_per_min
+            ),
+            "gain_margin": _finite_or_none(self.gain_margin),
+            "phase_crossover_rad_per_min": _finite_or_none(self.phase_crossover_rad_per_min),
+            "stable_without_delay": self.stable_without_delay,
+            "stable": self.stable,
+            "verdict": self.verdict,
+        }
+
+
+def loop_margins(num, den, delay_min: float = 0.0) -> LoopMargins:
+    """Crossovers, phase margins, the exact delay margin and the gain margin of a loop.
+
+    Parameters
+    ----------
+    num, den : array_like
+        ``L(s) = num(s) / den(s)``, highest power first, s in 1/min; L strictly proper
+        (retarded delay system).
+    delay_min : float
+        Measurement delay tau [min] (eq 72) for the gain margin and the verdict.
+
+    Returns
+    -------
+    LoopMargins
+    """
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    if len(num) >= len(den):
+        raise ValueError("L(s) must be strictly proper (deg num < deg den)")
+    if delay_min < 0.0:
+        raise ValueError("delay_min must be >= 0")
+    wc = gain_crossovers(num, den)
+    lw = freqresp(num, den, wc)
+    pm = np.angle(-lw)  # arg L + pi wrapped into (-pi, pi]
+    pm_pos = np.mod(pm, TWO_PI)
+    pm_pos = np.where(pm_pos <= 0.0, TWO_PI, pm_pos)  # (0, 2 pi]
+    dm = pm_pos / wc if wc.size else np.zeros(0)
+    stable0 = routh(closed_loop_polynomial(num, den)).hurwitz
+    if wc.size:
+        i = int(np.argmin(dm))
+        tau_star = float(dm[i]) if stable0 else 0.0
+        w_star = float(wc[i])
+        pm_min = float(np.min(pm))
+    else:
+        tau_star = math.inf if stable0 else 0.0
+        w_star = math.nan
+        pm_min = math.inf
+    wpc = phase_crossovers(num, den, delay_min)
+    if wpc.size:
+        gm_all = 1.0 / np.abs(freqresp(num, den, wpc))
+        j = int(np.argmin(gm_all))
+        gm, w_pc = float(gm_all[j]), float(wpc[j])
+    else:
+        gm, w_pc = math.inf, math.nan
+    return LoopMargins(
+        num=tuple(float(v) for v in num),
+        den=tuple(float(v) for v in den),
+        delay_min=float(delay_min),
+        crossovers_rad_per_min=tuple(float(v) for v in wc),
+        phase_margins_rad=tuple(float(v) for v in pm),
+        delay_margins_min=tuple(float(v) for v in dm),
+        phase_margin_rad=pm_min,
+        delay_margin_min=tau_star,
+        critical_crossover_rad_per_min=w_star,
+        gain_margin=gm,
+        phase_crossover_rad_per_min=w_pc,
+        stable_without_delay=stable0,
+        stable=bool(stable0 and delay_min < tau_star),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# PI loops of the attitude channels
+# --------------------------------------------------------------------------------------
+def pi_loop(
+    g_per_min: float, kp: float, ki_per_min: float, c_per_min: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """``L(s) = g (k_p s + k_i) / (s (s + c))``: PI on the plant ``g / (s + c)``.
+
+    Parameters
+    ----------
+    g_per_min : float
+        Effective plant gain g [rad/min per unit control].
+    kp : float
+        Proportional gain [-].
+    ki_per_min : float
+        Integral gain [1/min].
+    c_per_min : float
+        Drop-rate pole ``V_rop alpha cos(inc0)`` [1/min]; 0 for the integrating plant.
+
+    Returns
+    -------
+    num, den : ndarray
+        Highest power first, s in 1/min.
+    """
+    num = np.array([g_per_min * kp, g_per_min * ki_per_min])
+    den = np.array([1.0, c_per_min, 0.0])
+    return num, den
+
+
+@dataclass(frozen=True)
+class LoopGains:
+    """Effective loop gains of one controller setting at one operating point.
+
+    Attributes
+    ----------
+    a_per_min : float
+        Physical plant gain a = V_rop K_dls [rad/min] (eq 7).
+    gain_scale_per_unit : float
+        Controller output multiplier: 1 (physical) or 1/(a * 1 min) (per-a).
+    g_inc_per_min, g_azi_per_min : float
+        Effective gains of the inclination and azimuth loops [rad/min per unit control].
+    drop_pole_per_min : float
+        ``V_rop alpha cos(inc0)`` [1/min].
+    """
+
+    a_per_min: float
+    gain_scale_per_unit: float
+    g_inc_per_min: float
+    g_azi_per_min: float
+    drop_pole_per_min: float
+
+    def to_dict(self) -> dict:
+        """Plain JSON-serialisable form."""
+        return dict(self.__dict__)
+
+
+def gain_scale(scenario: Scenario) -> float:
+    """Controller output multiplier of the scenario's gain basis (1 or 1/(a * 1 min))."""
+    if scenario.controller.gain_basis == "per-a":
+        return 1.0 / (scenario.tool.plant_gain_per_min * 1.0)
+    return 1.0
+
+
+def loop_gains_per_min(
+    scenario: Scenario, compensator: str | None = None, inc_rad: float | None = None
+) -> LoopGains:
+    """Effective gains of both loops (see module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    compensator : {"none", "quasi-bilinear", "exact"}, optional
+        Defaults to the scenario's.
+    inc_rad : float, optional
+        Operating inclination [rad]; defaults to the initial one (NOTES item 2).
+    """
+    comp = scenario.controller.compensator if compensator is None else compensator
+    inc0 = scenario.initial.inc_rad if inc_rad is None else inc_rad
+    if not 0.0 < inc0 < math.pi:
+        raise ValueError(
+            f"operating inclination {inc0!r} rad: the azimuth loop (eqs 3, 58) needs "
+            "0 < inc < pi (singular at inc = 0)"
+        )
+    a = scenario.tool.plant_gain_per_min
+    k = gain_scale(scenario)
+    g = a * k
+    g_azi = g / math.sin(inc0) if comp == "none" else g
+    c = scenario.tool.rop_ft_per_min * scenario.disturbance.drop_rate_rad_per_ft * math.cos(inc0)
+    return LoopGains(a, k, g, g_azi, c)
+
+
+@dataclass(frozen=True)
+class AttitudeMargins:
+    """Margins of both attitude loops of one controller at the scenario's operating point.
+
+    Attributes
+    ----------
+    kind : {"pi", "qbpi"}
+    compensator : str
+    gain_basis : str
+    inc_rad : float
+        Operating inclination [rad].
+    gains : LoopGains
+    inclination, azimuth : LoopMargins
+    rop_ft_per_min : float
+    critical_sensor_offset_ft : dict of str to float
+        ``tau* V_rop`` per loop (:func:`critical_sensor_offset_ft`).
+    stable : bool
+        Both loops stable with the scenario's delay.
+    """
+
+    kind: str
+    compensator: str
+    gain_basis: str
+    inc_rad: float
+    gains: LoopGains
+    inclination: LoopMargins
+    azimuth: LoopMargins
+    rop_ft_per_min: float
+    critical_sensor_offset_ft: dict[str, float]
+    stable: bool
+
+    def to_dict(self) -> dict:
+        """Plain JSON-serialisable form."""
+        return {
+            "kind": self.kind,
+            "compensator": self.compensator,
+            "gain_basis": self.gain_basis,
+            "inc_rad": self.inc_rad,
+            "gains": self.gains.to_dict(),
+            "inclination": self.inclination.to_dict(),
+            "azimuth": self.azimuth.to_dict(),
+            "rop_ft_per_min": self.rop_ft_per_min,
+            "critical_sensor_offset_ft": {
+                k: _finite_or_none(v) for k, v in self.critical_sensor_offset_ft.items()
+            },
+            "stable": self.stable,
+        }
+
+
+def critical_sensor_offset_ft(delay_margin_min: float, rop_ft_per_min: float) -> float:
+    """Largest sensor offset behind the bit that keeps the loop stable: ``tau* V_rop`` [ft].
+
+    From eq (72), ``tau = d_t / V_rop``.
+    """
+    return float(delay_margin_min * rop_ft_per_min)
+
+
+def controller_variant(scenario: Scenario, kind: str) -> Scenario:
+    """The scenario with its controller switched to ``kind`` and that kind's default
+    compensator (PI: none; QBPI: quasi-bilinear, eq 60); gains and basis unchanged."""
+    ctl = replace(scenario.controller, kind=kind, compensator=DEFAULT_COMPENSATOR[kind])
+    return replace(scenario, controller=ctl)
+
+
+def attitude_margins(
+    scenario: Scenario, *, include_drop_rate: bool = False, delay_min: float | None = None
+) -> AttitudeMargins:
+    """Margins of the inclination (eq 67) and azimuth (eq 69 / eq 58) loops of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its controller (kind, compensator, gains, gain basis), tool (a, delay at t = 0)
+        and initial inclination (operating point) are used.
+    include_drop_rate : bool
+        Put the linearised drop-rate pole ``c = V_rop alpha cos(inc0)`` into the
+        inclination plant (``g / (s + c)``).
+    delay_min : float, optional
+        Delay for the verdict; the scenario's ``tool.delay0_min`` by default.
+
+    Returns
+    -------
+    AttitudeMargins
+    """
+    ctl = scenario.controller
+    gains = loop_gains_per_min(scenario)
+    tau = scenario.tool.delay0_min if delay_min is None else delay_min
+    c = gains.drop_pole_per_min if include_drop_rate else 0.0
+    inc = loop_margins(*pi_loop(gains.g_inc_per_min, ctl.kpi, ctl.kii_per_min, c), tau)
+    azi = loop_margins(*pi_loop(gains.g_azi_per_min, ctl.kpa, ctl.kia_per_min), tau)
+    rop = scenario.tool.rop_ft_per_min
+    return AttitudeMargins(
+        kind=ctl.kind,
+        compensator=ctl.compensator,
+        gain_basis=ctl.gain_basis,
+        inc_rad=scenario.initial.inc_rad,
+        gains=gains,
+        inclination=inc,
+        azimuth=azi,
+        rop_ft_per_min=rop,
+        critical_sensor_offset_ft={
+            "inclination": critical_sensor_offset_ft(inc.delay_margin_min, rop),
+            "azimuth": critical_sensor_offset_ft(azi.delay_margin_min, rop),
+        },
+        stable=inc.stable and azi.stable,
+    )
+
+
+@dataclass(frozen=True)
+class DelayMarginCurve:
+    """Azimuth-loop delay margin over operating inclinations, PI vs QBPI.
+
+    Attributes
+    ----------
+    inc_rad : tuple of float
+    pi_delay_margin_min, qbpi_delay_margin_min : tuple of float
+        tau* [min] without compensator (Panchal's PI) and with the scenario's QBPI
+        compensator (quasi-bilinear unless the scenario says exact).
+    delay_min : float
+        The scenario's delay [min], for comparison.
+    """
+
+    inc_rad: tuple[float, ...]
+    pi_delay_margin_min: tuple[float, ...]
+    qbpi_delay_margin_min: tuple[float, ...]
+    delay_min: float
+
+    def to_dict(self) -> dict:
+        """Plain JSON-serialisable form."""
+        return {
+            "inc_rad": list(self.inc_rad),
+            "pi_delay_margin_min": [_finite_or_none(v) for v in self.pi_delay_margin_min],
+            "qbpi_delay_margin_min": [_finite_or_none(v) for v in self.qbpi_delay_margin_min],
+            "delay_min": self.delay_min,
+        }
+
+
+def azimuth_delay_margin(scenario: Scenario, inc_rad: float, compensator: str) -> float:
+    """Exact delay margin [min] of the azimuth loop at operating inclination ``inc_rad``."""
+    g = loop_gains_per_min(scenario, compensator, inc_rad).g_azi_per_min
+    ctl = scenario.controller
+    return loop_margins(*pi_loop(g, ctl.kpa, ctl.kia_per_min)).delay_margin_min
+
+
+def delay_margin_vs_inclination(scenario: Scenario, inc_rad) -> DelayMarginCurve:
+    """Azimuth delay margin as a function of the operating inclination, PI vs QBPI.
+
+    The QBPI margin does not depend on the inclination (g = a, eq 69); the PI margin
+    shrinks as the inclination drops (g = a / sin(inc), eq 58).
+    """
+    incs = np.atleast_1d(np.asarray(inc_rad, dtype=float))
+    qb = "exact" if scenario.controller.compensator == "exact" else "quasi-bilinear"
+    return DelayMarginCurve(
+        inc_rad=tuple(float(v) for v in incs),
+        pi_delay_margin_min=tuple(azimuth_delay_margin(scenario, v, "none") for v in incs),
+        qbpi_delay_margin_min=tuple(azimuth_delay_margin(scenario, v, qb) for v in incs),
+        delay_min=scenario.tool.delay0_min,
+    )

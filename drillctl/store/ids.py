@@ -1,0 +1,244 @@
+"""Identifiers and provenance for the run database.
+
+* :func:`run_id` -- content hash of everything that determines a run, so that a run
+  that was already simulated is recognised (resume, exactly-once) wherever it is queued.
+* :func:`spec_hash` -- hash of a study's specification text.
+* :func:`study_id_for` -- filesystem- and Hive-safe identifier of a study from its name.
+* :func:`provenance` -- where a result came from: drillctl version, git commit,
+  Python and library versions, host and platform.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import hashlib
+import json
+import os
+import platform
+import re
+import socket
+import subprocess
+import sys
+import unicodedata
+from collections.abc import Mapping
+from importlib import metadata
+from pathlib import Path, PurePath
+from typing import Any
+
+import numpy as np
+
+from drillctl import __version__
+from drillctl.errors import SpecError
+
+__all__ = [
+    "PROVENANCE_PACKAGES",
+    "STUDY_ID_MAX_LEN",
+    "canonical_json",
+    "is_valid_study_id",
+    "provenance",
+    "run_id",
+    "spec_hash",
+    "study_id_for",
+]
+
+#: Libraries whose versions go into :func:`provenance` (looked up without importing them).
+PROVENANCE_PACKAGES = ("numpy", "scipy", "numba", "pandas", "pyarrow", "joblib")
+
+#: Longest study id; longer names are shortened and made unique with a hash suffix.
+STUDY_ID_MAX_LEN = 64
+
+# A study id starts with a letter so that Hive partition discovery in pyarrow and
+# DuckDB never infers it as a number or a date (``study_id=2024`` would become an int).
+_STUDY_ID_RE = re.compile(r"^[a-z][a-z0-9_-]*$")
+
+
+def _canon(obj: Any) -> str:
+    """Canonical text of one value (see :func:`canonical_json`)."""
+    # bool before int: bool is a subclass of int.
+    if obj is None:
+        return "null"
+    if isinstance(obj, bool):
+        return "true" if obj else "false"
+    if isinstance(obj, enum.Enum):
+        return _canon(obj.value)
+    if isinstance(obj, str):
+        return json.dumps(obj, ensure_ascii=False)
+    if isinstance(obj, PurePath):
+        return json.dumps(str(obj), ensure_ascii=False)
+    if isinstance(obj, np.generic | np.ndarray):
+        return _canon(obj.tolist())  # numpy scalars and arrays as Python numbers / lists
+    if isinstance(obj, int):
+        return str(int(obj))
+    if isinstance(obj, float):
+        # repr is the shortest string that round-trips; it keeps 0.1 and -0.0 exact.
+        return repr(float(obj))
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return _canon({f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)})
+    if isinstance(obj, Mapping):
+        items = []
+        for key in obj:
+            if not isinstance(key, str):
+                raise TypeError(f"run_id payload keys must be str, got {key!r}")
+        for key in sorted(obj):
+            items.append(json.dumps(key, ensure_ascii=False) + ":" + _canon(obj[key]))
+        return "{" + ",".join(items) + "}"
+    if isinstance(obj, list | tuple):
+        return "[" + ",".join(_canon(v) for v in obj) + "]"
+    raise TypeError(f"cannot hash a value of type {type(obj).__name__} into a run_id: {obj!r}")
+
+
+def canonical_json(payload: Any) -> str:
+    """Canonical JSON-like text of a payload: the input of :func:`run_id`.
+
+    Mapping keys are sorted (they must be ``str``), tuples are written as lists, floats by
+    their ``repr`` (so ``0.1`` stays ``0.1``; ``nan`` and ``inf`` are written ``nan``/``inf``),
+    numpy scalars and arrays as the Python numbers/lists they hold, dataclasses as the
+    mapping of their fields, enums by value, paths as strings.  No whitespace.
+
+    Note that ``1`` and ``1.0`` differ: the spec loader returns floats for physical
+    quantities, so a parameter always hashes the same way.
+    """
+    return _canon(payload)
+
+
+def run_id(payload: Mapping[str, Any]) -> str:
+    """Content hash identifying a run.
+
+    Parameters
+    ----------
+    payload : Mapping
+        Everything that determines the run's result: the resolved scenario (model,
+        controller, gains, servo, disturbance, solver settings), the design point and the
+        run's seed.  Nothing else (no timestamps, no host) so that the same run always gets
+        the same id.
+
+    Returns
+    -------
+    str
+        First 16 hex digits (64 bits) of the SHA-256 of :func:`canonical_json`.  With
+        ``n`` runs in a database the chance of any collision is about ``n**2 / 2**65``
+        (3e-8 for a million runs).
+    """
+    if not isinstance(payload, Mapping):
+        raise TypeError(f"run_id payload must be a mapping, got {type(payload).__name__}")
+    return hashlib.sha256(canonical_json(payload).encode("utf-8")).hexdigest()[:16]
+
+
+def spec_hash(text: str) -> str:
+    """SHA-256 (64 hex digits) of a study specification's text.
+
+    Line endings are normalised to ``\\n`` first, so that the same file checked out on
+    Windows and on Linux has the same hash.
+    """
+    normalised = text.replace("\r\n", "\n").replace("\r", "\n")
+    return hashlib.sha256(normalised.encode("utf-8")).hexdigest()
+
+
+def is_valid_study_id(study_id: str) -> bool:
+    """Whether ``study_id`` is a valid study id (what :func:`study_id_for` returns)."""
+    return (
+        isinstance(study_id, str)
+        and 0 < len(study_id) <= STUDY_ID_MAX_LEN
+        and _STUDY_ID_RE.match(study_id) is not None
+    )
+
+
+def study_id_for(name: str) -> str:
+    """Filesystem-safe identifier of a study, derived from its name.
+
+    Lower case ASCII letters, digits, ``-`` and ``_``; accents are stripped, every other run
+    of characters becomes one ``-``.  A slug starting with a digit gets the prefix ``s-``
+    (so Hive partition discovery keeps it a string).  A slug longer than
+    :data:`STUDY_ID_MAX_LEN` is cut and suffixed with 8 hex digits of the name's hash, so
+    that distinct long names stay distinct.
+
+    Examples
+    --------
+    >>> study_id_for("QBPI delay sweep (Fig. 12)")
+    'qbpi-delay-sweep-fig-12'
+    >>> study_id_for("2024 baseline")
+    's-2024-baseline'
+
+    Raises
+    ------
+    SpecError
+        If the name has no letter or digit.
+    """
+    if not isinstance(name, str):
+        raise SpecError(f"study name must be a string, got {type(name).__name__}", key="name")
+    ascii_name = unicodedata.normalize("NFKD", name).encode("ascii", "ignore").decode("ascii")
+    slug = re.sub(r"[^a-z0-9_]+", "-", ascii_name.lower()).strip("-_")
+    if not slug:
+        raise SpecError(
+            f"study name {name!r} has no letter or digit to make a study id from", key="name"
+        )
+    if slug[0].isdigit():
+        slug = "s-" + slug
+    if len(slug) > STUDY_ID_MAX_LEN:
+        suffix = hashlib.sha256(name.encode("utf-8")).hexdigest()[:8]
+        slug = slug[: STUDY_ID_MAX_LEN - 9].rstrip("-_") + "-" + suffix
+    assert is_valid_study_id(slug), slug
+    return slug
+
+
+def _git_commit(source_dir: Path) -> tuple[str | None, bool | None]:
+    """``(commit, dirty)`` of the git checkout holding ``source_dir``, or ``(None, None)``."""
+    env = {**os.environ, "GIT_OPTIONAL_LOCKS": "0"}  # never write .git/index.lock
+    try:
+        top = subprocess.run(
+            ["git", "-C", str(source_dir), "rev-parse", "--show-toplevel", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+            env=env,
+        )
+        if top.returncode != 0:
+            return None, None
+        lines = top.stdout.split()
+        if len(lines) != 2 or not (source_dir.resolve().is_relative_to(Path(lines[0]).resolve())):
+            return None, None
+        status = subprocess.run(
+            ["git", "-C", str(source_dir), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+            env=env,
+        )
+        dirty = bool(status.stdout.strip()) if status.returncode == 0 else None
+        return lines[1], dirty
+    except (OSError, subprocess.SubprocessError):
+        return None, None
+
+
+def provenance() -> dict[str, Any]:
+    """Where results come from, for the study record.
+
+    Returns
+    -------
+    dict
+        ``drillctl_version``; ``git_commit`` and ``git_dirty`` (tracked files modified) of
+        the source tree if drillctl runs from a git checkout, else ``None``; ``python``;
+        ``packages`` (name -> version, ``None`` if not installed) for
+        :data:`PROVENANCE_PACKAGES`; ``host``; ``platform``.  Never raises for a missing
+        git or package.
+    """
+    commit, dirty = _git_commit(Path(__file__).resolve().parent)
+    packages: dict[str, str | None] = {}
+    for name in PROVENANCE_PACKAGES:
+        try:
+            packages[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            packages[name] = None
+    return {
+        "drillctl_version": __version__,
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "python": platform.python_version(),
+        "python_executable": sys.executable,
+        "packages": packages,
+        "host": socket.gethostname(),
+        "platform": platform.platform(),
+    }

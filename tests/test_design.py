@@ -1,0 +1,512 @@
+"""Tests of drillctl.study.design: grid forms, distributions, seeds, validation."""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+import json
+import math
+import pickle
+import tomllib
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+from scipy.stats import qmc
+
+from drillctl.errors import SpecError
+from drillctl.study import build_design, run_seed
+from drillctl.units import parse_quantity
+
+FILE = "study.toml"
+KEY_KINDS = {
+    "tool.rop": "speed",
+    "tool.sensor_offset": "length",
+    "tool.kdls": "curvature",
+    "tool.delay": "time",
+    "disturbance.turn_rate": "curvature",
+    "disturbance.drop_rate": "curvature",
+    "initial.inc": "angle",
+    "controller.kind": "str",
+    "controller.kpi": "float",
+    "controller.saturate": "bool",
+    "solver.substeps": "int",
+    "seed": "int",
+}
+
+
+def kind_of(key: str) -> str:
+    """Dict-backed stand-in for the spec loader's key lookup."""
+    try:
+        return KEY_KINDS[key]
+    except KeyError:
+        close = difflib.get_close_matches(key, KEY_KINDS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise SpecError(f"unknown key{hint}") from None
+
+
+def design_from(text: str, seed: int = 7):
+    doc = tomllib.loads(text)
+    return build_design(doc.get("sweep"), doc.get("montecarlo"), seed=seed, kind_of=kind_of,
+                        file=FILE)
+
+
+def axis(text: str) -> list:
+    """Values of the single swept key of ``[sweep] <text>``."""
+    d = design_from("[sweep]\n" + text)
+    assert d.n_samples == 1 and len(d.parameters) == 1
+    return [p.values[0][1] for p in d.points]
+
+
+# --------------------------------------------------------------------------- grid forms
+
+# Expected values are written out by hand; tolerance rel 1e-12 covers the few roundings of
+# linspace/geomspace, "exact" where the design promises the literal number (first unit).
+GRID_CASES = [
+    ("list-units", 'tool.rop = ["100 ft/hr", "200 ft/hr", "5 ft/min"]', [100.0, 200.0, 300.0]),
+    ("list-compatible-units", 'tool.sensor_offset = ["1 ft", "12 in", "0.5 yd"]', [1.0, 1.0, 1.5]),
+    ("num", 'tool.sensor_offset = { start = "0 ft", stop = "30 ft", num = 7 }',
+     [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0]),
+    ("num-1", 'tool.sensor_offset = { start = "4 ft", stop = "30 ft", num = 1 }', [4.0]),
+    ("step-lands", 'tool.sensor_offset = { start = "0 ft", stop = "30 ft", step = "10 ft" }',
+     [0.0, 10.0, 20.0, 30.0]),
+    ("step-short", 'tool.sensor_offset = { start = "0 ft", stop = "32 ft", step = "10 ft" }',
+     [0.0, 10.0, 20.0, 30.0]),
+    # (0.3 - 0) / 0.1 = 2.9999999999999996: lands within 1e-9, so stop is included exactly
+    ("step-lands-rounding", 'controller.kpi = { start = 0.0, stop = 0.3, step = 0.1 }',
+     [0.0, 0.1, 0.2, 0.3]),
+    ("step-negative", 'tool.sensor_offset = { start = "30 ft", stop = "0 ft", step = "-10 ft" }',
+     [30.0, 20.0, 10.0, 0.0]),
+    ("step-other-unit", 'tool.sensor_offset = { start = "0 ft", stop = "2 ft", step = "6 in" }',
+     [0.0, 0.5, 1.0, 1.5, 2.0]),
+    ("log-num", 'tool.rop = { start = "1 ft/hr", stop = "1000 ft/hr", num = 4, spacing = "log" }',
+     [1.0, 10.0, 100.0, 1000.0]),
+    ("log-step", 'tool.rop = { start = "1 ft/hr", stop = "100 ft/hr", step = 10, spacing = "log" }',
+     [1.0, 10.0, 100.0]),
+    ("curvature", 'tool.kdls = { start = "0 deg/100ft", stop = "8 deg/100ft", num = 5 }',
+     [0.0, 2.0, 4.0, 6.0, 8.0]),
+    ("str", 'controller.kind = ["pi", "qbpi"]', ["pi", "qbpi"]),
+    ("bool", "controller.saturate = [true, false]", [True, False]),
+    ("int-list", "solver.substeps = [1, 2, 4]", [1, 2, 4]),
+    ("int-range", "solver.substeps = { start = 1, stop = 7, step = 2 }", [1, 3, 5, 7]),
+    ("float-list", "controller.kpi = [0.1, 1, 2.5]", [0.1, 1.0, 2.5]),
+]
+
+
+@pytest.mark.parametrize(("text", "expected"), [c[1:] for c in GRID_CASES],
+                         ids=[c[0] for c in GRID_CASES])
+def test_grid_forms(text, expected):
+    got = axis(text)
+    assert len(got) == len(expected)
+    for g, e in zip(got, expected, strict=True):
+        assert type(g) is type(e)
+        if isinstance(e, float):
+            assert g == pytest.approx(e, rel=1e-12, abs=1e-15)
+        else:
+            assert g == e
+    assert got[0] == expected[0]  # the first value is the literal number, in its own unit
+
+
+def test_stop_included_exactly():
+    assert axis('controller.kpi = { start = 0.0, stop = 0.3, step = 0.1 }')[-1] == 0.3
+    assert axis('tool.rop = { start = "1 ft/hr", stop = "1000 ft/hr", num = 4, '
+                'spacing = "log" }')[-1] == 1000.0
+
+
+def test_unit_is_first_value_unit_and_overrides_round_trip():
+    d = design_from('[sweep]\ntool.rop = ["200 ft/hr", "4 ft/min"]\n'
+                    'tool.kdls = ["8 deg/100ft"]\ncontroller.kind = ["pi"]')
+    assert [(p.key, p.unit, p.source) for p in d.parameters] == [
+        ("tool.rop", "ft/hr", "grid"), ("tool.kdls", "deg/100ft", "grid"),
+        ("controller.kind", None, "grid")]
+    ov = d.overrides(d.points[0])
+    assert ov == {"tool.rop": "200.0 ft/hr", "tool.kdls": "8.0 deg/100ft", "controller.kind": "pi"}
+    # the override reads back to exactly what the user wrote (in internal units)
+    assert parse_quantity(ov["tool.rop"], "speed") == parse_quantity("200 ft/hr", "speed")
+    assert parse_quantity(ov["tool.kdls"], "curvature") == parse_quantity("8 deg/100ft",
+                                                                           "curvature")
+    # a value in another unit is converted to within one rounding: 4 ft/min = 240 ft/hr
+    ov1 = d.overrides(d.points[1])
+    assert parse_quantity(ov1["tool.rop"], "speed") == pytest.approx(4.0, rel=4e-16)
+
+
+def test_grid_is_cartesian_product_first_key_slowest():
+    d = design_from('[sweep]\ntool.rop = ["100 ft/hr", "200 ft/hr", "300 ft/hr"]\n'
+                    'controller.kind = ["pi", "qbpi"]\n')
+    expected = list(itertools.product([100.0, 200.0, 300.0], ["pi", "qbpi"]))
+    assert d.n_grid == 6 and len(d) == 6
+    assert [tuple(v for _, v in p.values) for p in d.points] == expected
+    assert [p.grid_index for p in d.points] == list(range(6))
+
+
+def test_quoted_dotted_key_is_the_same_key():
+    nested = design_from('[sweep]\ntool.rop = ["100 ft/hr"]')
+    quoted = design_from('[sweep]\n"tool.rop" = ["100 ft/hr"]')
+    assert nested.parameters == quoted.parameters and nested.points == quoted.points
+
+
+# --------------------------------------------------------------------------- distributions
+
+N = 4096  # a power of 2, so Sobol is balanced; 4 SE of a mean is 6 % of sigma
+
+# Moments are analytic references (not scipy's frozen distributions); unit: the first one given.
+MU_T, SD_T, LO_T, HI_T = 1.0, 0.5, 0.5, 2.0
+_A, _B = (LO_T - MU_T) / SD_T, (HI_T - MU_T) / SD_T
+_Z = stats.norm.cdf(_B) - stats.norm.cdf(_A)
+_TN_MEAN = MU_T + SD_T * (stats.norm.pdf(_A) - stats.norm.pdf(_B)) / _Z
+_TN_VAR = SD_T**2 * (1 + (_A * stats.norm.pdf(_A) - _B * stats.norm.pdf(_B)) / _Z
+                     - ((stats.norm.pdf(_A) - stats.norm.pdf(_B)) / _Z) ** 2)
+DIST_CASES = {
+    # name: (spec, mean, variance, support, cdf for the KS check)
+    "uniform": ('{ dist = "uniform", low = "0 deg/100ft", high = "2 deg/100ft" }',
+                1.0, 4 / 12, (0.0, 2.0), stats.uniform(0, 2).cdf),
+    "bare-interval": ('{ low = "0 deg/100ft", high = "2 deg/100ft" }',
+                      1.0, 4 / 12, (0.0, 2.0), stats.uniform(0, 2).cdf),
+    "normal": ('{ dist = "normal", mean = "0.5 deg/100ft", std = "0.1 deg/100ft" }',
+               0.5, 0.01, (-np.inf, np.inf), stats.norm(0.5, 0.1).cdf),
+    "truncnormal": (f'{{ dist = "truncnormal", mean = "{MU_T} deg/100ft", std = "{SD_T} '
+                    f'deg/100ft", low = "{LO_T} deg/100ft", high = "{HI_T} deg/100ft" }}',
+                    _TN_MEAN, _TN_VAR, (LO_T, HI_T),
+                    lambda x: (stats.norm.cdf((x - MU_T) / SD_T) - stats.norm.cdf(_A)) / _Z),
+    "lognormal": ('{ dist = "lognormal", median = "2 deg/100ft", sigma = 0.3 }',
+                  2 * math.exp(0.045), (math.exp(0.09) - 1) * 4 * math.exp(0.09), (0.0, np.inf),
+                  lambda x: stats.norm.cdf(np.log(x / 2) / 0.3)),
+    "triangular": ('{ dist = "triangular", low = "0 deg/100ft", mode = "1 deg/100ft", '
+                   'high = "4 deg/100ft" }', 5 / 3, (0 + 1 + 16 - 0 - 0 - 4) / 18, (0.0, 4.0),
+                   lambda x: np.where(x < 1, x**2 / 4, 1 - (4 - x) ** 2 / 12)),
+}
+
+
+def sampled(spec: str, method: str, n: int = N, key: str = "disturbance.turn_rate",
+            seed: int = 7):
+    d = design_from(f'[montecarlo]\nsamples = {n}\nmethod = "{method}"\n'
+                    f"[montecarlo.params]\n{key} = {spec}\n", seed=seed)
+    return d, d.to_frame()[key].to_numpy()
+
+
+@pytest.mark.parametrize("method", ["random", "lhs", "sobol"])
+@pytest.mark.parametrize("name", list(DIST_CASES))
+def test_distribution_moments_support_and_cdf(name, method):
+    spec, mean, var, (lo, hi), cdf = DIST_CASES[name]
+    d, x = sampled(spec, method)
+    assert d.parameters[0].unit == "deg/100ft" and x.dtype == np.float64
+    assert np.all((x >= lo) & (x <= hi))
+    # Mean within 4 standard errors sigma/sqrt(n) (plain MC; LHS/Sobol are tighter), variance
+    # within 4 SE of the sample variance, SE^2 ~ (mu4 - sigma^4)/n <= 5 sigma^4/n for these
+    # distributions (excess kurtosis: uniform -1.2, triangular -0.6, truncated normal < 0,
+    # normal 0, lognormal 1.6 at sigma = 0.3; all below 3).
+    se_mean = math.sqrt(var / N)
+    assert abs(x.mean() - mean) < 4 * se_mean
+    assert abs(x.var(ddof=1) - var) < 4 * math.sqrt(5 * var**2 / N)
+    # Kolmogorov-Smirnov statistic below its 0.1 % critical value 1.95/sqrt(n)
+    assert stats.kstest(x, cdf).statistic < 1.95 / math.sqrt(N)
+
+
+def test_qmc_methods_are_more_uniform_than_random():
+    """LHS: exactly one point per stratum 1/n; Sobol: discrepancy far below random's."""
+    spec = '{ low = "0 deg/100ft", high = "1 deg/100ft" }'
+    _, x = sampled(spec, "lhs", n=1000)
+    assert np.array_equal(np.sort(np.floor(x * 1000)), np.arange(1000))
+    disc = {m: qmc.discrepancy(sampled(spec, m, n=1024)[1][:, None]) for m in ("random", "sobol")}
+    assert disc["sobol"] < disc["random"] / 10
+
+
+def test_sobol_non_power_of_two_is_sobol_random_without_warning():
+    n, seed = 1000, 3
+    _, x = sampled('{ low = "0 deg/100ft", high = "1 deg/100ft" }', "sobol", n=n, seed=seed)
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+    with pytest.warns(UserWarning, match="power of 2"):
+        ref = qmc.Sobol(1, scramble=True, rng=rng).random(n)[:, 0]
+    # uniform(0, 1): ppf is the identity up to one rounding of loc + u * scale
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-16)
+
+
+def test_random_method_draws_from_the_first_spawned_child():
+    seed = 11
+    _, x = sampled('{ low = "0 deg/100ft", high = "1 deg/100ft" }', "random", n=64, seed=seed)
+    ref = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0]).random((64, 1))[:, 0]
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-16)
+
+
+@pytest.mark.parametrize("method", ["random", "lhs", "sobol"])
+def test_choice_frequencies_follow_weights(method):
+    d, x = sampled('{ dist = "choice", values = ["pi", "qbpi", "pi"], weights = [1, 2, 1] }',
+                   method, key="controller.kind")
+    assert d.parameters[0].unit is None
+    freq = np.mean(x == "qbpi")
+    # binomial standard error sqrt(p(1-p)/n) with p = 0.5: 4 SE = 3.1 %
+    assert abs(freq - 0.5) < 4 * math.sqrt(0.25 / N)
+    assert set(x) == {"pi", "qbpi"}
+
+
+def test_choice_with_units_and_bool_and_zero_weight():
+    _, x = sampled('{ dist = "choice", values = ["100 ft/hr", "2 ft/min"] }', "lhs",
+                   n=100, key="tool.rop")
+    assert sorted(set(x)) == [100.0, 120.0]
+    # LHS strata split the unit interval exactly in half at n = 100
+    assert np.sum(x == 100.0) == 50
+    _, b = sampled('{ dist = "choice", values = [true, false], weights = [0, 1] }', "random",
+                   n=50, key="controller.saturate")
+    assert b.dtype == bool and not b.any()
+
+
+def test_plain_float_distribution_and_unit_conversion_within_spec():
+    _, x = sampled('{ dist = "uniform", low = 0.1, high = 0.2 }', "lhs", n=200,
+                   key="controller.kpi")
+    assert np.all((x >= 0.1) & (x <= 0.2))
+    # std given in another (compatible) unit: 6 in = 0.5 ft
+    d, y = sampled('{ dist = "normal", mean = "10 ft", std = "6 in" }', "lhs",
+                   key="tool.sensor_offset")
+    assert d.parameters[0].unit == "ft"
+    assert abs(y.std(ddof=1) - 0.5) < 4 * 0.5 * math.sqrt(2 / N)
+
+
+def test_sample_overrides_round_trip_exactly():
+    d = design_from('[montecarlo]\nsamples = 20\n[montecarlo.params]\n'
+                    'tool.rop = { dist = "lognormal", median = "150 ft/hr", sigma = 0.3 }')
+    for p in d.points:
+        text = d.overrides(p)["tool.rop"]
+        number, unit = text.split(" ")
+        assert unit == "ft/hr" and float(number) == p.values[0][1]
+        assert parse_quantity(text, "speed") == pytest.approx(p.values[0][1] / 60, rel=2e-16)
+
+
+# --------------------------------------------------------------------------- design and seeds
+
+STUDY = """
+[sweep]
+tool.rop = ["100 ft/hr", "200 ft/hr", "300 ft/hr"]
+tool.sensor_offset = { start = "0 ft", stop = "30 ft", num = 4 }
+controller.kind = ["pi", "qbpi"]
+
+[montecarlo]
+samples = 50
+method = "METHOD"
+[montecarlo.params]
+disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", std = "0.1 deg/100ft" }
+disturbance.drop_rate = { dist = "uniform", low = "0 deg/100ft", high = "2 deg/100ft" }
+tool.kdls = { dist = "lognormal", median = "8 deg/100ft", sigma = 0.3 }
+"""
+
+
+def study(method: str) -> str:
+    return STUDY.replace("METHOD", method)
+
+
+@pytest.mark.parametrize("method", ["random", "lhs", "sobol"])
+def test_common_random_numbers_across_grid_points(method):
+    d = design_from(study(method))
+    assert (d.n_grid, d.n_samples, len(d)) == (24, 50, 1200)
+    frame = d.to_frame()
+    mc = ["disturbance.turn_rate", "disturbance.drop_rate", "tool.kdls", "seed"]
+    by_grid = [g[mc].reset_index(drop=True) for _, g in frame.groupby("grid_index")]
+    for other in by_grid[1:]:
+        pd.testing.assert_frame_equal(other, by_grid[0], check_exact=True)
+    assert frame.groupby("grid_index")["seed"].nunique().eq(50).all()
+    assert frame.groupby("sample_index")[["tool.rop", "controller.kind"]].nunique().eq(
+        [3, 2]).all().all()
+
+
+def test_run_seeds_are_spawned_children_of_the_study_seed():
+    seed, n = 5, 8
+    d = design_from(f'[montecarlo]\nsamples = {n}\n', seed=seed)
+    children = np.random.SeedSequence(seed).spawn(1 + n)
+    for p in d.points:
+        w = children[1 + p.sample_index].generate_state(2, dtype=np.uint32)
+        assert p.seed == ((int(w[1]) << 32) | int(w[0])) & (2**63 - 1)
+        assert isinstance(p.seed, int) and p.seed == run_seed(seed, p.sample_index)
+    assert d.points[0].values == ()
+
+
+@pytest.mark.parametrize("method", ["random", "lhs", "sobol"])
+def test_same_file_and_seed_give_the_same_design_bit_for_bit(method):
+    a, b = design_from(study(method)), design_from(study(method))
+    assert a == b
+    pd.testing.assert_frame_equal(a.to_frame(), b.to_frame(), check_exact=True)
+    assert list(a.points) == list(b.points)
+    c = pickle.loads(pickle.dumps(a))
+    assert c == a and c.points[777] == a.points[777]
+    assert pickle.loads(pickle.dumps(a.points[777])) == a.points[777]
+
+
+@pytest.mark.parametrize("method", ["random", "lhs", "sobol"])
+def test_seed_zero_is_a_seed_and_differs_from_one(method):
+    f0 = design_from(study(method), seed=0).to_frame()
+    f1 = design_from(study(method), seed=1).to_frame()
+    f0b = design_from(study(method), seed=0).to_frame()
+    pd.testing.assert_frame_equal(f0, f0b, check_exact=True)
+    assert not np.any(f0["seed"].to_numpy() == f1["seed"].to_numpy())
+    assert not np.any(f0["tool.kdls"].to_numpy() == f1["tool.kdls"].to_numpy())
+
+
+def test_no_sweep_no_montecarlo():
+    d = build_design(None, None, seed=0, kind_of=kind_of, file=FILE)
+    assert (len(d), d.n_grid, d.n_samples, d.parameters, d.method) == (1, 1, 1, (), None)
+    assert d.points[0].seed == run_seed(0, 0) and d.overrides(d.points[0]) == {}
+    d = design_from('[sweep]\ncontroller.kind = ["pi", "qbpi"]')
+    assert d.n_samples == 1 and d.points[0].seed == d.points[1].seed
+
+
+def test_points_sequence_and_frame_agree():
+    d = design_from(study("lhs"))
+    frame = d.to_frame()
+    assert list(frame.columns) == ["index", "grid_index", "sample_index", "seed",
+                                   *[p.key for p in d.parameters]]
+    for i in (0, 1, 49, 50, 777, len(d) - 1):
+        p = d.points[i]
+        row = frame.iloc[i]
+        assert (p.index, p.grid_index, p.sample_index, p.seed) == (
+            row["index"], row["grid_index"], row["sample_index"], row["seed"])
+        assert p.index == p.grid_index * d.n_samples + p.sample_index
+        assert all(row[k] == v for k, v in p.values)
+    assert d.points[-1] == d.points[len(d) - 1]
+    assert d.points[3:6] == tuple(d.points[i] for i in (3, 4, 5))
+    head = d.head(3)
+    assert [h["index"] for h in head] == [0, 1, 2]
+    assert head[1] == {"index": 1, "grid_index": 0, "sample_index": 1,
+                       "seed": d.points[1].seed, **d.overrides(d.points[1])}
+    assert json.loads(json.dumps(head)) == head
+    assert len(d.head(10**7)) == len(d) and d.head(0) == []
+    with pytest.raises(IndexError):
+        d.points[len(d)]
+
+
+def test_million_point_design_is_lazy():
+    d = design_from('[sweep]\ntool.rop = { start = "1 ft/hr", stop = "1000 ft/hr", num = 1000 }\n'
+                    '[montecarlo]\nsamples = 1000\nmethod = "sobol"\n[montecarlo.params]\n'
+                    'tool.kdls = { low = "1 deg/100ft", high = "9 deg/100ft" }')
+    assert len(d) == 10**6
+    last = d.points[-1]
+    assert (last.grid_index, last.sample_index) == (999, 999)
+    assert last.values[0] == ("tool.rop", 1000.0)
+    # the same sample as at grid point 0
+    assert last.values[1:] == d.points[999].values[1:] and last.seed == d.points[999].seed
+    # memory: one axis tuple and one array of n_samples, not one object per point
+    assert len(pickle.dumps(d)) < 100_000
+
+
+# --------------------------------------------------------------------------- validation
+
+MC = "[montecarlo]\nsamples = 10\n[montecarlo.params]\n"
+BAD = [
+    # id, file text, key, fragment of the message
+    ("unknown-dist", MC + 'tool.rop = { dist = "gauss", mean = "1 ft/hr", std = "1 ft/hr" }',
+     "montecarlo.params.tool.rop", "expected one of uniform, normal, truncnormal"),
+    ("missing-field", MC + 'tool.rop = { dist = "normal", mean = "1 ft/hr" }',
+     "montecarlo.params.tool.rop", "missing std; dist = 'normal' takes mean, std"),
+    ("extra-field", MC + 'tool.rop = { dist = "normal", mean = "1 ft/hr", std = "1 ft/hr", '
+     'low = "0 ft/hr" }', "montecarlo.params.tool.rop", "unknown field(s) low"),
+    ("missing-dist", MC + 'tool.rop = { mean = "1 ft/hr", std = "1 ft/hr" }',
+     "montecarlo.params.tool.rop", "missing dist"),
+    ("std-zero", MC + 'tool.rop = { dist = "normal", mean = "1 ft/hr", std = "0 ft/hr" }',
+     "montecarlo.params.tool.rop", "expected a positive spread"),
+    ("std-negative", MC + 'tool.rop = { dist = "truncnormal", mean = "1 ft/hr", std = "-1 ft/hr",'
+     ' low = "0 ft/hr", high = "2 ft/hr" }', "montecarlo.params.tool.rop", "positive spread"),
+    ("sigma-zero", MC + 'tool.rop = { dist = "lognormal", median = "1 ft/hr", sigma = 0 }',
+     "montecarlo.params.tool.rop", "positive spread"),
+    ("sigma-unit", MC + 'tool.rop = { dist = "lognormal", median = "1 ft/hr", sigma = "0.3" }',
+     "montecarlo.params.tool.rop", "sigma (dimensionless, of log x): expected a number"),
+    ("median-zero", MC + 'tool.rop = { dist = "lognormal", median = "0 ft/hr", sigma = 0.3 }',
+     "montecarlo.params.tool.rop", "median must be positive"),
+    ("low-ge-high", MC + 'tool.rop = { low = "2 ft/hr", high = "2 ft/hr" }',
+     "montecarlo.params.tool.rop", "must be below high"),
+    ("trunc-low-ge-high", MC + 'tool.rop = { dist = "truncnormal", mean = "1 ft/hr", '
+     'std = "1 ft/hr", low = "3 ft/hr", high = "2 ft/hr" }', "montecarlo.params.tool.rop",
+     "must be below high"),
+    ("mode-outside", MC + 'tool.rop = { dist = "triangular", low = "0 ft/hr", mode = "5 ft/hr", '
+     'high = "2 ft/hr" }', "montecarlo.params.tool.rop", "mode (5.0 ft/hr) must lie between"),
+    ("choice-empty", MC + 'controller.kind = { dist = "choice", values = [] }',
+     "montecarlo.params.controller.kind", "expected a non-empty list"),
+    ("choice-weights-length", MC + 'controller.kind = { dist = "choice", values = ["pi"], '
+     "weights = [1, 2] }", "montecarlo.params.controller.kind", "expected a list of 1 numbers"),
+    ("choice-weights-negative", MC + 'controller.kind = { dist = "choice", values = ["pi", '
+     '"qbpi"], weights = [-1, 2] }', "montecarlo.params.controller.kind", "non-negative"),
+    ("str-not-choice", MC + 'controller.kind = { dist = "uniform", low = "a", high = "b" }',
+     "montecarlo.params.controller.kind", 'only be sampled with dist = "choice"'),
+    ("mc-bare-number", MC + 'tool.kdls = { dist = "normal", mean = 8, std = "1 deg/100ft" }',
+     "montecarlo.params.tool.kdls", "mean: a bare number (8) has no unit"),
+    ("mc-wrong-dimension", MC + 'tool.kdls = { low = "1 deg/100ft", high = "3 ft" }',
+     "montecarlo.params.tool.kdls", "high: '3 ft' has dimension [length], expected a curvature"),
+    ("mc-not-a-table", MC + 'tool.rop = "100 ft/hr"', "montecarlo.params.tool.rop",
+     "expected a distribution table"),
+    ("unknown-param-key", MC + 'tool.ropp = { low = "1 ft/hr", high = "2 ft/hr" }',
+     "montecarlo.params.tool.ropp", "unknown key; did you mean 'tool.rop'?"),
+    ("swept-and-sampled", '[sweep]\ntool.rop = ["1 ft/hr"]\n' + MC +
+     'tool.rop = { low = "1 ft/hr", high = "2 ft/hr" }', "montecarlo.params.tool.rop",
+     "a key is either swept or sampled, not both"),
+    ("samples-zero", "[montecarlo]\nsamples = 0", "montecarlo.samples",
+     "expected a positive integer"),
+    ("samples-negative", "[montecarlo]\nsamples = -3", "montecarlo.samples", "positive integer"),
+    ("samples-float", "[montecarlo]\nsamples = 10.0", "montecarlo.samples", "positive integer"),
+    ("samples-missing", '[montecarlo]\nmethod = "lhs"', "montecarlo.samples",
+     "expected the number of samples"),
+    ("unknown-method", '[montecarlo]\nsamples = 4\nmethod = "halton"', "montecarlo.method",
+     "expected one of random, lhs, sobol"),
+    ("unknown-mc-field", "[montecarlo]\nsamples = 4\nsample = 3", "montecarlo.sample",
+     "[montecarlo] takes samples, method, params"),
+    ("empty-num", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", num = 0 }',
+     "sweep.tool.rop", "empty grid: num = 0; expected a positive integer"),
+    ("empty-list", "[sweep]\ntool.rop = []", "sweep.tool.rop", "empty grid"),
+    ("step-wrong-sign", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", '
+     'step = "-1 ft/hr" }', "sweep.tool.rop", "empty grid: step -1.0 has the wrong sign"),
+    ("step-zero", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", step = "0 ft/hr" }',
+     "sweep.tool.rop", "expected a non-zero step"),
+    ("num-and-step", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", num = 2, '
+     'step = "1 ft/hr" }', "sweep.tool.rop", "give exactly one of num and step"),
+    ("missing-stop", '[sweep]\ntool.rop = { start = "1 ft/hr", num = 2 }', "sweep.tool.rop",
+     "missing stop; a range takes start, stop and either num or step"),
+    ("grid-extra-field", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", num = 2, '
+     "endpoint = false }", "sweep.tool.rop", "unknown field(s) endpoint"),
+    ("unknown-spacing", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", num = 2, '
+     'spacing = "geometric" }', "sweep.tool.rop", "expected one of linear, log"),
+    ("log-through-zero", '[sweep]\ntool.rop = { start = "0 ft/hr", stop = "2 ft/hr", num = 2, '
+     'spacing = "log" }', "sweep.tool.rop", "non-zero start and stop of the same sign"),
+    ("log-step-unit", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", '
+     'step = "2 ft/hr", spacing = "log" }', "sweep.tool.rop", "a bare ratio > 0"),
+    ("grid-incompatible-units", '[sweep]\ntool.rop = ["100 ft/hr", "3 ft"]', "sweep.tool.rop",
+     "value 2: '3 ft' has dimension [length], expected a speed"),
+    ("grid-bare-number", "[sweep]\ntool.rop = [100, 200]", "sweep.tool.rop",
+     'value 1: a bare number (100) has no unit; expected a speed with its unit as a string, '
+     'e.g. "200 ft/hr"'),
+    ("range-bare-number", '[sweep]\ntool.sensor_offset = { start = 0, stop = "3 ft", num = 2 }',
+     "sweep.tool.sensor_offset", "start: a bare number (0) has no unit"),
+    ("grid-scalar", '[sweep]\ntool.rop = "100 ft/hr"', "sweep.tool.rop",
+     "expected a list of values or a range"),
+    ("unit-on-float-key", '[sweep]\ncontroller.kpi = ["0.1 ft"]', "sweep.controller.kpi",
+     "expected a number, got '0.1 ft'"),
+    ("str-range", '[sweep]\ncontroller.kind = { start = "a", stop = "b", num = 2 }',
+     "sweep.controller.kind", "a str key takes a list of values"),
+    ("bool-as-str", "[sweep]\ncontroller.kind = [true]", "sweep.controller.kind",
+     "expected a string"),
+    ("int-not-integral", "[sweep]\nsolver.substeps = { start = 1, stop = 2, num = 3 }",
+     "sweep.solver.substeps", "needs integer grid points"),
+    ("unknown-sweep-key", '[sweep]\ntool.rpm = ["1 ft/hr"]', "sweep.tool.rpm", "unknown key"),
+    ("reserved-seed", "[sweep]\nseed = [1, 2]", "sweep.seed", "set by the study design"),
+    ("duplicate-grid-key", '[sweep]\ntool.rop = ["1 ft/hr"]\n"tool.rop" = ["2 ft/hr"]',
+     "sweep.tool.rop", "given twice"),
+    ("duplicate-mc-key", MC + 'tool.rop = { low = "1 ft/hr", high = "2 ft/hr" }\n'
+     '"tool.rop" = { low = "1 ft/hr", high = "2 ft/hr" }', "montecarlo.params.tool.rop",
+     "given twice"),
+    ("log-step-wrong-ratio", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", '
+     'step = 0.5, spacing = "log" }', "sweep.tool.rop", "step 0.5 has the wrong ratio"),
+    ("empty-subtable", "[sweep]\n[sweep.tool]", "sweep.tool", "empty table"),
+]
+
+
+@pytest.mark.parametrize(("text", "key", "fragment"), [b[1:] for b in BAD],
+                         ids=[b[0] for b in BAD])
+def test_validation_errors_name_file_key_and_expectation(text, key, fragment):
+    with pytest.raises(SpecError) as info:
+        design_from(text)
+    err = info.value
+    assert (err.file, err.key) == (FILE, key)
+    assert fragment in err.message
+    assert str(err).startswith(f"{FILE}: {key}: ")
+
+
+@pytest.mark.parametrize("seed", [-1, True, 1.5], ids=["negative", "bool", "float"])
+def test_bad_study_seed(seed):
+    with pytest.raises(SpecError, match="non-negative integer seed") as info:
+        build_design(None, None, seed=seed, kind_of=kind_of, file=FILE)
+    assert info.value.key == "seed"
