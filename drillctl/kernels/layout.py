@@ -7,7 +7,8 @@ A batch of ``n`` runs is passed as
 ``rop_t_min``, ``rop_ft_per_min``  float64 [n, K]; ``rop_n`` int64 [n]
     piecewise-constant rate of penetration: segment k starts at ``rop_t_min[i, k]``
     (``rop_t_min[i, 0] == 0``); only the first ``rop_n[i]`` segments are used.
-``dist_t_min``, ``dist_alpha_rad_per_ft``, ``dist_vtr_rad_per_ft``  float64 [n, M]; ``dist_n`` int64 [n]
+``dist_t_min``, ``dist_alpha_rad_per_ft``, ``dist_vtr_rad_per_ft``  float64 [n, M];
+``dist_n`` int64 [n]
     piecewise-constant formation: drop-rate constant alpha (V_dr = alpha sin(inc)) and
     turn-rate bias V_tr from ``dist_t_min[i, m]`` on (first entry at t = 0).
 

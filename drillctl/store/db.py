@@ -439,7 +439,9 @@ class RunDatabase:
         """
         sid = self._check_id(study_id)
         if sid not in self._held:
-            raise StoreError(f"delete_study({sid!r}) must be called under RunDatabase.lock({sid!r})")
+            raise StoreError(
+                f"delete_study({sid!r}) must be called under RunDatabase.lock({sid!r})"
+            )
         for dataset in ("runs", "timeseries", "stability", "studies"):
             directory = self._dir(dataset, sid)
             if not directory.is_dir():
