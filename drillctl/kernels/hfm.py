@@ -1,0 +1,551 @@
+"""High-fidelity model (HFM) batch kernel: drilling cycle + toolface servo + attitude.
+
+Paper Section 4 (eqs 10-13, Fig 5) and Section 7.2, read as NOTES items 7-8.  Units: the
+attitude in minutes, radians, feet; the servo in seconds (converted at the boundary
+between the two: the servo's integrals are in seconds, divided by 60).
+
+The drilling cycle, as implemented
+----------------------------------
+* Cycle ``k`` starts at ``t_k = k t_cycle`` (fixed starts; the cycle length never
+  changes).  At ``t_k`` the attitude controller is sampled once on the *delayed*
+  measurement and gives ``U_inc``, ``U_azi``; the duty is ``sqrt(U_inc^2 + U_azi^2)``,
+  clipped at 1 (a real tool; the clip keeps the direction and is counted in
+  ``sat_cycles``); the toolface demand is ``Uhat_tf(k) = atan2(U_azi, U_inc)``.
+* ``t_bias = t_cycle duty`` (eq 10), ``t_neutral = t_cycle - t_bias``.  The neutral phase
+  comes first (servo in velocity mode at the nutate rate ``w_hat``), then the bias phase
+  (servo in position mode, demand ``Uhat_tf(k)``).
+* The switch is at ``t_k + t_neutral - Delta t_neutral`` (eqs 11-13):
+  ``alpha_tf = w_hat t_neutral - Uhat_tf(k) + Uhat_tf(k-1)``,
+  ``dU = alpha_tf - 2 pi floor(alpha_tf / (2 pi) + 1/2)`` (in [-pi, pi), the interval the
+  paper states for eq 12), ``Delta t_neutral = dU / w_hat``; the switch is clipped into
+  ``[t_k, t_k + t_cycle]`` and rounded to the servo step grid.  A negative ``dU``
+  lengthens the neutral phase.  The bias phase therefore lasts
+  ``t_bias + Delta t_neutral`` (before clipping), not ``t_bias``: the delivered duty
+  differs from the demanded one by up to ``pi / (w_hat t_cycle)``.
+* ``Uhat_tf(-1)`` is the initial toolface, 0 rad; the servo starts at rest
+  (``w = z = phi = 0``).
+* Attitude, eqs (2)-(3) with the *actual* toolface ``phi(t)`` and the full ``K_dls`` in
+  both phases: ``inc' = V (K cos phi - alpha sin inc)``,
+  ``azi' = V / sin(inc) (K sin phi - V_tr)``.  The servo loop accumulates the trapezoid
+  integrals of ``cos phi`` and ``sin phi`` over each step; the attitude is advanced with
+  them at the end of every chunk of steps (chunks end at every event and at least every
+  second), the slow factors ``sin(inc)``, ``1/sin(inc)`` evaluated at the chunk midpoint.
+  This equals a per-step trapezoid update up to ``O(chunk^2)`` terms in the attitude rate
+  (below 1e-9 rad per chunk for tool rates up to 1e-4 rad/s).
+* Delayed measurement: the attitude is stored every second (``HIST_S``) and interpolated
+  linearly at ``t_m``; ``t_m = t - params[DELAY]`` if that is finite, else the depth-based
+  ``t_m`` with ``depth(t) - depth(t_m) = D_T`` from the piecewise-constant ROP; the initial
+  attitude for ``t_m <= 0``.
+* The attitude controller is the LFM's, sampled once per cycle (``dt = t_cycle`` in min):
+  ``U_inc = g (KPI e_inc + KII zi)``, ``Ut_azi = g (KPA e_azi + KIA za)``, compensator
+  none / quasi-bilinear (``U_azi = Ut_azi / x3``,
+  ``x3 = 1/sin(inc0) - (pi/2)(sin(inc_m) - sin(inc0))``) / exact (``Ut_azi sin(inc_m)``);
+  then ``zi += e_inc dt``, ``za += e_azi dt``, except, with ``AW = 1`` and the duty clipped,
+  for an integrator whose error has the sign of its channel's control.
+* ROP and formation changes take effect at the servo step nearest to their time.
+
+Only :mod:`numpy`, :mod:`numba`, :mod:`math`, :mod:`.layout` and :mod:`.servo` are used.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from . import layout as L
+from .servo import TWO_PI, servo_advance, servo_matrices, wrap_angle
+
+#: Spacing of the stored attitude history used for the delayed measurement [s].
+HIST_S = 1.0
+
+
+@nb.njit(cache=True)
+def cycle_switch_s(cycle_s, nutate_rad_per_s, duty, tf_prev_rad, tf_now_rad):
+    """Neutral-to-bias switch time within a drilling cycle, eqs (10)-(13).
+
+    Parameters
+    ----------
+    cycle_s : float
+        Cycle period t_cycle [s].
+    nutate_rad_per_s : float
+        Nutate rate demand w_hat [rad/s] (0: no correction, Delta t_neutral = 0).
+    duty : float
+        Demanded duty U_dls / K_dls in [0, 1].
+    tf_prev_rad, tf_now_rad : float
+        Toolface demands Uhat_tf(k-1), Uhat_tf(k) [rad].
+
+    Returns
+    -------
+    float
+        ``t_neutral - Delta t_neutral`` clipped to [0, t_cycle] [s], measured from the
+        cycle start.
+    """
+    t_neutral = cycle_s - cycle_s * duty  # eq (10)
+    dt = 0.0
+    if nutate_rad_per_s != 0.0:
+        alpha_tf = nutate_rad_per_s * t_neutral - tf_now_rad + tf_prev_rad  # eq (13)
+        du = alpha_tf - TWO_PI * math.floor(alpha_tf / TWO_PI + 0.5)  # eq (12)
+        dt = du / nutate_rad_per_s  # eq (11)
+    return min(max(t_neutral - dt, 0.0), cycle_s)
+
+
+@nb.njit(cache=True)
+def _one_cycle(
+    ta_s, kp_per_s, kvp, kvi_per_s, cycle_s, nutate, duty, tf_prev, tf_now, step_s, w, z, phi
+):
+    phi_vel, gam_vel, phi_pos, gam_pos = servo_matrices(ta_s, kp_per_s, kvp, kvi_per_s, step_s)
+    n_cycle = int(round(cycle_s / step_s))
+    n_switch = int(round(cycle_switch_s(cycle_s, nutate, duty, tf_prev, tf_now) / step_s))
+    n_switch = min(n_switch, n_cycle)
+    c = math.cos(phi)
+    s = math.sin(phi)
+    w, z, phi, _, c, s, ic1, is1 = servo_advance(
+        phi_vel, gam_vel, w, z, phi, nutate, False, n_switch, step_s, c, s
+    )
+    r = phi + wrap_angle(tf_now - phi)
+    w, z, phi, r, c, s, ic2, is2 = servo_advance(
+        phi_pos, gam_pos, w, z, phi, r, True, n_cycle - n_switch, step_s, c, s
+    )
+    return ic1 + ic2, is1 + is2, n_switch * step_s, w, z, phi
+
+
+def hfm_cycle_openloop(
+    ta_s,
+    kp_per_s,
+    kvp,
+    kvi_per_s,
+    cycle_s,
+    nutate_rad_per_s,
+    duty,
+    tf_prev_rad,
+    tf_now_rad,
+    step_s,
+    w0_rad_per_s=0.0,
+    z0_rad=0.0,
+    phi0_rad=None,
+):
+    """Run one drilling cycle open loop, exactly as the HFM kernel does.
+
+    Parameters
+    ----------
+    ta_s, kp_per_s, kvp, kvi_per_s : float
+        Servo (Fig 5): T_a [s], k_p [1/s], k_vp [-], k_vi [1/s].
+    cycle_s : float
+        t_cycle [s].
+    nutate_rad_per_s : float
+        w_hat [rad/s].
+    duty : float
+        Demanded duty in [0, 1] (eq 10).
+    tf_prev_rad, tf_now_rad : float
+        Uhat_tf(k-1), Uhat_tf(k) [rad] (eq 13).
+    step_s : float
+        Servo step [s].
+    w0_rad_per_s, z0_rad, phi0_rad : float
+        Servo state at the cycle start; by default at rest at ``tf_prev_rad``.
+
+    Returns
+    -------
+    dict
+        ``mean_cos``, ``mean_sin``: ``(1/t_cycle) int cos/sin(phi) dt`` over the cycle, so
+        that the net curvature of the cycle is ``K_dls (mean_cos, mean_sin)``;
+        ``switch_s``: the switch time used; ``w``, ``z``, ``phi``: the final servo state.
+    """
+    phi0 = tf_prev_rad if phi0_rad is None else phi0_rad
+    ic, is_, sw, w, z, phi = _one_cycle(
+        float(ta_s),
+        float(kp_per_s),
+        float(kvp),
+        float(kvi_per_s),
+        float(cycle_s),
+        float(nutate_rad_per_s),
+        float(duty),
+        float(tf_prev_rad),
+        float(tf_now_rad),
+        float(step_s),
+        float(w0_rad_per_s),
+        float(z0_rad),
+        float(phi0),
+    )
+    n_cycle = int(round(cycle_s / step_s))
+    t_len = n_cycle * step_s
+    return {
+        "mean_cos": ic / t_len,
+        "mean_sin": is_ / t_len,
+        "switch_s": sw,
+        "w": w,
+        "z": z,
+        "phi": phi,
+    }
+
+
+@nb.njit(cache=True)
+def _depth_ft(t_min, rop_t, rop_v, cum, n_seg):
+    seg = 0
+    for j in range(1, n_seg):
+        if rop_t[j] <= t_min:
+            seg = j
+    return cum[seg] + rop_v[seg] * (t_min - rop_t[seg])
+
+
+@nb.njit(cache=True)
+def _meas_time_min(t_min, delay_min, d_t_ft, rop_t, rop_v, cum, n_seg):
+    """Time t_m whose attitude the sensor reads at t [min] (fixed or depth-based delay)."""
+    if math.isfinite(delay_min):
+        return t_min - delay_min
+    target = _depth_ft(t_min, rop_t, rop_v, cum, n_seg) - d_t_ft
+    if target <= 0.0:
+        return -1.0
+    seg = 0
+    for j in range(1, n_seg):
+        if cum[j] <= target and rop_t[j] <= t_min:
+            seg = j
+    if rop_v[seg] <= 0.0:
+        return rop_t[seg]
+    return rop_t[seg] + (target - cum[seg]) / rop_v[seg]
+
+
+@nb.njit(cache=True)
+def _run_one(
+    p,
+    rop_t,
+    rop_v,
+    n_rop,
+    dist_t,
+    dist_a,
+    dist_v,
+    n_dist,
+    duration_min,
+    step_s,
+    rec_every_min,
+    rec,
+):
+    """Simulate one run into ``rec`` [n_rec, N_SIGNALS]; returns (status, sat_cycles)."""
+    inc0 = p[L.INC0]
+    azi0 = p[L.AZI0]
+    r_inc = p[L.R_INC]
+    r_azi = p[L.R_AZI]
+    kdls = p[L.KDLS]
+    d_t = p[L.D_T]
+    delay = p[L.DELAY]
+    kpi = p[L.KPI]
+    kii = p[L.KII]
+    kpa = p[L.KPA]
+    kia = p[L.KIA]
+    g = p[L.GAIN_SCALE]
+    comp = int(p[L.COMP])
+    aw = p[L.AW] == 1.0
+    bound = p[L.ERR_BOUND]
+    cycle_s = p[L.CYCLE_S]
+    nutate = p[L.NUTATE_S]
+    dt_ctrl_min = cycle_s / 60.0
+    sin_inc0 = math.sin(inc0)
+
+    phi_vel, gam_vel, phi_pos, gam_pos = servo_matrices(
+        p[L.TA_S], p[L.KP_S], p[L.KVP], p[L.KVI_S], step_s
+    )
+
+    # ROP: cumulative depth at segment starts (exact times, for the depth-based delay)
+    cum = np.zeros(max(n_rop, 1))
+    for j in range(1, n_rop):
+        cum[j] = cum[j - 1] + rop_v[j - 1] * (rop_t[j] - rop_t[j - 1])
+
+    n_total = int(round(duration_min * 60.0 / step_s))
+    n_hist_every = max(1, int(round(HIST_S / step_s)))
+    hist_dt_min = n_hist_every * step_s / 60.0
+    n_hist_max = n_total // n_hist_every + 2
+    hist_inc = np.empty(n_hist_max)
+    hist_azi = np.empty(n_hist_max)
+    n_hist = 0
+    n_rec = rec.shape[0]
+
+    # state
+    inc = inc0
+    azi = azi0
+    w = 0.0
+    z = 0.0
+    phi = 0.0
+    c = 1.0
+    s = 0.0
+    r = 0.0
+    position = False
+    zi = 0.0
+    za = 0.0
+    inc_m = inc0
+    azi_m = azi0
+    u_inc = 0.0
+    u_azi = 0.0
+    duty = 0.0
+    tf_prev = 0.0
+    sat_cycles = 0
+    status = L.STATUS_OK
+    v = rop_v[0]
+    alpha = dist_a[0]
+    vtr = dist_v[0]
+    i_rop = 1
+    i_dist = 1
+    next_rop = n_total + 1
+    if n_rop > 1:
+        next_rop = int(round(rop_t[1] * 60.0 / step_s))
+    next_dist = n_total + 1
+    if n_dist > 1:
+        next_dist = int(round(dist_t[1] * 60.0 / step_s))
+
+    k_cycle = 0
+    next_cycle = 0
+    next_switch = -1
+    next_hist = 0
+    next_rec = 0
+    j_rec = 0
+    n = 0
+    while True:
+        t_min = n * step_s / 60.0
+        # --- divergence
+        if (
+            not (math.isfinite(inc) and math.isfinite(azi) and math.isfinite(phi))
+            or abs(r_inc - inc) > bound
+            or abs(r_azi - azi) > bound
+            or not (1e-9 < inc < math.pi - 1e-9)
+        ):
+            status = L.STATUS_DIVERGED
+            break
+        # --- piecewise-constant ROP and formation
+        while n >= next_rop:
+            v = rop_v[i_rop]
+            i_rop += 1
+            next_rop = n_total + 1
+            if i_rop < n_rop:
+                next_rop = int(round(rop_t[i_rop] * 60.0 / step_s))
+        while n >= next_dist:
+            alpha = dist_a[i_dist]
+            vtr = dist_v[i_dist]
+            i_dist += 1
+            next_dist = n_total + 1
+            if i_dist < n_dist:
+                next_dist = int(round(dist_t[i_dist] * 60.0 / step_s))
+        # --- attitude history
+        if n == next_hist:
+            hist_inc[n_hist] = inc
+            hist_azi[n_hist] = azi
+            n_hist += 1
+            next_hist += n_hist_every
+        # --- cycle start: sample the controller on the delayed measurement
+        if n == next_cycle:
+            t_m = _meas_time_min(t_min, delay, d_t, rop_t, rop_v, cum, n_rop)
+            if t_m <= 0.0:
+                inc_m = inc0
+                azi_m = azi0
+            else:
+                f = t_m / hist_dt_min
+                j0 = int(math.floor(f))
+                if j0 + 1 < n_hist:
+                    fr = f - j0
+                    inc_m = hist_inc[j0] + fr * (hist_inc[j0 + 1] - hist_inc[j0])
+                    azi_m = hist_azi[j0] + fr * (hist_azi[j0 + 1] - hist_azi[j0])
+                else:
+                    # between the last stored sample and now
+                    j0 = n_hist - 1
+                    t0 = j0 * hist_dt_min
+                    fr = 0.0
+                    if t_min > t0:
+                        fr = (t_m - t0) / (t_min - t0)
+                    inc_m = hist_inc[j0] + fr * (inc - hist_inc[j0])
+                    azi_m = hist_azi[j0] + fr * (azi - hist_azi[j0])
+            e_inc = r_inc - inc_m
+            e_azi = r_azi - azi_m
+            u_inc = g * (kpi * e_inc + kii * zi)
+            ut_azi = g * (kpa * e_azi + kia * za)
+            if comp == L.COMP_QB:
+                x3 = 1.0 / sin_inc0 - 0.5 * math.pi * (math.sin(inc_m) - sin_inc0)
+                u_azi = ut_azi / x3
+            elif comp == L.COMP_EXACT:
+                u_azi = ut_azi * math.sin(inc_m)
+            else:
+                u_azi = ut_azi
+            duty = math.sqrt(u_inc * u_inc + u_azi * u_azi)
+            if not math.isfinite(duty):
+                status = L.STATUS_DIVERGED
+                break
+            clipped = duty > 1.0
+            if clipped:
+                u_inc /= duty
+                u_azi /= duty
+                duty = 1.0
+                sat_cycles += 1
+            if not (clipped and aw and e_inc * u_inc > 0.0):
+                zi += e_inc * dt_ctrl_min
+            if not (clipped and aw and e_azi * u_azi > 0.0):
+                za += e_azi * dt_ctrl_min
+            tf_now = math.atan2(u_azi, u_inc)
+            # keep phi small (the servo is invariant to a 2 pi shift of phi and r)
+            shift = TWO_PI * math.floor(phi / TWO_PI + 0.5)
+            phi -= shift
+            r -= shift
+            c = math.cos(phi)
+            s = math.sin(phi)
+            k_cycle += 1
+            cycle_start = next_cycle
+            next_cycle = int(round(k_cycle * cycle_s / step_s))
+            n_sw = int(round(cycle_switch_s(cycle_s, nutate, duty, tf_prev, tf_now) / step_s))
+            next_switch = min(cycle_start + n_sw, next_cycle)
+            tf_prev = tf_now
+            position = False
+            r = nutate
+        # --- neutral -> bias switch
+        if n == next_switch:
+            position = True
+            r = phi + wrap_angle(tf_prev - phi)
+            next_switch = -1
+        # --- records
+        if n == next_rec and j_rec < n_rec:
+            rec[j_rec, L.S_T] = t_min
+            rec[j_rec, L.S_INC] = inc
+            rec[j_rec, L.S_AZI] = azi
+            rec[j_rec, L.S_INC_M] = inc_m
+            rec[j_rec, L.S_AZI_M] = azi_m
+            rec[j_rec, L.S_U_INC] = u_inc
+            rec[j_rec, L.S_U_AZI] = u_azi
+            rec[j_rec, L.S_TF] = wrap_angle(phi)
+            rec[j_rec, L.S_DLS] = duty * kdls
+            rec[j_rec, L.S_PHASE] = 1.0 if position else 0.0
+            j_rec += 1
+            next_rec = int(round(j_rec * rec_every_min * 60.0 / step_s))
+        if n >= n_total:
+            break
+        # --- next event
+        n_next = min(next_cycle, next_hist, next_rop, next_dist, n_total)
+        if j_rec < n_rec:
+            n_next = min(n_next, next_rec)
+        if next_switch >= 0:
+            n_next = min(n_next, next_switch)
+        m = n_next - n
+        if position:
+            w, z, phi, r, c, s, ic, is_ = servo_advance(
+                phi_pos, gam_pos, w, z, phi, r, True, m, step_s, c, s
+            )
+        else:
+            w, z, phi, r, c, s, ic, is_ = servo_advance(
+                phi_vel, gam_vel, w, z, phi, r, False, m, step_s, c, s
+            )
+        # --- attitude over the chunk, eqs (2)-(3), toolface integrals in s -> min
+        dt_min = m * step_s / 60.0
+        ic_min = ic / 60.0
+        is_min = is_ / 60.0
+        d_inc = v * (kdls * ic_min - alpha * math.sin(inc) * dt_min)
+        sin_mid = math.sin(inc + 0.5 * d_inc)
+        inc_new = inc + v * (kdls * ic_min - alpha * sin_mid * dt_min)
+        azi += v / sin_mid * (kdls * is_min - vtr * dt_min)
+        inc = inc_new
+        n = n_next
+    return status, sat_cycles
+
+
+@nb.njit(cache=True)
+def _batch_serial(
+    params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n, duration_min, step_s, rec_every,
+    rec, status, sat,
+):  # fmt: skip
+    for i in range(params.shape[0]):
+        st, sc = _run_one(
+            params[i], rop_t[i], rop_v[i], rop_n[i], dist_t[i], dist_a[i], dist_v[i], dist_n[i],
+            duration_min, step_s, rec_every, rec[i],
+        )  # fmt: skip
+        status[i] = st
+        sat[i] = sc
+
+
+@nb.njit(cache=True, parallel=True)
+def _batch_parallel(
+    params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n, duration_min, step_s, rec_every,
+    rec, status, sat,
+):  # fmt: skip
+    for i in nb.prange(params.shape[0]):
+        st, sc = _run_one(
+            params[i], rop_t[i], rop_v[i], rop_n[i], dist_t[i], dist_a[i], dist_v[i], dist_n[i],
+            duration_min, step_s, rec_every, rec[i],
+        )  # fmt: skip
+        status[i] = st
+        sat[i] = sc
+
+
+def n_records(duration_min, rec_every_min):
+    """Number of records for ``duration_min`` at ``rec_every_min``, t = 0 included."""
+    return int(math.floor(duration_min / rec_every_min + 1e-9)) + 1
+
+
+def simulate_hfm_batch(
+    params,
+    rop_t_min,
+    rop_ft_per_min,
+    rop_n,
+    dist_t_min,
+    dist_alpha_rad_per_ft,
+    dist_vtr_rad_per_ft,
+    dist_n,
+    duration_min,
+    servo_step_s=1e-3,
+    rec_every_min=0.5,
+    parallel=False,
+):
+    """Simulate a batch of HFM runs (drilling cycle, toolface servo, eqs 2-3, 10-13).
+
+    Parameters
+    ----------
+    params : float64 [n, layout.N_PARAMS]
+        One row per run (:mod:`drillctl.kernels.layout`); used: INC0, AZI0, R_INC, R_AZI,
+        KDLS, D_T, DELAY, KPI, KII, KPA, KIA, GAIN_SCALE, COMP, AW, ERR_BOUND, TA_S, KP_S,
+        KVP, KVI_S, CYCLE_S, NUTATE_S.  SAT is ignored: the HFM always clips the duty at 1.
+    rop_t_min, rop_ft_per_min : float64 [n, K]
+        Piecewise-constant ROP segment starts [min] and values [ft/min].
+    rop_n : int64 [n]
+    dist_t_min, dist_alpha_rad_per_ft, dist_vtr_rad_per_ft : float64 [n, M]
+        Piecewise-constant formation: start [min], drop-rate constant alpha [rad/ft],
+        turn-rate bias V_tr [rad/ft].
+    dist_n : int64 [n]
+    duration_min : float
+        Simulated time [min].
+    servo_step_s : float
+        Servo step [s] (exact ZOH; sets the switch-time and toolface-integral resolution).
+    rec_every_min : float
+        Record spacing [min].
+    parallel : bool
+        Run the batch with numba ``prange`` (off by default: callers parallelise over
+        processes).
+
+    Returns
+    -------
+    rec : float64 [n, n_rec, layout.N_SIGNALS]
+        Time series, t = 0 included; NaN after a divergence.
+    status : int64 [n]
+        STATUS_OK or STATUS_DIVERGED.
+    sat_cycles : int64 [n]
+        Number of cycles whose duty was clipped at 1.
+    """
+    params = np.ascontiguousarray(params, dtype=np.float64)
+    n = params.shape[0]
+    n_rec = n_records(duration_min, rec_every_min)
+    rec = np.full((n, n_rec, L.N_SIGNALS), np.nan)
+    status = np.zeros(n, dtype=np.int64)
+    sat = np.zeros(n, dtype=np.int64)
+    args = (
+        params,
+        np.ascontiguousarray(rop_t_min, dtype=np.float64),
+        np.ascontiguousarray(rop_ft_per_min, dtype=np.float64),
+        np.ascontiguousarray(rop_n, dtype=np.int64),
+        np.ascontiguousarray(dist_t_min, dtype=np.float64),
+        np.ascontiguousarray(dist_alpha_rad_per_ft, dtype=np.float64),
+        np.ascontiguousarray(dist_vtr_rad_per_ft, dtype=np.float64),
+        np.ascontiguousarray(dist_n, dtype=np.int64),
+        float(duration_min),
+        float(servo_step_s),
+        float(rec_every_min),
+        rec,
+        status,
+        sat,
+    )
+    if parallel:
+        _batch_parallel(*args)
+    else:
+        _batch_serial(*args)
+    return rec, status, sat
