@@ -1,0 +1,96 @@
+"""Claims C1-C6 of NOTES.md: what holds under physical units, what under the per-a reading.
+
+Each test states the finding and checks it against the measurement (drillctl.claims runs the
+simulations and analyses; the thresholds are the paper's own numbers and the 2 % band of
+drillctl.metrics).  Independent cross-checks: C3's verdicts are compared with the exact delay
+margins of drillctl.stability.margins, C5's with the closed-form Hurwitz condition of a cubic.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from drillctl import claims
+
+
+@pytest.fixture(scope="module")
+def measured():
+    return {k: f() for k, f in claims.CLAIMS.items()}
+
+
+def test_c1_quasi_bilinear_closer_than_linear(measured):
+    c = measured["C1"].reading("physical").measured
+    # documented case (30 deg, U = (0.5, 0.5), 600 min): the QB azimuth error is well below
+    # the frozen linear model's (a factor > 2 in RMS and in max)
+    assert c["qb_rms_rad"] < 0.5 * c["linear_rms_rad"]
+    assert c["qb_max_rad"] < 0.5 * c["linear_max_rad"]
+    # and over the scanned initial inclinations it holds in the RMS sense every time
+    rows = [r for r in c["by_initial_inclination_300min"].values() if "error" not in r]
+    assert rows and all(r["qb_closer"] for r in rows)
+
+
+@pytest.mark.parametrize("reading", claims.READINGS)
+def test_c2_qbpi_invariant_pi_not(measured, reading):
+    r = measured["C2"].reading(reading)
+    assert r.holds, r.summary
+    assert r.measured["qbpi"]["spread"] < 1e-9  # the compensator is exact at fixed inclination
+    assert r.measured["pi"]["spread"] > 0.1
+
+
+def test_c3_physical_units_claim_does_not_hold(measured):
+    r = measured["C3"].reading("physical")
+    assert not r.holds
+    pi, qb = r.measured["pi"], r.measured["qbpi"]
+    # neither controller is anywhere near the target at 72 min (band: 2 % of 0.015 rad)
+    assert qb["azi_error_at_72min_rad"] > 0.015 and qb["inc_error_at_72min_rad"] > 0.003
+    assert not (qb["inc_converged"] or qb["azi_converged"])
+    # and PI is not destabilised by the delay: delay margins far above 4.5 min
+    assert pi["status"] == "ok" and pi["azi_delay_margin_min"] > 2 * 4.5
+
+
+def test_c3_holds_under_per_a_reading(measured):
+    r = measured["C3"].reading("per-a")
+    assert r.holds, r.summary
+    pi, qb = r.measured["pi"], r.measured["qbpi"]
+    assert pi["status"] == "diverged" and pi["azi_oscillations"] >= 1
+    assert qb["inc_settling_time_min"] <= 72 and qb["azi_settling_time_min"] <= 72
+    # the simulation agrees with the exact delay margins: PI < tau < QBPI
+    assert pi["azi_delay_margin_min"] < 4.5 < qb["azi_delay_margin_min"]
+    # the price of that reading: a curvature demand far beyond K_dls (saturation off)
+    assert pi["max_duty"] > 1.0
+
+
+def test_c4_hfm_physical_far_from_target(measured):
+    r = measured["C4"].reading("physical")
+    assert not r.holds
+    assert r.measured["tail_error_pct_of_step"] > 100
+
+
+def test_c4_hfm_per_a_limit_cycle_near_target(measured):
+    """Per-a: the HFM reaches the targets but stays in a limit cycle of a few % of the step
+    (duty quantised by eqs 11-13), so not within the 2 % band."""
+    r = measured["C4"].reading("per-a")
+    assert not r.holds
+    assert 2.0 < r.measured["tail_error_pct_of_step"] < 15.0
+
+
+def _cubic_hurwitz(a3, a2, a1, a0):
+    return min(a3, a2, a1, a0) > 0 and a2 * a1 > a3 * a0
+
+
+def test_c5_box_stable_but_paper_proof_fails(measured):
+    r = measured["C5"].reading("physical")
+    pos, vel = r.measured["position"], r.measured["velocity"]
+    assert r.holds and pos["box_stable"] and vel["box_stable"]
+    assert pos["kharitonov_printed_bounds"] and not pos["kharitonov_derived_bounds"]
+    assert vel["kharitonov_derived_bounds"]
+    # independent check at the worst vertex (T_a = 3, k_vp = 0.25, k_vi = 6, k_p = 0.42) ...
+    assert _cubic_hurwitz(3.0, 1.25, 6.0 + 0.25 * 0.42, 6.0 * 0.42)
+    # ... and of Kharitonov P4 on the derived bounds (a0 max = 6 x 0.42 = 2.52)
+    assert pos["derived_upper"][-1] == pytest.approx(2.52)
+    assert not _cubic_hurwitz(3.0, 1.25, 3.05, 2.52)
+
+
+def test_c6_eq71_stable(measured):
+    r = measured["C6"].reading("physical")
+    assert r.holds and r.measured["max_relative_real_part"] < 0

@@ -1,0 +1,168 @@
+"""The compiled LFM kernel against an independent tight-tolerance reference.
+
+Reference: ``tests/reference.py`` (scipy DOP853, rtol 1e-11, method of steps for the delay),
+written from the closed-loop equations, not from the kernel.  Issue 2 asks for agreement
+better than 1e-5 rad at the default step (0.01 min) on the Table 3 case and five others,
+and for the error to shrink at the scheme's order as the step shrinks.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from reference import reference_lfm
+
+from drillctl.kernels import layout as L
+from drillctl.simulate import simulate_batch
+from drillctl.spec import load_scenario
+
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
+TOL_RAD = 1e-5  # issue 2: "better than 1e-5 rad" at the default step
+
+
+@pytest.fixture(scope="module")
+def table3():
+    scen, _raw, _src = load_scenario(STUDIES / "paper-table3-lfm.toml")
+    return scen
+
+
+def _with(s, **kw):
+    """Replace nested fields: _with(s, tool__rop=..., controller__kind=...)."""
+    groups: dict[str, dict] = {}
+    top = {}
+    for k, v in kw.items():
+        if "__" in k:
+            a, b = k.split("__")
+            groups.setdefault(a, {})[b] = v
+        else:
+            top[k] = v
+    for a, fields in groups.items():
+        top[a] = dc.replace(getattr(s, a), **fields)
+    return dc.replace(s, **top)
+
+
+def _cases(s):
+    deg = math.radians
+    fpm = 1.0 / 60.0  # ft/hr -> ft/min
+    qb = {"controller__kind": "qbpi", "controller__compensator": "quasi-bilinear"}
+    pi = {"controller__kind": "pi", "controller__compensator": "none"}
+    return {
+        "table3-qbpi": s,
+        "table3-pi": _with(s, **pi),
+        "delay-10min-exact": _with(s, tool__delay_min=10.0, controller__compensator="exact"),
+        "rop-100fph-inc40": _with(
+            s, tool__rop_schedule=((0.0, 100 * fpm),), initial__inc_rad=deg(40),
+            target__inc_rad=deg(40) + 0.015, **qb,
+        ),
+        "inc-75-no-delay": _with(
+            s, tool__sensor_offset_ft=0.0, initial__inc_rad=deg(75),
+            target__inc_rad=deg(75) + 0.015,
+        ),
+        "fast-gains-per-a-qbpi": _with(s, controller__gain_basis="per-a", **qb),
+        "fast-gains-per-a-pi-unstable": _with(
+            s, controller__gain_basis="per-a", solver__duration_min=40.0, **pi
+        ),
+        "saturated-aw": _with(
+            s, controller__gain_basis="per-a", controller__saturate=True,
+            controller__antiwindup="conditional", target__azi_rad=s.initial.azi_rad + 0.3,
+            target__inc_rad=s.initial.inc_rad + 0.2, solver__error_bound_rad=2.0,
+        ),
+    }
+
+
+def _compare(scen, res, i):
+    t = res.t_min
+    ref = reference_lfm(scen, t)
+    inc = res.rec[i, :, L.S_INC]
+    azi = res.rec[i, :, L.S_AZI]
+    return max(np.max(np.abs(inc - ref["inc_rad"])), np.max(np.abs(azi - ref["azi_rad"])))
+
+
+@pytest.mark.slow
+def test_kernel_matches_reference_at_default_step(table3):
+    cases = _cases(table3)
+    by_solver: dict = {}
+    for name, sc in cases.items():
+        by_solver.setdefault(sc.solver, []).append((name, sc))
+    errors = {}
+    for group in by_solver.values():
+        res = simulate_batch([sc for _, sc in group])
+        assert list(res.status) == ["ok"] * len(group)
+        for i, (name, sc) in enumerate(group):
+            errors[name] = _compare(sc, res, i)
+    bad = {k: f"{v:.2e}" for k, v in errors.items() if not v < TOL_RAD}
+    assert not bad, f"kernel vs reference beyond {TOL_RAD} rad: {bad}"
+
+
+def _sample_and_hold(scen, h):
+    """Naive scheme: controller evaluated once per step on the delayed grid value and held
+    over the RK4 stages of the plant (no compensator/saturation: PI per-a, fixed delay)."""
+    c, tool = scen.controller, scen.tool
+    g = 1.0 / tool.plant_gain_per_min
+    v, k = tool.rop_ft_per_min, tool.kdls_rad_per_ft
+    alpha, vtr = scen.disturbance.drop_rate_rad_per_ft, scen.disturbance.turn_rate_rad_per_ft
+    m = round(tool.delay_min / h)
+    n = round(scen.solver.duration_min / h)
+    hist = np.empty((n + 1, 2))
+    y = np.array([scen.initial.inc_rad, scen.initial.azi_rad, 0.0, 0.0])
+    for i in range(n + 1):
+        hist[i] = y[:2]
+        if i == n:
+            break
+        meas = hist[max(i - m, 0)]
+        e = np.array([scen.target.inc_rad, scen.target.azi_rad]) - meas
+        u_i = g * (c.kpi * e[0] + c.kii_per_min * y[2])
+        u_a = g * (c.kpa * e[1] + c.kia_per_min * y[3])
+
+        def f(z, u_i=u_i, u_a=u_a, e=e):
+            return np.array([v * (k * u_i - alpha * math.sin(z[0])),
+                             v * (k * u_a - vtr) / math.sin(z[0]), e[0], e[1]])
+
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.arange(n + 1) * h, hist
+
+
+def test_sample_and_hold_is_first_order(table3):
+    """A controller sampled and held at each step (what a naive loop does) makes a
+    first-order error: halving the step halves it (observed order within 0.3 of 1), while the
+    continuous-controller kernel on the same case is orders of magnitude more accurate."""
+    scen = _with(table3, controller__kind="pi", controller__compensator="none",
+                 controller__gain_basis="per-a", tool__delay_min=4.8, solver__duration_min=48.0)
+    errs = []
+    for h in (0.2, 0.1):
+        t, hist = _sample_and_hold(scen, h)
+        ref = reference_lfm(scen, t)
+        errs.append(np.max(np.abs(hist[:, 0] - ref["inc_rad"])))
+    order = math.log2(errs[0] / errs[1])
+    assert 0.7 <= order <= 1.3, (errs, order)
+    s = _with(scen, solver__step_min=0.1, solver__record_every_min=0.1)
+    kernel_err = _compare(s, simulate_batch([s]), 0)
+    assert kernel_err < errs[1] / 1000, (kernel_err, errs[1])
+
+
+@pytest.mark.parametrize("gain_basis", ["per-a"], ids=["per-a"])
+def test_error_shrinks_at_fourth_order(table3, gain_basis):
+    """RK4 with Hermite-interpolated delay keeps order 4 when the delay is a multiple of the
+    step (the DDE's derivative breakpoints at k*tau then fall on step boundaries).
+
+    Fast per-a gains make the truncation error visible above the reference's ~1e-10; the
+    observed order between h = 0.8 and 0.4 min, and 0.4 and 0.2 min, must be within 0.5 of
+    4 (the asymptotic regime at these steps)."""
+    scen = _with(table3, controller__gain_basis=gain_basis, tool__delay_min=4.8,
+                 solver__duration_min=96.0)
+    hs = (0.8, 0.4, 0.2)
+    errs = []
+    for h in hs:
+        s = _with(scen, solver__step_min=h, solver__record_every_min=0.8)
+        res = simulate_batch([s])
+        errs.append(_compare(s, res, 0))
+    orders = [math.log2(errs[k] / errs[k + 1]) for k in range(len(hs) - 1)]
+    assert all(3.5 <= o <= 4.5 for o in orders), (errs, orders)
