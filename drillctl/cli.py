@@ -16,6 +16,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from .errors import DrillctlError, SpecError
@@ -39,8 +40,6 @@ SetOpt = Annotated[
 
 
 def _fail(exc: DrillctlError) -> None:
-    from rich.markup import escape
-
     err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
     raise typer.Exit(exc.exit_code)
 
@@ -160,9 +159,11 @@ def validate(
     """Parse and check a file; print the resolved scenario (and the design of a study)."""
     with _Guard():
         from .spec import parse_set_options
-        from .study.plan import load_study
+        from .study.plan import load_study, plan
 
         study = load_study(file, parse_set_options(set_))
+        for _ in plan(study):  # every design point must make a valid scenario
+            pass
     resolved = asdict(study.scenario)
     info = {"file": str(file), "scenario": resolved}
     if study.design is not None:
@@ -176,10 +177,11 @@ def validate(
     if as_json:
         _print_json(info)
         return
-    out.print(f"[bold]{file}[/] is valid.  Resolved scenario (internal units: min, rad, ft):")
+    out.print(f"[bold]{escape(str(file))}[/] is valid.  Resolved scenario "
+              "(internal units: min, rad, ft):")
     for section, body in resolved.items():
         if isinstance(body, dict):
-            out.print(f"  [{section}]")
+            out.print(f"  [{section}]", markup=False, highlight=False)
             for k, v in body.items():
                 out.print(f"    {k} = {_fmt(v)}", highlight=False)
         else:
@@ -192,7 +194,7 @@ def validate(
             f"parameters: {params}", markup=False, highlight=False
         )
         for row in d.head(5):
-            out.print(f"  {row}", highlight=False)
+            out.print(f"  {row}", markup=False, highlight=False)
 
 
 DbOpt = Annotated[
@@ -291,7 +293,7 @@ def sweep(
             f"stored, {summary.ran} run: {summary.ok} ok, {summary.diverged} diverged, "
             f"{summary.failed} failed; {summary.wall_s:.2f} s wall"
             + (" (stopped early: --fail-fast)" if summary.stopped_early else "")
-            + f"; stored in {summary.db_root}",
+            + f"; stored in {Path(summary.db_root).resolve()}",
             highlight=False,
         )
     raise typer.Exit(summary.exit_code)

@@ -239,9 +239,13 @@ class _Ctx:
         self.overridden = overridden
 
     def error(self, key: str, message: str) -> SpecError:
-        if key in self.overridden:
+        # a key, or a section that exists only because --set created it
+        line = self.source.line_of(key)
+        if key in self.overridden or (
+            line is None and any(o.startswith(key + ".") for o in self.overridden)
+        ):
             return SpecError(message, file="--set", key=key)
-        return SpecError(message, file=self.source.name, key=key, line=self.source.line_of(key))
+        return SpecError(message, file=self.source.name, key=key, line=line)
 
     def value(self, key: str, raw: Any, f: Field) -> Any:
         try:

@@ -114,16 +114,21 @@ def _storage(raw: Mapping, source: Source) -> Storage:
     return Storage(ts)
 
 
-def _kind_of(source: Source, section: str):
+def _kind_of(source: Source):
     def f(key: str) -> str:
         try:
             return kind_of(key)
-        except SpecError as exc:
-            full = f"{section}.{key}"
-            raise SpecError(exc.message, file=source.name, key=full,
-                            line=source.line_of(full)) from None
+        except SpecError as exc:  # build_design names the key ([sweep] or [montecarlo])
+            raise SpecError(exc.message, file=source.name) from None
 
     return f
+
+
+def _with_line(exc: SpecError, source: Source) -> SpecError:
+    """The error with the line of its key in the file filled in where it can be found."""
+    if exc.line is not None or not exc.key or exc.file not in (None, source.name):
+        return exc
+    return SpecError(exc.message, file=source.name, key=exc.key, line=source.line_of(exc.key))
 
 
 def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Study:
@@ -143,13 +148,16 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
     storage = _storage(raw, source)
     design = None
     if "sweep" in raw or "montecarlo" in raw:
-        design = build_design(
-            raw.get("sweep"),
-            raw.get("montecarlo"),
-            seed=scen.seed,
-            kind_of=_kind_of(source, "sweep"),
-            file=source.name,
-        )
+        try:
+            design = build_design(
+                raw.get("sweep"),
+                raw.get("montecarlo"),
+                seed=scen.seed,
+                kind_of=_kind_of(source),
+                file=source.name,
+            )
+        except SpecError as exc:
+            raise _with_line(exc, source) from None
     return Study(
         name=scen.name,
         study_id=study_id_for(scen.name),
@@ -186,8 +194,17 @@ def resolve_point(study: Study, point: DesignPoint) -> Scenario:
         scen = scenario_from_raw(raw, study.source, overridden=set(study.overrides))
     except SpecError as exc:
         where = ", ".join(f"{k} = {v!r}" for k, v in ov.items())
+        # name the design key that made the point invalid, where the file sets it
+        key, line = exc.key, None
+        if exc.key in ov:
+            for section in ("sweep", "montecarlo.params"):
+                line = study.source.line_of(f"{section}.{exc.key}")
+                if line is not None:
+                    key = f"{section}.{exc.key}"
+                    break
         raise SpecError(
-            f"design point {point.index} ({where}) is invalid: {exc}", file=study.file
+            f"design point {point.index} ({where}) is invalid: {exc.message}",
+            file=study.source.name, key=key, line=line,
         ) from None
     return dataclasses.replace(scen, seed=point.seed)
 

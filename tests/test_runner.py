@@ -1,0 +1,364 @@
+"""Black-box tests of the study runner (``drillctl sweep``): issue 3, "Must be shown by tests".
+
+Crash safety (kill -9 mid-campaign, then resume), incremental reruns, broken study files
+failing before anything runs, failed runs recorded and the campaign going on, the study lock,
+bit-for-bit reproducibility and the time-series storage policies.  Every database lives in
+tmp_path; simulations are tiny (50 min at 0.05 min).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+import drillctl.study.runner as runner_mod
+from drillctl.cli import app
+from drillctl.store.db import RunDatabase
+from drillctl.study.plan import load_study, plan
+from drillctl.study.runner import RunOptions, run_study
+
+BASE = """\
+[study]
+name = "{name}"
+seed = 11
+
+[solver]
+duration = "50 min"
+step = "0.05 min"
+record_every = "1 min"
+
+[tool]
+kdls = "8 deg/100ft"
+rop = "200 ft/hr"
+sensor_offset = "14.997 ft"
+
+[initial]
+inc = "15 deg"
+azi = "15 deg"
+
+[target]
+inc_offset = "0.015 rad"
+azi_offset = "0.015 rad"
+
+[controller]
+kind = "qbpi"
+kpi = 0.15
+kii = "0.01 /min"
+kpa = 0.13
+kia = "0.01 /min"
+"""
+
+# 3 ROPs x 2 controllers x 2 samples = 12 runs
+DESIGN = """
+[sweep]
+tool.rop = ["100 ft/hr", "200 ft/hr", "300 ft/hr"]
+controller.kind = ["pi", "qbpi"]
+
+[montecarlo]
+samples = 2
+method = "random"
+[montecarlo.params]
+disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", std = "0.1 deg/100ft" }
+"""
+N_RUNS = 12
+TS_ROWS = 51  # 0..50 min every 1 min
+
+
+def study_file(tmp_path: Path, name: str = "camp", design: str = DESIGN, extra: str = "",
+               fname: str = "study.toml") -> Path:
+    p = tmp_path / fname
+    p.write_text(BASE.format(name=name) + extra + design)
+    return p
+
+
+def sweep(*args) -> object:
+    return CliRunner().invoke(app, ["sweep", *[str(a) for a in args]])
+
+
+def runs_parts(db: Path, sid: str) -> list[Path]:
+    d = db / "runs" / f"study_id={sid}"
+    return sorted(p for p in d.glob("part-*.parquet")) if d.is_dir() else []
+
+
+def raw_runs(db: Path, sid: str) -> pd.DataFrame:
+    """Every committed runs part read directly (no deduplication by the reader)."""
+    parts = runs_parts(db, sid)
+    return pd.concat([pq.read_table(p).to_pandas() for p in parts], ignore_index=True)
+
+
+def raw_timeseries(db: Path, sid: str) -> pd.DataFrame:
+    d = db / "timeseries" / f"study_id={sid}"
+    parts = sorted(d.glob("part-*.parquet")) if d.is_dir() else []
+    frames = [pq.read_table(p).to_pandas() for p in parts]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["run_id"])
+
+
+def planned_ids(path: Path) -> list[str]:
+    return [r.run_id for r in plan(load_study(path))]
+
+
+def study_files(db: Path, sid: str) -> list[Path]:
+    return [p for p in db.rglob("*") if p.is_file() and f"study_id={sid}" in str(p)]
+
+
+# ------------------------------------------------------------------- kill -9 and resume
+
+
+def test_kill_9_mid_campaign_then_resume(tmp_path):
+    # 240 runs in batches of 2: long enough (many atomic part writes) to be killed midway
+    design = DESIGN.replace("samples = 2", "samples = 40")
+    path = study_file(tmp_path, name="killed", design=design)
+    db = tmp_path / "db"
+    n_planned = 3 * 2 * 40
+    cmd = [sys.executable, "-c", "from drillctl.cli import app; app()", "sweep", str(path),
+           "--db", str(db), "--jobs", "1", "--batch-size", "2"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while len(runs_parts(db, "killed")) < 5 and time.monotonic() < deadline:
+            assert proc.poll() is None, "the campaign ended before it could be killed"
+            time.sleep(0.005)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    n_before = len(raw_runs(db, "killed"))
+    assert 0 < n_before < n_planned, "the kill must land in the middle of the campaign"
+
+    result = sweep(path, "--db", db, "--jobs", "1")
+    assert result.exit_code == 0, result.output
+    assert f"{n_before} already stored, {n_planned - n_before} run" in result.stderr
+
+    runs = raw_runs(db, "killed")  # every part file reads
+    assert not runs["run_id"].duplicated().any()
+    assert sorted(runs["run_id"]) == sorted(planned_ids(path))
+    assert (runs["status"] == "ok").all()
+    ts = raw_timeseries(db, "killed")
+    counts = ts.groupby("run_id").size()
+    assert set(counts.index) == set(runs["run_id"]) and (counts == TS_ROWS).all()
+    assert not list(db.rglob("*.tmp"))  # no temporary file left behind
+
+
+# ------------------------------------------------------------------- incremental reruns
+
+
+def test_rerun_runs_nothing_and_a_changed_value_only_new_points(tmp_path):
+    path = study_file(tmp_path)
+    db = RunDatabase(tmp_path / "db")
+    first = run_study(load_study(path), db, RunOptions(jobs=1))
+    assert (first.planned, first.skipped, first.ran, first.ok) == (N_RUNS, 0, N_RUNS, N_RUNS)
+    again = run_study(load_study(path), db, RunOptions(jobs=1))
+    assert (again.skipped, again.ran) == (N_RUNS, 0)
+    # one ROP value changed: only its 2 controllers x 2 samples are new
+    path.write_text(path.read_text().replace('"300 ft/hr"]', '"250 ft/hr"]'))
+    changed = run_study(load_study(path), db, RunOptions(jobs=1))
+    assert (changed.planned, changed.skipped, changed.ran) == (N_RUNS, N_RUNS - 4, 4)
+    runs = raw_runs(tmp_path / "db", "camp")
+    assert len(runs) == N_RUNS + 4 and not runs["run_id"].duplicated().any()
+    new = runs[runs["run_id"].isin(set(planned_ids(path)) - set(runs["run_id"][:N_RUNS]))]
+    np.testing.assert_allclose(new["rop_ft_per_hr"], 250.0, rtol=1e-15)
+
+
+def test_fresh_reruns_everything(tmp_path):
+    path = study_file(tmp_path)
+    db = tmp_path / "db"
+    assert sweep(path, "--db", db, "--jobs", "1").exit_code == 0
+    result = sweep(path, "--db", db, "--jobs", "1", "--fresh")
+    assert result.exit_code == 0 and f"0 already stored, {N_RUNS} run" in result.stderr
+    assert len(raw_runs(db, "camp")) == N_RUNS
+
+
+# ------------------------------------------------------------------- broken study files
+
+BROKEN = [
+    ('dist = "normal"', 'dist = "gaussian"', "montecarlo.params.disturbance.turn_rate",
+     "unknown distribution"),
+    ('tool.rop = ["100', 'tool.rpo = ["100', "sweep.tool.rpo", "did you mean 'tool.rop'"),
+    ('"300 ft/hr"]', '"300 m"]', "sweep.tool.rop", "speed"),
+    ('"300 ft/hr"]', '300]', "sweep.tool.rop", "bare number"),
+    ('tool.rop = ["100 ft/hr", "200 ft/hr", "300 ft/hr"]', "tool.rop = []", "sweep.tool.rop",
+     "empty"),
+    ('tool.rop = ["100 ft/hr", "200 ft/hr", "300 ft/hr"]',
+     'disturbance.turn_rate = ["1 deg/100ft"]', "montecarlo.params.disturbance.turn_rate",
+     "not both"),
+    ('tool.rop = ["100 ft/hr", "200 ft/hr", "300 ft/hr"]', 'initial.inc = ["15 deg", "0.5 deg"]',
+     "sweep.initial.inc", "1/sin"),
+    ('samples = 2', 'samples = 0', "montecarlo.samples", "samples"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "key", "expected"), BROKEN,
+                         ids=["bad-distribution", "unknown-key", "mixed-dimensions",
+                              "unit-and-bare-number", "empty-grid", "swept-and-sampled",
+                              "invalid-design-point", "zero-samples"])
+def test_broken_study_fails_before_anything_runs(tmp_path, old, new, key, expected):
+    path = study_file(tmp_path, design=DESIGN.replace(old, new))
+    lines = path.read_text().splitlines()
+    # the line of the key the message names: the sampled key for "swept and sampled"
+    marker = "turn_rate = { dist" if key.startswith("montecarlo.params.") else new
+    line = 1 + next(i for i, ln in enumerate(lines) if marker in ln)
+    db = tmp_path / "db"
+    result = sweep(path, "--db", db, "--jobs", "1")
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    err = result.stderr.strip()
+    assert len(err.splitlines()) == 1
+    assert f"{path}:{line}: {key}: " in err and expected in err
+    assert not db.exists() or not study_files(db, "camp")
+
+
+# ------------------------------------------------------------------- failed runs
+
+
+def _marked_simulate(monkeypatch, marker_kpi: float):
+    real = runner_mod.simulate_batch
+
+    def fake(scenarios):
+        if any(s.controller.kpi == marker_kpi for s in scenarios):
+            raise RuntimeError("marker run blew up")
+        return real(scenarios)
+
+    monkeypatch.setattr(runner_mod, "simulate_batch", fake)
+
+
+def test_failed_run_is_recorded_and_campaign_goes_on(tmp_path, monkeypatch):
+    _marked_simulate(monkeypatch, 0.777)
+    design = DESIGN.replace('controller.kind = ["pi", "qbpi"]', "controller.kpi = [0.15, 0.777]")
+    path = study_file(tmp_path, design=design)
+    db = tmp_path / "db"
+    result = sweep(path, "--db", db, "--jobs", "1", "--batch-size", "4")
+    assert result.exit_code == 1
+    assert f"{N_RUNS} run: {N_RUNS // 2} ok, 0 diverged, {N_RUNS // 2} failed" in result.stderr
+    runs = raw_runs(db, "camp")
+    assert len(runs) == N_RUNS and not runs["run_id"].duplicated().any()
+    failed = runs[runs["status"] == "failed"]
+    assert (failed["controller.kpi"] == 0.777).all() and len(failed) == N_RUNS // 2
+    assert failed["message"].str.contains("RuntimeError: marker run blew up").all()
+    ok = runs[runs["status"] == "ok"]
+    assert (ok["controller.kpi"] == 0.15).all() and ok["inc_iae_rad_min"].notna().all()
+    # a rerun retries nothing (failed runs are stored results) and still reports success
+    again = sweep(path, "--db", db, "--jobs", "1")
+    assert again.exit_code == 0 and f"{N_RUNS} already stored, 0 run" in again.stderr
+
+
+def test_fail_fast_stops_early(tmp_path, monkeypatch):
+    _marked_simulate(monkeypatch, 0.777)
+    design = DESIGN.replace('controller.kind = ["pi", "qbpi"]', "controller.kpi = [0.777, 0.15]")
+    path = study_file(tmp_path, design=design)
+    db = tmp_path / "db"
+    result = sweep(path, "--db", db, "--jobs", "1", "--batch-size", "1", "--fail-fast")
+    assert result.exit_code == 1 and "stopped early" in result.stderr
+    runs = raw_runs(db, "camp")
+    assert len(runs) == 1 and runs["status"].tolist() == ["failed"]
+
+
+def test_diverged_runs_count_and_campaign_goes_on(tmp_path):
+    # error bound below the initial error (0.015 rad): those runs diverge at once
+    design = DESIGN.replace('controller.kind = ["pi", "qbpi"]',
+                            'solver.error_bound = ["0.001 rad", "1 rad"]')
+    path = study_file(tmp_path, design=design)
+    s = run_study(load_study(path), RunDatabase(tmp_path / "db"), RunOptions(jobs=1))
+    assert (s.ok, s.diverged, s.failed) == (N_RUNS // 2, N_RUNS // 2, 0)
+    assert s.exit_code == 0  # a diverged run is a result, not a failure of the tool
+
+
+# ------------------------------------------------------------------- lock
+
+HOLD = """
+import sys, time
+from drillctl.store.db import RunDatabase
+db = RunDatabase(sys.argv[1])
+with db.lock(sys.argv[2]):
+    print("locked", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_second_sweep_stops_on_the_lock(tmp_path):
+    path = study_file(tmp_path)
+    db = tmp_path / "db"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(db), "camp"],
+                              stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        result = sweep(path, "--db", db, "--jobs", "1")
+        assert result.exit_code == 1
+        assert "Traceback" not in result.output
+        err = result.stderr.strip()
+        assert len(err.splitlines()) == 1 and "locked" in err
+        assert f"pid {holder.pid}" in err and "camp" in err
+        assert not runs_parts(db, "camp")
+    finally:
+        os.killpg(holder.pid, signal.SIGKILL)
+        holder.wait()
+        holder.stdout.close()
+    # the lock dies with its holder; the study then runs whole and reads
+    result = sweep(path, "--db", db, "--jobs", "1")
+    assert result.exit_code == 0
+    assert len(raw_runs(db, "camp")) == N_RUNS
+
+
+# ------------------------------------------------------------------- reproducibility
+
+
+def test_same_file_and_seed_same_runs_bit_for_bit(tmp_path):
+    extra = '[disturbance]\nrandom = { interval = "5 ft", turn_std = "0.3 deg/100ft" }\n'
+    path = study_file(tmp_path, extra=extra)
+    frames = []
+    for name, jobs in (("a", 1), ("b", 2)):
+        db = RunDatabase(tmp_path / name)
+        run_study(load_study(path), db, RunOptions(jobs=jobs, batch_size=5 if jobs == 2 else 3))
+        df = db.read_runs("camp").drop(columns=["wall_time_s", "kernel_time_s"])
+        frames.append(df.sort_values("run_id").reset_index(drop=True))
+    pd.testing.assert_frame_equal(frames[0], frames[1], check_exact=True)
+    assert frames[0]["seed"].nunique() == 2  # one seed per Monte Carlo sample (CRN)
+    # the random formation uses the run's seed: same controller, other sample -> other result
+    a = frames[0]
+    assert a.groupby(["controller", "rop_ft_per_hr"])["azi_iae_rad_min"].nunique().eq(2).all()
+    ts = [RunDatabase(tmp_path / n).read_timeseries("camp").sort_values(["run_id", "t_min"])
+          .reset_index(drop=True) for n in ("a", "b")]
+    pd.testing.assert_frame_equal(ts[0], ts[1], check_exact=True)
+
+
+# ------------------------------------------------------------------- storage policies
+
+
+@pytest.mark.parametrize(
+    ("policy", "kept"),
+    [('"all"', lambda r: np.ones(len(r), bool)), ('"none"', lambda r: np.zeros(len(r), bool)),
+     ('"failed"', lambda r: (r["status"] != "ok").to_numpy()),
+     ("{ every = 2 }", lambda r: (r["point_index"] % 2 == 0).to_numpy())],
+    ids=["all", "none", "failed", "every-2"],
+)
+def test_storage_timeseries_policy(tmp_path, policy, kept):
+    design = DESIGN.replace('controller.kind = ["pi", "qbpi"]',
+                            'solver.error_bound = ["0.001 rad", "1 rad"]')
+    path = study_file(tmp_path, design=design, extra=f"[storage]\ntimeseries = {policy}\n")
+    db = tmp_path / "db"
+    run_study(load_study(path), RunDatabase(db), RunOptions(jobs=1, batch_size=5))
+    runs = raw_runs(db, "camp")
+    assert set(runs["status"]) == {"ok", "diverged"}
+    ts = raw_timeseries(db, "camp")
+    expected = set(runs.loc[kept(runs), "run_id"])
+    assert set(ts["run_id"]) == expected
+    if expected:
+        assert ts.groupby("run_id")["t_min"].nunique().min() >= 1
+        ok_kept = expected & set(runs.loc[runs["status"] == "ok", "run_id"])
+        assert (ts[ts["run_id"].isin(ok_kept)].groupby("run_id").size() == TS_ROWS).all()
+
+
+def test_bad_storage_policy(tmp_path):
+    path = study_file(tmp_path, extra='[storage]\ntimeseries = "some"\n')
+    result = sweep(path, "--db", tmp_path / "db", "--jobs", "1")
+    assert result.exit_code == 2 and "storage.timeseries" in result.stderr
+    assert "'failed'" in result.stderr and "every = N" in result.stderr
