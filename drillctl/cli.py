@@ -121,11 +121,13 @@ def simulate(
 
 
 def _render_summary(summary: dict) -> None:
-    table = Table(title=f"{summary['name']} ({summary['model']}, {summary['controller']})")
+    what = "open-loop model comparison" if summary["model"] == "openloop" else (
+        f"{summary['model']}, {summary['controller']}, {summary['gain_basis']} gains")
+    table = Table(title=f"{summary['name']} ({what})")
     if summary["model"] == "openloop":
         table.add_column("model")
-        table.add_column("azimuth RMS diff vs nonlinear [rad]", justify="right")
-        table.add_column("max |diff| [rad]", justify="right")
+        table.add_column("azimuth RMS diff vs nonlinear \\[rad]", justify="right")
+        table.add_column("max |diff| \\[rad]", justify="right")
         for m, row in summary["models"].items():
             table.add_row(m, _fmt(row["azi_rms_diff_rad"]), _fmt(row["azi_max_diff_rad"]))
         out.print(table)
@@ -364,6 +366,119 @@ def _render_frame(df, fmt: str, title: str, limit: int = 0) -> None:
             err.print(f"({len(df) - limit} more rows: --limit 0 shows all, --format csv exports)")
     else:
         _fail(SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format"))
+
+
+@app.command()
+def report(
+    study: Annotated[str, typer.Argument(help="Study id (see `drillctl runs list`).")],
+    db: DbOpt = None,
+    out_dir: Annotated[
+        Path | None, typer.Option("--out", help="Output directory (default reports/STUDY).")
+    ] = None,
+) -> None:
+    """Build the HTML + Markdown + CSV report of a stored study (from the database alone)."""
+    with _Guard():
+        from .report import build_report
+        from .store.db import RunDatabase, resolve_db_root
+
+        database = RunDatabase(resolve_db_root(db))
+        if study not in database.study_ids():
+            try:
+                database.read_study(study)
+            except DrillctlError as exc:  # unknown study: a user error, with suggestions
+                raise SpecError(str(exc), key="STUDY") from None
+        paths = build_report(database, study, out_dir or Path("reports") / study)
+    err.print(f"report: {paths.html}  ({paths.n_figures} figures; also {paths.markdown}, "
+              f"{paths.csv})", highlight=False)
+    out.print(str(paths.html), highlight=False)
+
+
+@app.command()
+def stability(
+    file: Annotated[Path, typer.Argument(help="Scenario or study TOML file.")],
+    set_: SetOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Stability of a scenario: eq (71) eigenvalues, exact delay/phase/gain margins of both
+    attitude loops for PI and QBPI, and Kharitonov/Routh for the servo loops over the file's
+    [stability.servo] intervals."""
+    with _Guard():
+        from .spec import parse_set_options
+        from .stability.analysis import analyse
+        from .study.plan import load_study
+
+        study = load_study(file, parse_set_options(set_))
+        rep = analyse(study.scenario, study.stability.servo_intervals,
+                      include_drop_rate=study.stability.include_drop_rate)
+    if as_json:
+        _print_json(rep.to_dict())
+        return
+    _render_stability(rep)
+
+
+def _render_stability(rep) -> None:
+    import numpy as np
+    from rich.markup import escape
+
+    sc = rep.margins[rep.controller_kind]
+    out.print(
+        f"[bold]{rep.scenario}[/]: delay {rep.delay_min:.4g} min at inclination "
+        f"{np.degrees(sc.inc_rad):.4g} deg, ROP {sc.rop_ft_per_min * 60:.4g} ft/hr, "
+        f"gain basis {sc.gain_basis}"
+    )
+    eig = rep.eigen
+    ev = ", ".join(f"{r:.4g}{i:+.4g}j" for r, i in zip(eig.eigenvalues_re, eig.eigenvalues_im,
+                                                     strict=True))
+    out.print(f"eq (71), no delay, a = {eig.a_per_min:.4g} /min: eigenvalues {ev} -> "
+              f"{'exponentially stable' if eig.exponentially_stable else 'NOT stable'}",
+              highlight=False)
+    t = Table(title="attitude loops with the measurement delay (exact margins)")
+    for c in ("controller", "loop", "loop gain [1/min]", "crossover [rad/min]",
+              "phase margin [deg]", "delay margin [min]", "gain margin",
+              "critical sensor offset [ft]", "verdict"):
+        t.add_column(escape(c), justify="right" if "[" in c or c == "gain margin" else "left")
+    for kind, m in rep.margins.items():
+        for name, loop in (("inclination", m.inclination), ("azimuth", m.azimuth)):
+            g = m.gains.g_inc_per_min if name == "inclination" else m.gains.g_azi_per_min
+            t.add_row(f"{kind}/{m.compensator}", name, _fmt(float(g)),
+                      _fmt(loop.critical_crossover_rad_per_min),
+                      _fmt(float(np.degrees(loop.phase_margin_rad))),
+                      _fmt(loop.delay_margin_min), _fmt(loop.gain_margin),
+                      _fmt(m.critical_sensor_offset_ft[name]),
+                      "stable" if loop.stable else "[bold red]UNSTABLE[/]")
+    out.print(t)
+    if rep.servo is None:
+        out.print("no [stability.servo] intervals in the file: servo loops not analysed",
+                  markup=False)
+        return
+    srv = rep.servo
+    iv = ", ".join(f"{k} in [{lo:g}, {hi:g}]" for k, (lo, hi) in srv.intervals.items())
+    out.print(f"servo parameter box: {iv}", highlight=False)
+    for loop in (srv.velocity, srv.position):
+        for label, kh in (("derived bounds", loop.kharitonov),
+                          ("paper's printed bounds", loop.kharitonov_printed)):
+            if kh is None:
+                continue
+            verdict = "robustly stable" if kh.robustly_stable else "NOT robustly stable"
+            bt = Table(title=f"{loop.loop} loop, Kharitonov on the {label}: {verdict}")
+            bt.add_column("polynomial")
+            bt.add_column("coefficients (s^n ... s^0)")
+            bt.add_column("Routh first column")
+            bt.add_column("verdict")
+            for name, r in kh.routh.items():
+                bt.add_row(name, " ".join(f"{c:.4g}" for c in kh.polynomials[name]),
+                           " ".join(f"{c:.4g}" for c in r.first_column), r.verdict)
+            out.print(bt)
+        b = loop.box
+        out.print(
+            f"{loop.loop} loop, parameter box itself: "
+            f"{'stable' if b.stable else 'UNSTABLE'}, largest real part "
+            f"{b.max_real_part_per_s:.4g} /s at {b.worst_point} ({b.n_vertices} vertices, "
+            f"{b.n_edge_points} edge and {b.n_interior} interior points)", highlight=False)
+        if loop.conservatism is not None:
+            c = loop.conservatism
+            out.print(f"  largest box scaling about its centre accepted: Kharitonov "
+                      f"{c.kharitonov_scale:.3g}, true box {c.box_scale:.3g}", highlight=False)
 
 
 def main() -> None:  # pragma: no cover - console entry

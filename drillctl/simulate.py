@@ -197,7 +197,7 @@ class BatchResult:
                 "u_azi": r[:, L.S_U_AZI],
                 "toolface_rad": r[:, L.S_TF],
                 "dls_deg_per_100ft": r[:, L.S_DLS] * RAD_PER_FT_TO_DEG_PER_100FT,
-                "phase": r[:, L.S_PHASE].astype(np.int8),
+                "phase": np.nan_to_num(r[:, L.S_PHASE], nan=-1.0).astype(np.int8),
             }
         )
 

@@ -48,7 +48,12 @@ class ScenarioResult:
         if self.batch is None:
             ol = self.openloop
             base["status"] = "ok"
-            base["models"] = ol.summary()
+            base["models"] = {
+                m: {"azi_rms_diff_rad": ol.azi_rms_diff_rad[m],
+                    "azi_max_diff_rad": ol.azi_max_diff_rad[m]}
+                for m in ("linear", "quasi-bilinear")
+            }
+            base["qb_closer"] = bool(ol.qb_closer)
             return base
         b = self.batch
         met = {k: _scalar(v[0]) for k, v in b.metrics.items()}

@@ -22,6 +22,7 @@ from typing import Any
 from ..errors import SpecError
 from ..scenario import Scenario
 from ..spec import Source, apply_overrides, kind_of, read_toml, scenario_from_raw
+from ..stability.study import StabilitySpec, parse_stability
 from ..store.ids import run_id as content_run_id
 from ..store.ids import spec_hash, study_id_for
 from .design import Design, DesignPoint, build_design
@@ -70,6 +71,7 @@ class Study:
     design: Design | None
     storage: Storage
     overrides: Mapping[str, Any]
+    stability: StabilitySpec = StabilitySpec()
 
     @property
     def seed(self) -> int:
@@ -170,6 +172,7 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
         design=design,
         storage=storage,
         overrides=overrides,
+        stability=parse_stability(raw, source.name, source.line_of),
     )
 
 

@@ -26,6 +26,7 @@ from ..errors import DrillctlError, SpecError
 from ..metrics import METRIC_UNITS
 from ..simulate import TIMESERIES_UNITS, BatchResult, simulate_batch
 from ..store.db import RunDatabase
+from ..stability.study import MARGIN_COLUMNS, margin_columns, study_stability_frame
 from ..store.ids import provenance
 from .plan import PlannedRun, Study, plan
 
@@ -184,12 +185,15 @@ def run_batch(study: Study, runs: Sequence[PlannedRun]) -> tuple[pd.DataFrame, p
         rows = pd.concat([p[0] for p in parts], ignore_index=True)
         ts = [p[1] for p in parts if p[1] is not None]
         return rows, (pd.concat(ts, ignore_index=True) if ts else None)
+    margins = margin_columns([r.scenario for r in runs], study.stability.include_drop_rate)
     wall = time.perf_counter() - t0
     status = [str(s) for s in res.status]
     message = ["" if s == "ok" else "state non-finite or error beyond solver.error_bound"
                for s in status]
     rows = _rows(study, runs, res, status, message, wall)
     rows["kernel_time_s"] = res.kernel_s / len(runs)
+    for k, v in margins.items():
+        rows[k] = v
     return rows, _timeseries(study, runs, res, status)
 
 
@@ -205,6 +209,7 @@ def units_of(study: Study) -> dict[str, str]:
     if study.design is not None:
         for p in study.design.parameters:
             units[p.key] = p.unit or ""
+    units.update(MARGIN_COLUMNS)
     units.update(TIMESERIES_UNITS)
     return units
 
@@ -217,6 +222,24 @@ def _batches(todo: list[PlannedRun], size: int) -> list[list[PlannedRun]]:
     for g in groups.values():
         out.extend(g[i:i + size] for i in range(0, len(g), size))
     return out
+
+
+#: Below this much estimated kernel work a study runs in the parent process: starting
+#: worker processes (and loading the compiled kernels there) costs seconds.
+IN_PROCESS_BELOW_S = 2.0
+
+
+def estimated_cost_s(runs: Sequence[PlannedRun]) -> float:
+    """Rough kernel time of some runs on one core [s] (LFM ~100 ns per RK4 step, HFM ~20 ns
+    per servo step), to decide whether fanning out is worth the start-up."""
+    total = 0.0
+    for r in runs:
+        sv = r.scenario.solver
+        if r.scenario.model == "hfm":
+            total += sv.duration_min * 60.0 / sv.servo_step_s * 20e-9
+        else:
+            total += sv.duration_min / sv.step_min * 100e-9
+    return total
 
 
 def _n_jobs(jobs: int) -> int:
@@ -250,6 +273,11 @@ def run_study(
     if options.backend not in BACKENDS:
         raise SpecError(f"unknown backend {options.backend!r}; expected one of {BACKENDS}",
                         key="--backend")
+    if study.scenario.model == "openloop":
+        raise SpecError(
+            "an open-loop model comparison is one run: use `drillctl simulate` for it",
+            file=study.file, key="study.model",
+        )
     t_start = time.perf_counter()
     planned = list(plan(study))  # validates every point before anything runs
     sid = study.study_id
@@ -282,6 +310,9 @@ def run_study(
         if progress:
             progress(prog)
         n_jobs = _n_jobs(options.jobs)
+        if (options.backend == "loky" and options.jobs in (-1, 0)
+                and estimated_cost_s(todo) < IN_PROCESS_BELOW_S):
+            n_jobs = 1
         size = options.batch_size or max(1, min(256, -(-len(todo) // (4 * n_jobs))))
         batches = _batches(todo, size)
         units = units_of(study)
@@ -303,6 +334,8 @@ def run_study(
             if options.fail_fast and (prog.failed or prog.diverged):
                 stopped = True
                 break
+        stab = study_stability_frame(study.scenario, study.stability)
+        db.write_stability(sid, stab, {"value": "see unit column"})
         record["finished"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
         record["stopped_early"] = stopped
         db.write_study(sid, record)

@@ -1,0 +1,449 @@
+"""Report figures (matplotlib, Agg canvas; never a display).
+
+Figures are built with :class:`matplotlib.figure.Figure` and an explicit
+:class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`, not with ``pyplot``: the Agg
+raster backend is used whatever ``MPLBACKEND`` says, no GUI is touched and no global figure
+registry holds on to figures (they are freed like any object).
+
+Every controller has the same colour in every figure (:data:`CONTROLLER_COLORS`).  Angles
+are shown in degrees (the database stores radians); every axis carries its unit.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+from collections.abc import Mapping, Sequence
+
+import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+__all__ = [
+    "CONTROLLER_COLORS",
+    "CONTROLLER_LABELS",
+    "Envelope",
+    "controller_color",
+    "convergence_figure",
+    "ecdf_figure",
+    "envelope_figure",
+    "figure_png_base64",
+    "histogram_figure",
+    "new_figure",
+    "sweep_line_figure",
+    "sweep_map_figure",
+    "boundary_segments",
+]
+
+#: Colour of each controller kind, the same in every figure (colour-blind safe pair).
+CONTROLLER_COLORS = {"pi": "#0072B2", "qbpi": "#D55E00"}
+#: Legend label of each controller kind.
+CONTROLLER_LABELS = {"pi": "PI", "qbpi": "QBPI"}
+_OTHER_COLOR = "#555555"
+#: Colour of the stability-boundary contours in maps.
+BOUNDARY_COLORS = {"converged": "black", "diverged": "#CC0000"}
+
+
+def controller_color(kind: str) -> str:
+    """Colour of a controller kind (grey for an unknown one)."""
+    return CONTROLLER_COLORS.get(kind, _OTHER_COLOR)
+
+
+def _label(kind: str) -> str:
+    return CONTROLLER_LABELS.get(kind, kind)
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, width_in: float = 10.0,
+               height_in: float | None = None, **subplot_kw) -> tuple[Figure, np.ndarray]:
+    """A Figure on an Agg canvas with a (nrows, ncols) array of axes, constrained layout."""
+    height_in = height_in if height_in is not None else 3.4 * nrows
+    fig = Figure(figsize=(width_in, height_in), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False, **subplot_kw)
+    return fig, axes
+
+
+def figure_png_base64(fig: Figure, dpi: int = 110) -> str:
+    """The figure as a PNG, base64-encoded (ASCII), for a ``data:image/png`` URI."""
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"savefig.dpi": dpi}):
+        fig.savefig(buf, format="png", dpi=dpi)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _legend(ax, **kw) -> None:
+    """A legend only when something is labelled (an empty panel says so instead)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+    elif not ax.has_data():
+        ax.text(0.5, 0.5, "no finite values", transform=ax.transAxes, ha="center",
+                va="center", color="0.4")
+
+
+def _axis_label(name: str, unit: str | None) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+# ----------------------------------------------------------------------------- envelopes
+
+
+class Envelope:
+    """Error time series of one controller's runs on a common time grid.
+
+    Attributes
+    ----------
+    t_min : ndarray [m]
+        Times [min].
+    inc_err_deg, azi_err_deg : ndarray [n, m]
+        Attitude error r - theta [deg] of n runs (NaN where a run has no sample).
+    """
+
+    __slots__ = ("t_min", "inc_err_deg", "azi_err_deg")
+
+    def __init__(self, t_min: np.ndarray, inc_err_deg: np.ndarray, azi_err_deg: np.ndarray):
+        self.t_min = np.asarray(t_min, dtype=float)
+        self.inc_err_deg = np.asarray(inc_err_deg, dtype=float)
+        self.azi_err_deg = np.asarray(azi_err_deg, dtype=float)
+
+    @property
+    def n_runs(self) -> int:
+        return self.inc_err_deg.shape[0]
+
+    def band(self, which: str, q: Sequence[float] = (5.0, 50.0, 95.0)) -> np.ndarray:
+        """Percentiles over runs at each time, shape (len(q), m) [deg]."""
+        e = self.inc_err_deg if which == "inc" else self.azi_err_deg
+        out = np.full((len(q), e.shape[1]), np.nan)
+        have = np.isfinite(e).any(axis=0)
+        if have.any():
+            out[:, have] = np.nanpercentile(e[:, have], q, axis=0)
+        return out
+
+
+def envelope_figure(envelopes: Mapping[str, Envelope], title: str = "") -> Figure:
+    """Median and 5-95 % band of the inclination and azimuth errors, per controller.
+
+    Parameters
+    ----------
+    envelopes : mapping
+        Controller kind -> :class:`Envelope`.
+    """
+    fig, axes = new_figure(1, 2, width_in=11.0, height_in=4.0)
+    names = {"inc": "Inclination error $r_{inc} - \\theta_{inc}$",
+             "azi": "Azimuth error $r_{azi} - \\theta_{azi}$"}
+    for ax, which in zip(axes[0], ("inc", "azi"), strict=True):
+        for kind, env in envelopes.items():
+            if env.n_runs == 0:
+                continue
+            lo, med, hi = env.band(which)
+            c = controller_color(kind)
+            ax.fill_between(env.t_min, lo, hi, color=c, alpha=0.22, linewidth=0,
+                            label=f"{_label(kind)} 5–95 %")
+            ax.plot(env.t_min, med, color=c, lw=1.8,
+                    label=f"{_label(kind)} median (n = {env.n_runs})")
+        ax.axhline(0.0, color="0.4", lw=0.8, ls=":")
+        ax.set_xlabel("time [min]")
+        ax.set_ylabel("error [deg]")
+        ax.set_title(names[which])
+        ax.grid(alpha=0.3)
+        _legend(ax, fontsize="small", loc="best")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+# ----------------------------------------------------------------------------- sweep maps
+
+
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around sorted centres (midpoints; end cells mirrored)."""
+    c = np.asarray(centres, dtype=float)
+    if c.size == 1:
+        w = abs(c[0]) * 0.1 or 0.5
+        return np.array([c[0] - w, c[0] + w])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+
+def _pivot(df: pd.DataFrame, x: str, y: str, col: str, how: str = "median") -> pd.DataFrame:
+    return df.pivot_table(index=y, columns=x, values=col, aggfunc=how, dropna=False)
+
+
+def sweep_map_figure(
+    runs: pd.DataFrame,
+    x: str,
+    y: str,
+    metric: str,
+    *,
+    x_label: str,
+    y_label: str,
+    metric_label: str,
+    log_color: bool = False,
+    title: str = "",
+) -> Figure:
+    """Map of a metric over two swept keys, one panel per controller, boundaries drawn.
+
+    Cells show the median of ``metric`` over the runs at a grid cell (Monte Carlo samples
+    and further swept keys pooled); grey cells have no finite value (e.g. never settled).
+    The black line separates cells where at least half the runs converged from the others,
+    the red dashed one cells where at least half diverged (:func:`boundary_segments`,
+    along cell edges).
+
+    Parameters
+    ----------
+    runs : DataFrame
+        Needs ``controller``, ``x``, ``y``, ``metric``, ``status`` and the boolean
+        ``_converged`` column (added by the caller, see tables.converged_mask).
+    """
+    kinds = [k for k in ("pi", "qbpi") if k in set(runs["controller"])]
+    kinds += sorted(set(runs["controller"]) - set(kinds))
+    fig, axes = new_figure(1, len(kinds), width_in=5.2 * len(kinds) + 0.8, height_in=4.3)
+    df = runs.copy()
+    df["_metric"] = pd.to_numeric(df[metric], errors="coerce").astype(float)
+    df["_diverged"] = (df["status"].astype(str) != "ok").astype(float)
+    df["_conv"] = df["_converged"].astype(float)
+    vals = df["_metric"].to_numpy()
+    fin = vals[np.isfinite(vals)]
+    if log_color:
+        pos = fin[fin > 0]
+        norm = LogNorm(vmin=pos.min(), vmax=pos.max()) if pos.size and pos.min() < pos.max() \
+            else None
+    else:
+        norm = None
+    vmin = vmax = None
+    if norm is None and fin.size:
+        vmin, vmax = float(fin.min()), float(fin.max())
+        if vmin == vmax:
+            vmin, vmax = vmin - 0.5, vmax + 0.5
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d9d9d9")
+    mesh = None
+    handles: dict[str, object] = {}
+    for ax, kind in zip(axes[0], kinds, strict=True):
+        sub = df[df["controller"] == kind]
+        z = _pivot(sub, x, y, "_metric")
+        xs = np.asarray(z.columns, dtype=float)
+        ys = np.asarray(z.index, dtype=float)
+        data = np.ma.masked_invalid(z.to_numpy(dtype=float))
+        if log_color:
+            data = np.ma.masked_where(~(data > 0), data)
+        mesh = ax.pcolormesh(_edges(xs), _edges(ys), data, cmap=cmap, norm=norm,
+                             vmin=None if norm else vmin, vmax=None if norm else vmax,
+                             shading="flat")
+        for col, key, ls in (("_conv", "converged", "-"), ("_diverged", "diverged", "--")):
+            share = _pivot(sub, x, y, col, "mean").to_numpy(dtype=float)
+            segs = boundary_segments(_edges(xs), _edges(ys), share >= 0.5)
+            for (x0, y0), (x1, y1) in segs:
+                ax.plot([x0, x1], [y0, y1], color=BOUNDARY_COLORS[key], lw=2.4, ls=ls,
+                        solid_capstyle="butt", zorder=4)
+            if segs:
+                handles[key] = Line2D([], [], color=BOUNDARY_COLORS[key], lw=2.4, ls=ls,
+                                      label=f"{key} / not {key} boundary")
+        div = _pivot(sub, x, y, "_diverged", "mean")
+        yy, xx = np.nonzero(div.to_numpy(dtype=float) >= 0.5)
+        if yy.size:
+            ax.scatter(xs[xx], ys[yy], marker="x", color=BOUNDARY_COLORS["diverged"], s=36,
+                       linewidths=1.5, zorder=5)
+            handles["x"] = Line2D([], [], marker="x", ls="", color=BOUNDARY_COLORS["diverged"],
+                                  label="cell: most runs diverged")
+        ax.set_xlabel(x_label)
+        ax.set_ylabel(y_label)
+        ax.set_title(_label(kind), color=controller_color(kind), fontweight="bold")
+    handles["grey"] = Patch(color="#d9d9d9", label="no finite value")
+    fig.legend(handles=list(handles.values()), loc="outside lower center",
+               ncols=len(handles), fontsize="small", frameon=False)
+    if mesh is not None:
+        cb = fig.colorbar(mesh, ax=list(axes[0]), shrink=0.9)
+        cb.set_label(metric_label)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def boundary_segments(x_edges: np.ndarray, y_edges: np.ndarray,
+                      inside: np.ndarray) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Cell edges separating ``inside`` cells from outside ones on a rectilinear grid.
+
+    Parameters
+    ----------
+    x_edges, y_edges : ndarray [nx + 1], [ny + 1]
+    inside : ndarray of bool [ny, nx]
+        Class of each cell (row = y index); cells with NaN data count as outside.
+
+    Returns
+    -------
+    list of ((x0, y0), (x1, y1))
+        One segment per shared edge whose two cells differ (a staircase boundary that
+        follows the grid: no interpolation between grid points is implied).
+    """
+    a = np.asarray(inside, dtype=bool)
+    segs = []
+    ny, nx = a.shape
+    for j in range(ny):
+        for i in range(nx - 1):
+            if a[j, i] != a[j, i + 1]:
+                segs.append(((x_edges[i + 1], y_edges[j]), (x_edges[i + 1], y_edges[j + 1])))
+    for j in range(ny - 1):
+        for i in range(nx):
+            if a[j, i] != a[j + 1, i]:
+                segs.append(((x_edges[i], y_edges[j + 1]), (x_edges[i + 1], y_edges[j + 1])))
+    return segs
+
+
+def sweep_line_figure(
+    runs: pd.DataFrame,
+    x: str,
+    metrics: Sequence[tuple[str, str]],
+    *,
+    x_label: str,
+    title: str = "",
+) -> Figure:
+    """Metrics over one swept key, a line per controller (median over pooled runs, with the
+    5-95 % range as error bars when several runs share a value); diverged-majority points
+    are drawn as open markers.
+
+    Parameters
+    ----------
+    metrics : sequence of (column, axis label)
+    """
+    n = len(metrics)
+    fig, axes = new_figure(1, n, width_in=min(5.0 * n, 15.0), height_in=3.8)
+    kinds = [k for k in ("pi", "qbpi") if k in set(runs["controller"])]
+    kinds += sorted(set(runs["controller"]) - set(kinds))
+    for ax, (col, label) in zip(axes[0], metrics, strict=True):
+        for kind in kinds:
+            sub = runs[runs["controller"] == kind]
+            g = sub.groupby(x)
+            xs = np.asarray(list(g.groups), dtype=float)
+            med = g[col].median().to_numpy(dtype=float)
+            lo = g[col].quantile(0.05).to_numpy(dtype=float)
+            hi = g[col].quantile(0.95).to_numpy(dtype=float)
+            div = g["status"].apply(lambda s: float((s.astype(str) != "ok").mean()))
+            c = controller_color(kind)
+            ax.errorbar(xs, med, yerr=[med - lo, hi - med], color=c, marker="o", capsize=3,
+                        label=_label(kind))
+            bad = div.to_numpy() >= 0.5
+            if bad.any():
+                ax.plot(xs[bad], np.nan_to_num(med[bad]), ls="", marker="o", ms=10,
+                        mfc="none", mec=BOUNDARY_COLORS["diverged"])
+        ax.set_xlabel(x_label)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        _legend(ax, fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+# ----------------------------------------------------------------------------- Monte Carlo
+
+
+def _grid_shape(n: int) -> tuple[int, int]:
+    ncols = min(3, n)
+    return math.ceil(n / ncols), ncols
+
+
+def histogram_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
+                     title: str = "") -> Figure:
+    """Histograms of metrics (finite values), controllers overlaid with common bins
+    (light fill plus an outline in the controller's colour, so overlaps stay legible).
+
+    Parameters
+    ----------
+    metrics : sequence of (column, axis label)
+    """
+    nr, nc = _grid_shape(len(metrics))
+    fig, axes = new_figure(nr, nc, width_in=4.2 * nc, height_in=3.0 * nr)
+    kinds = [k for k in CONTROLLER_COLORS if k in set(runs["controller"])]
+    kinds += sorted(set(runs["controller"]) - set(kinds))
+    for ax, (col, label) in zip(axes.flat, metrics, strict=False):
+        v = pd.to_numeric(runs[col], errors="coerce").to_numpy(dtype=float)
+        fin = v[np.isfinite(v)]
+        bins = np.histogram_bin_edges(fin, bins="auto") if fin.size else 10
+        if isinstance(bins, np.ndarray) and bins.size > 41:
+            bins = np.linspace(bins[0], bins[-1], 41)
+        data = {}
+        for kind in kinds:
+            x = pd.to_numeric(runs.loc[runs["controller"] == kind, col], errors="coerce")
+            x = x.to_numpy(dtype=float)
+            data[kind] = x[np.isfinite(x)]
+        for kind, x in data.items():  # fills first, then outlines (the first kind on top)
+            if x.size:
+                ax.hist(x, bins=bins, color=controller_color(kind), alpha=0.25,
+                        histtype="stepfilled")
+        for kind, x in reversed(data.items()):
+            if x.size:
+                ax.hist(x, bins=bins, color=controller_color(kind), histtype="step",
+                        linewidth=1.8, label=f"{_label(kind)} (n = {x.size})")
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs")
+        _legend(ax, fontsize="x-small")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def ecdf_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
+                title: str = "") -> Figure:
+    """Empirical CDFs of metrics per controller.  A run with a NaN value (e.g. never
+    settled) counts in the denominator, so a curve ending below 1 shows that share."""
+    nr, nc = _grid_shape(len(metrics))
+    fig, axes = new_figure(nr, nc, width_in=4.2 * nc, height_in=3.0 * nr)
+    kinds = [k for k in CONTROLLER_COLORS if k in set(runs["controller"])]
+    kinds += sorted(set(runs["controller"]) - set(kinds))
+    for ax, (col, label) in zip(axes.flat, metrics, strict=False):
+        for kind in kinds:
+            x = pd.to_numeric(runs.loc[runs["controller"] == kind, col], errors="coerce")
+            x = x.to_numpy(dtype=float)
+            n = x.size
+            x = np.sort(x[np.isfinite(x)])
+            if x.size:
+                y = np.arange(1, x.size + 1) / n
+                ax.step(np.r_[x[0], x], np.r_[0.0, y], where="post",
+                        color=controller_color(kind), lw=1.6,
+                        label=f"{_label(kind)} ({x.size}/{n} finite)")
+        ax.set_xlabel(label)
+        ax.set_ylabel("share of runs")
+        ax.set_ylim(0, 1.02)
+        _legend(ax, fontsize="x-small", loc="lower right")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def convergence_figure(prob: pd.DataFrame, title: str = "") -> Figure:
+    """Probability of convergence per controller with its confidence interval.
+
+    Parameters
+    ----------
+    prob : DataFrame
+        :func:`drillctl.report.tables.convergence_probability` per controller only.
+    """
+    fig, axes = new_figure(1, 1, width_in=5.0, height_in=3.0)
+    ax = axes[0, 0]
+    for i, row in enumerate(prob.itertuples(index=False)):
+        c = controller_color(row.controller)
+        ax.bar(i, row.p_converged, color=c, alpha=0.8, width=0.6)
+        ax.errorbar(i, row.p_converged,
+                    yerr=[[row.p_converged - row.ci_low], [row.ci_high - row.p_converged]],
+                    color="black", capsize=6)
+        ax.text(i, min(row.ci_high + 0.03, 1.06), f"{row.converged}/{row.n}", ha="center",
+                fontsize="small")
+    ax.set_xticks(range(len(prob)), [_label(k) for k in prob["controller"]])
+    ax.set_ylim(0, 1.12)
+    ax.set_ylabel("P(converged) [-]")
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_title(title or "Probability of convergence (95 % Wilson interval)")
+    return fig

@@ -1,0 +1,445 @@
+"""Study reports (drillctl.report): build from tiny stored studies, parse back, compare.
+
+The references are independent of the report code: pandas (``Series.quantile``,
+``value_counts``) on :meth:`RunDatabase.read_runs`, the defining equation of the Wilson
+interval, and Spearman's rho as the Pearson correlation of ranks (numpy).
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+import warnings
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.figure import Figure
+from scipy import stats
+
+from drillctl.report import ReportPaths, build_report, read_definition
+from drillctl.report import tables as T
+from drillctl.report.figures import CONTROLLER_COLORS
+from drillctl.report.html import MISSING, Section, Table, render_markdown, render_page
+from drillctl.store.db import RunDatabase
+from drillctl.study.plan import load_study
+from drillctl.study.runner import RunOptions, run_study
+
+COMMON = """
+[solver]
+duration = "100 min"
+step = "0.05 min"
+[tool]
+kdls = "8 deg/100ft"
+rop = "200 ft/hr"
+sensor_offset = "15 ft"
+[initial]
+inc = "15 deg"
+azi = "15 deg"
+[target]
+inc_offset = "0.015 rad"
+azi_offset = "0.015 rad"
+[controller]
+gain_basis = "per-a"
+"""
+
+STUDIES = {
+    # 3 x 2 grid x 2 controllers = 12 runs; the larger offsets diverge (a boundary to draw).
+    "grid": """
+[study]
+name = "t-grid"
+seed = 3
+""" + COMMON + """
+[sweep]
+tool.sensor_offset = { start = "0 ft", stop = "40 ft", num = 3 }
+tool.rop = ["200 ft/hr", "400 ft/hr"]
+controller.kind = ["pi", "qbpi"]
+""",
+    # 2 controllers x 6 LHS samples = 12 runs; the sampled initial inclination moves the target.
+    "mc": """
+[study]
+name = "t-mc"
+seed = 5
+""" + COMMON + """
+[sweep]
+controller.kind = ["pi", "qbpi"]
+[montecarlo]
+samples = 6
+method = "lhs"
+[montecarlo.params]
+disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", std = "0.1 deg/100ft" }
+tool.sensor_offset = { low = "2 ft", high = "25 ft" }
+initial.inc = { low = "10 deg", high = "20 deg" }
+""",
+    "hfm": """
+[study]
+name = "t-hfm"
+seed = 5
+model = "hfm"
+[solver]
+duration = "20 min"
+step = "0.05 min"
+servo_step = "5 ms"
+[tool]
+kdls = "8 deg/100ft"
+rop = "200 ft/hr"
+sensor_offset = "5 ft"
+[initial]
+inc = "15 deg"
+azi = "15 deg"
+[target]
+inc_offset = "0.015 rad"
+azi_offset = "0.015 rad"
+[controller]
+gain_basis = "per-a"
+[sweep]
+controller.kind = ["pi", "qbpi"]
+[montecarlo]
+samples = 2
+[montecarlo.params]
+disturbance.turn_rate = { low = "0.2 deg/100ft", high = "0.8 deg/100ft" }
+""",
+}
+
+
+def _hfm_available() -> bool:
+    try:
+        from drillctl.kernels.hfm import simulate_hfm_batch  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _run(tmp: Path, kind: str) -> tuple[RunDatabase, str]:
+    path = tmp / f"{kind}.toml"
+    path.write_text(STUDIES[kind], encoding="utf-8")
+    study = load_study(path)
+    db = RunDatabase(tmp / "db")
+    with warnings.catch_warnings():
+        # simulate.py casts the NaN phase of a diverged run to int8 (a RuntimeWarning that
+        # pytest would turn into an error); it does not touch the stored metrics.
+        warnings.filterwarnings("ignore", "invalid value encountered in cast", RuntimeWarning)
+        run_study(study, db, RunOptions(jobs=1))
+    return db, study.study_id
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory) -> dict[str, tuple[RunDatabase, str, ReportPaths]]:
+    tmp = tmp_path_factory.mktemp("report")
+    out = {}
+    for kind in ("grid", "mc"):
+        db, sid = _run(tmp, kind)
+        out[kind] = (db, sid, build_report(db, sid, tmp / "out" / sid))
+    return out
+
+
+# ----------------------------------------------------------------------------- HTML parsing
+
+_VOID = {"meta", "img", "br", "hr", "input", "link", "col", "source", "wbr"}
+
+
+class _Page(HTMLParser):
+    """Collects balance errors, <img> sources and the cells of every table with an id."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.stack: list[str] = []
+        self.errors: list[str] = []
+        self.images: list[str] = []
+        self.tables: dict[str, list[list[str]]] = {}
+        self._table: str | None = None
+        self._cell: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.images.append(a.get("src", ""))
+        if tag not in _VOID:
+            self.stack.append(tag)
+        if tag == "table" and a.get("id"):
+            self._table = a["id"]
+            self.tables[self._table] = []
+        if self._table and tag == "tr":
+            self.tables[self._table].append([])
+        if self._table and tag in ("td", "th"):
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in _VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"</{tag}> closes {self.stack[-1:]}")
+            return
+        self.stack.pop()
+        if tag in ("td", "th") and self._table and self._cell is not None:
+            self.tables[self._table][-1].append("".join(self._cell))
+            self._cell = None
+        if tag == "table":
+            self._table = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def _parse(path: Path) -> _Page:
+    page = _Page()
+    page.feed(path.read_text(encoding="utf-8"))
+    page.close()
+    return page
+
+
+def _frame(page: _Page, table_id: str) -> pd.DataFrame:
+    rows = page.tables[table_id]
+    return pd.DataFrame(rows[1:], columns=rows[0])
+
+
+def _num(text: str) -> float:
+    return math.nan if text == MISSING else float(text)
+
+
+# ----------------------------------------------------------------------------- the reports
+
+
+def _check_page(paths: ReportPaths) -> _Page:
+    page = _parse(paths.html)
+    assert page.errors == [] and page.stack == [], (page.errors, page.stack)
+    assert len(page.images) == paths.n_figures > 0
+    for src in page.images:
+        prefix = "data:image/png;base64,"
+        assert src.startswith(prefix)
+        png = base64.b64decode(src[len(prefix):], validate=True)
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 1024
+    return page
+
+
+@pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
+def test_report_builds_and_parses(built, kind):
+    db, sid, paths = built[kind]
+    for p in (paths.html, paths.markdown, paths.csv):
+        assert p.is_file() and p.stat().st_size > 0
+    page = _check_page(paths)
+    for table_id in ("provenance", "parameters", "status", "metric-percentiles",
+                     "side-by-side", "convergence"):
+        assert table_id in page.tables
+    md = paths.markdown.read_text(encoding="utf-8")
+    assert "| metric | unit | controller | n |" in md
+    # the study's own provenance is on the page
+    assert db.read_study(sid)["spec_hash"] in paths.html.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
+def test_metrics_csv_is_the_runs_table(built, kind):
+    db, sid, paths = built[kind]
+    runs = db.read_runs(sid)
+    got = pd.read_csv(paths.csv, dtype={"run_id": str, "message": str, "study_id": str})
+    assert list(got.columns) == list(runs.columns)
+    for c in runs.columns:
+        if pd.api.types.is_numeric_dtype(runs[c]) and not pd.api.types.is_bool_dtype(runs[c]):
+            # pandas writes floats with repr: they read back exactly
+            np.testing.assert_array_equal(got[c].to_numpy(float), runs[c].to_numpy(float))
+        else:
+            assert got[c].fillna("").astype(str).tolist() == \
+                runs[c].fillna("").astype(str).tolist()
+
+
+@pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
+def test_percentile_table_matches_pandas(built, kind):
+    db, sid, paths = built[kind]
+    ok = db.read_runs(sid, where="status == 'ok'")
+    table = _frame(_parse(paths.html), "metric-percentiles")
+    assert len(table) == len(T.metric_columns(ok)) * ok["controller"].nunique()
+    checked = 0
+    for row in table.itertuples(index=False):
+        v = ok.loc[ok["controller"] == row.controller, row.metric].astype(float)
+        v = v[np.isfinite(v)]
+        assert int(row.n) == len(v)
+        for q in (5, 25, 50, 75, 95):
+            want = v.quantile(q / 100) if len(v) else math.nan
+            got = _num(getattr(row, f"p{q}"))
+            # cells are printed with 6 significant digits: relative rounding <= 5e-6
+            np.testing.assert_allclose(got, want, rtol=5e-6, atol=1e-300)
+            checked += 1
+    assert checked > 50
+
+
+@pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
+def test_status_and_convergence_tables_match_pandas(built, kind):
+    db, sid, paths = built[kind]
+    runs = db.read_runs(sid)
+    page = _parse(paths.html)
+    status = _frame(page, "status").set_index("controller")
+    for ctl, sub in [*runs.groupby("controller"), ("all", runs)]:
+        vc = sub["status"].value_counts()
+        for s in ("ok", "diverged", "failed"):
+            assert int(status.loc[ctl, s]) == int(vc.get(s, 0))
+    conv = _frame(page, "convergence").set_index("controller")
+    for ctl, sub in runs.groupby("controller"):
+        k = int(((sub["status"] == "ok") & sub["inc_converged"] & sub["azi_converged"]).sum())
+        assert int(conv.loc[ctl, "converged"]) == k
+        assert int(conv.loc[ctl, "n"]) == len(sub)
+        np.testing.assert_allclose(_num(conv.loc[ctl, "p_converged"]), k / len(sub),
+                                   rtol=5e-6)
+
+
+def test_grid_report_has_stability_maps(built):
+    _, _, paths = built["grid"]
+    html = paths.html.read_text(encoding="utf-8")
+    # 4 maps (settling time and final error, both channels) + envelopes + P(converged)
+    assert paths.n_figures == 6
+    assert "over tool.rop and tool.sensor_offset; stability boundaries drawn" in html
+    assert 'id="sweep"' in html and 'id="montecarlo"' not in html
+
+
+def test_montecarlo_sensitivity_and_sobol_note(built):
+    db, sid, paths = built["mc"]
+    ok = db.read_runs(sid, where="status == 'ok'")
+    page = _parse(paths.html)
+    sens = _frame(page, "spearman-long")
+    assert set(sens["parameter"]) == {"disturbance.turn_rate", "tool.sensor_offset",
+                                      "initial.inc"}
+    checked = 0
+    for row in sens.itertuples(index=False):
+        sub = ok[ok["controller"] == row.controller]
+        x, y = sub[row.parameter].astype(float), sub[row.metric].astype(float)
+        keep = np.isfinite(x) & np.isfinite(y)
+        if _num(row.rho) != _num(row.rho):  # NaN: fewer than 3 pairs or a constant column
+            assert keep.sum() < 3 or x[keep].nunique() < 2 or y[keep].nunique() < 2
+            continue
+        # Spearman rho = Pearson correlation of the (average) ranks
+        rx, ry = stats.rankdata(x[keep]), stats.rankdata(y[keep])
+        want = np.corrcoef(rx, ry)[0, 1]
+        np.testing.assert_allclose(_num(row.rho), want, rtol=5e-6, atol=5e-7)
+        checked += 1
+    assert checked > 10
+    assert "Sobol indices: not available for this design" in paths.html.read_text("utf-8")
+
+
+def test_targets_follow_sampled_initial_inclination(built):
+    db, sid, _ = built["mc"]
+    runs = db.read_runs(sid)
+    defn = read_definition(db.read_study(sid), runs)
+    assert defn.from_spec
+    # target.inc_offset = 0.015 rad on top of the sampled initial inclination (spec.py)
+    np.testing.assert_allclose(defn.target_inc_rad,
+                               np.radians(runs["initial.inc"].astype(float)) + 0.015,
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
+def test_inferred_definition_agrees_with_spec(built, kind):
+    db, sid, _ = built[kind]
+    runs = db.read_runs(sid)
+    spec = read_definition(db.read_study(sid), runs)
+    inferred = read_definition({}, runs)  # no spec_text: roles from the columns
+    assert not inferred.from_spec and "inferred" in inferred.note
+    assert {p.key: p.role for p in inferred.parameters} == \
+        {p.key: p.role for p in spec.parameters}
+
+
+def test_stability_table_is_shown(built, tmp_path):
+    db, sid, _ = built["grid"]
+    stab = pd.DataFrame({"loop": ["inc", "azi"], "kharitonov_verdict": ["stable", "unstable"],
+                         "delay_margin_min": [4.25, 0.5]})
+    db.write_stability(sid, stab, {"delay_margin_min": "min"})
+    paths = build_report(db, sid, tmp_path / "with-stability")
+    table = _frame(_parse(paths.html), "stability")
+    assert list(table.columns) == ["loop", "kharitonov_verdict", "delay_margin_min [min]"]
+    assert [float(x) for x in table["delay_margin_min [min]"]] == [4.25, 0.5]
+
+
+def test_report_shows_the_stability_the_runner_stored(built):
+    """Every sweep stores the study's stability table (eq 71 and both controllers' delay
+    margins at the base scenario): the report shows those rows."""
+    db, sid, paths = built["mc"]
+    stab = db.read_stability(sid)
+    html = paths.html.read_text("utf-8")
+    assert len(stab) >= 5 and "No stability results are stored" not in html
+    assert "delay_margin" in html and "qbpi_eigenvalues_eq71" in html
+
+
+@pytest.mark.skipif(not _hfm_available(),
+                    reason="drillctl.kernels.hfm.simulate_hfm_batch not available yet")
+def test_hfm_report_builds(tmp_path):
+    db, sid = _run(tmp_path, "hfm")
+    paths = build_report(db, sid, tmp_path / "out")
+    _check_page(paths)
+    assert "hfm" in paths.html.read_text("utf-8")
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+@pytest.mark.parametrize("k,n", [(0, 10), (3, 10), (10, 10), (37, 200)],
+                         ids=["none", "some", "all", "large-n"])
+def test_wilson_interval_solves_its_defining_equation(k, n):
+    z = stats.norm.ppf(0.975)
+    lo, hi = T.wilson_interval(k, n, 0.95)
+    p_hat = k / n
+    # The Wilson bounds are the p with (p_hat - p)^2 = z^2 p (1 - p) / n (inside [0, 1]).
+    for p in (lo, hi):
+        if 1e-12 < p < 1 - 1e-12:
+            np.testing.assert_allclose((p_hat - p) ** 2, z * z * p * (1 - p) / n, rtol=1e-9)
+    assert 0 <= lo <= p_hat <= hi <= 1
+    if k == 0:
+        np.testing.assert_allclose(hi, z * z / (n + z * z), rtol=1e-12)  # closed form at k=0
+    if k == n:
+        np.testing.assert_allclose(lo, n / (n + z * z), rtol=1e-12)  # closed form at k=n
+
+
+def test_render_page_is_reusable():
+    fig = Figure(figsize=(3, 2))
+    ax = fig.subplots()
+    ax.plot([0, 1], [0, 1], color=CONTROLLER_COLORS["qbpi"])
+    df = pd.DataFrame({"claim": ["C1 <b>"], "value": [1.0 / 3.0], "ok": [True]})
+    sections = [Section("Claims", paragraphs=("a & b",),
+                        tables=(Table(df, caption="t", table_id="claims"),), figures=(fig,))]
+    text = render_page("Reproduction", sections)
+    page = _Page()
+    page.feed(text)
+    assert page.errors == [] and page.stack == []
+    assert len(page.images) == 1
+    rows = page.tables["claims"]
+    assert rows == [["claim", "value", "ok"], ["C1 <b>", "0.333333", "yes"]]
+    assert "| C1 <b> | 0.333333 | yes |" in render_markdown("Reproduction", sections)
+
+
+def test_boundary_segments_follow_cell_edges():
+    from drillctl.report.figures import boundary_segments
+
+    xe, ye = np.array([0.0, 1.0, 2.0]), np.array([0.0, 10.0, 20.0])
+    inside = np.array([[True, False], [False, False]])  # only the lower-left cell
+    segs = sorted(boundary_segments(xe, ye, inside))
+    # its right edge (x = 1, y 0..10) and its top edge (y = 10, x 0..1)
+    assert segs == [((0.0, 10.0), (1.0, 10.0)), ((1.0, 0.0), (1.0, 10.0))]
+    assert boundary_segments(xe, ye, np.ones((2, 2), bool)) == []
+
+
+def test_controller_colours_are_fixed():
+    assert set(CONTROLLER_COLORS) == {"pi", "qbpi"}
+    assert CONTROLLER_COLORS["pi"] != CONTROLLER_COLORS["qbpi"]
+
+
+def test_percentiles_helper_matches_pandas_on_synthetic_data():
+    rng = np.random.default_rng(0)
+    runs = pd.DataFrame({"controller": ["pi"] * 50 + ["qbpi"] * 50,
+                         "inc_iae_rad_min": rng.lognormal(size=100)})
+    runs.loc[3, "inc_iae_rad_min"] = np.nan
+    pct = T.metric_percentiles(runs, ["inc_iae_rad_min"], (10, 90))
+    for row in pct.itertuples(index=False):
+        v = runs.loc[runs["controller"] == row.controller, "inc_iae_rad_min"].dropna()
+        assert row.n == len(v)
+        np.testing.assert_allclose([row.p10, row.p90], v.quantile([0.1, 0.9]), rtol=1e-12)
+    assert pct["unit"].tolist() == ["rad*min", "rad*min"]
+
+
+def test_io_buffer_png_helper():
+    from drillctl.report.figures import figure_png_base64
+
+    fig = Figure(figsize=(2, 2))
+    fig.subplots().plot([1, 2])
+    png = base64.b64decode(figure_png_base64(fig))
+    assert io.BytesIO(png).read(8) == b"\x89PNG\r\n\x1a\n"
