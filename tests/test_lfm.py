@@ -166,3 +166,52 @@ def test_error_shrinks_at_fourth_order(table3, gain_basis):
         errs.append(_compare(s, res, 0))
     orders = [math.log2(errs[k] / errs[k + 1]) for k in range(len(hs) - 1)]
     assert all(3.5 <= o <= 4.5 for o in orders), (errs, orders)
+
+
+def test_depth_based_delay_follows_a_rop_schedule(table3):
+    """With a piecewise-constant ROP the sensor reads, at time t, the attitude the bit had at
+    the time t_m when it was where the sensor now is: depth(t) - depth(t_m) = d_t (eq 72
+    generalised).  Checked on the kernel's own records: inc_meas(t) equals the recorded
+    inclination interpolated at t_m (computed independently from the schedule), to the
+    interpolation error of a 0.05 min record grid of a slow signal."""
+    from drillctl.simulate import depth_at, time_at_depth
+
+    fpm = 1.0 / 60.0
+    sched = ((0.0, 200 * fpm), (60.0, 50 * fpm), (120.0, 300 * fpm))
+    s = _with(table3, tool__rop_schedule=sched, controller__gain_basis="per-a",
+              solver__duration_min=200.0, solver__record_every_min=0.05)
+    res = simulate_batch([s])
+    t = res.t_min
+    inc, inc_m = res.rec[0, :, L.S_INC], res.rec[0, :, L.S_INC_M]
+    d_t = s.tool.sensor_offset_ft
+    tm = np.array([time_at_depth(s, depth_at(s, x) - d_t) if depth_at(s, x) > d_t else 0.0
+                   for x in t])
+    expected = np.interp(tm, t, inc)
+    # delay d_t / V once the sensor is past the change: 4.5 min at 200 ft/hr, 18 min at 50
+    window = (t > 80) & (t < 120)
+    assert np.max(tm[window] - t[window]) == pytest.approx(-d_t / (50 * fpm), abs=1e-9)
+    assert np.max(np.abs(inc_m - expected)) < 1e-6
+
+
+def test_random_formation_is_seeded_and_drawn_per_depth(table3):
+    """disturbance.random: a new normal draw every interval_ft of drilled depth, from the run's
+    seed; the same seed gives the same formation, another seed another one."""
+    from drillctl.scenario import RandomFormation
+    from drillctl.simulate import formation_schedule
+
+    rnd = RandomFormation(interval_ft=10.0, drop_std_rad_per_ft=1e-4, turn_std_rad_per_ft=2e-4)
+    s = _with(table3, disturbance__random=rnd, solver__duration_min=3000.0)
+    a, b = formation_schedule(s), formation_schedule(s)
+    c = formation_schedule(dc.replace(s, seed=s.seed + 1))
+    assert a == b and a != c
+    t = np.array([x[0] for x in a])
+    # 200 ft/hr over 3000 min = 10,000 ft: 1,001 draws, every 10 ft = 3 min
+    assert len(a) == 1001 and np.allclose(np.diff(t), 3.0)
+    drops = np.array([x[1] for x in a]) - s.disturbance.drop_rate_rad_per_ft
+    turns = np.array([x[2] for x in a]) - s.disturbance.turn_rate_rad_per_ft
+    # sample std within 5 standard errors (se of a std estimate ~ std / sqrt(2n))
+    n = len(a)
+    assert abs(drops.std() / 1e-4 - 1) < 5 / math.sqrt(2 * n)
+    assert abs(turns.std() / 2e-4 - 1) < 5 / math.sqrt(2 * n)
+    res = simulate_batch([s])
+    assert res.status[0] == "ok"
