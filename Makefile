@@ -15,9 +15,12 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The main job: the paper's Table 3 study into the embedded database data/db/, its result,
+# then the paper reproduction report (claims C1-C6); the last line printed is its path.
 run: $(STAMP)
 	$(BIN)/drillctl sweep studies/paper-table3-lfm.toml
-	$(BIN)/drillctl runs show paper-table3-lfm
+	$(BIN)/drillctl runs show paper-table3-lfm --columns controller,gain_basis,status,delay_min,inc_settling_time_min,azi_settling_time_min,azi_final_abs_error_rad,azi_oscillations,azi_delay_margin_min,loops_stable
+	$(BIN)/drillctl reproduce
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

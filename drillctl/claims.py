@@ -78,6 +78,10 @@ def _ctrl(s: Scenario, kind: str, basis: str) -> Scenario:
                                                  gain_basis=basis))
 
 
+def _minutes(x: float | None) -> str:
+    return "not settled" if x is None else f"{x:.3g} min"
+
+
 def _f(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
@@ -215,8 +219,9 @@ def claim_c3() -> Claim:
         pi_bad = not (pi["inc_converged"] and pi["azi_converged"]) and pi["azi_oscillations"] > 0
         readings.append(Reading(
             basis, bool(qb_ok and pi_bad), out,
-            f"QBPI settles in {qb['inc_settling_time_min']} / {qb['azi_settling_time_min']} min "
-            f"(inc/azi), PI: {pi['status']}, {pi['azi_oscillations']} azimuth oscillations; "
+            f"QBPI settling time {_minutes(qb['inc_settling_time_min'])} / "
+            f"{_minutes(qb['azi_settling_time_min'])} (inc/azi), PI: {pi['status']}, "
+            f"{pi['azi_oscillations']} azimuth oscillations; "
             f"azimuth delay margins PI {pi['azi_delay_margin_min']:.3g} min, QBPI "
             f"{qb['azi_delay_margin_min']:.3g} min vs tau = {base.tool.delay0_min:.3g} min",
         ))
@@ -328,8 +333,9 @@ def claim_c5() -> Claim:
 
 def claim_c6(n: int = 300, seed: int = 6) -> Claim:
     """C6 (eq 71): the delay-free QBPI loop is exponentially stable for all positive gains
-    and a: eigenvalues of A on a log-uniform random sample."""
-    from .stability.analysis import qbpi_eigenvalues
+    and a: eigenvalues of A for the Table 3 gains in each reading, and on a log-uniform random
+    sample of positive (gains, a)."""
+    from .stability.analysis import eigen_report, qbpi_eigenvalues
 
     rng = np.random.default_rng(seed)
     worst = -math.inf
@@ -337,16 +343,24 @@ def claim_c6(n: int = 300, seed: int = 6) -> Claim:
         kpi, kii, kpa, kia, a = 10 ** rng.uniform(-4, 2, size=5)
         ev = qbpi_eigenvalues(kpi, kii, kpa, kia, a)
         worst = max(worst, float(np.max(np.real(ev)) / max(1e-300, np.max(np.abs(ev)))))
-    r = Reading(
-        "physical", worst < 0,
-        {"samples": n, "max_relative_real_part": worst},
-        f"largest Re(lambda)/|lambda| over {n} random positive parameter sets: {worst:.3g}",
-    )
+    base = _study_scenario("paper-table3-lfm")
+    readings = []
+    for basis in READINGS:
+        eig = eigen_report(_ctrl(base, "qbpi", basis))
+        stable = bool(eig.exponentially_stable) and worst < 0
+        readings.append(Reading(
+            basis, stable,
+            {"a_per_min": eig.a_per_min, "max_real_part_per_min": eig.max_real_part_per_min,
+             "random_samples": n, "random_max_relative_real_part": worst},
+            f"Table 3 gains, a = {eig.a_per_min:.4g} /min: largest Re(lambda) = "
+            f"{eig.max_real_part_per_min:.3g} /min; largest Re(lambda)/|lambda| over {n} random "
+            f"positive parameter sets: {worst:.3g}",
+        ))
     return Claim(
         "C6",
         "The delay-free QBPI loop (eq 71) is exponentially stable for all positive a and gains.",
         "all eigenvalues of A in the open left half plane",
-        (r,),
+        tuple(readings),
         ("Analytically: A is block diagonal with blocks whose characteristic polynomials are "
          "s^2 + k_p a s + k_i a, Hurwitz for positive coefficients. With a delay it is not: "
          "see the delay margins of C3.",),

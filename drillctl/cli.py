@@ -481,6 +481,46 @@ def _render_stability(rep) -> None:
                       f"{c.kharitonov_scale:.3g}, true box {c.box_scale:.3g}", highlight=False)
 
 
+#: The paper's studies that `drillctl reproduce` runs into the database.
+PAPER_STUDIES = ("paper-table3-lfm", "paper-fig12-13-invariance", "paper-table4-hfm")
+
+
+@app.command()
+def reproduce(
+    db: DbOpt = None,
+    out_dir: Annotated[
+        Path | None, typer.Option("--out", help="Output directory (default reports/reproduction).")
+    ] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Worker processes (-1: all).")] = -1,
+) -> None:
+    """Run the paper's studies (studies/paper-*.toml) into the database and build the paper
+    reproduction report: claims C1-C6, what drillctl measured, whether each holds."""
+    with _Guard():
+        from .claims import STUDIES
+        from .report.reproduction import build_reproduction_report
+        from .store.db import RunDatabase, resolve_db_root
+        from .study.plan import load_study
+        from .study.runner import RunOptions, run_study
+
+        database = RunDatabase(resolve_db_root(db))
+        for name in PAPER_STUDIES:
+            summary = run_study(load_study(STUDIES / f"{name}.toml"), database,
+                                RunOptions(jobs=jobs))
+            err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
+                      f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
+                      highlight=False)
+        paths = build_reproduction_report(out_dir or Path("reports") / "reproduction")
+    t = Table(title="paper claims: what holds, under which reading")
+    for c in ("claim", "physical units", "per-a reading"):
+        t.add_column(c)
+    for v in paths.verdicts:
+        t.add_row(v["claim"], v["physical units"], v["per-a reading"])
+    out.print(t)
+    err.print(f"reproduction report ({paths.n_figures} figures; also {paths.markdown}):",
+              highlight=False)
+    out.print(str(paths.html), highlight=False)
+
+
 def main() -> None:  # pragma: no cover - console entry
     try:
         app()

@@ -91,6 +91,8 @@ def test_c5_box_stable_but_paper_proof_fails(measured):
     assert not _cubic_hurwitz(3.0, 1.25, 3.05, 2.52)
 
 
-def test_c6_eq71_stable(measured):
-    r = measured["C6"].reading("physical")
-    assert r.holds and r.measured["max_relative_real_part"] < 0
+@pytest.mark.parametrize("reading", claims.READINGS)
+def test_c6_eq71_stable(measured, reading):
+    r = measured["C6"].reading(reading)
+    assert r.holds and r.measured["random_max_relative_real_part"] < 0
+    assert r.measured["max_real_part_per_min"] < 0

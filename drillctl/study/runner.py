@@ -25,8 +25,8 @@ from .. import __version__
 from ..errors import DrillctlError, SpecError
 from ..metrics import METRIC_UNITS
 from ..simulate import TIMESERIES_UNITS, BatchResult, simulate_batch
-from ..store.db import RunDatabase
 from ..stability.study import MARGIN_COLUMNS, margin_columns, study_stability_frame
+from ..store.db import RunDatabase
 from ..store.ids import provenance
 from .plan import PlannedRun, Study, plan
 

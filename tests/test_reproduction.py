@@ -1,0 +1,219 @@
+"""The paper reproduction report (drillctl.report.reproduction).
+
+The report is built once from the real measured claims (drillctl.claims, ~2 s) and checked
+against them: the page is well-formed HTML with balanced tags, every figure is a real PNG,
+the summary verdicts are the claims' ``holds`` flags, and every number shown equals the
+claim's ``measured`` value to the printed precision (6 significant digits in the tables,
+3 in the one-line summary).
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from drillctl import claims as C
+from drillctl.report.reproduction import (
+    HOLDS,
+    NOT_HOLDS,
+    ReproductionPaths,
+    build_reproduction_report,
+)
+
+_VOID = {"meta", "img", "br", "hr", "link", "input", "col", "area", "base", "source", "wbr"}
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+READING_COLUMNS = {"physical": "physical units", "per-a": "per-a reading"}
+
+
+class _Page(HTMLParser):
+    """Tag balance, images and tables (by id) of a page."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.stack: list[str] = []
+        self.errors: list[str] = []
+        self.images: list[str] = []
+        self.tables: dict[str, list[list[str]]] = {}
+        self._table: str | None = None
+        self._cell: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.images.append(a.get("src", ""))
+        if tag in _VOID:
+            return
+        self.stack.append(tag)
+        if tag == "table":
+            self._table = a.get("id") or f"anon{len(self.tables)}"
+            self.tables[self._table] = []
+        elif tag == "tr" and self._table:
+            self.tables[self._table].append([])
+        elif tag in ("td", "th") and self._table:
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in _VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"</{tag}> closes <{self.stack[-1] if self.stack else None}>")
+            return
+        self.stack.pop()
+        if tag in ("td", "th") and self._cell is not None:
+            self.tables[self._table][-1].append("".join(self._cell).strip())
+            self._cell = None
+        elif tag == "table":
+            self._table = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def _rows(page: _Page, table_id: str) -> list[dict[str, str]]:
+    head, *body = page.tables[table_id]
+    return [dict(zip(head, r, strict=True)) for r in body]
+
+
+@pytest.fixture(scope="module")
+def measured() -> list:
+    return C.all_claims()
+
+
+@pytest.fixture(scope="module")
+def built(measured, tmp_path_factory) -> tuple[ReproductionPaths, _Page]:
+    out = tmp_path_factory.mktemp("repro")
+    paths = build_reproduction_report(out, measured)
+    page = _Page()
+    page.feed(paths.html.read_text(encoding="utf-8"))
+    page.close()
+    return paths, page
+
+
+def test_files_written(built):
+    paths, _ = built
+    assert paths.html.name == "reproduction.html" and paths.html.stat().st_size > 0
+    assert paths.markdown.name == "reproduction.md" and paths.markdown.stat().st_size > 0
+    assert paths.html.parent == paths.markdown.parent
+
+
+def test_html_tags_balanced(built):
+    _, page = built
+    assert page.errors == []
+    assert page.stack == []
+
+
+def test_every_image_is_a_png(built):
+    paths, page = built
+    # one figure per claim (C1-C6), all embedded: the page is self-contained
+    assert len(page.images) == paths.n_figures == len(C.CLAIMS)
+    for src in page.images:
+        assert src.startswith("data:image/png;base64,")
+        png = base64.b64decode(src.split(",", 1)[1], validate=True)
+        assert png[:8] == PNG_SIGNATURE and len(png) > 1024
+
+
+def _expected_verdict(claim, reading: str) -> str | None:
+    names = [r.reading for r in claim.readings]
+    if reading not in names:
+        return None
+    return HOLDS if claim.reading(reading).holds else NOT_HOLDS
+
+
+@pytest.mark.parametrize("reading", list(READING_COLUMNS), ids=list(READING_COLUMNS))
+def test_summary_verdicts_are_the_claims_flags(built, measured, reading):
+    paths, page = built
+    rows = {r["claim"]: r for r in _rows(page, "summary")}
+    assert list(rows) == [c.id for c in measured]
+    for c, v in zip(measured, paths.verdicts, strict=True):
+        shown = rows[c.id][READING_COLUMNS[reading]]
+        want = _expected_verdict(c, reading)
+        if want is None:  # a claim measured under the other reading only says so
+            assert shown.startswith("n/a"), (c.id, shown)
+        else:
+            assert shown == want, (c.id, shown)
+        assert v[READING_COLUMNS[reading]] == shown  # the returned table is the shown one
+        assert rows[c.id]["paper's statement"] == c.statement
+
+
+def _leaves(d, prefix=()):
+    """Independent walk of a measured dict: (path, value), lists as key[i]."""
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, (*prefix, str(k)))
+        elif isinstance(v, list | tuple):
+            for i, x in enumerate(v):
+                yield (*prefix, f"{k}[{i}]"), x
+        else:
+            yield (*prefix, str(k)), v
+
+
+def _matches(shown: str, value) -> bool:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return shown == "–"
+    if isinstance(value, bool):
+        return shown == ("yes" if value else "no")
+    if isinstance(value, int | float):
+        # 6 significant digits printed: relative rounding error <= 5e-6
+        return math.isclose(float(shown), float(value), rel_tol=5.1e-6, abs_tol=1e-300)
+    return shown == str(value)
+
+
+@pytest.mark.parametrize("cid", list(C.CLAIMS), ids=list(C.CLAIMS))
+def test_measured_table_equals_claim(built, measured, cid):
+    _, page = built
+    claim = next(c for c in measured if c.id == cid)
+    table = _rows(page, f"measured-{cid.lower()}")
+    # the quantity is the leaf's path; a parenthesised reader's label may follow
+    rows = {re.sub(r" \(.*\)$", "", r["quantity"]): r for r in table}
+    seen = set()
+    for r in claim.readings:
+        for path, value in _leaves(r.measured):
+            key = " / ".join(path)
+            shown = rows[key][READING_COLUMNS[r.reading]]
+            assert _matches(shown, value), (cid, r.reading, path, shown, value)
+            seen.add(key)
+    assert seen == set(rows) and len(rows) == len(table)  # every row is a measured value
+
+
+_NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+@pytest.mark.parametrize("cid", list(C.CLAIMS), ids=list(C.CLAIMS))
+def test_summary_numbers_come_from_measured(built, measured, cid):
+    _, page = built
+    claim = next(c for c in measured if c.id == cid)
+    text = {r["claim"]: r for r in _rows(page, "summary")}[cid]["measured"]
+    leaves = [float(v) for r in claim.readings for _, v in _leaves(r.measured)
+              if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)]
+    numbers = [float(x) for x in _NUMBER.findall(text)]
+    assert numbers, text
+    for x in numbers:
+        # printed to 3 significant digits: relative rounding error <= 5e-3
+        assert any(math.isclose(x, v, rel_tol=5.1e-3, abs_tol=1e-12) for v in leaves), (cid, x)
+
+
+def test_markdown_has_the_same_summary(built, measured):
+    paths, _ = built
+    md = paths.markdown.read_text(encoding="utf-8")
+    assert "Figures: see reproduction.html" in md
+    for v in paths.verdicts:
+        line = next(ln for ln in md.splitlines() if ln.startswith(f"| {v['claim']} |"))
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        assert cells[2:4] == [v["physical units"], v["per-a reading"]]
+
+
+def test_subset_of_claims(tmp_path: Path):
+    # C6 alone: no simulation, one figure, one summary row
+    paths = build_reproduction_report(tmp_path / "sub", [C.claim_c6(n=20)])
+    page = _Page()
+    page.feed(paths.html.read_text(encoding="utf-8"))
+    assert page.errors == [] and page.stack == []
+    assert paths.n_figures == len(page.images) == 1
+    assert [r["claim"] for r in _rows(page, "summary")] == ["C6"]
+    assert [v["claim"] for v in paths.verdicts] == ["C6"]
