@@ -246,13 +246,13 @@ def claim_c4() -> Claim:
     within 180 min."""
     base = _study_scenario("paper-table4-hfm")
     readings = []
-    for basis in READINGS:
-        s = _ctrl(base, "qbpi", basis)
+
+    def measure(s: Scenario) -> dict:
         res = simulate_batch([s])
         tail = res.t_min >= 0.9 * res.t_min[-1]
         e_inc = np.abs(s.target.inc_rad - res.rec[0, :, 1])
         e_azi = np.abs(s.target.azi_rad - res.rec[0, :, 2])
-        out = {
+        return {
             "status": str(res.status[0]),
             "inc_converged": bool(res.metrics["inc_converged"][0]),
             "azi_converged": bool(res.metrics["azi_converged"][0]),
@@ -263,6 +263,12 @@ def claim_c4() -> Claim:
             "tail_error_pct_of_step": 100 * float(max(np.max(e_inc[tail]), np.max(e_azi[tail])))
                                       / 0.015,
         }
+
+    for basis in READINGS:
+        s = _ctrl(base, "qbpi", basis)
+        out = measure(s)
+        drift = measure(dc.replace(s, servo=dc.replace(s.servo, cycle_mode="drift")))
+        out.update({f"drift_cycle_{k}": v for k, v in drift.items() if k != "status"})
         holds = out["inc_converged"] and out["azi_converged"]
         readings.append(Reading(
             basis, bool(holds), out,
@@ -279,7 +285,9 @@ def claim_c4() -> Claim:
         ("Eqs (11)-(13) make the neutral phase a whole number of nutation revolutions when the "
          "toolface demand is steady, so with t_cycle = 10 s and 2 pi rad/s the duty takes only "
          "the values 0, 0.1, ..., 1 (docs/hfm.md): the attitude settles into a limit cycle "
-         "around the target instead of converging.",),
+         "around the target instead of converging. The other reading of eqs (11)-(13) "
+         "(servo.cycle_mode = \"drift\": the bias phase keeps duty x t_cycle and the cycle start "
+         "drifts) removes the quantisation: see the drift_cycle_* figures.",),
     )
 
 

@@ -14,6 +14,7 @@ CONTROLLER_KINDS = ("pi", "qbpi")
 COMPENSATORS = ("none", "quasi-bilinear", "exact")
 ANTIWINDUP = ("none", "conditional")
 GAIN_BASES = ("physical", "per-a")
+CYCLE_MODES = ("fixed", "drift")
 #: Default compensator of each controller kind (paper: PI has none, QBPI eq (60)).
 DEFAULT_COMPENSATOR = {"pi": "none", "qbpi": "quasi-bilinear"}
 
@@ -195,6 +196,13 @@ class Servo:
         Drilling-cycle period t_cycle [s].
     nutate_rate_rad_per_s : float
         Neutral-phase toolface rate demand omega_tf [rad/s].
+    cycle_mode : {"fixed", "drift"}
+        How the neutral-phase correction Delta t_neutral of eqs (11)-(13) is absorbed.
+        ``fixed``: cycles start every t_cycle; the neutral phase is shortened by Delta
+        t_neutral and the bias phase fills the rest of the cycle (its length, hence the
+        duty, is then quantised by the nutation period).  ``drift``: the bias phase keeps
+        t_bias = duty t_cycle (eq 10) and the next cycle starts after it, so cycle starts
+        drift by Delta t_neutral.
     """
 
     ta_s: float = 0.05
@@ -203,6 +211,7 @@ class Servo:
     kvi_per_s: float = 6.0
     cycle_s: float = 10.0
     nutate_rate_rad_per_s: float = 6.283185307179586
+    cycle_mode: str = "fixed"
 
 
 @dataclass(frozen=True)

@@ -133,6 +133,7 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
         p[L.TA_S], p[L.KP_S], p[L.KVP], p[L.KVI_S] = sv.ta_s, sv.kp_per_s, sv.kvp, sv.kvi_per_s
         p[L.CYCLE_S], p[L.NUTATE_S] = sv.cycle_s, sv.nutate_rate_rad_per_s
         p[L.U_INC_OL], p[L.U_AZI_OL] = s.openloop.u_inc, s.openloop.u_azi
+        p[L.CYCLE_MODE] = L.CYCLE_DRIFT if sv.cycle_mode == "drift" else L.CYCLE_FIXED
         k = len(tool.rop_schedule)
         rop_n[i] = k
         rop_t[i, :k] = [t for t, _ in tool.rop_schedule]

@@ -96,6 +96,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "kvi": Field("rate", "velocity-loop integral gain k_vi, e.g. \"6 /s\"", unit="1/s"),
         "cycle": Field("time", "drilling cycle t_cycle, e.g. \"10 s\"", unit="s"),
         "nutate_rate": Field("angular_rate", "neutral-phase toolface rate", unit="rad/s"),
+        "cycle_mode": Field("enum", "how Delta t_neutral is absorbed (eqs 11-13)",
+                            choices=sc.CYCLE_MODES),
     },
     "openloop": {
         "u_inc": Field("float", "constant virtual control U_inc [-] (Fig 3)"),
@@ -564,7 +566,8 @@ def _servo(ctx: _Ctx, get: Callable) -> sc.Servo:
                          ("cycle", d.cycle_s), ("nutate_rate", d.nutate_rate_rad_per_s)):
         vals[key] = _positive(ctx, f"servo.{key}", get("servo", key, default))
     return sc.Servo(
-        vals["ta"], vals["kp"], vals["kvp"], vals["kvi"], vals["cycle"], vals["nutate_rate"]
+        vals["ta"], vals["kp"], vals["kvp"], vals["kvi"], vals["cycle"], vals["nutate_rate"],
+        get("servo", "cycle_mode", d.cycle_mode),
     )
 
 

@@ -96,3 +96,14 @@ def test_c6_eq71_stable(measured, reading):
     r = measured["C6"].reading(reading)
     assert r.holds and r.measured["random_max_relative_real_part"] < 0
     assert r.measured["max_real_part_per_min"] < 0
+
+
+def test_c4_drift_cycle_reading_removes_the_quantisation(measured):
+    """servo.cycle_mode = "drift" (bias phase keeps duty x t_cycle, cycle starts drift): the
+    per-a limit cycle shrinks by more than 3x and the azimuth converges; physical units stay
+    far from the target whatever the cycle reading."""
+    per_a = measured["C4"].reading("per-a").measured
+    assert per_a["drift_cycle_tail_error_pct_of_step"] < per_a["tail_error_pct_of_step"] / 3
+    assert per_a["drift_cycle_azi_converged"]
+    phys = measured["C4"].reading("physical").measured
+    assert phys["drift_cycle_tail_error_pct_of_step"] > 100

@@ -364,3 +364,33 @@ def test_parallel_batch_equals_serial():
     parallel = simulate_hfm_batch(p, *sched, 10.0, 5e-3, 0.5, parallel=True)
     for a, b in zip(serial, parallel, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_drift_cycle_mode_keeps_bias_length():
+    """CYCLE_DRIFT: the bias phase lasts duty x t_cycle exactly (eq 10), so the time share of
+    the bias phase over many cycles equals the demanded duty better than with fixed cycles,
+    whose bias phase absorbs Delta t_neutral (duty quantised by the nutation period)."""
+    import dataclasses as dc
+    from pathlib import Path
+
+    from drillctl.kernels import layout as L
+    from drillctl.simulate import pack
+    from drillctl.spec import load_scenario
+
+    s = load_scenario(Path(__file__).resolve().parents[1] / "studies" / "paper-table4-hfm.toml")[0]
+    s = dc.replace(s, controller=dc.replace(s.controller, gain_basis="per-a"),
+                   solver=dc.replace(s.solver, duration_min=20.0, record_every_min=0.001))
+    shares = {}
+    for mode in ("fixed", "drift"):
+        sc = dc.replace(s, servo=dc.replace(s.servo, cycle_mode=mode))
+        pk = pack([sc])
+        rec, status, _ = simulate_hfm_batch(
+            pk.params, pk.rop_t_min, pk.rop_ft_per_min, pk.rop_n, pk.dist_t_min,
+            pk.dist_alpha_rad_per_ft, pk.dist_vtr_rad_per_ft, pk.dist_n, 20.0, 1e-3, 0.001)
+        assert status[0] == L.STATUS_OK
+        late = rec[0, :, L.S_T] > 10.0
+        bias_share = np.mean(rec[0, late, L.S_PHASE])
+        duty = np.mean(rec[0, late, L.S_DLS]) / sc.tool.kdls_rad_per_ft
+        shares[mode] = abs(bias_share - duty)
+    # drift: only the sampling of a 0.06 s record grid; fixed: up to half a nutation period
+    assert shares["drift"] < 0.01 and shares["drift"] < shares["fixed"]

@@ -139,6 +139,7 @@ CASES = [
     ("servo.kvi", "6 /s", lambda s: s.servo.kvi_per_s, 6.0),
     ("servo.cycle", "0.5 min", lambda s: s.servo.cycle_s, 30.0),
     ("servo.nutate_rate", "2 pi rad/s", lambda s: s.servo.nutate_rate_rad_per_s, 2 * math.pi),
+    ("servo.cycle_mode", "drift", lambda s: s.servo.cycle_mode, "drift"),
     ("openloop.u_inc", 0.3, lambda s: s.openloop.u_inc, 0.3),
     ("openloop.u_azi", -0.4, lambda s: s.openloop.u_azi, -0.4),
 ]

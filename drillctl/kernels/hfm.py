@@ -240,6 +240,8 @@ def _run_one(
     cycle_s = p[L.CYCLE_S]
     nutate = p[L.NUTATE_S]
     dt_ctrl_min = cycle_s / 60.0
+    drift = p[L.CYCLE_MODE] == L.CYCLE_DRIFT
+    n_cycle = 1
     sin_inc0 = math.sin(inc0)
 
     phi_vel, gam_vel, phi_pos, gam_pos = servo_matrices(
@@ -373,11 +375,16 @@ def _run_one(
                 u_azi /= duty
                 duty = 1.0
                 sat_cycles += 1
+            tf_now = math.atan2(u_azi, u_inc)
+            n_sw = int(round(cycle_switch_s(cycle_s, nutate, duty, tf_prev, tf_now) / step_s))
+            if drift:
+                # bias phase keeps t_bias = duty t_cycle (eq 10); the cycle start drifts
+                n_cycle = max(1, n_sw + int(round(duty * cycle_s / step_s)))
+                dt_ctrl_min = n_cycle * step_s / 60.0
             if not (clipped and aw and e_inc * u_inc > 0.0):
                 zi += e_inc * dt_ctrl_min
             if not (clipped and aw and e_azi * u_azi > 0.0):
                 za += e_azi * dt_ctrl_min
-            tf_now = math.atan2(u_azi, u_inc)
             # keep phi small (the servo is invariant to a 2 pi shift of phi and r)
             shift = TWO_PI * math.floor(phi / TWO_PI + 0.5)
             phi -= shift
@@ -386,8 +393,10 @@ def _run_one(
             s = math.sin(phi)
             k_cycle += 1
             cycle_start = next_cycle
-            next_cycle = int(round(k_cycle * cycle_s / step_s))
-            n_sw = int(round(cycle_switch_s(cycle_s, nutate, duty, tf_prev, tf_now) / step_s))
+            if drift:
+                next_cycle = cycle_start + n_cycle
+            else:
+                next_cycle = int(round(k_cycle * cycle_s / step_s))
             next_switch = min(cycle_start + n_sw, next_cycle)
             tf_prev = tf_now
             position = False

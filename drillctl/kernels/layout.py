@@ -46,7 +46,11 @@ CYCLE_S = 20  # drilling cycle [s]
 NUTATE_S = 21  # nutation rate demand [rad/s]
 U_INC_OL = 22  # openloop virtual control U_inc [-]
 U_AZI_OL = 23  # openloop virtual control U_azi [-]
-N_PARAMS = 24
+CYCLE_MODE = 24  # HFM: CYCLE_FIXED (period fixed) | CYCLE_DRIFT (bias length kept)
+N_PARAMS = 25
+
+CYCLE_FIXED = 0
+CYCLE_DRIFT = 1
 
 COMP_NONE = 0
 COMP_QB = 1

@@ -23,10 +23,37 @@ inclination/azimuth errors [rad min].  With measured angles inc_m, azi_m (NOTES 
 with the control transform U_dls = K_dls duty, U_tf = atan2(U_azi, U_inc), which turns
 eqs (2)-(3) into (4)-(5) exactly when unsaturated.
 
-Within a step, sin(inc) at the RK4 stages is obtained from sin and cos at the step start
-by the angle-addition formula with a Taylor series in the (tiny) increment: one sincos per
-step instead of four, with error below 1e-15 for increments under 0.01 rad (checked, and
-an exact sin is used beyond 0.05 rad).
+Implementation (SIMD over runs)
+-------------------------------
+A serial RK4 step of this system is a latency-bound chain (one division after another), so
+the kernel integrates ``LANES`` runs side by side, structure-of-arrays: every per-lane
+quantity lives in one flat scratch array ``z`` at offset ``X * LANES + lane`` (one base
+pointer and constant offsets, so LLVM can prove that the lanes do not alias and vectorises
+the lane loops into packed ``<4 x double>`` arithmetic, ``vdivpd``/``vsqrtpd`` included).
+The right-hand side (:func:`_rhs`) is branch-free (compensator, saturation and
+anti-windup are selects), and transcendental-free: sin(inc) at the step start is carried
+from step to step by the angle-addition recurrence
+
+    s' = s cos d + c sin d,    c' = c cos d - s sin d
+
+with Taylor polynomials in the increment d (re-synchronised with an exact sin/cos every
+``RESYNC`` steps), and sin(inc) at the RK4 stages is obtained from the same (s, c) by the
+same series.  The series is accurate to 1e-16 for |d| <= 0.05 rad; a lane whose increment
+is larger (only near divergence) has its step redone by the scalar path with exact sin/cos.
+
+Per-lane work that does not vectorise (segment pointers of the piecewise-constant ROP and
+formation schedules, the delayed-measurement gathers from the stored history with per-lane
+offsets, records every ``rec_every`` steps, the divergence check) runs in small scalar
+loops over the lanes between the vector parts.  A run's result does not depend on which
+runs share its chunk: lanes never exchange data, padding lanes (batch size not a multiple
+of ``LANES``) are simulated but not written, and a diverged lane is restarted from its
+initial state every step so that it stays finite without affecting its neighbours.
+
+Measurement modes per run: no delay (the stage state is measured), a constant delay >= h
+(fixed ``DELAY``, or eq (72) with a constant ROP: the Hermite weights are then the same at
+every step and are computed once; the measurement for the step end is reused at the next
+step start), and the general case (depth-based delay of a piecewise-constant ROP schedule,
+or a constant delay shorter than the step), where the delayed time is found per stage.
 """
 
 from __future__ import annotations
@@ -40,11 +67,34 @@ from . import layout as L
 
 HALF_PI = 0.5 * math.pi
 
+#: Runs integrated side by side (SIMD lanes).
+LANES = 8
+#: Steps between exact re-synchronisations of the carried sin/cos of the inclination.
+RESYNC = 256
+#: Largest increment [rad] for which the Taylor series of sin/cos is used.
+D_SERIES = 0.05
+
+_FM = {"nsz", "arcp", "contract", "afn"}  # no nnan/ninf: divergence checks need isfinite
+_JIT = {"cache": True, "fastmath": _FM, "error_model": "numpy"}
+
+# --- offsets (times LANES) of the per-lane quantities in the scratch array z -----------
+(X_INC, X_AZI, X_ZI, X_ZA, X_S, X_C,  # state at the step start, sin/cos of inc
+ X_OINC, X_OAZI, X_OZI, X_OZA,  # state at the step start (kept for the scalar redo)
+ X_RI, X_RA, X_G, X_KPI, X_KII, X_KPA, X_KIA, X_KDLS,  # controller and tool
+ X_CQ, X_CE, X_SAT, X_AW, X_SIN0, X_ISIN0, X_M0,  # flags; sin(inc0), 1/sin(inc0)
+ X_V1, X_A1, X_B1, X_V2, X_A2, X_B2, X_V4, X_A4, X_B4,  # ROP, alpha, V_tr at t, t+h/2, t+h
+ X_MI1, X_MA1, X_MS1, X_MI2, X_MA2, X_MS2, X_MI3, X_MA3, X_MS3,  # measurements
+ X_K1I, X_K1A, X_K1ZI, X_K1ZA, X_UI, X_UA, X_DUTY2, X_DSIN,  # stage-1 results
+ X_SATN, X_BIG, X_OK, X_BOUND, N_X) = range(56)
+
+# history columns: value and derivative of inc, azi, sin(inc) at every step
+H_INC, H_AZI, H_SIN, H_DINC, H_DAZI, H_DSIN = range(6)
+
 
 @njit(cache=True, inline="always")
 def _sin_near(s0, c0, d):
     """sin(x0 + d) from s0 = sin x0, c0 = cos x0 (series in d, exact sin for large d)."""
-    if abs(d) > 0.05:
+    if abs(d) > D_SERIES:
         return s0 * math.cos(d) + c0 * math.sin(d)
     d2 = d * d
     cd = 1.0 - 0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
@@ -53,11 +103,28 @@ def _sin_near(s0, c0, d):
 
 
 @njit(cache=True, inline="always")
+def _cos_sin_series(d):
+    """(cos d, sin d) by their Taylor series (error < 1e-16 for |d| <= D_SERIES)."""
+    d2 = d * d
+    cd = 1.0 - 0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    return cd, sd
+
+
+@njit(cache=True, inline="always")
 def _hermite(y0, y1, f0, f1, theta, h):
     t2 = theta * theta
     t3 = t2 * theta
     return ((2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + theta) * h * f0
             + (3.0 * t2 - 2.0 * t3) * y1 + (t3 - t2) * h * f1)
+
+
+@njit(cache=True, fastmath=_FM)
+def _hermite_weights(theta, h):
+    t2 = theta * theta
+    t3 = t2 * theta
+    return (2.0 * t3 - 3.0 * t2 + 1.0, (t3 - 2.0 * t2 + theta) * h, 3.0 * t2 - 2.0 * t3,
+            (t3 - t2) * h)
 
 
 @njit(cache=True)
@@ -81,9 +148,9 @@ def _delayed_time(t, k, fixed_delay, d_t, rop_t, rop_v, depth):
     return rop_t[j] + (target - depth[j]) / rop_v[j]
 
 
-@njit(cache=True)
-def _measure(tm, n_avail, h, h_inc, h_azi, h_sin, h_dinc, h_dazi, h_dsin, inc0, azi0, sin0):
-    """Delayed measurement (inc, azi, sin inc) at time tm from the stored trajectory.
+@njit(**_JIT)
+def _measure(tm, n_avail, h, hist, lane, inc0, azi0, sin0):
+    """Delayed measurement (inc, azi, sin inc) of one lane at time tm from its history.
 
     ``n_avail`` is the last stored index; times past it are extrapolated from the last
     interval (only when the delay is shorter than the step).
@@ -95,56 +162,183 @@ def _measure(tm, n_avail, h, h_inc, h_azi, h_sin, h_dinc, h_dazi, h_dsin, inc0, 
     if j >= n_avail:
         j = n_avail - 1
     th = s - j
-    return (_hermite(h_inc[j], h_inc[j + 1], h_dinc[j], h_dinc[j + 1], th, h),
-            _hermite(h_azi[j], h_azi[j + 1], h_dazi[j], h_dazi[j + 1], th, h),
-            _hermite(h_sin[j], h_sin[j + 1], h_dsin[j], h_dsin[j + 1], th, h))
+    a = hist[j]
+    b = hist[j + 1]
+    return (_hermite(a[H_INC, lane], b[H_INC, lane], a[H_DINC, lane], b[H_DINC, lane], th, h),
+            _hermite(a[H_AZI, lane], b[H_AZI, lane], a[H_DAZI, lane], b[H_DAZI, lane], th, h),
+            _hermite(a[H_SIN, lane], b[H_SIN, lane], a[H_DSIN, lane], b[H_DSIN, lane], th, h))
 
 
-_FM = {"nsz", "arcp", "contract", "afn"}  # no nnan/ninf: divergence checks need isfinite
+@njit(inline="always", **_JIT)
+def _weighted(hist, j, w, lane):
+    """Hermite combination (constant-delay mode) of inc, azi, sin at interval j of a lane."""
+    a = hist[j]
+    b = hist[j + 1]
+    return ((w[0] * a[H_INC, lane] + w[1] * a[H_DINC, lane] + w[2] * b[H_INC, lane]
+             + w[3] * b[H_DINC, lane]),
+            (w[0] * a[H_AZI, lane] + w[1] * a[H_DAZI, lane] + w[2] * b[H_AZI, lane]
+             + w[3] * b[H_DAZI, lane]),
+            (w[0] * a[H_SIN, lane] + w[1] * a[H_DSIN, lane] + w[2] * b[H_SIN, lane]
+             + w[3] * b[H_DSIN, lane]))
 
 
-@njit(cache=True, fastmath=_FM)
-def _control(inc_m, azi_m, sin_m, zi, za, r_i, r_a, g, kpi, kii, kpa, kia, comp, sin0):
-    """Controller eqs (56)-(61): returns U_inc, U_azi, e_inc, e_azi, duty^2 (unclipped)."""
+@njit(inline="always", **_JIT)
+def _rhs(inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr,
+         r_i, r_a, g, kpi, kii, kpa, kia, kdls, cq, ce, satf, awf, sin0, inv_sin0):
+    """Branch-free right-hand side: controller eqs (56)-(61), saturation, eqs (2)-(3).
+
+    Returns the derivatives of (inc, azi, zi, za), the unsaturated U_inc, U_azi and the
+    demand duty^2.
+    """
     e_i = r_i - inc_m
     e_a = r_a - azi_m
     u_i = g * (kpi * e_i + kii * zi)
     u_t = g * (kpa * e_a + kia * za)
-    if comp == L.COMP_QB:
-        u_a = u_t / (1.0 / sin0 - HALF_PI * (sin_m - sin0))
-    elif comp == L.COMP_EXACT:
-        u_a = u_t * sin_m
+    num = u_t * sin_m if ce > 0.5 else u_t
+    x3 = inv_sin0 - HALF_PI * (sin_m - sin0)
+    u_a = num / x3 if cq > 0.5 else num
+    duty2 = u_i * u_i + u_a * u_a
+    clip = (satf > 0.5) & (duty2 > 1.0)
+    d = math.sqrt(duty2) if clip else 1.0
+    us_i = u_i / d
+    us_a = u_a / d
+    hold = clip & (awf > 0.5)
+    dzi = 0.0 if hold & (e_i * us_i > 0.0) else e_i
+    dza = 0.0 if hold & (e_a * us_a > 0.0) else e_a
+    return (v * (kdls * us_i - alpha * sin_inc), v * (kdls * us_a - vtr) / sin_inc, dzi, dza,
+            u_i, u_a, duty2)
+
+
+@njit(inline="always", **_JIT)
+def _lane_rhs(z, o, inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr):
+    """:func:`_rhs` with the lane's constants read from the scratch array (lane ``o``)."""
+    W = LANES
+    return _rhs(inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr,
+                z[X_RI * W + o], z[X_RA * W + o], z[X_G * W + o], z[X_KPI * W + o],
+                z[X_KII * W + o], z[X_KPA * W + o], z[X_KIA * W + o], z[X_KDLS * W + o],
+                z[X_CQ * W + o], z[X_CE * W + o], z[X_SAT * W + o], z[X_AW * W + o],
+                z[X_SIN0 * W + o], z[X_ISIN0 * W + o])
+
+
+@njit(inline="always", **_JIT)
+def _stage1(z, h):
+    """Vector part 1: the RK4 stage at the step start, for every lane."""
+    W = LANES
+    for o in range(W):
+        k1i, k1a, k1zi, k1za, u_i, u_a, duty2 = _lane_rhs(
+            z, o, z[X_MI1 * W + o], z[X_MA1 * W + o], z[X_MS1 * W + o], z[X_ZI * W + o],
+            z[X_ZA * W + o], z[X_S * W + o], z[X_V1 * W + o], z[X_A1 * W + o],
+            z[X_B1 * W + o])
+        z[X_K1I * W + o] = k1i
+        z[X_K1A * W + o] = k1a
+        z[X_K1ZI * W + o] = k1zi
+        z[X_K1ZA * W + o] = k1za
+        z[X_UI * W + o] = u_i
+        z[X_UA * W + o] = u_a
+        z[X_DUTY2 * W + o] = duty2
+        z[X_DSIN * W + o] = z[X_C * W + o] * k1i
+        z[X_SATN * W + o] += 1.0 if duty2 > 1.0 else 0.0
+
+
+@njit(inline="always", **_JIT)
+def _stages234(z, o, h, exact):
+    """RK4 stages 2-4 and the update of one lane; ``exact``: exact sin for large increments.
+
+    Returns the new state (inc, azi, zi, za) and the largest increment used in a series.
+    """
+    W = LANES
+    inc = z[X_INC * W + o]
+    azi = z[X_AZI * W + o]
+    zi = z[X_ZI * W + o]
+    za = z[X_ZA * W + o]
+    s = z[X_S * W + o]
+    c = z[X_C * W + o]
+    m0 = z[X_M0 * W + o] > 0.5
+    k1i = z[X_K1I * W + o]
+    k1a = z[X_K1A * W + o]
+    hh = 0.5 * h
+    # stage 2
+    d2 = hh * k1i
+    if exact:
+        s2 = _sin_near(s, c, d2)
     else:
-        u_a = u_t
-    return u_i, u_a, e_i, e_a, u_i * u_i + u_a * u_a
+        cd, sd = _cos_sin_series(d2)
+        s2 = s * cd + c * sd
+    im = inc + d2 if m0 else z[X_MI2 * W + o]
+    am = azi + hh * k1a if m0 else z[X_MA2 * W + o]
+    sm = s2 if m0 else z[X_MS2 * W + o]
+    k2i, k2a, k2zi, k2za, _, _, _ = _lane_rhs(
+        z, o, im, am, sm, zi + hh * z[X_K1ZI * W + o], za + hh * z[X_K1ZA * W + o], s2,
+        z[X_V2 * W + o], z[X_A2 * W + o], z[X_B2 * W + o])
+    # stage 3
+    d3 = hh * k2i
+    if exact:
+        s3 = _sin_near(s, c, d3)
+    else:
+        cd, sd = _cos_sin_series(d3)
+        s3 = s * cd + c * sd
+    im = inc + d3 if m0 else z[X_MI2 * W + o]
+    am = azi + hh * k2a if m0 else z[X_MA2 * W + o]
+    sm = s3 if m0 else z[X_MS2 * W + o]
+    k3i, k3a, k3zi, k3za, _, _, _ = _lane_rhs(
+        z, o, im, am, sm, zi + hh * k2zi, za + hh * k2za, s3,
+        z[X_V2 * W + o], z[X_A2 * W + o], z[X_B2 * W + o])
+    # stage 4
+    d4 = h * k3i
+    if exact:
+        s4 = _sin_near(s, c, d4)
+    else:
+        cd, sd = _cos_sin_series(d4)
+        s4 = s * cd + c * sd
+    im = inc + d4 if m0 else z[X_MI3 * W + o]
+    am = azi + h * k3a if m0 else z[X_MA3 * W + o]
+    sm = s4 if m0 else z[X_MS3 * W + o]
+    k4i, k4a, k4zi, k4za, _, _, _ = _lane_rhs(
+        z, o, im, am, sm, zi + h * k3zi, za + h * k3za, s4,
+        z[X_V4 * W + o], z[X_A4 * W + o], z[X_B4 * W + o])
+    w = h / 6.0
+    inc_n = inc + w * (k1i + 2.0 * (k2i + k3i) + k4i)
+    azi_n = azi + w * (k1a + 2.0 * (k2a + k3a) + k4a)
+    zi_n = zi + w * (z[X_K1ZI * W + o] + 2.0 * (k2zi + k3zi) + k4zi)
+    za_n = za + w * (z[X_K1ZA * W + o] + 2.0 * (k2za + k3za) + k4za)
+    big = max(max(abs(d2), abs(d3)), abs(d4))
+    return inc_n, azi_n, zi_n, za_n, big
 
 
-@njit(cache=True, fastmath=_FM)
-def _plant(sin_inc, u_i, u_a, e_i, e_a, duty2, sat, aw, v, alpha, vtr, kdls):
-    """Saturation, anti-windup and eqs (2)-(3): derivatives of (inc, azi, zi, za)."""
-    dzi = e_i
-    dza = e_a
-    if sat and duty2 > 1.0:
-        d = math.sqrt(duty2)
-        u_i /= d
-        u_a /= d
-        if aw:
-            if e_i * u_i > 0.0:
-                dzi = 0.0
-            if e_a * u_a > 0.0:
-                dza = 0.0
-    return v * (kdls * u_i - alpha * sin_inc), v * (kdls * u_a - vtr) / sin_inc, dzi, dza
+@njit(inline="always", **_JIT)
+def _finite_ok(inc, azi, zi, za, r_i, r_a, bound):
+    return (math.isfinite(inc) & math.isfinite(azi) & math.isfinite(zi) & math.isfinite(za)
+            & (abs(r_i - inc) <= bound) & (abs(r_a - azi) <= bound)
+            & (inc > 1e-9) & (inc < math.pi - 1e-9))
 
 
-@njit(cache=True, fastmath=_FM)
-def _hermite_weights(theta, h):
-    t2 = theta * theta
-    t3 = t2 * theta
-    return (2.0 * t3 - 3.0 * t2 + 1.0, (t3 - 2.0 * t2 + theta) * h, 3.0 * t2 - 2.0 * t3,
-            (t3 - t2) * h)
+@njit(inline="always", **_JIT)
+def _stage234_all(z, h):
+    """Vector part 2: stages 2-4, the update and the sin/cos recurrence, for every lane."""
+    W = LANES
+    for o in range(W):
+        inc = z[X_INC * W + o]
+        s = z[X_S * W + o]
+        c = z[X_C * W + o]
+        inc_n, azi_n, zi_n, za_n, big = _stages234(z, o, h, False)
+        z[X_OINC * W + o] = inc
+        z[X_OAZI * W + o] = z[X_AZI * W + o]
+        z[X_OZI * W + o] = z[X_ZI * W + o]
+        z[X_OZA * W + o] = z[X_ZA * W + o]
+        dd = inc_n - inc
+        cd, sd = _cos_sin_series(dd)
+        z[X_S * W + o] = s * cd + c * sd
+        z[X_C * W + o] = c * cd - s * sd
+        z[X_INC * W + o] = inc_n
+        z[X_AZI * W + o] = azi_n
+        z[X_ZI * W + o] = zi_n
+        z[X_ZA * W + o] = za_n
+        z[X_BIG * W + o] = max(big, abs(dd))
+        z[X_OK * W + o] = 1.0 if _finite_ok(inc_n, azi_n, zi_n, za_n, z[X_RI * W + o],
+                                            z[X_RA * W + o], z[X_BOUND * W + o]) else 0.0
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(**_JIT)
 def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                        dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n,
                        step_min, n_steps, rec_every):
@@ -167,233 +361,318 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
     Returns
     -------
     rec : float64 [n, n_steps // rec_every + 1, layout.N_SIGNALS]
+        NaN after divergence.
     status : int64 [n]
     sat_steps : int64 [n]
         Steps at whose start the demand duty exceeded 1 (saturated, or would have been).
 
     Notes
     -----
-    Three measurement modes per run: no delay (the stage state is measured), a constant
-    delay (fixed ``DELAY``, or eq (72) with a constant ROP: the Hermite weights are then
-    the same at every step and are computed once), and the depth-based delay of a
-    piecewise-constant ROP schedule (delayed time found per stage).
+    Runs are integrated ``LANES`` at a time (see the module docstring); the result of a run
+    does not depend on the other runs of the batch.
     """
+    W = LANES
     n = params.shape[0]
     h = step_min
     n_rec = n_steps // rec_every + 1
     rec = np.full((n, n_rec, L.N_SIGNALS), np.nan)
     status = np.zeros(n, dtype=np.int64)
     sat_steps = np.zeros(n, dtype=np.int64)
-    h_inc = np.zeros(n_steps + 2)
-    h_azi = np.zeros(n_steps + 2)
-    h_sin = np.zeros(n_steps + 2)
-    h_dinc = np.zeros(n_steps + 2)
-    h_dazi = np.zeros(n_steps + 2)
-    h_dsin = np.zeros(n_steps + 2)
+    if n == 0:
+        return rec, status, sat_steps
+    hist = np.zeros((n_steps + 2, 6, W))
+    z = np.zeros(N_X * W)
     kmax = rop_t_min.shape[1]
-    depth = np.empty(kmax)
+    depth = np.zeros((W, kmax))
+    run = np.zeros(W, dtype=np.int64)
+    live = np.zeros(W, dtype=np.bool_)
+    mode = np.zeros(W, dtype=np.int64)
+    fixed = np.zeros(W)
+    inc0 = np.zeros(W)
+    azi0 = np.zeros(W)
+    kr = np.zeros(W, dtype=np.int64)
+    kd = np.zeros(W, dtype=np.int64)
+    nxt = np.zeros(W)
+    cj = np.zeros((W, 3), dtype=np.int64)
+    cw = np.zeros((W, 3, 4))
     stage_off = np.array([0.0, 0.5, 1.0])
-    cj = np.zeros(3, dtype=np.int64)
-    cw = np.zeros((3, 4))
-    for r in range(n):
-        p = params[r]
-        inc0 = p[L.INC0]
-        azi0 = p[L.AZI0]
-        inc = inc0
-        azi = azi0
-        sin0 = math.sin(inc)
-        kdls = p[L.KDLS]
-        r_i = p[L.R_INC]
-        r_a = p[L.R_AZI]
-        g = p[L.GAIN_SCALE]
-        kpi = p[L.KPI]
-        kii = p[L.KII]
-        kpa = p[L.KPA]
-        kia = p[L.KIA]
-        comp = int(p[L.COMP])
-        sat = p[L.SAT] > 0.5
-        aw = p[L.AW] > 0.5
-        bound = p[L.ERR_BOUND]
-        rt = rop_t_min[r]
-        rv = rop_ft_per_min[r]
-        nr = rop_n[r]
-        dt_ = dist_t_min[r]
-        da = dist_alpha_rad_per_ft[r]
-        dv = dist_vtr_rad_per_ft[r]
-        nd = dist_n[r]
-        depth[0] = 0.0
-        for k in range(1, nr):
-            depth[k] = depth[k - 1] + rv[k - 1] * (rt[k] - rt[k - 1])
-        fixed = p[L.DELAY]
-        d_t = p[L.D_T]
-        if not math.isfinite(fixed):
-            fixed = -1.0
-            if nr == 1:
-                fixed = d_t / rv[0]
-        # measurement mode: 0 none, 1 constant delay >= h, 2 general
-        mode = 2
-        if fixed == 0.0:
-            mode = 0
-        elif fixed >= h:
-            mode = 1
-            m = fixed / h
-            if abs(m - round(m)) < 1e-9:
-                m = round(m)
-            for q in range(3):
-                sq = stage_off[q] - m
-                fl = math.floor(sq)
-                cj[q] = int(fl)
-                w00, w10, w01, w11 = _hermite_weights(sq - fl, h)
-                cw[q, 0] = w00
-                cw[q, 1] = w10
-                cw[q, 2] = w01
-                cw[q, 3] = w11
-        zi = 0.0
-        za = 0.0
-        kr = 0
-        kd = 0
-        rec_count = 0
-        im1 = inc0
-        am1 = azi0
-        sm1 = sin0
+    for first in range(0, n, W):
+        # ---- load the chunk's lanes (padding lanes repeat the chunk's first run) -------
+        for o in range(W):
+            r = first + o if first + o < n else first
+            run[o] = r
+            live[o] = first + o < n
+            p = params[r]
+            inc0[o] = p[L.INC0]
+            azi0[o] = p[L.AZI0]
+            z[X_BOUND * W + o] = p[L.ERR_BOUND]
+            sin0 = math.sin(p[L.INC0])
+            z[X_RI * W + o] = p[L.R_INC]
+            z[X_RA * W + o] = p[L.R_AZI]
+            z[X_G * W + o] = p[L.GAIN_SCALE]
+            z[X_KPI * W + o] = p[L.KPI]
+            z[X_KII * W + o] = p[L.KII]
+            z[X_KPA * W + o] = p[L.KPA]
+            z[X_KIA * W + o] = p[L.KIA]
+            z[X_KDLS * W + o] = p[L.KDLS]
+            comp = int(p[L.COMP])
+            z[X_CQ * W + o] = 1.0 if comp == L.COMP_QB else 0.0
+            z[X_CE * W + o] = 1.0 if comp == L.COMP_EXACT else 0.0
+            z[X_SAT * W + o] = 1.0 if p[L.SAT] > 0.5 else 0.0
+            z[X_AW * W + o] = 1.0 if p[L.AW] > 0.5 else 0.0
+            z[X_SIN0 * W + o] = sin0
+            z[X_ISIN0 * W + o] = 1.0 / sin0
+            rt = rop_t_min[r]
+            rv = rop_ft_per_min[r]
+            nr = rop_n[r]
+            depth[o, 0] = 0.0
+            for k in range(1, nr):
+                depth[o, k] = depth[o, k - 1] + rv[k - 1] * (rt[k] - rt[k - 1])
+            fx = p[L.DELAY]
+            if not math.isfinite(fx):
+                fx = -1.0
+                if nr == 1:
+                    fx = p[L.D_T] / rv[0]
+            fixed[o] = fx
+            # measurement mode: 0 none, 1 constant delay >= h, 2 general
+            md = 2
+            if fx == 0.0:
+                md = 0
+            elif fx >= h:
+                md = 1
+                m = fx / h
+                if abs(m - round(m)) < 1e-9:
+                    m = round(m)
+                for q in range(3):
+                    sq = stage_off[q] - m
+                    fl = math.floor(sq)
+                    cj[o, q] = int(fl)
+                    w00, w10, w01, w11 = _hermite_weights(sq - fl, h)
+                    cw[o, q, 0] = w00
+                    cw[o, q, 1] = w10
+                    cw[o, q, 2] = w01
+                    cw[o, q, 3] = w11
+            mode[o] = md
+            z[X_M0 * W + o] = 1.0 if md == 0 else 0.0
+            kr[o] = 0
+            kd[o] = 0
+            nxt[o] = -1.0  # force a segment look-up at the first step
+            _restart_lane(z, o, inc0[o], azi0[o])
+            z[X_SATN * W + o] = 0.0
+        n_live = 0
+        for o in range(W):
+            if live[o]:
+                n_live += 1
+        # ---- time steps ----------------------------------------------------------------
         for i in range(n_steps + 1):
             t = i * h
-            kr = _advance(kr, t, rt, nr)
-            kd = _advance(kd, t, dt_, nd)
-            v1 = rv[kr]
-            a1 = da[kd]
-            b1 = dv[kd]
-            s = math.sin(inc)
-            c = math.cos(inc)
-            h_inc[i] = inc
-            h_azi[i] = azi
-            h_sin[i] = s
-            # measurements at t, t + h/2, t + h
-            if mode == 0:
-                im1, am1, sm1 = inc, azi, s
-            elif mode == 1:
-                j = i + cj[0]
-                if j >= 0:
-                    im1 = (cw[0, 0] * h_inc[j] + cw[0, 1] * h_dinc[j] + cw[0, 2] * h_inc[j + 1]
-                           + cw[0, 3] * h_dinc[j + 1])
-                    am1 = (cw[0, 0] * h_azi[j] + cw[0, 1] * h_dazi[j] + cw[0, 2] * h_azi[j + 1]
-                           + cw[0, 3] * h_dazi[j + 1])
-                    sm1 = (cw[0, 0] * h_sin[j] + cw[0, 1] * h_dsin[j] + cw[0, 2] * h_sin[j + 1]
-                           + cw[0, 3] * h_dsin[j + 1])
-            else:
-                tm = _delayed_time(t, kr, fixed, d_t, rt, rv, depth)
-                # the derivative at t_i is not known yet: intervals up to [i-2, i-1]
-                im1, am1, sm1 = _measure(tm, i - 1, h, h_inc, h_azi, h_sin, h_dinc, h_dazi,
-                                         h_dsin, inc0, azi0, sin0)
-            u_i, u_a, e_i, e_a, duty2 = _control(im1, am1, sm1, zi, za, r_i, r_a, g, kpi, kii,
-                                                 kpa, kia, comp, sin0)
-            k1i, k1a, k1zi, k1za = _plant(s, u_i, u_a, e_i, e_a, duty2, sat, aw, v1, a1, b1,
-                                          kdls)
-            h_dinc[i] = k1i
-            h_dazi[i] = k1a
-            h_dsin[i] = c * k1i
-            if duty2 > 1.0:
-                sat_steps[r] += 1
-            if rec_count == 0:
-                rec_count = rec_every
-                duty = math.sqrt(duty2)
-                if sat and duty > 1.0:
-                    u_i /= duty
-                    u_a /= duty
-                    duty = 1.0
-                o = rec[r, i // rec_every]
-                o[L.S_T] = t
-                o[L.S_INC] = inc
-                o[L.S_AZI] = azi
-                o[L.S_INC_M] = im1
-                o[L.S_AZI_M] = am1
-                o[L.S_U_INC] = u_i
-                o[L.S_U_AZI] = u_a
-                o[L.S_TF] = math.atan2(u_a, u_i)
-                o[L.S_DLS] = kdls * duty
-                o[L.S_PHASE] = 1.0
-            rec_count -= 1
-            if i == n_steps:
-                break
             th = t + 0.5 * h
             t1 = t + h
-            kr2 = _advance(kr, th, rt, nr)
-            kd2 = _advance(kd, th, dt_, nd)
-            kr3 = _advance(kr2, t1, rt, nr)
-            kd3 = _advance(kd2, t1, dt_, nd)
-            if mode == 1:
-                im2, am2, sm2 = inc0, azi0, sin0
-                im3, am3, sm3 = inc0, azi0, sin0
-                j = i + cj[1]
-                if j >= 0:
-                    im2 = (cw[1, 0] * h_inc[j] + cw[1, 1] * h_dinc[j] + cw[1, 2] * h_inc[j + 1]
-                           + cw[1, 3] * h_dinc[j + 1])
-                    am2 = (cw[1, 0] * h_azi[j] + cw[1, 1] * h_dazi[j] + cw[1, 2] * h_azi[j + 1]
-                           + cw[1, 3] * h_dazi[j + 1])
-                    sm2 = (cw[1, 0] * h_sin[j] + cw[1, 1] * h_dsin[j] + cw[1, 2] * h_sin[j + 1]
-                           + cw[1, 3] * h_dsin[j + 1])
-                j = i + cj[2]
-                if j >= 0:
-                    im3 = (cw[2, 0] * h_inc[j] + cw[2, 1] * h_dinc[j] + cw[2, 2] * h_inc[j + 1]
-                           + cw[2, 3] * h_dinc[j + 1])
-                    am3 = (cw[2, 0] * h_azi[j] + cw[2, 1] * h_dazi[j] + cw[2, 2] * h_azi[j + 1]
-                           + cw[2, 3] * h_dazi[j + 1])
-                    sm3 = (cw[2, 0] * h_sin[j] + cw[2, 1] * h_dsin[j] + cw[2, 2] * h_sin[j + 1]
-                           + cw[2, 3] * h_dsin[j + 1])
-            elif mode == 2:
-                tm2 = _delayed_time(th, kr2, fixed, d_t, rt, rv, depth)
-                im2, am2, sm2 = _measure(tm2, i, h, h_inc, h_azi, h_sin, h_dinc, h_dazi,
-                                         h_dsin, inc0, azi0, sin0)
-                tm3 = _delayed_time(t1, kr3, fixed, d_t, rt, rv, depth)
-                im3, am3, sm3 = _measure(tm3, i, h, h_inc, h_azi, h_sin, h_dinc, h_dazi,
-                                         h_dsin, inc0, azi0, sin0)
-            # stage 2
-            d2 = 0.5 * h * k1i
-            s2 = _sin_near(s, c, d2)
-            z2i = zi + 0.5 * h * k1zi
-            z2a = za + 0.5 * h * k1za
-            if mode == 0:
-                im2, am2, sm2 = inc + d2, azi + 0.5 * h * k1a, s2
-            u_i, u_a, e_i, e_a, duty2 = _control(im2, am2, sm2, z2i, z2a, r_i, r_a, g, kpi, kii,
-                                                 kpa, kia, comp, sin0)
-            k2i, k2a, k2zi, k2za = _plant(s2, u_i, u_a, e_i, e_a, duty2, sat, aw, rv[kr2],
-                                          da[kd2], dv[kd2], kdls)
-            # stage 3
-            d3 = 0.5 * h * k2i
-            s3 = _sin_near(s, c, d3)
-            z3i = zi + 0.5 * h * k2zi
-            z3a = za + 0.5 * h * k2za
-            if mode == 0:
-                im2, am2, sm2 = inc + d3, azi + 0.5 * h * k2a, s3
-            u_i, u_a, e_i, e_a, duty2 = _control(im2, am2, sm2, z3i, z3a, r_i, r_a, g, kpi, kii,
-                                                 kpa, kia, comp, sin0)
-            k3i, k3a, k3zi, k3za = _plant(s3, u_i, u_a, e_i, e_a, duty2, sat, aw, rv[kr2],
-                                          da[kd2], dv[kd2], kdls)
-            # stage 4
-            d4 = h * k3i
-            s4 = _sin_near(s, c, d4)
-            z4i = zi + h * k3zi
-            z4a = za + h * k3za
-            if mode == 0:
-                im3, am3, sm3 = inc + d4, azi + h * k3a, s4
-            u_i, u_a, e_i, e_a, duty2 = _control(im3, am3, sm3, z4i, z4a, r_i, r_a, g, kpi, kii,
-                                                 kpa, kia, comp, sin0)
-            k4i, k4a, k4zi, k4za = _plant(s4, u_i, u_a, e_i, e_a, duty2, sat, aw, rv[kr3],
-                                          da[kd3], dv[kd3], kdls)
-            w = h / 6.0
-            inc += w * (k1i + 2.0 * (k2i + k3i) + k4i)
-            azi += w * (k1a + 2.0 * (k2a + k3a) + k4a)
-            zi += w * (k1zi + 2.0 * (k2zi + k3zi) + k4zi)
-            za += w * (k1za + 2.0 * (k2za + k3za) + k4za)
-            ok = (math.isfinite(inc) and math.isfinite(azi) and math.isfinite(zi)
-                  and math.isfinite(za) and abs(r_i - inc) <= bound and abs(r_a - azi) <= bound
-                  and 1e-9 < inc < math.pi - 1e-9)
-            if not ok:
+            resync = i % RESYNC == 0
+            # scalar part A: history, schedules, measurement at the step start
+            for o in range(W):
+                if resync:
+                    x = z[X_INC * W + o]
+                    z[X_S * W + o] = math.sin(x)
+                    z[X_C * W + o] = math.cos(x)
+                hi = hist[i]
+                hi[H_INC, o] = z[X_INC * W + o]
+                hi[H_AZI, o] = z[X_AZI * W + o]
+                hi[H_SIN, o] = z[X_S * W + o]
+                r = run[o]
+                if t1 >= nxt[o]:
+                    nxt[o] = _schedules(z, o, t, th, t1, kr, kd, rop_t_min[r],
+                                        rop_ft_per_min[r], rop_n[r], dist_t_min[r],
+                                        dist_alpha_rad_per_ft[r], dist_vtr_rad_per_ft[r],
+                                        dist_n[r])
+                md = mode[o]
+                if md == 0:
+                    z[X_MI1 * W + o] = z[X_INC * W + o]
+                    z[X_MA1 * W + o] = z[X_AZI * W + o]
+                    z[X_MS1 * W + o] = z[X_S * W + o]
+                elif md == 1:  # the step end's measurement of the previous step
+                    z[X_MI1 * W + o] = z[X_MI3 * W + o]
+                    z[X_MA1 * W + o] = z[X_MA3 * W + o]
+                    z[X_MS1 * W + o] = z[X_MS3 * W + o]
+                elif live[o]:
+                    tm = _delayed_time(t, kr[o], fixed[o], params[r, L.D_T], rop_t_min[r],
+                                       rop_ft_per_min[r], depth[o])
+                    # the derivative at t_i is not known yet: intervals up to [i-2, i-1]
+                    a, b, c = _measure(tm, i - 1, h, hist, o, inc0[o], azi0[o],
+                                       z[X_SIN0 * W + o])
+                    z[X_MI1 * W + o] = a
+                    z[X_MA1 * W + o] = b
+                    z[X_MS1 * W + o] = c
+            # vector part 1
+            _stage1(z, h)
+            # scalar part B: history derivatives, records, measurements at t+h/2, t+h
+            for o in range(W):
+                hi = hist[i]
+                hi[H_DINC, o] = z[X_K1I * W + o]
+                hi[H_DAZI, o] = z[X_K1A * W + o]
+                hi[H_DSIN, o] = z[X_DSIN * W + o]
+            if i % rec_every == 0:
+                for o in range(W):
+                    if live[o]:
+                        _record(rec[run[o], i // rec_every], z, o, t)
+            if i == n_steps:
+                break
+            for o in range(W):
+                md = mode[o]
+                if md == 1:
+                    if i + cj[o, 1] >= 0:
+                        a, b, c = _weighted(hist, i + cj[o, 1], cw[o, 1], o)
+                        z[X_MI2 * W + o] = a
+                        z[X_MA2 * W + o] = b
+                        z[X_MS2 * W + o] = c
+                    if i + cj[o, 2] >= 0:
+                        a, b, c = _weighted(hist, i + cj[o, 2], cw[o, 2], o)
+                        z[X_MI3 * W + o] = a
+                        z[X_MA3 * W + o] = b
+                        z[X_MS3 * W + o] = c
+                elif md == 2 and live[o]:
+                    r = run[o]
+                    sin0 = z[X_SIN0 * W + o]
+                    k2 = _advance(kr[o], th, rop_t_min[r], rop_n[r])
+                    tm = _delayed_time(th, k2, fixed[o], params[r, L.D_T], rop_t_min[r],
+                                       rop_ft_per_min[r], depth[o])
+                    a, b, c = _measure(tm, i, h, hist, o, inc0[o], azi0[o], sin0)
+                    z[X_MI2 * W + o] = a
+                    z[X_MA2 * W + o] = b
+                    z[X_MS2 * W + o] = c
+                    k3 = _advance(k2, t1, rop_t_min[r], rop_n[r])
+                    tm = _delayed_time(t1, k3, fixed[o], params[r, L.D_T], rop_t_min[r],
+                                       rop_ft_per_min[r], depth[o])
+                    a, b, c = _measure(tm, i, h, hist, o, inc0[o], azi0[o], sin0)
+                    z[X_MI3 * W + o] = a
+                    z[X_MA3 * W + o] = b
+                    z[X_MS3 * W + o] = c
+            # vector part 2
+            _stage234_all(z, h)
+            # scalar part C: large increments, divergence
+            for o in range(W):
+                if z[X_OK * W + o] > 0.5 and z[X_BIG * W + o] <= D_SERIES:
+                    continue
+                if not live[o]:
+                    _restart_lane(z, o, inc0[o], azi0[o])
+                    continue
+                if z[X_BIG * W + o] > D_SERIES:
+                    _redo_exact(z, o, h)
+                    if z[X_OK * W + o] > 0.5:
+                        continue
+                r = run[o]
                 status[r] = L.STATUS_DIVERGED
+                sat_steps[r] = int(z[X_SATN * W + o])
                 j = (i + 1) // rec_every
                 if (i + 1) % rec_every == 0 and j < n_rec:
                     rec[r, j, L.S_T] = t1
-                    rec[r, j, L.S_INC] = inc
-                    rec[r, j, L.S_AZI] = azi
+                    rec[r, j, L.S_INC] = z[X_INC * W + o]
+                    rec[r, j, L.S_AZI] = z[X_AZI * W + o]
+                live[o] = False
+                n_live -= 1
+                _restart_lane(z, o, inc0[o], azi0[o])
+            if n_live == 0:
                 break
+        for o in range(W):
+            if live[o]:
+                sat_steps[run[o]] = int(z[X_SATN * W + o])
     return rec, status, sat_steps
+
+
+@njit(**_JIT)
+def _restart_lane(z, o, inc0, azi0):
+    """Put a lane at its initial state (t = 0, or a diverged lane kept finite)."""
+    W = LANES
+    z[X_INC * W + o] = inc0
+    z[X_AZI * W + o] = azi0
+    z[X_ZI * W + o] = 0.0
+    z[X_ZA * W + o] = 0.0
+    z[X_S * W + o] = math.sin(inc0)
+    z[X_C * W + o] = math.cos(inc0)
+    for x in (X_MI1, X_MI2, X_MI3):
+        z[x * W + o] = inc0
+    for x in (X_MA1, X_MA2, X_MA3):
+        z[x * W + o] = azi0
+    for x in (X_MS1, X_MS2, X_MS3):
+        z[x * W + o] = z[X_SIN0 * W + o]
+
+
+@njit(**_JIT)
+def _schedules(z, o, t, th, t1, kr, kd, rt, rv, nr, dt_, da, dv, nd):
+    """Segment values of the ROP and formation at t, t+h/2, t+h of a lane.
+
+    Advances the lane's segment pointers (at t) and returns the time from which the
+    values must be looked up again (+inf if they stay constant for the rest of the run).
+    """
+    W = LANES
+    k1 = _advance(kr[o], t, rt, nr)
+    k2 = _advance(k1, th, rt, nr)
+    k3 = _advance(k2, t1, rt, nr)
+    m1 = _advance(kd[o], t, dt_, nd)
+    m2 = _advance(m1, th, dt_, nd)
+    m3 = _advance(m2, t1, dt_, nd)
+    kr[o] = k1
+    kd[o] = m1
+    z[X_V1 * W + o] = rv[k1]
+    z[X_A1 * W + o] = da[m1]
+    z[X_B1 * W + o] = dv[m1]
+    z[X_V2 * W + o] = rv[k2]
+    z[X_A2 * W + o] = da[m2]
+    z[X_B2 * W + o] = dv[m2]
+    z[X_V4 * W + o] = rv[k3]
+    z[X_A4 * W + o] = da[m3]
+    z[X_B4 * W + o] = dv[m3]
+    if k1 != k3 or m1 != m3:
+        return -1.0  # a segment change within the step: look up again next step
+    nb = math.inf
+    if k1 + 1 < nr:
+        nb = rt[k1 + 1]
+    if m1 + 1 < nd:
+        nb = min(nb, dt_[m1 + 1])
+    return nb
+
+
+@njit(**_JIT)
+def _record(o_rec, z, o, t):
+    """Write a lane's record at time t (controls after saturation)."""
+    W = LANES
+    duty2 = z[X_DUTY2 * W + o]
+    u_i = z[X_UI * W + o]
+    u_a = z[X_UA * W + o]
+    duty = math.sqrt(duty2)
+    if z[X_SAT * W + o] > 0.5 and duty > 1.0:
+        u_i /= duty
+        u_a /= duty
+        duty = 1.0
+    o_rec[L.S_T] = t
+    o_rec[L.S_INC] = z[X_INC * W + o]
+    o_rec[L.S_AZI] = z[X_AZI * W + o]
+    o_rec[L.S_INC_M] = z[X_MI1 * W + o]
+    o_rec[L.S_AZI_M] = z[X_MA1 * W + o]
+    o_rec[L.S_U_INC] = u_i
+    o_rec[L.S_U_AZI] = u_a
+    o_rec[L.S_TF] = math.atan2(u_a, u_i)
+    o_rec[L.S_DLS] = z[X_KDLS * W + o] * duty
+    o_rec[L.S_PHASE] = 1.0
+
+
+@njit(**_JIT)
+def _redo_exact(z, o, h):
+    """Redo a lane's stages 2-4 from the step start with exact sin for large increments."""
+    W = LANES
+    z[X_INC * W + o] = z[X_OINC * W + o]
+    z[X_AZI * W + o] = z[X_OAZI * W + o]
+    z[X_ZI * W + o] = z[X_OZI * W + o]
+    z[X_ZA * W + o] = z[X_OZA * W + o]
+    # the carried sin/cos (what the vector path used) is kept for the stages
+    inc_n, azi_n, zi_n, za_n, _ = _stages234(z, o, h, True)
+    z[X_INC * W + o] = inc_n
+    z[X_AZI * W + o] = azi_n
+    z[X_ZI * W + o] = zi_n
+    z[X_ZA * W + o] = za_n
+    z[X_S * W + o] = math.sin(inc_n)
+    z[X_C * W + o] = math.cos(inc_n)
+    ok = _finite_ok(inc_n, azi_n, zi_n, za_n, z[X_RI * W + o], z[X_RA * W + o],
+                    z[X_BOUND * W + o])
+    z[X_OK * W + o] = 1.0 if ok else 0.0
+    z[X_BIG * W + o] = 0.0

@@ -1,0 +1,186 @@
+"""Benchmarks of the LFM batch kernel (issue 2) and of an LFM Monte Carlo study (issue 3).
+
+Issue 2, the Table 3 case (studies/paper-table3-lfm.toml: 400 min, step 0.01 min = 40,000
+RK4 steps), one process, compile excluded (a warm-up call first):
+
+* runs per second per core, from CPU time (``time.process_time``; the machine is shared, so
+  wall time is printed too but not judged) -- target >= 500 runs/s, i.e. <= 50 ns per step;
+* speedup over the straightforward per-step Python loop of ``baseline_loop.py`` (timed on a
+  shorter duration and scaled by the number of steps) -- target >= 50x.
+
+Issue 3 (when :mod:`drillctl.study.runner` is importable): a 2,000-run Monte Carlo of the
+Table 3 case through :func:`drillctl.study.runner.run_study` into a temporary database:
+
+* jobs=2 vs jobs=1 wall-time ratio -- target >= 1.7x;
+* end-to-end (planning, fan-out, kernel, metrics, Parquet) with jobs=1 vs the bare kernel CPU
+  time of the same runs -- target within 2x.
+
+Prints a table with targets and PASS/FAIL and writes the figures to
+``benchmarks/results.json``.  Run: ``.venv/bin/python benchmarks/bench_lfm.py [--runs N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from baseline_loop import simulate_loop  # noqa: E402
+
+from drillctl.kernels import layout as L  # noqa: E402
+from drillctl.kernels.lfm import LANES, simulate_lfm_batch  # noqa: E402
+from drillctl.simulate import pack  # noqa: E402
+from drillctl.spec import load_scenario  # noqa: E402
+
+TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
+RESULTS = Path(__file__).resolve().parent / "results.json"
+MC_RUNS = 2000
+
+
+def _kernel_args(scenarios):
+    pk = pack(scenarios)
+    sv = scenarios[0].solver
+    n_steps = int(round(sv.duration_min / sv.step_min))
+    every = int(round(sv.record_every_min / sv.step_min))
+    arrays = (pk.params, pk.rop_t_min, pk.rop_ft_per_min, pk.rop_n, pk.dist_t_min,
+              pk.dist_alpha_rad_per_ft, pk.dist_vtr_rad_per_ft, pk.dist_n)
+    return arrays, sv.step_min, n_steps, every
+
+
+def bench_kernel(n_runs: int) -> dict:
+    """Table 3 case, ``n_runs`` identical runs in one kernel call."""
+    scen = load_scenario(TABLE3)[0]
+    arrays, h, n_steps, every = _kernel_args([scen] * n_runs)
+    warm = tuple(a[:LANES] for a in arrays)
+    simulate_lfm_batch(*warm, h, 100, every)  # compile or load the cache
+    c0, w0 = time.process_time(), time.perf_counter()
+    _, status, _ = simulate_lfm_batch(*arrays, h, n_steps, every)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    assert (status == L.STATUS_OK).all()
+    return {"runs": n_runs, "steps_per_run": n_steps, "cpu_s": cpu, "wall_s": wall,
+            "runs_per_s_cpu": n_runs / cpu, "runs_per_s_wall": n_runs / wall,
+            "ns_per_step_cpu": cpu / (n_runs * n_steps) * 1e9}
+
+
+def bench_baseline(n_steps_loop: int) -> dict:
+    """The Python loop on the Table 3 case, ``n_steps_loop`` steps (one run)."""
+    scen = load_scenario(TABLE3)[0]
+    arrays, h, n_steps, _ = _kernel_args([scen])
+    p = arrays[0][0]
+    rop = arrays[2][0, 0]
+    c0 = time.process_time()
+    simulate_loop(p[L.INC0], p[L.AZI0], p[L.R_INC], p[L.R_AZI], p[L.KDLS], rop,
+                  p[L.D_T] / rop, p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA], p[L.GAIN_SCALE],
+                  arrays[5][0, 0], arrays[6][0, 0], h, n_steps_loop,
+                  qb=int(p[L.COMP]) == L.COMP_QB)
+    cpu = time.process_time() - c0
+    return {"steps_timed": n_steps_loop, "cpu_s": cpu,
+            "ns_per_step_cpu": cpu / n_steps_loop * 1e9,
+            "scaled_run_cpu_s": cpu * n_steps / n_steps_loop}
+
+
+def _mc_study_file(tmp: Path) -> Path:
+    text = TABLE3.read_text().split("\n[sweep]")[0]  # the Table 3 case alone
+    text += (
+        "\n[montecarlo]\n"
+        f"samples = {MC_RUNS}\n"
+        'method = "random"\n'
+        "[montecarlo.params]\n"
+        'disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", '
+        'std = "0.1 deg/100ft" }\n'
+    )
+    path = tmp / "bench-table3-mc.toml"
+    path.write_text(text)
+    return path
+
+
+def bench_study() -> dict | None:
+    """Issue 3: 2,000-run Monte Carlo via run_study, jobs=1 and jobs=2, vs the bare kernel."""
+    try:
+        from drillctl.store.db import RunDatabase
+        from drillctl.study.plan import load_study, plan
+        from drillctl.study.runner import RunOptions, run_study
+    except ImportError as exc:  # pragma: no cover - depends on the tree
+        return {"error": f"study runner not available: {exc}"}
+    out: dict = {"runs": MC_RUNS}
+    with tempfile.TemporaryDirectory() as tmpd:
+        tmp = Path(tmpd)
+        study = load_study(_mc_study_file(tmp))
+        scens = [r.scenario for r in plan(study)]
+        arrays, h, n_steps, every = _kernel_args(scens)
+        simulate_lfm_batch(*(a[:LANES] for a in arrays), h, 100, every)
+        c0 = time.process_time()
+        simulate_lfm_batch(*arrays, h, n_steps, every)
+        out["bare_kernel_cpu_s"] = time.process_time() - c0
+        for jobs in (1, 2):
+            db = RunDatabase(tmp / f"db{jobs}")
+            w0 = time.perf_counter()
+            summary = run_study(study, db, RunOptions(jobs=jobs, fresh=True))
+            out[f"jobs{jobs}_wall_s"] = time.perf_counter() - w0
+            out[f"jobs{jobs}_ran"] = summary.ran
+            out[f"jobs{jobs}_ok"] = summary.ok
+    out["parallel_speedup"] = out["jobs1_wall_s"] / out["jobs2_wall_s"]
+    out["end_to_end_over_kernel"] = out["jobs1_wall_s"] / out["bare_kernel_cpu_s"]
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=1024, help="runs in the kernel benchmark")
+    ap.add_argument("--loop-steps", type=int, default=2000,
+                    help="steps of the timed Python baseline loop (scaled to 40,000)")
+    ap.add_argument("--no-study", action="store_true", help="skip the issue-3 study benchmark")
+    args = ap.parse_args(argv)
+
+    k = bench_kernel(args.runs)
+    b = bench_baseline(args.loop_steps)
+    speedup = b["ns_per_step_cpu"] / k["ns_per_step_cpu"]
+    study = None if args.no_study else bench_study()
+
+    rows = [
+        ("LFM Table 3 runs/s per core (CPU time)", f"{k['runs_per_s_cpu']:.0f}", ">= 500",
+         k["runs_per_s_cpu"] >= 500.0),
+        ("LFM ns per RK4 step per run (CPU time)", f"{k['ns_per_step_cpu']:.1f}", "<= 50",
+         k["ns_per_step_cpu"] <= 50.0),
+        ("LFM runs/s, wall time (shared machine)", f"{k['runs_per_s_wall']:.0f}", "info", None),
+        ("speedup over Python loop (CPU time)", f"{speedup:.0f}x", ">= 50x", speedup >= 50.0),
+    ]
+    if study and "error" not in study:
+        rows += [
+            ("MC 2,000 runs: jobs=1 wall [s]", f"{study['jobs1_wall_s']:.2f}", "info", None),
+            ("MC 2,000 runs: jobs=2 wall [s]", f"{study['jobs2_wall_s']:.2f}", "info", None),
+            ("MC jobs=2 vs jobs=1 (wall ratio)", f"{study['parallel_speedup']:.2f}x", ">= 1.7x",
+             study["parallel_speedup"] >= 1.7),
+            ("MC end-to-end (jobs=1) / bare kernel", f"{study['end_to_end_over_kernel']:.2f}x",
+             "<= 2x", study["end_to_end_over_kernel"] <= 2.0),
+        ]
+    print(f"LFM benchmark: Table 3 case, {k['runs']} runs x {k['steps_per_run']:,} RK4 steps, "
+          f"1 process, {LANES} SIMD lanes, compile excluded (cpu count {os.cpu_count()})")
+    print(f"  kernel: CPU {k['cpu_s']:.3f} s, wall {k['wall_s']:.3f} s")
+    print(f"  Python baseline loop: {b['steps_timed']:,} steps timed in {b['cpu_s']:.3f} s CPU "
+          f"({b['ns_per_step_cpu']:.0f} ns/step), scaled by steps to one 40,000-step run: "
+          f"{b['scaled_run_cpu_s']:.1f} s")
+    if study and "error" in study:
+        print(f"  issue 3 skipped: {study['error']}")
+    width = max(len(r[0]) for r in rows)
+    print(f"  {'figure':{width}s}  {'value':>9s}  {'target':>8s}  result")
+    for name, value, target, ok in rows:
+        verdict = "-" if ok is None else ("PASS" if ok else "FAIL")
+        print(f"  {name:{width}s}  {value:>9s}  {target:>8s}  {verdict}")
+    results = {"kernel": k, "baseline_loop": b, "speedup_over_loop": speedup, "study": study,
+               "pass": {name: ok for name, _, _, ok in rows if ok is not None}}
+    RESULTS.write_text(json.dumps(results, indent=2, default=float) + "\n")
+    print(f"  figures written to {RESULTS.relative_to(ROOT)}")
+    return results
+
+
+if __name__ == "__main__":
+    main()

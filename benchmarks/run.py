@@ -1,0 +1,33 @@
+"""``make bench``: the LFM benchmarks (bench_lfm.py), then the HFM one (bench_hfm.py) if present.
+
+Each benchmark runs in its own process (so one's compiled kernels and worker pools do not
+disturb the other's timings); a summary of the exit codes is printed at the end.  Extra
+arguments are passed to bench_lfm.py (e.g. ``--no-study``).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    jobs = [("LFM (issues 2, 3)", [sys.executable, str(HERE / "bench_lfm.py"), *argv])]
+    if (HERE / "bench_hfm.py").exists():
+        jobs.append(("HFM", [sys.executable, str(HERE / "bench_hfm.py")]))
+    codes = []
+    for name, cmd in jobs:
+        print(f"=== {name}: {' '.join(Path(c).name for c in cmd[1:])}", flush=True)
+        codes.append((name, subprocess.run(cmd, cwd=HERE.parent).returncode))
+    print("=== summary")
+    for name, code in codes:
+        print(f"  {name}: {'completed' if code == 0 else f'FAILED (exit {code})'}")
+    return max(code for _, code in codes)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

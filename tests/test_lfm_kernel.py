@@ -1,0 +1,166 @@
+"""Invariants of the SIMD LFM batch kernel (drillctl.kernels.lfm).
+
+The kernel integrates ``LANES`` runs side by side; these tests check that a run's result
+does not depend on the runs sharing its chunk (modes, compensators, saturation, delays,
+schedules mixed; batch sizes that are not a multiple of ``LANES``; diverging neighbours).
+Lanes never exchange data and every lane executes the same instructions whatever its
+neighbours are, so a run alone and the same run in a batch must agree to roundoff: 1e-13
+(absolute; the signals are O(1) rad or O(1) controls, ~1000 ulp of slack for any
+reassociation difference between code paths).  Short runs (40 min, 4,000 steps) keep the
+file fast; the accuracy against independent references is tested elsewhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+
+import numpy as np
+import pytest
+
+from drillctl import scenario as sc
+from drillctl.kernels import layout as L
+from drillctl.kernels.lfm import LANES, simulate_lfm_batch
+from drillctl.simulate import pack
+
+DEG = math.pi / 180.0
+TOL = 1e-13
+
+
+def _base() -> sc.Scenario:
+    """Table 3 case (15 deg / 15 deg, +0.015 rad, QBPI, eq (72) delay), 40 min, per-a."""
+    v = 200.0 / 60.0
+    return sc.Scenario(
+        name="t3", model="lfm", seed=1,
+        solver=sc.Solver(duration_min=40.0, step_min=0.01, record_every_min=0.5),
+        tool=sc.Tool(kdls_rad_per_ft=8 * DEG / 100, rop_schedule=((0.0, v),),
+                     sensor_offset_ft=14.997),
+        initial=sc.Attitude(15 * DEG, 15 * DEG),
+        target=sc.Attitude(15 * DEG + 0.015, 15 * DEG + 0.015),
+        disturbance=sc.Disturbance(1 * DEG / 100, 0.5 * DEG / 100),
+        controller=sc.Controller(gain_basis="per-a"),
+    )
+
+
+def _ctrl(s, **kw):
+    return dc.replace(s, controller=dc.replace(s.controller, **kw))
+
+
+def _tool(s, **kw):
+    return dc.replace(s, tool=dc.replace(s.tool, **kw))
+
+
+def _variants() -> dict[str, sc.Scenario]:
+    b = _base()
+    big = dc.replace(_ctrl(b, kpi=1.5, kpa=1.3, kii_per_min=0.1, kia_per_min=0.1),
+                     target=sc.Attitude(15 * DEG + 0.1, 15 * DEG + 0.1))
+    return {
+        "qbpi_eq72": b,
+        "qbpi_physical": _ctrl(b, gain_basis="physical"),
+        "pi": _ctrl(b, kind="pi", compensator="none"),
+        "exact": _ctrl(b, compensator="exact"),
+        "sat_aw": _ctrl(big, saturate=True, antiwindup="conditional"),
+        "sat_noaw_pi": _ctrl(big, saturate=True, kind="pi", compensator="none"),
+        "delay0": _tool(b, delay_min=0.0),
+        "delay_fixed": _tool(b, delay_min=1.234),
+        "delay_small": _tool(big, delay_min=0.004),
+        "rop_schedule": _tool(b, rop_schedule=((0.0, 200 / 60), (10.0, 100 / 60),
+                                               (25.0, 300 / 60))),
+        "formation_steps": dc.replace(b, disturbance=dc.replace(
+            b.disturbance, steps=(sc.FormationStep(10.0, 2 * DEG / 100, -1 * DEG / 100),
+                                  sc.FormationStep(20.005, -1 * DEG / 100, 0.0)))),
+        "diverging": _ctrl(b, kpi=40.0, kpa=40.0, kii_per_min=5.0, kia_per_min=5.0),
+        "high_inc": dc.replace(b, initial=sc.Attitude(70 * DEG, 70 * DEG),
+                               target=sc.Attitude(70 * DEG + 0.015, 70 * DEG + 0.015)),
+    }
+
+
+VARIANTS = _variants()
+
+
+def _run(scens):
+    pk = pack(scens)
+    sv = scens[0].solver
+    n_steps = int(round(sv.duration_min / sv.step_min))
+    every = int(round(sv.record_every_min / sv.step_min))
+    return simulate_lfm_batch(pk.params, pk.rop_t_min, pk.rop_ft_per_min, pk.rop_n,
+                              pk.dist_t_min, pk.dist_alpha_rad_per_ft,
+                              pk.dist_vtr_rad_per_ft, pk.dist_n, sv.step_min, n_steps, every)
+
+
+@pytest.fixture(scope="module")
+def alone():
+    """Each variant simulated in a batch of one."""
+    return {k: _run([s]) for k, s in VARIANTS.items()}
+
+
+def _same(a, b):
+    """Records equal to TOL with NaN at the same places (after divergence), same status."""
+    rec_a, st_a, sat_a = a
+    rec_b, st_b, sat_b = b
+    assert st_a == st_b
+    assert sat_a == sat_b
+    assert np.array_equal(np.isnan(rec_a), np.isnan(rec_b))
+    np.testing.assert_allclose(rec_a, rec_b, rtol=0.0, atol=TOL, equal_nan=True)
+
+
+def test_variants_exercise_the_paths(alone):
+    # the set is only useful if it contains a diverging run, saturated runs and ok runs
+    st = {k: int(v[1][0]) for k, v in alone.items()}
+    assert st["diverging"] == L.STATUS_DIVERGED
+    assert all(s == L.STATUS_OK for k, s in st.items() if k != "diverging")
+    assert alone["sat_aw"][2][0] > 0 and alone["sat_noaw_pi"][2][0] > 0
+    assert alone["qbpi_eq72"][2][0] == 0
+
+
+@pytest.mark.parametrize("n", [1, LANES - 1, LANES + 3, 2 * LANES + 5],
+                         ids=lambda n: f"batch{n}")
+def test_mixed_batch_matches_alone(alone, n):
+    names = list(VARIANTS)
+    order = [names[(3 * i + n) % len(names)] for i in range(n)]  # shuffled, with repeats
+    rec, st, sat = _run([VARIANTS[k] for k in order])
+    for i, k in enumerate(order):
+        _same((rec[i], st[i], sat[i]), (alone[k][0][0], alone[k][1][0], alone[k][2][0]))
+
+
+@pytest.mark.parametrize("name", ["qbpi_eq72", "sat_aw", "rop_schedule", "delay0"])
+def test_diverging_neighbours_do_not_disturb(alone, name):
+    # a chunk full of diverging runs around one healthy run, in every lane position
+    div = VARIANTS["diverging"]
+    for pos in (0, LANES // 2, LANES - 1):
+        scens = [div] * LANES
+        scens[pos] = VARIANTS[name]
+        rec, st, sat = _run(scens)
+        _same((rec[pos], st[pos], sat[pos]), tuple(x[0] for x in alone[name]))
+        others = [i for i in range(LANES) if i != pos]
+        assert (st[others] == L.STATUS_DIVERGED).all()
+        for i in others:
+            _same((rec[i], st[i], sat[i]), tuple(x[0] for x in alone["diverging"]))
+
+
+def test_diverged_run_records_stop(alone):
+    rec, st, _ = alone["diverging"]
+    finite = np.isfinite(rec[0, :, L.S_T])
+    k = int(finite.sum())
+    assert 0 < k < rec.shape[1]
+    assert finite[:k].all()  # records up to the divergence, NaN after
+    assert np.isnan(rec[0, k:, L.S_INC]).all()
+
+
+def test_batch_size_independent_of_position():
+    # the same run in every lane of two chunks gives the same result everywhere
+    s = VARIANTS["formation_steps"]
+    rec, st, sat = _run([s] * (LANES + 2))
+    for i in range(1, LANES + 2):
+        np.testing.assert_allclose(rec[i], rec[0], rtol=0.0, atol=TOL)
+    assert (st == st[0]).all() and (sat == sat[0]).all()
+
+
+def test_empty_batch():
+    s = _base()
+    pk = pack([s])
+    rec, st, sat = simulate_lfm_batch(pk.params[:0], pk.rop_t_min[:0], pk.rop_ft_per_min[:0],
+                                      pk.rop_n[:0], pk.dist_t_min[:0],
+                                      pk.dist_alpha_rad_per_ft[:0],
+                                      pk.dist_vtr_rad_per_ft[:0], pk.dist_n[:0], 0.01, 100, 50)
+    assert rec.shape == (0, 3, L.N_SIGNALS) and st.shape == (0,) and sat.shape == (0,)
