@@ -87,11 +87,11 @@ def bench_baseline(n_steps_loop: int) -> dict:
             "scaled_run_cpu_s": cpu * n_steps / n_steps_loop}
 
 
-def _mc_study_file(tmp: Path) -> Path:
+def _mc_study_file(tmp: Path, n_runs: int = MC_RUNS) -> Path:
     text = TABLE3.read_text().split("\n[sweep]")[0]  # the Table 3 case alone
     text += (
         "\n[montecarlo]\n"
-        f"samples = {MC_RUNS}\n"
+        f"samples = {n_runs}\n"
         'method = "random"\n'
         "[montecarlo.params]\n"
         'disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", '
@@ -102,7 +102,7 @@ def _mc_study_file(tmp: Path) -> Path:
     return path
 
 
-def bench_study() -> dict | None:
+def bench_study(n_runs: int = MC_RUNS) -> dict | None:
     """Issue 3: 2,000-run Monte Carlo via run_study, jobs=1 and jobs=2, vs the bare kernel."""
     try:
         from drillctl.store.db import RunDatabase
@@ -110,10 +110,10 @@ def bench_study() -> dict | None:
         from drillctl.study.runner import RunOptions, run_study
     except ImportError as exc:  # pragma: no cover - depends on the tree
         return {"error": f"study runner not available: {exc}"}
-    out: dict = {"runs": MC_RUNS}
+    out: dict = {"runs": n_runs}
     with tempfile.TemporaryDirectory() as tmpd:
         tmp = Path(tmpd)
-        study = load_study(_mc_study_file(tmp))
+        study = load_study(_mc_study_file(tmp, n_runs))
         scens = [r.scenario for r in plan(study)]
         arrays, h, n_steps, every = _kernel_args(scens)
         simulate_lfm_batch(*(a[:LANES] for a in arrays), h, 100, every)
@@ -127,7 +127,13 @@ def bench_study() -> dict | None:
             out[f"jobs{jobs}_wall_s"] = time.perf_counter() - w0
             out[f"jobs{jobs}_ran"] = summary.ran
             out[f"jobs{jobs}_ok"] = summary.ok
+        # the same again: loky keeps its workers, so this is the speed-up without the ~2 s
+        # of worker start-up (process spawn, imports, kernel load) of the first call
+        w0 = time.perf_counter()
+        run_study(study, RunDatabase(tmp / "db2-warm"), RunOptions(jobs=2, fresh=True))
+        out["jobs2_warm_wall_s"] = time.perf_counter() - w0
     out["parallel_speedup"] = out["jobs1_wall_s"] / out["jobs2_wall_s"]
+    out["parallel_speedup_warm"] = out["jobs1_wall_s"] / out["jobs2_warm_wall_s"]
     out["end_to_end_over_kernel"] = out["jobs1_wall_s"] / out["bare_kernel_cpu_s"]
     return out
 
@@ -138,12 +144,14 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--loop-steps", type=int, default=2000,
                     help="steps of the timed Python baseline loop (scaled to 40,000)")
     ap.add_argument("--no-study", action="store_true", help="skip the issue-3 study benchmark")
+    ap.add_argument("--mc-runs", type=int, default=MC_RUNS,
+                    help="runs of the issue-3 Monte Carlo (target figures are for 2,000)")
     args = ap.parse_args(argv)
 
     k = bench_kernel(args.runs)
     b = bench_baseline(args.loop_steps)
     speedup = b["ns_per_step_cpu"] / k["ns_per_step_cpu"]
-    study = None if args.no_study else bench_study()
+    study = None if args.no_study else bench_study(args.mc_runs)
 
     rows = [
         ("LFM Table 3 runs/s per core (CPU time)", f"{k['runs_per_s_cpu']:.0f}", ">= 500",
@@ -155,10 +163,14 @@ def main(argv: list[str] | None = None) -> dict:
     ]
     if study and "error" not in study:
         rows += [
-            ("MC 2,000 runs: jobs=1 wall [s]", f"{study['jobs1_wall_s']:.2f}", "info", None),
-            ("MC 2,000 runs: jobs=2 wall [s]", f"{study['jobs2_wall_s']:.2f}", "info", None),
+            (f"MC {args.mc_runs:,} runs: jobs=1 wall [s]", f"{study['jobs1_wall_s']:.2f}",
+             "info", None),
+            (f"MC {args.mc_runs:,} runs: jobs=2 wall [s]", f"{study['jobs2_wall_s']:.2f}",
+             "info", None),
             ("MC jobs=2 vs jobs=1 (wall ratio)", f"{study['parallel_speedup']:.2f}x", ">= 1.7x",
              study["parallel_speedup"] >= 1.7),
+            ("MC jobs=2 vs jobs=1, workers started", f"{study['parallel_speedup_warm']:.2f}x",
+             "info", None),
             ("MC end-to-end (jobs=1) / bare kernel", f"{study['end_to_end_over_kernel']:.2f}x",
              "<= 2x", study["end_to_end_over_kernel"] <= 2.0),
         ]

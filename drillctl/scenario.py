@@ -237,3 +237,29 @@ class Scenario:
     controller: Controller = field(default_factory=Controller)
     servo: Servo = field(default_factory=Servo)
     openloop: OpenLoop = field(default_factory=OpenLoop)
+
+
+@dataclass(frozen=True)
+class Storage:
+    """What a study keeps of each run's time series (``[storage]``).
+
+    Attributes
+    ----------
+    timeseries : {"all", "none", "failed", "every"}
+        ``failed`` keeps runs whose status is not ok; ``every`` keeps every N-th design point.
+    every : int
+        N for ``every``.
+    """
+
+    timeseries: str = "all"
+    every: int = 1
+
+    def keep(self, point_index: int, status: str) -> bool:
+        """Whether the time series of a run is stored."""
+        if self.timeseries == "all":
+            return True
+        if self.timeseries == "none":
+            return False
+        if self.timeseries == "failed":
+            return status != "ok"
+        return point_index % self.every == 0

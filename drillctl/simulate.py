@@ -21,7 +21,9 @@ from . import metrics as M
 from .errors import SimulationError
 from .kernels import layout as L
 from .scenario import Scenario
-from .units import RAD_PER_FT_TO_DEG_PER_100FT
+
+#: rad/ft -> deg/(100 ft) (drillctl.units.RAD_PER_FT_TO_DEG_PER_100FT, without importing pint)
+RAD_PER_FT_TO_DEG_PER_100FT = math.degrees(1.0) * 100.0
 
 STATUS_NAMES = {L.STATUS_OK: "ok", L.STATUS_DIVERGED: "diverged"}
 _COMP_CODE = {"none": L.COMP_NONE, "quasi-bilinear": L.COMP_QB, "exact": L.COMP_EXACT}
@@ -184,11 +186,19 @@ class BatchResult:
 
     def timeseries_frame(self, i: int) -> pd.DataFrame:
         """Time series of run ``i`` with the documented column names and units."""
-        r = self.rec[i]
+        return self.timeseries_long([i]).drop(columns="run")
+
+    def timeseries_long(self, runs) -> pd.DataFrame:
+        """Time series of several runs in long format (column ``run``: index in the batch),
+        rows after a divergence dropped; columns and units of :data:`TIMESERIES_UNITS`."""
+        idx = np.asarray(runs, dtype=np.int64)
+        r = self.rec[idx].reshape(-1, self.rec.shape[2])
+        run = np.repeat(idx, self.rec.shape[1])
         keep = np.isfinite(r[:, L.S_T])
-        r = r[keep]
+        r, run = r[keep], run[keep]
         return pd.DataFrame(
             {
+                "run": run,
                 "t_min": r[:, L.S_T],
                 "inc_rad": r[:, L.S_INC],
                 "azi_rad": r[:, L.S_AZI],

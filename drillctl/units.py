@@ -53,6 +53,24 @@ def _parse(text: str) -> pint.Quantity:
     return UREG.Quantity(_normalise(text))
 
 
+_NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+@lru_cache(maxsize=1024)
+def _unit_factor(unit_text: str, kind: str, unit: str) -> tuple[str, float]:
+    """(problem, factor): what is wrong with a unit for ``kind`` ("" if nothing), and the
+    factor from one ``unit_text`` to ``unit``."""
+    try:
+        q = _parse(f"1 {unit_text}")
+    except Exception as exc:  # noqa: BLE001 - pint raises many kinds
+        return f"cannot be read as a quantity ({exc})", math.nan
+    if not isinstance(q, pint.Quantity) or q.unitless:
+        return "has no unit", math.nan
+    if q.dimensionality != _DIM[kind]:
+        return f"has dimension {q.dimensionality}", math.nan
+    return "", float(q.to(unit).magnitude)
+
+
 def parse_quantity(value: object, kind: str, unit: str | None = None) -> float:
     """Parse ``value`` as a quantity of ``kind`` and return its magnitude in ``unit``.
 
@@ -83,19 +101,28 @@ def parse_quantity(value: object, kind: str, unit: str | None = None) -> float:
         raise SpecError(f"expected {expected}, got {value!r}")
     if isinstance(value, (int, float)):
         raise SpecError(f"a bare number ({value!r}) has no unit; expected {expected}")
-    try:
-        q = _parse(value)
-    except Exception as exc:  # pint raises many kinds; all mean "not a quantity"
-        raise SpecError(
-            f"cannot read {value!r} as a quantity ({exc}); expected {expected}"
-        ) from None
-    if not isinstance(q, pint.Quantity) or q.unitless:
-        raise SpecError(f"{value!r} has no unit; expected {expected}")
-    if q.dimensionality != _DIM[kind]:
-        raise SpecError(
-            f"{value!r} has dimension {q.dimensionality}, expected {expected}"
-        )
-    mag = float(q.to(unit).magnitude)
+    m = _NUMBER_UNIT.match(value)
+    if m and m.group(2):
+        # "<number> <unit>": convert through the (cached) factor of the unit alone, so that
+        # thousands of sampled values cost one pint parse per unit, not one per value
+        problem, factor = _unit_factor(m.group(2), kind, unit)
+        if problem:
+            raise SpecError(f"{value!r} {problem}, expected {expected}")
+        mag = float(m.group(1)) * factor
+    else:
+        try:
+            q = _parse(value)
+        except Exception as exc:  # pint raises many kinds; all mean "not a quantity"
+            raise SpecError(
+                f"cannot read {value!r} as a quantity ({exc}); expected {expected}"
+            ) from None
+        if not isinstance(q, pint.Quantity) or q.unitless:
+            raise SpecError(f"{value!r} has no unit; expected {expected}")
+        if q.dimensionality != _DIM[kind]:
+            raise SpecError(
+                f"{value!r} has dimension {q.dimensionality}, expected {expected}"
+            )
+        mag = float(q.to(unit).magnitude)
     if not math.isfinite(mag):
         raise SpecError(f"{value!r} is not finite; expected {expected}")
     return mag

@@ -16,7 +16,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from drillctl.errors import SpecError
-from drillctl.study import build_design, run_seed
+from drillctl.study.design import build_design, run_seed
 from drillctl.units import parse_quantity
 
 FILE = "study.toml"

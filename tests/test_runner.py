@@ -21,7 +21,7 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-import drillctl.study.runner as runner_mod
+import drillctl.study.worker as worker_mod
 from drillctl.cli import app
 from drillctl.store.db import RunDatabase
 from drillctl.study.plan import load_study, plan
@@ -221,14 +221,14 @@ def test_broken_study_fails_before_anything_runs(tmp_path, old, new, key, expect
 
 
 def _marked_simulate(monkeypatch, marker_kpi: float):
-    real = runner_mod.simulate_batch
+    real = worker_mod.simulate_batch
 
     def fake(scenarios):
         if any(s.controller.kpi == marker_kpi for s in scenarios):
             raise RuntimeError("marker run blew up")
         return real(scenarios)
 
-    monkeypatch.setattr(runner_mod, "simulate_batch", fake)
+    monkeypatch.setattr(worker_mod, "simulate_batch", fake)
 
 
 def test_failed_run_is_recorded_and_campaign_goes_on(tmp_path, monkeypatch):

@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from itertools import product
 
 import numpy as np
-from scipy.stats import qmc
 
 from .routh import RouthResult, routh
 
@@ -313,6 +312,12 @@ class BoxCheck:
         }
 
 
+def _lhs(d: int, seed: int, n: int) -> np.ndarray:
+    from scipy.stats import qmc  # lazy: scipy.stats costs ~0.5 s to import
+
+    return qmc.LatinHypercube(d=d, seed=np.random.default_rng(seed)).random(n)
+
+
 def box_points(
     lo: np.ndarray, hi: np.ndarray, *, edge_samples: int = 16, n_interior: int = 4096,
     seed: int = 0,
@@ -348,7 +353,7 @@ def box_points(
             edges.append(u)
     edge_u = np.concatenate(edges) if edges and edge_samples > 0 else np.zeros((0, k))
     interior_u = (
-        qmc.LatinHypercube(d=k, seed=np.random.default_rng(seed)).random(n_interior)
+        _lhs(k, seed, n_interior)
         if n_interior > 0
         else np.zeros((0, k))
     )

@@ -18,9 +18,8 @@ delay margin, phase and gain margin of both attitude loops at its own operating 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import pandas as pd
@@ -29,7 +28,10 @@ from ..errors import SpecError
 from ..scenario import Scenario
 from ..units import parse_quantity
 from .analysis import analyse, servo_interval_report
-from .margins import attitude_margins
+from .run_margins import MARGIN_COLUMNS, margin_columns
+
+__all__ = ["MARGIN_COLUMNS", "StabilitySpec", "margin_columns", "parse_stability",
+           "study_stability_frame"]
 
 #: [stability.servo] key -> (interval name of servo_interval_report, kind, unit)
 SERVO_KEYS = {
@@ -93,61 +95,6 @@ def parse_stability(raw: Mapping, file: str, line_of=None) -> StabilitySpec:
     if missing:
         raise err("stability.servo", f"missing interval(s): {', '.join(missing)}")
     return StabilitySpec(intervals, drop)
-
-
-MARGIN_COLUMNS = {
-    "inc_delay_margin_min": "min",
-    "azi_delay_margin_min": "min",
-    "inc_phase_margin_deg": "deg",
-    "azi_phase_margin_deg": "deg",
-    "inc_gain_margin": "",
-    "azi_gain_margin": "",
-    "inc_crossover_rad_per_min": "rad/min",
-    "azi_crossover_rad_per_min": "rad/min",
-    "loops_stable": "",
-}
-
-
-@lru_cache(maxsize=65536)
-def _margins_cached(scenario: Scenario, include_drop_rate: bool) -> tuple:
-    m = attitude_margins(scenario, include_drop_rate=include_drop_rate)
-    out = []
-    for loop in (m.inclination, m.azimuth):
-        out.append((loop.delay_margin_min, math.degrees(loop.phase_margin_rad),
-                    loop.gain_margin, loop.critical_crossover_rad_per_min))
-    return tuple(out) + (m.stable,)
-
-
-def _key(s: Scenario) -> Scenario:
-    # the margins depend on the operating point, gains and delay only: share the cache
-    from dataclasses import replace
-
-    return replace(s, name="", seed=0, solver=type(s.solver)(), openloop=type(s.openloop)())
-
-
-def margin_columns(
-    scenarios: Sequence[Scenario], include_drop_rate: bool = False
-) -> dict[str, np.ndarray]:
-    """Exact delay margin, phase margin, gain margin and crossover of both attitude loops of
-    each run, at its initial inclination, ROP and gains, and the verdict with its delay.
-
-    Infinite margins (no crossover) are stored as ``inf``.
-    """
-    rows = [_margins_cached(_key(s), include_drop_rate) for s in scenarios]
-    (inc, azi, stable) = zip(*rows, strict=True) if rows else ((), (), ())
-    inc = np.array(inc, dtype=float).reshape(-1, 4)
-    azi = np.array(azi, dtype=float).reshape(-1, 4)
-    return {
-        "inc_delay_margin_min": inc[:, 0],
-        "azi_delay_margin_min": azi[:, 0],
-        "inc_phase_margin_deg": inc[:, 1],
-        "azi_phase_margin_deg": azi[:, 1],
-        "inc_gain_margin": inc[:, 2],
-        "azi_gain_margin": azi[:, 2],
-        "inc_crossover_rad_per_min": inc[:, 3],
-        "azi_crossover_rad_per_min": azi[:, 3],
-        "loops_stable": np.array(stable, dtype=bool),
-    }
 
 
 def study_stability_frame(scenario: Scenario, spec: StabilitySpec) -> pd.DataFrame:

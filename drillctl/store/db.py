@@ -155,6 +155,16 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+def _write_options(table: pa.Table) -> dict:
+    """Parquet writer options: zstd, and dictionary encoding only for string columns (run
+    ids, names, statuses).  Float columns of unique values gain nothing from a dictionary and
+    trying one costs ~8x the write time of a timeseries part."""
+    strings = [f.name for f in table.schema
+               if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
+               or pa.types.is_dictionary(f.type)]
+    return {"compression": COMPRESSION, "use_dictionary": strings}
+
+
 def atomic_write_table(table: pa.Table, path: Path) -> None:
     """Write ``table`` to ``path`` (zstd Parquet) so that no reader ever sees a partial file.
 
@@ -165,7 +175,7 @@ def atomic_write_table(table: pa.Table, path: Path) -> None:
     tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{TMP_SUFFIX}"
     try:
         with open(tmp, "wb") as fh:
-            pq.write_table(table, fh, compression=COMPRESSION)
+            pq.write_table(table, fh, **_write_options(table))
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -173,6 +183,49 @@ def atomic_write_table(table: pa.Table, path: Path) -> None:
         tmp.unlink(missing_ok=True)
         raise
     _fsync_dir(path.parent)
+
+
+def atomic_write_bytes(data: bytes, path: Path) -> None:
+    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename, fsync dir)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{TMP_SUFFIX}"
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+@dataclasses.dataclass(frozen=True)
+class EncodedTimeseries:
+    """A timeseries part already encoded as Parquet (by a worker process), with its run ids.
+
+    Encoding (Arrow conversion and zstd compression) is the expensive part of storing time
+    series; workers do it in parallel and the parent only writes the bytes.
+    """
+
+    run_ids: frozenset
+    data: bytes
+
+
+def encode_timeseries(
+    study_id: str, timeseries: pd.DataFrame, units: Mapping[str, str]
+) -> EncodedTimeseries:
+    """Encode a long-format timeseries frame as the Parquet part :meth:`RunDatabase.write_batch`
+    would write (study_id column, unit metadata, zstd)."""
+    _check_run_ids(timeseries, "timeseries")
+    if "t_min" not in timeseries.columns:
+        raise StoreError("timeseries: a t_min column is required")
+    table = _with_study_and_units(timeseries, study_id, units, "timeseries")
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, **_write_options(table))
+    return EncodedTimeseries(frozenset(timeseries["run_id"].unique()),
+                             sink.getvalue().to_pybytes())
 
 
 def _is_temp(path: Path) -> bool:
@@ -531,7 +584,7 @@ class RunDatabase:
         self,
         study_id: str,
         runs: pd.DataFrame,
-        timeseries: pd.DataFrame | None,
+        timeseries: pd.DataFrame | EncodedTimeseries | None,
         units: Mapping[str, str],
     ) -> str:
         """Write a batch of runs (and their time series) as one part; returns its part id.
@@ -547,8 +600,9 @@ class RunDatabase:
         runs : DataFrame
             One row per run; a ``run_id`` column (unique in the batch) is required.  A
             ``study_id`` column is optional (it must then equal ``study_id``).
-        timeseries : DataFrame or None
+        timeseries : DataFrame, EncodedTimeseries or None
             Long format with ``run_id`` and ``t_min`` columns; its run ids must be in ``runs``.
+            Already encoded (:func:`encode_timeseries`, in a worker): written as it is.
         units : mapping
             Column -> unit for columns of ``runs`` and ``timeseries``; stored in the Arrow
             field metadata (key ``b"unit"``).
@@ -559,6 +613,15 @@ class RunDatabase:
             dup = sorted(set(runs.loc[runs["run_id"].duplicated(), "run_id"]))[:5]
             raise StoreError(f"runs: run_id must be unique within a batch, repeated: {dup}")
         known_cols = set(runs.columns) | {"study_id"}
+        if isinstance(timeseries, EncodedTimeseries):
+            extra = set(timeseries.run_ids) - set(runs["run_id"])
+            if extra:
+                raise StoreError(
+                    f"timeseries: run_id(s) not in this batch's runs: {sorted(extra)[:5]}"
+                )
+            encoded, timeseries = timeseries, None
+        else:
+            encoded = None
         if timeseries is not None:
             _check_run_ids(timeseries, "timeseries")
             if "t_min" not in timeseries.columns:
@@ -582,6 +645,8 @@ class RunDatabase:
         name = f"{_PART_PREFIX}{part}{_PARQUET}"
         if ts_table is not None:
             atomic_write_table(ts_table, self._dir("timeseries", sid) / name)
+        elif encoded is not None:
+            atomic_write_bytes(encoded.data, self._dir("timeseries", sid) / name)
         atomic_write_table(runs_table, self._dir("runs", sid) / name)
         return part
 

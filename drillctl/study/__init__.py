@@ -1,23 +1,5 @@
-"""Batch studies: design points (:mod:`.design`) and, on top of them, the runner."""
-
-from .design import (
-    DISTRIBUTIONS,
-    METHODS,
-    Design,
-    DesignPoint,
-    DesignPoints,
-    Parameter,
-    build_design,
-    run_seed,
-)
-
-__all__ = [
-    "DISTRIBUTIONS",
-    "METHODS",
-    "Design",
-    "DesignPoint",
-    "DesignPoints",
-    "Parameter",
-    "build_design",
-    "run_seed",
-]
+"""Batch studies: :mod:`.design` (grid x Monte Carlo points), :mod:`.plan` (a study file ->
+validated runs), :mod:`.runner` (batches -> joblib/dask -> the database) and :mod:`.worker`
+(what a worker process runs).  Nothing is imported eagerly: a worker imports only
+:mod:`.worker`.
+"""

@@ -75,8 +75,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
-from scipy.stats import qmc
 
 from ..errors import SpecError
 from ..units import KINDS, parse_quantity
@@ -626,6 +624,8 @@ def _engine(cls, d: int, rng: np.random.Generator, **kw):
 
 def uniforms(method: str, n: int, d: int, seed_seq: np.random.SeedSequence) -> np.ndarray:
     """``(n, d)`` uniforms in ``[2**-53, 1 - 2**-53]`` from ``method`` (see :data:`METHODS`)."""
+    from scipy.stats import qmc  # lazy: workers unpickle design points without scipy.stats
+
     rng = np.random.default_rng(seed_seq)
     if method == "random":
         u = rng.random((n, d))
@@ -640,6 +640,8 @@ def uniforms(method: str, n: int, d: int, seed_seq: np.random.SeedSequence) -> n
 
 def ppf(dist: Distribution, u: np.ndarray) -> np.ndarray:
     """Map uniforms ``u`` through ``dist``'s inverse CDF (choice: to indices into values)."""
+    from scipy import stats  # lazy, as in uniforms()
+
     p = dict(dist.params)
     if dist.name == "uniform":
         return stats.uniform.ppf(u, loc=p["low"], scale=p["high"] - p["low"])

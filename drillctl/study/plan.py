@@ -20,40 +20,18 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SpecError
-from ..scenario import Scenario
+from ..scenario import Scenario, Storage
 from ..spec import Source, apply_overrides, kind_of, read_toml, scenario_from_raw
 from ..stability.study import StabilitySpec, parse_stability
 from ..store.ids import run_id as content_run_id
 from ..store.ids import spec_hash, study_id_for
 from .design import Design, DesignPoint, build_design
+from .worker import PlannedRun, RunPoint
+
+__all__ = ["PlannedRun", "Storage", "Study", "TIMESERIES_POLICIES", "load_study", "plan",
+           "resolve_point", "run_payload"]
 
 TIMESERIES_POLICIES = ("all", "none", "failed")
-
-
-@dataclass(frozen=True)
-class Storage:
-    """What a study keeps of each run's time series.
-
-    Attributes
-    ----------
-    timeseries : {"all", "none", "failed", "every"}
-        ``failed`` keeps runs whose status is not ok; ``every`` keeps every N-th design point.
-    every : int
-        N for ``every``.
-    """
-
-    timeseries: str = "all"
-    every: int = 1
-
-    def keep(self, point_index: int, status: str) -> bool:
-        """Whether the time series of a run is stored."""
-        if self.timeseries == "all":
-            return True
-        if self.timeseries == "none":
-            return False
-        if self.timeseries == "failed":
-            return status != "ok"
-        return point_index % self.every == 0
 
 
 @dataclass(frozen=True)
@@ -79,15 +57,6 @@ class Study:
 
     def __len__(self) -> int:
         return 1 if self.design is None else len(self.design)
-
-
-@dataclass(frozen=True)
-class PlannedRun:
-    """One run of a study: its design point, resolved scenario and content id."""
-
-    point: DesignPoint
-    scenario: Scenario
-    run_id: str
 
 
 def _storage(raw: Mapping, source: Source) -> Storage:
@@ -179,10 +148,8 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
 def run_payload(scenario: Scenario) -> dict:
     """Everything that determines a run (hashed into its run_id): the resolved scenario
     without its name, and the drillctl model version."""
-    d = dataclasses.asdict(scenario)
-    d.pop("name")
-    d["kernel_version"] = KERNEL_VERSION
-    return d
+    # store.ids walks dataclasses itself: no asdict() copy (planning costs per point)
+    return {"scenario": dataclasses.replace(scenario, name=""), "kernel_version": KERNEL_VERSION}
 
 
 #: Bump when a kernel's numerics change, so stored runs are not mistaken for new ones.
@@ -216,8 +183,10 @@ def plan(study: Study) -> Iterator[PlannedRun]:
     """Every run of the study, resolved and identified (lazily, in design order)."""
     if study.design is None:
         point = DesignPoint(0, 0, 0, study.seed, ())
-        yield PlannedRun(point, study.scenario, content_run_id(run_payload(study.scenario)))
+        yield PlannedRun(RunPoint(0, 0, 0, study.seed),
+                         study.scenario, content_run_id(run_payload(study.scenario)))
         return
     for point in study.design.points:
         scen = resolve_point(study, point)
-        yield PlannedRun(point, scen, content_run_id(run_payload(scen)))
+        rp = RunPoint(point.index, point.grid_index, point.sample_index, point.seed, point.values)
+        yield PlannedRun(rp, scen, content_run_id(run_payload(scen)))

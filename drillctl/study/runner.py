@@ -11,24 +11,22 @@ with status ``failed`` and its message.  Progress is reported through a callback
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import os
 import time
-import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-
-import numpy as np
-import pandas as pd
 
 from .. import __version__
 from ..errors import DrillctlError, SpecError
 from ..metrics import METRIC_UNITS
-from ..simulate import TIMESERIES_UNITS, BatchResult, simulate_batch
-from ..stability.study import MARGIN_COLUMNS, margin_columns, study_stability_frame
+from ..simulate import TIMESERIES_UNITS, simulate_batch
+from ..stability.study import MARGIN_COLUMNS, study_stability_frame
 from ..store.db import RunDatabase
 from ..store.ids import provenance
 from .plan import PlannedRun, Study, plan
+from .worker import BatchContext, RunPoint, run_batch
 
 BACKENDS = ("loky", "dask")
 
@@ -118,85 +116,6 @@ class StudySummary:
         return dict(self.__dict__)
 
 
-# ----------------------------------------------------------------------------- worker
-
-
-def _param_columns(study: Study, runs: Sequence[PlannedRun]) -> dict[str, list]:
-    if study.design is None:
-        return {}
-    cols: dict[str, list] = {p.key: [] for p in study.design.parameters}
-    for r in runs:
-        vals = dict(r.point.values)
-        for k in cols:
-            cols[k].append(vals.get(k))
-    return cols
-
-
-def _rows(study: Study, runs: Sequence[PlannedRun], res: BatchResult | None,
-          status: Sequence[str], message: Sequence[str], wall_s: float) -> pd.DataFrame:
-    n = len(runs)
-    df = pd.DataFrame(
-        {
-            "run_id": [r.run_id for r in runs],
-            "point_index": np.array([r.point.index for r in runs], dtype=np.int64),
-            "grid_index": np.array([r.point.grid_index for r in runs], dtype=np.int64),
-            "sample_index": np.array([r.point.sample_index for r in runs], dtype=np.int64),
-            **{k: v for k, v in _param_columns(study, runs).items()},
-            "model": [r.scenario.model for r in runs],
-            "controller": [r.scenario.controller.kind for r in runs],
-            "compensator": [r.scenario.controller.compensator for r in runs],
-            "gain_basis": [r.scenario.controller.gain_basis for r in runs],
-            "delay_min": [r.scenario.tool.delay0_min for r in runs],
-            "rop_ft_per_hr": [r.scenario.tool.rop_ft_per_min * 60.0 for r in runs],
-            "inc0_deg": [np.degrees(r.scenario.initial.inc_rad) for r in runs],
-            "seed": np.array([r.point.seed for r in runs], dtype=np.int64),
-            "status": list(status),
-            "message": list(message),
-            "wall_time_s": np.full(n, wall_s / max(n, 1)),
-        }
-    )
-    if res is not None:
-        for k, v in res.metrics.items():
-            df[k] = v
-    return df
-
-
-def _timeseries(study: Study, runs: Sequence[PlannedRun], res: BatchResult,
-                status: Sequence[str]) -> pd.DataFrame | None:
-    frames = []
-    for i, r in enumerate(runs):
-        if study.storage.keep(r.point.index, status[i]):
-            ts = res.timeseries_frame(i)
-            ts.insert(0, "run_id", r.run_id)
-            frames.append(ts)
-    return pd.concat(frames, ignore_index=True) if frames else None
-
-
-def run_batch(study: Study, runs: Sequence[PlannedRun]) -> tuple[pd.DataFrame, pd.DataFrame | None]:
-    """Simulate a batch (worker side): the runs rows and the time series to store."""
-    t0 = time.perf_counter()
-    try:
-        res = simulate_batch([r.scenario for r in runs])
-    except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
-        if len(runs) == 1:
-            msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
-            return _rows(study, runs, None, ["failed"], [msg], time.perf_counter() - t0), None
-        parts = [run_batch(study, [r]) for r in runs]
-        rows = pd.concat([p[0] for p in parts], ignore_index=True)
-        ts = [p[1] for p in parts if p[1] is not None]
-        return rows, (pd.concat(ts, ignore_index=True) if ts else None)
-    margins = margin_columns([r.scenario for r in runs], study.stability.include_drop_rate)
-    wall = time.perf_counter() - t0
-    status = [str(s) for s in res.status]
-    message = ["" if s == "ok" else "state non-finite or error beyond solver.error_bound"
-               for s in status]
-    rows = _rows(study, runs, res, status, message, wall)
-    rows["kernel_time_s"] = res.kernel_s / len(runs)
-    for k, v in margins.items():
-        rows[k] = v
-    return rows, _timeseries(study, runs, res, status)
-
-
 # ----------------------------------------------------------------------------- parent
 
 
@@ -212,6 +131,13 @@ def units_of(study: Study) -> dict[str, str]:
     units.update(MARGIN_COLUMNS)
     units.update(TIMESERIES_UNITS)
     return units
+
+
+def batch_context(study: Study) -> BatchContext:
+    """What the workers need of a study (sent with every batch instead of the study)."""
+    keys = tuple(p.key for p in study.design.parameters) if study.design is not None else ()
+    return BatchContext(study.study_id, keys, study.storage,
+                        study.stability.include_drop_rate, units_of(study))
 
 
 def _batches(todo: list[PlannedRun], size: int) -> list[list[PlannedRun]]:
@@ -230,7 +156,7 @@ IN_PROCESS_BELOW_S = 2.0
 
 
 def estimated_cost_s(runs: Sequence[PlannedRun]) -> float:
-    """Rough kernel time of some runs on one core [s] (LFM ~100 ns per RK4 step, HFM ~20 ns
+    """Rough kernel time of some runs on one core [s] (LFM ~50 ns per RK4 step, HFM ~20 ns
     per servo step), to decide whether fanning out is worth the start-up."""
     total = 0.0
     for r in runs:
@@ -238,7 +164,7 @@ def estimated_cost_s(runs: Sequence[PlannedRun]) -> float:
         if r.scenario.model == "hfm":
             total += sv.duration_min * 60.0 / sv.servo_step_s * 20e-9
         else:
-            total += sv.duration_min / sv.step_min * 100e-9
+            total += sv.duration_min / sv.step_min * 50e-9
     return total
 
 
@@ -279,7 +205,12 @@ def run_study(
             file=study.file, key="study.model",
         )
     t_start = time.perf_counter()
-    planned = list(plan(study))  # validates every point before anything runs
+    warm = _start_workers(study, options)  # workers start while the parent plans
+    try:
+        planned = list(plan(study))  # validates every point before anything runs
+    finally:
+        if warm is not None:
+            warm.join()
     sid = study.study_id
     with db.lock(sid, wait=options.lock_wait_s):
         if options.fresh:
@@ -318,10 +249,8 @@ def run_study(
         units = units_of(study)
         kernel_s = 0.0
         stopped = False
-        for rows, ts in _execute(study, batches, n_jobs, options):
-            db.write_batch(sid, rows, ts, {k: v for k, v in units.items()
-                                           if k in rows.columns
-                                           or (ts is not None and k in ts.columns)})
+        for rows, ts in _execute(batch_context(study), batches, n_jobs, options):
+            db.write_batch(sid, rows, ts, {k: v for k, v in units.items() if k in rows.columns})
             counts = rows["status"].value_counts()
             prog.done += len(rows)
             prog.ok += int(counts.get("ok", 0))
@@ -354,25 +283,58 @@ def run_study(
     )
 
 
-def _execute(study: Study, batches: list, n_jobs: int, options: RunOptions):
+def _warm_worker(scenario) -> None:
+    """Import the library and load the compiled kernel in a worker (one tiny run)."""
+    sv = scenario.solver
+    tiny = dataclasses.replace(
+        scenario, solver=dataclasses.replace(sv, duration_min=sv.record_every_min),
+        disturbance=dataclasses.replace(scenario.disturbance, random=None),
+    )
+    simulate_batch([tiny])
+
+
+def _start_workers(study: Study, options: RunOptions):
+    """Start and warm the loky workers in a background thread (None when the study will run
+    in-process): process start-up, imports and kernel loading then overlap the planning."""
+    import threading
+
+    n_jobs = _n_jobs(options.jobs)
+    if options.backend != "loky" or n_jobs == 1 or study.scenario.model == "openloop":
+        return None
+    probe = PlannedRun(RunPoint(0, 0, 0, 0), study.scenario, "")
+    if options.jobs in (-1, 0) and estimated_cost_s([probe]) * len(study) < IN_PROCESS_BELOW_S:
+        return None
+
+    def warm() -> None:
+        from joblib import Parallel, delayed, parallel_config
+
+        with parallel_config(backend="loky", n_jobs=n_jobs):
+            Parallel()(delayed(_warm_worker)(study.scenario) for _ in range(n_jobs))
+
+    t = threading.Thread(target=warm, name="drillctl-warm-workers", daemon=True)
+    t.start()
+    return t
+
+
+def _execute(ctx: BatchContext, batches: list, n_jobs: int, options: RunOptions):
     """Yield (rows, timeseries) per batch as they finish."""
     if not batches:
         return
     if n_jobs == 1 and options.backend == "loky":
         for b in batches:
-            yield run_batch(study, b)
+            yield run_batch(ctx, b)
         return
     from joblib import Parallel, delayed, parallel_config
 
     if options.backend == "dask":
-        yield from _execute_dask(study, batches, n_jobs, options)
+        yield from _execute_dask(ctx, batches, n_jobs, options)
         return
     with parallel_config(backend="loky", n_jobs=n_jobs):
         par = Parallel(return_as="generator_unordered")
-        yield from par(delayed(run_batch)(study, b) for b in batches)
+        yield from par(delayed(run_batch)(ctx, b) for b in batches)
 
 
-def _execute_dask(study: Study, batches: list, n_jobs: int, options: RunOptions):
+def _execute_dask(ctx: BatchContext, batches: list, n_jobs: int, options: RunOptions):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - depends on the extra
@@ -391,7 +353,7 @@ def _execute_dask(study: Study, batches: list, n_jobs: int, options: RunOptions)
     try:
         with parallel_config(backend="dask", wait_for_workers_timeout=30):
             par = Parallel(return_as="generator_unordered")
-            yield from par(delayed(run_batch)(study, b) for b in batches)
+            yield from par(delayed(run_batch)(ctx, b) for b in batches)
     finally:
         client.close()
         if cluster is not None:

@@ -1,0 +1,81 @@
+"""Per-run loop margins for a study's runs table (kept light: workers import it).
+
+Every run of a sweep stores the exact delay margin, phase margin, gain margin and gain
+crossover of both attitude loops at its own operating point
+(:func:`drillctl.stability.margins.attitude_margins`), cached over the runs that share
+what the margins depend on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import lru_cache
+
+import numpy as np
+
+from ..scenario import Scenario
+from .margins import attitude_margins
+
+MARGIN_COLUMNS = {
+    "inc_delay_margin_min": "min",
+    "azi_delay_margin_min": "min",
+    "inc_phase_margin_deg": "deg",
+    "azi_phase_margin_deg": "deg",
+    "inc_gain_margin": "",
+    "azi_gain_margin": "",
+    "inc_crossover_rad_per_min": "rad/min",
+    "azi_crossover_rad_per_min": "rad/min",
+    "loops_stable": "",
+}
+
+
+@lru_cache(maxsize=65536)
+def _margins_cached(scenario: Scenario, include_drop_rate: bool) -> tuple:
+    m = attitude_margins(scenario, include_drop_rate=include_drop_rate)
+    out = []
+    for loop in (m.inclination, m.azimuth):
+        out.append((loop.delay_margin_min, math.degrees(loop.phase_margin_rad),
+                    loop.gain_margin, loop.critical_crossover_rad_per_min))
+    return tuple(out) + (m.stable,)
+
+
+def _key(s: Scenario, include_drop_rate: bool) -> Scenario:
+    """The scenario reduced to what the loop margins depend on (operating inclination, ROP
+    and delay at t = 0, K_dls, controller; the drop rate only with include_drop_rate), so
+    that runs differing elsewhere (targets, disturbances, seeds, solver) share the cache."""
+    from dataclasses import replace
+
+    from ..scenario import Disturbance
+
+    tool = replace(s.tool, rop_schedule=((0.0, s.tool.rop_ft_per_min),), sensor_offset_ft=0.0,
+                   delay_min=s.tool.delay0_min)
+    drop = s.disturbance.drop_rate_rad_per_ft if include_drop_rate else 0.0
+    return replace(s, name="", seed=0, solver=type(s.solver)(), openloop=type(s.openloop)(),
+                   servo=type(s.servo)(), tool=tool, target=s.initial,
+                   disturbance=Disturbance(drop_rate_rad_per_ft=drop))
+
+
+def margin_columns(
+    scenarios: Sequence[Scenario], include_drop_rate: bool = False
+) -> dict[str, np.ndarray]:
+    """Exact delay margin, phase margin, gain margin and crossover of both attitude loops of
+    each run, at its initial inclination, ROP and gains, and the verdict with its delay.
+
+    Infinite margins (no crossover) are stored as ``inf``.
+    """
+    rows = [_margins_cached(_key(s, include_drop_rate), include_drop_rate) for s in scenarios]
+    (inc, azi, stable) = zip(*rows, strict=True) if rows else ((), (), ())
+    inc = np.array(inc, dtype=float).reshape(-1, 4)
+    azi = np.array(azi, dtype=float).reshape(-1, 4)
+    return {
+        "inc_delay_margin_min": inc[:, 0],
+        "azi_delay_margin_min": azi[:, 0],
+        "inc_phase_margin_deg": inc[:, 1],
+        "azi_phase_margin_deg": azi[:, 1],
+        "inc_gain_margin": inc[:, 2],
+        "azi_gain_margin": azi[:, 2],
+        "inc_crossover_rad_per_min": inc[:, 3],
+        "azi_crossover_rad_per_min": azi[:, 3],
+        "loops_stable": np.array(stable, dtype=bool),
+    }
