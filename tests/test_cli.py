@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from tiny import tiny_scenario
 from typer.testing import CliRunner
 
 from drillctl.cli import app
@@ -24,36 +25,7 @@ from drillctl.single import run_scenario
 from drillctl.spec import load_scenario
 from drillctl.store.db import RunDatabase
 
-SCENARIO = """\
-[study]
-name = "tiny"
-seed = 3
-
-[solver]
-duration = "50 min"
-step = "0.05 min"
-record_every = "1 min"
-
-[tool]
-kdls = "8 deg/100ft"
-rop = "200 ft/hr"
-sensor_offset = "14.997 ft"
-
-[initial]
-inc = "15 deg"
-azi = "15 deg"
-
-[target]
-inc_offset = "0.015 rad"
-azi_offset = "0.015 rad"
-
-[controller]
-kind = "qbpi"
-kpi = 0.15
-kii = "0.01 /min"
-kpa = 0.13
-kia = "0.01 /min"
-"""
+SCENARIO = tiny_scenario("tiny", 3)
 
 STUDY = SCENARIO.replace('name = "tiny"', 'name = "tinystudy"') + """
 [sweep]

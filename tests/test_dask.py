@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
+from tiny import tiny_scenario
 
 distributed = pytest.importorskip("distributed")
 
@@ -15,29 +16,7 @@ from drillctl.study.runner import RunOptions, run_study  # noqa: E402
 # No warning filter is needed: this cluster (in-process workers over TCP on 127.0.0.1)
 # emits no warnings with the pinned dask; add a specific one here if a version does.
 
-STUDY = """\
-[study]
-name = "dask-check"
-seed = 5
-
-[solver]
-duration = "50 min"
-step = "0.05 min"
-record_every = "1 min"
-
-[tool]
-kdls = "8 deg/100ft"
-rop = "200 ft/hr"
-sensor_offset = "14.997 ft"
-
-[initial]
-inc = "15 deg"
-azi = "15 deg"
-
-[target]
-inc_offset = "0.015 rad"
-azi_offset = "0.015 rad"
-
+STUDY = tiny_scenario("dask-check", 5, controller=False) + """
 [disturbance]
 random = { interval = "5 ft", turn_std = "0.3 deg/100ft" }
 

@@ -11,12 +11,12 @@ import base64
 import io
 import math
 import warnings
-from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from htmlpage import PNG_SIGNATURE, Page, parse, png_images
 from matplotlib.figure import Figure
 from scipy import stats
 
@@ -138,58 +138,8 @@ def built(tmp_path_factory) -> dict[str, tuple[RunDatabase, str, ReportPaths]]:
 
 # ----------------------------------------------------------------------------- HTML parsing
 
-_VOID = {"meta", "img", "br", "hr", "input", "link", "col", "source", "wbr"}
-
-
-class _Page(HTMLParser):
-    """Collects balance errors, <img> sources and the cells of every table with an id."""
-
-    def __init__(self):
-        super().__init__(convert_charrefs=True)
-        self.stack: list[str] = []
-        self.errors: list[str] = []
-        self.images: list[str] = []
-        self.tables: dict[str, list[list[str]]] = {}
-        self._table: str | None = None
-        self._cell: list[str] | None = None
-
-    def handle_starttag(self, tag, attrs):
-        a = dict(attrs)
-        if tag == "img":
-            self.images.append(a.get("src", ""))
-        if tag not in _VOID:
-            self.stack.append(tag)
-        if tag == "table" and a.get("id"):
-            self._table = a["id"]
-            self.tables[self._table] = []
-        if self._table and tag == "tr":
-            self.tables[self._table].append([])
-        if self._table and tag in ("td", "th"):
-            self._cell = []
-
-    def handle_endtag(self, tag):
-        if tag in _VOID:
-            return
-        if not self.stack or self.stack[-1] != tag:
-            self.errors.append(f"</{tag}> closes {self.stack[-1:]}")
-            return
-        self.stack.pop()
-        if tag in ("td", "th") and self._table and self._cell is not None:
-            self.tables[self._table][-1].append("".join(self._cell))
-            self._cell = None
-        if tag == "table":
-            self._table = None
-
-    def handle_data(self, data):
-        if self._cell is not None:
-            self._cell.append(data)
-
-
-def _parse(path: Path) -> _Page:
-    page = _Page()
-    page.feed(path.read_text(encoding="utf-8"))
-    page.close()
-    return page
+_Page = Page
+_parse = parse
 
 
 def _frame(page: _Page, table_id: str) -> pd.DataFrame:
@@ -208,11 +158,8 @@ def _check_page(paths: ReportPaths) -> _Page:
     page = _parse(paths.html)
     assert page.errors == [] and page.stack == [], (page.errors, page.stack)
     assert len(page.images) == paths.n_figures > 0
-    for src in page.images:
-        prefix = "data:image/png;base64,"
-        assert src.startswith(prefix)
-        png = base64.b64decode(src[len(prefix):], validate=True)
-        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 1024
+    for png in png_images(page):
+        assert png[:8] == PNG_SIGNATURE and len(png) > 1024
     return page
 
 

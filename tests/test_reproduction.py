@@ -12,10 +12,10 @@ from __future__ import annotations
 import base64
 import math
 import re
-from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
+from htmlpage import PNG_SIGNATURE, Page
 
 from drillctl import claims as C
 from drillctl.report.reproduction import (
@@ -25,54 +25,8 @@ from drillctl.report.reproduction import (
     build_reproduction_report,
 )
 
-_VOID = {"meta", "img", "br", "hr", "link", "input", "col", "area", "base", "source", "wbr"}
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 READING_COLUMNS = {"physical": "physical units", "per-a": "per-a reading"}
-
-
-class _Page(HTMLParser):
-    """Tag balance, images and tables (by id) of a page."""
-
-    def __init__(self):
-        super().__init__(convert_charrefs=True)
-        self.stack: list[str] = []
-        self.errors: list[str] = []
-        self.images: list[str] = []
-        self.tables: dict[str, list[list[str]]] = {}
-        self._table: str | None = None
-        self._cell: list[str] | None = None
-
-    def handle_starttag(self, tag, attrs):
-        a = dict(attrs)
-        if tag == "img":
-            self.images.append(a.get("src", ""))
-        if tag in _VOID:
-            return
-        self.stack.append(tag)
-        if tag == "table":
-            self._table = a.get("id") or f"anon{len(self.tables)}"
-            self.tables[self._table] = []
-        elif tag == "tr" and self._table:
-            self.tables[self._table].append([])
-        elif tag in ("td", "th") and self._table:
-            self._cell = []
-
-    def handle_endtag(self, tag):
-        if tag in _VOID:
-            return
-        if not self.stack or self.stack[-1] != tag:
-            self.errors.append(f"</{tag}> closes <{self.stack[-1] if self.stack else None}>")
-            return
-        self.stack.pop()
-        if tag in ("td", "th") and self._cell is not None:
-            self.tables[self._table][-1].append("".join(self._cell).strip())
-            self._cell = None
-        elif tag == "table":
-            self._table = None
-
-    def handle_data(self, data):
-        if self._cell is not None:
-            self._cell.append(data)
+_Page = Page
 
 
 def _rows(page: _Page, table_id: str) -> list[dict[str, str]]:

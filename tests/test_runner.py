@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from tiny import tiny_scenario
 from typer.testing import CliRunner
 
 import drillctl.study.worker as worker_mod
@@ -26,37 +27,6 @@ from drillctl.cli import app
 from drillctl.store.db import RunDatabase
 from drillctl.study.plan import load_study, plan
 from drillctl.study.runner import RunOptions, run_study
-
-BASE = """\
-[study]
-name = "{name}"
-seed = 11
-
-[solver]
-duration = "50 min"
-step = "0.05 min"
-record_every = "1 min"
-
-[tool]
-kdls = "8 deg/100ft"
-rop = "200 ft/hr"
-sensor_offset = "14.997 ft"
-
-[initial]
-inc = "15 deg"
-azi = "15 deg"
-
-[target]
-inc_offset = "0.015 rad"
-azi_offset = "0.015 rad"
-
-[controller]
-kind = "qbpi"
-kpi = 0.15
-kii = "0.01 /min"
-kpa = 0.13
-kia = "0.01 /min"
-"""
 
 # 3 ROPs x 2 controllers x 2 samples = 12 runs
 DESIGN = """
@@ -77,7 +47,7 @@ TS_ROWS = 51  # 0..50 min every 1 min
 def study_file(tmp_path: Path, name: str = "camp", design: str = DESIGN, extra: str = "",
                fname: str = "study.toml") -> Path:
     p = tmp_path / fname
-    p.write_text(BASE.format(name=name) + extra + design)
+    p.write_text(tiny_scenario(name, 11) + extra + design)
     return p
 
 
