@@ -171,27 +171,22 @@ def atomic_write_table(table: pa.Table, path: Path) -> None:
     The table goes to a hidden temporary name in the same directory, is fsync'd, and is
     renamed into place; the directory is fsync'd after the rename.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{TMP_SUFFIX}"
-    try:
-        with open(tmp, "wb") as fh:
-            pq.write_table(table, fh, **_write_options(table))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
+    _atomic_write(path, lambda fh: pq.write_table(table, fh, **_write_options(table)))
 
 
 def atomic_write_bytes(data: bytes, path: Path) -> None:
     """Write ``data`` to ``path`` atomically (temporary name, fsync, rename, fsync dir)."""
+    _atomic_write(path, lambda fh: fh.write(data))
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Call ``write(fh)`` on a hidden temporary file beside ``path``, fsync it, rename it
+    into place and fsync the directory; on any failure the temporary file is removed."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{TMP_SUFFIX}"
     try:
         with open(tmp, "wb") as fh:
-            fh.write(data)
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
