@@ -153,7 +153,7 @@ def run_payload(scenario: Scenario) -> dict:
 
 
 #: Bump when a kernel's numerics change, so stored runs are not mistaken for new ones.
-KERNEL_VERSION = 1
+KERNEL_VERSION = 2
 
 
 def resolve_point(study: Study, point: DesignPoint) -> Scenario:
