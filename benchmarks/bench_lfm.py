@@ -127,8 +127,7 @@ def bench_study(n_runs: int = MC_RUNS) -> dict | None:
             out[f"jobs{jobs}_wall_s"] = time.perf_counter() - w0
             out[f"jobs{jobs}_ran"] = summary.ran
             out[f"jobs{jobs}_ok"] = summary.ok
-        # the same again: loky keeps its workers, so this is the speed-up without the ~2 s
-        # of worker start-up (process spawn, imports, kernel load) of the first call
+        # the same again (the spread of the two jobs=2 figures is the machine's noise)
         w0 = time.perf_counter()
         run_study(study, RunDatabase(tmp / "db2-warm"), RunOptions(jobs=2, fresh=True))
         out["jobs2_warm_wall_s"] = time.perf_counter() - w0
@@ -169,7 +168,7 @@ def main(argv: list[str] | None = None) -> dict:
              "info", None),
             ("MC jobs=2 vs jobs=1 (wall ratio)", f"{study['parallel_speedup']:.2f}x", ">= 1.7x",
              study["parallel_speedup"] >= 1.7),
-            ("MC jobs=2 vs jobs=1, workers started", f"{study['parallel_speedup_warm']:.2f}x",
+            ("MC jobs=2 vs jobs=1, repeated", f"{study['parallel_speedup_warm']:.2f}x",
              "info", None),
             ("MC end-to-end (jobs=1) / bare kernel", f"{study['end_to_end_over_kernel']:.2f}x",
              "<= 2x", study["end_to_end_over_kernel"] <= 2.0),

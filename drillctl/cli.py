@@ -254,7 +254,10 @@ def sweep(
     set_: SetOpt = None,
     db: DbOpt = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Worker processes (-1: all).")] = -1,
-    backend: Annotated[str, typer.Option(help="loky (local processes) or dask.")] = "loky",
+    backend: Annotated[
+        str, typer.Option(help="threads (default: local, kernels run without the GIL), "
+                               "loky (local worker processes) or dask (a cluster).")
+    ] = "threads",
     scheduler: Annotated[
         str | None, typer.Option(help="dask scheduler address, tcp://HOST:PORT.")
     ] = None,

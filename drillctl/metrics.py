@@ -127,14 +127,12 @@ def channel_metrics(
 
     # oscillations: sign reversals with hysteresis +-band
     state = np.where(e > band[:, None], 1, np.where(e < -band[:, None], -1, 0))
-    state = np.where(finite, state, 0)
-    reversals = np.zeros(n, dtype=np.int64)
-    prev = np.zeros(n, dtype=np.int64)
-    for j in range(m):  # m ~ 10^3: a loop over samples, vectorised over runs
-        s = state[:, j]
-        flip = (s != 0) & (prev != 0) & (s != prev)
-        reversals += flip
-        prev = np.where(s != 0, s, prev)
+    state = np.where(finite, state, 0).astype(np.int8)
+    # carry the last side left (+1/-1) through the in-band samples, count the side changes
+    last = np.maximum.accumulate(np.where(state != 0, np.arange(m), 0), axis=1)
+    side = np.take_along_axis(state, last, axis=1)
+    flip = (side[:, 1:] != side[:, :-1]) & (side[:, 1:] != 0) & (side[:, :-1] != 0)
+    reversals = flip.sum(axis=1).astype(np.int64)
     return {
         "settling_time_min": settling,
         "overshoot_pct": overshoot,

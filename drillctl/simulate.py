@@ -191,26 +191,32 @@ class BatchResult:
     def timeseries_long(self, runs) -> pd.DataFrame:
         """Time series of several runs in long format (column ``run``: index in the batch),
         rows after a divergence dropped; columns and units of :data:`TIMESERIES_UNITS`."""
+        run, cols = self.timeseries_arrays(runs)
+        return pd.DataFrame({"run": run, **cols})
+
+    def timeseries_arrays(self, runs) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """As :meth:`timeseries_long`, as plain arrays: (run index per row, columns)."""
         idx = np.asarray(runs, dtype=np.int64)
-        r = self.rec[idx].reshape(-1, self.rec.shape[2])
+        every = len(idx) == len(self) and np.array_equal(idx, np.arange(len(self)))
+        r = (self.rec if every else self.rec[idx]).reshape(-1, self.rec.shape[2])
         run = np.repeat(idx, self.rec.shape[1])
         keep = np.isfinite(r[:, L.S_T])
-        r, run = r[keep], run[keep]
-        return pd.DataFrame(
-            {
-                "run": run,
-                "t_min": r[:, L.S_T],
-                "inc_rad": r[:, L.S_INC],
-                "azi_rad": r[:, L.S_AZI],
-                "inc_meas_rad": r[:, L.S_INC_M],
-                "azi_meas_rad": r[:, L.S_AZI_M],
-                "u_inc": r[:, L.S_U_INC],
-                "u_azi": r[:, L.S_U_AZI],
-                "toolface_rad": r[:, L.S_TF],
-                "dls_deg_per_100ft": r[:, L.S_DLS] * RAD_PER_FT_TO_DEG_PER_100FT,
-                "phase": np.nan_to_num(r[:, L.S_PHASE], nan=-1.0).astype(np.int8),
-            }
-        )
+        if not keep.all():
+            r, run = r[keep], run[keep]
+        c = np.ascontiguousarray(r.T)  # one copy; each signal a contiguous row
+        cols = {
+            "t_min": c[L.S_T],
+            "inc_rad": c[L.S_INC],
+            "azi_rad": c[L.S_AZI],
+            "inc_meas_rad": c[L.S_INC_M],
+            "azi_meas_rad": c[L.S_AZI_M],
+            "u_inc": c[L.S_U_INC],
+            "u_azi": c[L.S_U_AZI],
+            "toolface_rad": c[L.S_TF],
+            "dls_deg_per_100ft": c[L.S_DLS] * RAD_PER_FT_TO_DEG_PER_100FT,
+            "phase": np.nan_to_num(c[L.S_PHASE], nan=-1.0).astype(np.int8),
+        }
+        return run, cols
 
 
 #: Units of the time-series columns (Parquet field metadata).

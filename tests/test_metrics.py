@@ -91,3 +91,32 @@ def test_diverged_run_is_not_converged():
     out = M.channel_metrics(t, theta, np.array([0.3]), np.array([0.0]))
     assert not out["converged"][0] and np.isnan(out["settling_time_min"][0])
     assert out["max_abs_error_rad"][0] == pytest.approx(0.3)
+
+
+def _reversals_loop(e_row, band):
+    """Straightforward per-sample count of side changes with hysteresis (the definition)."""
+    prev, rev = 0, 0
+    for x in e_row:
+        s = 0 if not np.isfinite(x) else (1 if x > band else (-1 if x < -band else 0))
+        if s != 0 and prev != 0 and s != prev:
+            rev += 1
+        if s != 0:
+            prev = s
+    return rev
+
+
+@pytest.mark.parametrize("seed", range(5), ids=lambda s: f"seed{s}")
+def test_oscillation_count_matches_its_definition(seed):
+    """The vectorised count equals a plain loop over the samples, on noisy damped
+    oscillations (noise of the order of the band), with and without a divergence tail."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, 400.5, 0.5)
+    n = 40
+    period = rng.uniform(5, 60, n)[:, None]
+    theta = 0.015 * (1 - np.exp(-t / 80) * np.cos(2 * np.pi * t / period))
+    theta = theta + rng.normal(0, 3e-4, theta.shape)
+    theta[::3, 500:] = np.nan
+    out = M.channel_metrics(t, theta, np.full(n, 0.015), np.zeros(n))
+    band = 0.02 * 0.015
+    expected = [_reversals_loop(0.015 - theta[i], band) // 2 for i in range(n)]
+    assert list(out["oscillations"]) == expected

@@ -281,13 +281,16 @@ def test_second_sweep_stops_on_the_lock(tmp_path):
 # ------------------------------------------------------------------- reproducibility
 
 
-def test_same_file_and_seed_same_runs_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("backend", ["threads", "loky"])
+def test_same_file_and_seed_same_runs_bit_for_bit(tmp_path, backend):
+    """Serial vs 2 threads / 2 worker processes, different batch sizes: identical runs."""
     extra = '[disturbance]\nrandom = { interval = "5 ft", turn_std = "0.3 deg/100ft" }\n'
     path = study_file(tmp_path, extra=extra)
     frames = []
     for name, jobs in (("a", 1), ("b", 2)):
         db = RunDatabase(tmp_path / name)
-        run_study(load_study(path), db, RunOptions(jobs=jobs, batch_size=5 if jobs == 2 else 3))
+        run_study(load_study(path), db, RunOptions(jobs=jobs, backend=backend,
+                                                   batch_size=5 if jobs == 2 else 3))
         df = db.read_runs("camp").drop(columns=["wall_time_s", "kernel_time_s"])
         frames.append(df.sort_values("run_id").reset_index(drop=True))
     pd.testing.assert_frame_equal(frames[0], frames[1], check_exact=True)

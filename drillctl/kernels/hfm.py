@@ -450,7 +450,7 @@ def _run_one(
     return status, sat_cycles
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _batch_serial(
     params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n, duration_min, step_s, rec_every,
     rec, status, sat,

@@ -75,7 +75,7 @@ RESYNC = 256
 D_SERIES = 0.05
 
 _FM = {"nsz", "arcp", "contract", "afn"}  # no nnan/ninf: divergence checks need isfinite
-_JIT = {"cache": True, "fastmath": _FM, "error_model": "numpy"}
+_JIT = {"cache": True, "fastmath": _FM, "error_model": "numpy", "nogil": True}
 
 # --- offsets (times LANES) of the per-lane quantities in the scratch array z -----------
 (X_INC, X_AZI, X_ZI, X_ZA, X_S, X_C,  # state at the step start, sin/cos of inc

@@ -73,6 +73,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -209,18 +210,28 @@ class EncodedTimeseries:
 
 
 def encode_timeseries(
-    study_id: str, timeseries: pd.DataFrame, units: Mapping[str, str]
+    study_id: str, timeseries: pd.DataFrame | pa.Table, units: Mapping[str, str]
 ) -> EncodedTimeseries:
-    """Encode a long-format timeseries frame as the Parquet part :meth:`RunDatabase.write_batch`
-    would write (study_id column, unit metadata, zstd)."""
-    _check_run_ids(timeseries, "timeseries")
-    if "t_min" not in timeseries.columns:
-        raise StoreError("timeseries: a t_min column is required")
-    table = _with_study_and_units(timeseries, study_id, units, "timeseries")
+    """Encode a long-format timeseries (DataFrame, or an Arrow table with a string ``run_id``
+    column) as the Parquet part :meth:`RunDatabase.write_batch` would write (study_id column,
+    unit metadata, zstd)."""
+    if isinstance(timeseries, pa.Table):
+        names = timeseries.column_names
+        if "run_id" not in names or "t_min" not in names or "study_id" in names:
+            raise StoreError("timeseries: run_id and t_min columns are required, no study_id")
+        if timeseries.column("run_id").null_count:
+            raise StoreError("timeseries: run_id has missing values")
+        table = _arrow_with_study_and_units(timeseries, study_id, units)
+        run_ids = frozenset(pc.unique(timeseries.column("run_id")).to_pylist())
+    else:
+        _check_run_ids(timeseries, "timeseries")
+        if "t_min" not in timeseries.columns:
+            raise StoreError("timeseries: a t_min column is required")
+        table = _with_study_and_units(timeseries, study_id, units, "timeseries")
+        run_ids = frozenset(timeseries["run_id"].unique())
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink, **_write_options(table))
-    return EncodedTimeseries(frozenset(timeseries["run_id"].unique()),
-                             sink.getvalue().to_pybytes())
+    return EncodedTimeseries(run_ids, sink.getvalue().to_pybytes())
 
 
 def _is_temp(path: Path) -> bool:
@@ -316,7 +327,16 @@ def _with_study_and_units(
         table = pa.Table.from_pandas(df, preserve_index=False)
     except (pa.ArrowException, TypeError, ValueError) as exc:
         raise StoreError(f"{what}: cannot convert to Arrow: {exc}") from exc
-    study_col = pa.array([study_id] * table.num_rows, pa.string()).dictionary_encode()
+    return _arrow_with_study_and_units(table, study_id, units)
+
+
+def _arrow_with_study_and_units(
+    table: pa.Table, study_id: str, units: Mapping[str, str]
+) -> pa.Table:
+    """Arrow-level part of :func:`_with_study_and_units`."""
+    study_col = pa.DictionaryArray.from_arrays(
+        pa.array(np.zeros(table.num_rows, dtype=np.int32)), pa.array([study_id], pa.string())
+    )
     table = table.add_column(0, pa.field("study_id", study_col.type), study_col)
     fields = []
     for field in table.schema:

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import unicodedata
 from collections.abc import Mapping
+from functools import lru_cache
 from importlib import metadata
 from pathlib import Path, PurePath
 from typing import Any
@@ -53,36 +54,54 @@ STUDY_ID_MAX_LEN = 64
 _STUDY_ID_RE = re.compile(r"^[a-z][a-z0-9_-]*$")
 
 
+@lru_cache(maxsize=8192)
+def _json_str(text: str) -> str:
+    return json.dumps(text, ensure_ascii=False)
+
+
+@lru_cache(maxsize=256)
+def _sorted_fields(cls: type) -> tuple[tuple[str, str], ...]:
+    """(field name, its JSON key text) of a dataclass, sorted by name."""
+    return tuple((n, _json_str(n)) for n in sorted(f.name for f in dataclasses.fields(cls)))
+
+
 def _canon(obj: Any) -> str:
     """Canonical text of one value (see :func:`canonical_json`)."""
+    t = type(obj)
+    # the common leaves first (planning hashes every run of a study)
+    if t is float:
+        # repr is the shortest string that round-trips; it keeps 0.1 and -0.0 exact.
+        return repr(obj)
+    if t is str:
+        return _json_str(obj)
     # bool before int: bool is a subclass of int.
     if obj is None:
         return "null"
-    if isinstance(obj, bool):
+    if t is bool:
         return "true" if obj else "false"
     if isinstance(obj, enum.Enum):
         return _canon(obj.value)
     if isinstance(obj, str):
-        return json.dumps(obj, ensure_ascii=False)
+        return _json_str(str(obj))
     if isinstance(obj, PurePath):
         return json.dumps(str(obj), ensure_ascii=False)
     if isinstance(obj, np.generic | np.ndarray):
         return _canon(obj.tolist())  # numpy scalars and arrays as Python numbers / lists
+    if isinstance(obj, bool):
+        return "true" if obj else "false"
     if isinstance(obj, int):
         return str(int(obj))
     if isinstance(obj, float):
-        # repr is the shortest string that round-trips; it keeps 0.1 and -0.0 exact.
         return repr(float(obj))
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return _canon({f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)})
+        return "{" + ",".join(k + ":" + _canon(getattr(obj, n))
+                              for n, k in _sorted_fields(t)) + "}"
     if isinstance(obj, Mapping):
-        items = []
         for key in obj:
             if not isinstance(key, str):
                 raise TypeError(f"run_id payload keys must be str, got {key!r}")
-        for key in sorted(obj):
-            items.append(json.dumps(key, ensure_ascii=False) + ":" + _canon(obj[key]))
-        return "{" + ",".join(items) + "}"
+        return "{" + ",".join(_json_str(key) + ":" + _canon(obj[key])
+                              for key in sorted(obj)) + "}"
     if isinstance(obj, list | tuple):
         return "[" + ",".join(_canon(v) for v in obj) + "]"
     raise TypeError(f"cannot hash a value of type {type(obj).__name__} into a run_id: {obj!r}")

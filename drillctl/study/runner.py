@@ -28,7 +28,11 @@ from ..store.ids import provenance
 from .plan import PlannedRun, Study, plan
 from .worker import BatchContext, RunPoint, run_batch
 
-BACKENDS = ("loky", "dask")
+#: joblib backends: ``threads`` (default: the compiled kernels release the GIL, so threads
+#: run them on every core with no process start-up), ``loky`` (worker processes), ``dask``
+#: (a dask.distributed cluster through joblib's dask backend).
+BACKENDS = ("threads", "loky", "dask")
+_JOBLIB_BACKEND = {"threads": "threading", "loky": "loky"}
 
 
 @dataclass(frozen=True)
@@ -39,7 +43,9 @@ class RunOptions:
     ----------
     jobs : int
         Worker processes (-1: all cores).
-    backend : {"loky", "dask"}
+    backend : {"threads", "loky", "dask"}
+        ``threads``: joblib's threading backend (the kernels run without the GIL);
+        ``loky``: worker processes; ``dask``: a dask.distributed cluster.
     scheduler : str or None
         dask.distributed scheduler address (``tcp://HOST:PORT``); None with ``dask`` starts
         a LocalCluster.
@@ -54,7 +60,7 @@ class RunOptions:
     """
 
     jobs: int = -1
-    backend: str = "loky"
+    backend: str = "threads"
     scheduler: str | None = None
     fresh: bool = False
     fail_fast: bool = False
@@ -320,7 +326,7 @@ def _execute(ctx: BatchContext, batches: list, n_jobs: int, options: RunOptions)
     """Yield (rows, timeseries) per batch as they finish."""
     if not batches:
         return
-    if n_jobs == 1 and options.backend == "loky":
+    if n_jobs == 1 and options.backend in _JOBLIB_BACKEND:
         for b in batches:
             yield run_batch(ctx, b)
         return
@@ -329,7 +335,7 @@ def _execute(ctx: BatchContext, batches: list, n_jobs: int, options: RunOptions)
     if options.backend == "dask":
         yield from _execute_dask(ctx, batches, n_jobs, options)
         return
-    with parallel_config(backend="loky", n_jobs=n_jobs):
+    with parallel_config(backend=_JOBLIB_BACKEND[options.backend], n_jobs=n_jobs):
         par = Parallel(return_as="generator_unordered")
         yield from par(delayed(run_batch)(ctx, b) for b in batches)
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from ..scenario import Scenario, Storage
 from ..simulate import BatchResult, simulate_batch
@@ -109,14 +110,16 @@ def _rows(ctx: BatchContext, runs: Sequence[PlannedRun], res: BatchResult | None
 
 
 def _timeseries(ctx: BatchContext, runs: Sequence[PlannedRun], res: BatchResult,
-                status: Sequence[str]) -> pd.DataFrame | None:
+                status: Sequence[str]):
+    """The time series to keep, as an Arrow table with a ``run_id`` column (no pandas: this
+    is the bulk of what a batch stores)."""
     keep = [i for i, r in enumerate(runs) if ctx.storage.keep(r.point.index, status[i])]
     if not keep:
         return None
-    ts = res.timeseries_long(keep)
-    ids = np.array([r.run_id for r in runs], dtype=object)
-    ts.insert(0, "run_id", ids[ts.pop("run").to_numpy()])
-    return ts
+    run, cols = res.timeseries_arrays(keep)
+    ids = pa.array([r.run_id for r in runs], pa.string())
+    run_id = pa.DictionaryArray.from_arrays(pa.array(run.astype(np.int32)), ids)
+    return pa.table({"run_id": run_id.cast(pa.string()), **cols})
 
 
 def _simulate_rows(
@@ -134,7 +137,7 @@ def _simulate_rows(
         parts = [_simulate_rows(ctx, [r]) for r in runs]
         rows = pd.concat([p[0] for p in parts], ignore_index=True)
         ts = [p[1] for p in parts if p[1] is not None]
-        return rows, (pd.concat(ts, ignore_index=True) if ts else None)
+        return rows, (pa.concat_tables(ts) if ts else None)
     margins = margin_columns([r.scenario for r in runs], ctx.include_drop_rate)
     wall = time.perf_counter() - t0
     status = [str(s) for s in res.status]
