@@ -250,7 +250,7 @@ def run_study(
         if (options.backend == "loky" and options.jobs in (-1, 0)
                 and estimated_cost_s(todo) < IN_PROCESS_BELOW_S):
             n_jobs = 1
-        size = options.batch_size or max(1, min(256, -(-len(todo) // (4 * n_jobs))))
+        size = options.batch_size or max(1, min(256, -(-len(todo) // (8 * n_jobs))))
         batches = _batches(todo, size)
         units = units_of(study)
         kernel_s = 0.0
