@@ -408,15 +408,38 @@ def stability(
     with _Guard():
         from .spec import parse_set_options
         from .stability.analysis import analyse
+        from .stability.margins import delay_margin_vs_inclination
         from .study.plan import load_study
 
         study = load_study(file, parse_set_options(set_))
         rep = analyse(study.scenario, study.stability.servo_intervals,
                       include_drop_rate=study.stability.include_drop_rate)
+        curve = delay_margin_vs_inclination(
+            study.scenario, [math.radians(d) for d in MARGIN_CURVE_INC_DEG])
     if as_json:
-        _print_json(rep.to_dict())
+        _print_json({**rep.to_dict(), "delay_margin_vs_inclination": curve.to_dict()})
         return
     _render_stability(rep)
+    _render_margin_curve(curve, study.scenario.tool.rop_ft_per_min)
+
+
+#: Inclinations of the delay-margin curve printed by `drillctl stability` [deg].
+MARGIN_CURVE_INC_DEG = (5, 10, 15, 20, 30, 45, 60, 90, 120, 150)
+
+
+def _render_margin_curve(curve, rop_ft_per_min: float) -> None:
+    import numpy as np
+
+    t = Table(title=f"azimuth-loop delay margin vs operating inclination "
+                    f"(the scenario's delay: {curve.delay_min:.4g} min)")
+    for c in ("inclination [deg]", "PI delay margin [min]", "QBPI delay margin [min]",
+              "PI critical sensor offset [ft]", "QBPI critical sensor offset [ft]"):
+        t.add_column(c.replace("[", "\\["), justify="right")
+    for inc, p, q in zip(curve.inc_rad, curve.pi_delay_margin_min, curve.qbpi_delay_margin_min,
+                         strict=True):
+        t.add_row(f"{np.degrees(inc):.4g}", _fmt(p), _fmt(q), _fmt(p * rop_ft_per_min),
+                  _fmt(q * rop_ft_per_min))
+    out.print(t)
 
 
 def _render_stability(rep) -> None:

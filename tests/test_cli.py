@@ -278,3 +278,21 @@ def test_runs_show_errors(swept, args, code, expected):
     assert result.exit_code == code
     no_traceback(result)
     assert expected in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_stability_json_has_margins_and_the_inclination_curve(tmp_path):
+    """`drillctl stability --json`: eq (71) eigenvalues, both controllers' loop margins and
+    the azimuth delay margin vs inclination; QBPI's margin is the same at every inclination
+    (its compensator removes 1/sin), PI's is largest at 90 deg where the two coincide."""
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.replace("[controller]", '[controller]\ngain_basis = "per-a"'))
+    res = CliRunner().invoke(app, ["stability", str(path), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert d["eigen"]["exponentially_stable"] is True
+    assert set(d["margins"]) == {"pi", "qbpi"}
+    curve = d["delay_margin_vs_inclination"]
+    q, p = curve["qbpi_delay_margin_min"], curve["pi_delay_margin_min"]
+    assert max(q) - min(q) < 1e-9 * max(q)
+    i90 = [round(math.degrees(x)) for x in curve["inc_rad"]].index(90)
+    assert p[i90] == pytest.approx(q[i90], rel=1e-9) and max(p) <= p[i90] * (1 + 1e-9)
