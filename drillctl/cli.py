@@ -19,7 +19,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import DrillctlError, SpecError
+from .errors import DrillctlError, SpecError, StoreError
 
 app = typer.Typer(
     add_completion=False,
@@ -334,13 +334,27 @@ def runs_show(
         from .store.db import RunDatabase, resolve_db_root
 
         cols = [c.strip() for c in columns.split(",")] if columns else None
-        df = RunDatabase(resolve_db_root(db)).read_runs(study, where=where, columns=cols)
+        database = RunDatabase(resolve_db_root(db))
+        _require_study(database, study)
+        try:
+            df = database.read_runs(study, where=where, columns=cols)
+        except StoreError as exc:  # a bad --where or --columns: the user's input
+            raise SpecError(str(exc), key="--where" if where else "--columns") from None
         if cols is None and fmt == "table":
             default = [c for c in DEFAULT_SHOW if c in df.columns]
             extra = [c for c in df.columns if c not in default and c not in HIDDEN_SHOW
                      and not c.startswith(("inc_", "azi_"))]
             df = df[default[:1] + extra + default[1:]]
         _render_frame(df, fmt, title=study, limit=limit)
+
+
+def _require_study(database, study: str) -> None:
+    """An unknown study id is a user error (exit 2), named with the known ones."""
+    if study not in database.study_ids():
+        try:
+            database.read_study(study)
+        except DrillctlError as exc:
+            raise SpecError(str(exc), key="STUDY") from None
 
 
 DEFAULT_SHOW = ("run_id", "controller", "status", "inc_settling_time_min",
@@ -385,11 +399,7 @@ def report(
         from .store.db import RunDatabase, resolve_db_root
 
         database = RunDatabase(resolve_db_root(db))
-        if study not in database.study_ids():
-            try:
-                database.read_study(study)
-            except DrillctlError as exc:  # unknown study: a user error, with suggestions
-                raise SpecError(str(exc), key="STUDY") from None
+        _require_study(database, study)
         paths = build_report(database, study, out_dir or Path("reports") / study)
     err.print(f"report: {paths.html}  ({paths.n_figures} figures; also {paths.markdown}, "
               f"{paths.csv})", highlight=False)

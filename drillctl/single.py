@@ -16,6 +16,7 @@ import pandas as pd
 import pyarrow as pa
 
 from . import metrics as M
+from .kernels import layout as L
 from .scenario import Scenario
 from .simulate import TIMESERIES_UNITS, BatchResult, gain_scale, simulate
 
@@ -57,7 +58,7 @@ class ScenarioResult:
             return base
         b = self.batch
         met = {k: _scalar(v[0]) for k, v in b.metrics.items()}
-        duty = b.rec[0, :, 8] / s.tool.kdls_rad_per_ft
+        duty = b.rec[0, :, L.S_DLS] / s.tool.kdls_rad_per_ft
         max_duty = float(np.nanmax(duty)) if np.isfinite(duty).any() else math.nan
         notes = []
         if s.controller.gain_basis == "per-a":

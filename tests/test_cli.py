@@ -266,9 +266,9 @@ def test_runs_show_filters(swept):
 
 @pytest.mark.parametrize(
     ("args", "code", "expected"),
-    [(["runs", "show", "nostudy"], 1, "nostudy"),
-     (["runs", "show", "tinystudy", "--where", "nocol > 1"], 1, "available columns"),
-     (["runs", "show", "tinystudy", "--columns", "run_id,nocol"], 1, "'nocol'"),
+    [(["runs", "show", "nostudy"], 2, "nostudy"),
+     (["runs", "show", "tinystudy", "--where", "nocol > 1"], 2, "available columns"),
+     (["runs", "show", "tinystudy", "--columns", "run_id,nocol"], 2, "'nocol'"),
      (["runs", "show", "tinystudy", "--format", "xml"], 2, "table, csv or json")],
     ids=["unknown-study", "bad-where", "bad-column", "bad-format"],
 )
