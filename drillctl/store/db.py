@@ -66,21 +66,39 @@ import difflib
 import fcntl
 import json
 import os
-import secrets
 import socket
 import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
-import pyarrow.parquet as pq
 
 from drillctl.errors import LockedError, StoreError
 from drillctl.store.ids import is_valid_study_id
+from drillctl.store.parquet import (  # noqa: F401 - re-exported
+    COMPRESSION,
+    PARQUET,
+    PART_PREFIX,
+    EncodedTimeseries,
+    atomic_write_bytes,
+    atomic_write_table,
+    check_run_ids,
+    combine,
+    encode_timeseries,
+    fsync_dir,
+    is_temp,
+    new_part_id,
+    open_parquet,
+    part_files,
+    part_id,
+    read_file,
+    to_pandas,
+    units_of,
+    with_study_and_units,
+)
 
 __all__ = [
     "COMPRESSION",
@@ -100,17 +118,12 @@ DEFAULT_ROOT = Path("data") / "db"
 #: The datasets of a database, each a directory of ``study_id=<id>`` partitions.
 DATASETS = ("studies", "runs", "timeseries", "stability")
 #: Parquet compression codec of every file.
-COMPRESSION = "zstd"
 #: The values of the runs' ``status`` column counted by :meth:`RunDatabase.list_studies`.
 RUN_STATUSES = ("ok", "diverged", "failed")
 
-UNIT_KEY = b"unit"
 JSON_KEY = b"json"  # field metadata of a study-record column holding JSON text
-TMP_SUFFIX = ".tmp"
 _STUDY_FILE = "study.parquet"
 _STABILITY_FILE = "stability.parquet"
-_PART_PREFIX = "part-"
-_PARQUET = ".parquet"
 
 
 def resolve_db_root(cli_value: str | os.PathLike[str] | None) -> Path:
@@ -141,217 +154,6 @@ class Cleanup:
 
     temp_files: tuple[Path, ...] = ()
     orphan_parts: tuple[Path, ...] = ()
-
-
-def new_part_id() -> str:
-    """A fresh part id: nanosecond wall time (so names sort in write order), pid, random."""
-    return f"{time.time_ns():020d}-{os.getpid()}-{secrets.token_hex(4)}"
-
-
-def _fsync_dir(directory: Path) -> None:
-    fd = os.open(directory, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _write_options(table: pa.Table) -> dict:
-    """Parquet writer options: zstd, and dictionary encoding only for string columns (run
-    ids, names, statuses).  Float columns of unique values gain nothing from a dictionary and
-    trying one costs ~8x the write time of a timeseries part."""
-    strings = [f.name for f in table.schema
-               if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
-               or pa.types.is_dictionary(f.type)]
-    return {"compression": COMPRESSION, "use_dictionary": strings}
-
-
-def atomic_write_table(table: pa.Table, path: Path) -> None:
-    """Write ``table`` to ``path`` (zstd Parquet) so that no reader ever sees a partial file.
-
-    The table goes to a hidden temporary name in the same directory, is fsync'd, and is
-    renamed into place; the directory is fsync'd after the rename.
-    """
-    _atomic_write(path, lambda fh: pq.write_table(table, fh, **_write_options(table)))
-
-
-def atomic_write_bytes(data: bytes, path: Path) -> None:
-    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename, fsync dir)."""
-    _atomic_write(path, lambda fh: fh.write(data))
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Call ``write(fh)`` on a hidden temporary file beside ``path``, fsync it, rename it
-    into place and fsync the directory; on any failure the temporary file is removed."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{TMP_SUFFIX}"
-    try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-
-
-@dataclasses.dataclass(frozen=True)
-class EncodedTimeseries:
-    """A timeseries part already encoded as Parquet (by a worker process), with its run ids.
-
-    Encoding (Arrow conversion and zstd compression) is the expensive part of storing time
-    series; workers do it in parallel and the parent only writes the bytes.
-    """
-
-    run_ids: frozenset
-    data: bytes
-
-
-def encode_timeseries(
-    study_id: str, timeseries: pd.DataFrame | pa.Table, units: Mapping[str, str]
-) -> EncodedTimeseries:
-    """Encode a long-format timeseries (DataFrame, or an Arrow table with a string ``run_id``
-    column) as the Parquet part :meth:`RunDatabase.write_batch` would write (study_id column,
-    unit metadata, zstd)."""
-    if isinstance(timeseries, pa.Table):
-        names = timeseries.column_names
-        if "run_id" not in names or "t_min" not in names or "study_id" in names:
-            raise StoreError("timeseries: run_id and t_min columns are required, no study_id")
-        if timeseries.column("run_id").null_count:
-            raise StoreError("timeseries: run_id has missing values")
-        table = _arrow_with_study_and_units(timeseries, study_id, units)
-        run_ids = frozenset(pc.unique(timeseries.column("run_id")).to_pylist())
-    else:
-        _check_run_ids(timeseries, "timeseries")
-        if "t_min" not in timeseries.columns:
-            raise StoreError("timeseries: a t_min column is required")
-        table = _with_study_and_units(timeseries, study_id, units, "timeseries")
-        run_ids = frozenset(timeseries["run_id"].unique())
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, **_write_options(table))
-    return EncodedTimeseries(run_ids, sink.getvalue().to_pybytes())
-
-
-def _is_temp(path: Path) -> bool:
-    return path.name.startswith(".") and path.name.endswith(TMP_SUFFIX)
-
-
-def _part_files(directory: Path) -> list[Path]:
-    """Committed part files of one partition, in write order; temp files are skipped."""
-    if not directory.is_dir():
-        return []
-    return sorted(
-        p
-        for p in directory.iterdir()
-        if p.name.startswith(_PART_PREFIX) and p.name.endswith(_PARQUET) and p.is_file()
-    )
-
-
-def _part_id(path: Path) -> str:
-    return path.name[len(_PART_PREFIX) : -len(_PARQUET)]
-
-
-def _open_parquet(path: Path) -> pq.ParquetFile:
-    try:
-        return pq.ParquetFile(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise StoreError(f"cannot read {path}: {exc}") from exc
-
-
-def _read_file(path: Path, columns: list[str] | None = None, *, strict: bool = False) -> pa.Table:
-    """Read one file; with ``columns`` only those it has (all of them if ``strict``)."""
-    pf = _open_parquet(path)
-    if columns is not None:
-        names = set(pf.schema_arrow.names)
-        if strict and not set(columns) <= names:
-            missing = sorted(set(columns) - names)
-            raise StoreError(f"{path} lacks the column(s) {', '.join(missing)}")
-        columns = [c for c in columns if c in names]
-    try:
-        table = pf.read(columns=columns)
-    except (OSError, pa.ArrowException) as exc:
-        raise StoreError(f"cannot read {path}: {exc}") from exc
-    # Decode the dictionary-encoded study_id so that parts concatenate as plain strings.
-    for i, field in enumerate(table.schema):
-        if pa.types.is_dictionary(field.type):
-            plain = pa.field(field.name, field.type.value_type, field.nullable, field.metadata)
-            table = table.set_column(i, plain, table.column(i).cast(plain.type))
-    return table
-
-
-def _units_of(schemas: list[pa.Schema]) -> dict[str, str]:
-    """Column -> unit from the fields' metadata; the first file that gives one wins."""
-    units: dict[str, str] = {}
-    for schema in schemas:
-        for field in schema:
-            if field.metadata and UNIT_KEY in field.metadata and field.name not in units:
-                units[field.name] = field.metadata[UNIT_KEY].decode("utf-8")
-    return units
-
-
-def _combine(tables: list[pa.Table]) -> pa.Table:
-    """Concatenate parts with different columns: missing columns become null."""
-    try:
-        return pa.concat_tables(
-            [t.replace_schema_metadata(None) for t in tables], promote_options="permissive"
-        )
-    except pa.ArrowException as exc:
-        raise StoreError(f"parts of the dataset have incompatible column types: {exc}") from exc
-
-
-def _to_pandas(table: pa.Table, units: Mapping[str, str]) -> pd.DataFrame:
-    df = table.to_pandas()
-    df.attrs["units"] = {c: u for c, u in units.items() if c in df.columns}
-    return df
-
-
-def _with_study_and_units(
-    df: pd.DataFrame, study_id: str, units: Mapping[str, str], what: str
-) -> pa.Table:
-    """Arrow table of ``df`` with a leading dictionary-encoded ``study_id`` and unit metadata."""
-    if not all(isinstance(c, str) for c in df.columns):
-        raise StoreError(f"{what}: column names must be strings, got {list(df.columns)!r}")
-    if df.columns.duplicated().any():
-        dup = sorted(set(df.columns[df.columns.duplicated()]))
-        raise StoreError(f"{what}: duplicated column(s) {', '.join(dup)}")
-    if "study_id" in df.columns:
-        other = set(df["study_id"].dropna().unique()) - {study_id}
-        if other or df["study_id"].isna().any():
-            raise StoreError(
-                f"{what}: column study_id must be {study_id!r} on every row, found {sorted(other)}"
-            )
-        df = df.drop(columns="study_id")
-    try:
-        table = pa.Table.from_pandas(df, preserve_index=False)
-    except (pa.ArrowException, TypeError, ValueError) as exc:
-        raise StoreError(f"{what}: cannot convert to Arrow: {exc}") from exc
-    return _arrow_with_study_and_units(table, study_id, units)
-
-
-def _arrow_with_study_and_units(
-    table: pa.Table, study_id: str, units: Mapping[str, str]
-) -> pa.Table:
-    """Arrow-level part of :func:`_with_study_and_units`."""
-    study_col = pa.DictionaryArray.from_arrays(
-        pa.array(np.zeros(table.num_rows, dtype=np.int32)), pa.array([study_id], pa.string())
-    )
-    table = table.add_column(0, pa.field("study_id", study_col.type), study_col)
-    fields = []
-    for field in table.schema:
-        field = field.remove_metadata()
-        if field.name in units:
-            field = field.with_metadata({UNIT_KEY: str(units[field.name]).encode("utf-8")})
-        fields.append(field)
-    return pa.Table.from_arrays(table.columns, schema=pa.schema(fields))
-
-
-def _check_run_ids(df: pd.DataFrame, what: str) -> None:
-    if "run_id" not in df.columns:
-        raise StoreError(f"{what}: a run_id column is required")
-    if df["run_id"].isna().any():
-        raise StoreError(f"{what}: run_id has missing values")
 
 
 class RunDatabase:
@@ -517,7 +319,7 @@ class RunDatabase:
             for entry in directory.iterdir():
                 if entry.is_file():
                     entry.unlink(missing_ok=True)
-            _fsync_dir(directory)
+            fsync_dir(directory)
 
     def open_for_writing(self, study_id: str) -> Cleanup:
         """Prepare a study for writing; call once under :meth:`lock`.
@@ -541,18 +343,18 @@ class RunDatabase:
             directory = self._dir(dataset, sid)
             directory.mkdir(parents=True, exist_ok=True)
             for entry in directory.iterdir():
-                if _is_temp(entry):
+                if is_temp(entry):
                     entry.unlink(missing_ok=True)
                     temp.append(entry)
-        committed = {_part_id(p) for p in _part_files(self._dir("runs", sid))}
+        committed = {part_id(p) for p in part_files(self._dir("runs", sid))}
         orphans = [
-            p for p in _part_files(self._dir("timeseries", sid)) if _part_id(p) not in committed
+            p for p in part_files(self._dir("timeseries", sid)) if part_id(p) not in committed
         ]
         for p in orphans:
             p.unlink(missing_ok=True)
         if temp or orphans:
             for dataset in DATASETS:
-                _fsync_dir(self._dir(dataset, sid))
+                fsync_dir(self._dir(dataset, sid))
         return Cleanup(temp_files=tuple(sorted(temp)), orphan_parts=tuple(orphans))
 
     # ------------------------------------------------------------------ writing
@@ -623,7 +425,7 @@ class RunDatabase:
             field metadata (key ``b"unit"``).
         """
         sid = self._check_id(study_id)
-        _check_run_ids(runs, "runs")
+        check_run_ids(runs, "runs")
         if runs["run_id"].duplicated().any():
             dup = sorted(set(runs.loc[runs["run_id"].duplicated(), "run_id"]))[:5]
             raise StoreError(f"runs: run_id must be unique within a batch, repeated: {dup}")
@@ -638,7 +440,7 @@ class RunDatabase:
         else:
             encoded = None
         if timeseries is not None:
-            _check_run_ids(timeseries, "timeseries")
+            check_run_ids(timeseries, "timeseries")
             if "t_min" not in timeseries.columns:
                 raise StoreError("timeseries: a t_min column is required")
             extra = set(timeseries["run_id"].unique()) - set(runs["run_id"])
@@ -650,14 +452,14 @@ class RunDatabase:
         stray = sorted(set(units) - known_cols)
         if stray:
             raise StoreError(f"units given for unknown column(s): {', '.join(stray)}")
-        runs_table = _with_study_and_units(runs, sid, units, "runs")
+        runs_table = with_study_and_units(runs, sid, units, "runs")
         ts_table = (
             None
             if timeseries is None
-            else _with_study_and_units(timeseries, sid, units, "timeseries")
+            else with_study_and_units(timeseries, sid, units, "timeseries")
         )
         part = new_part_id()
-        name = f"{_PART_PREFIX}{part}{_PARQUET}"
+        name = f"{PART_PREFIX}{part}{PARQUET}"
         if ts_table is not None:
             atomic_write_table(ts_table, self._dir("timeseries", sid) / name)
         elif encoded is not None:
@@ -671,7 +473,7 @@ class RunDatabase:
         stray = sorted(set(units) - set(df.columns) - {"study_id"})
         if stray:
             raise StoreError(f"units given for unknown column(s): {', '.join(stray)}")
-        table = _with_study_and_units(df, sid, units, "stability")
+        table = with_study_and_units(df, sid, units, "stability")
         path = self._dir("stability", sid) / _STABILITY_FILE
         atomic_write_table(table, path)
         return path
@@ -685,22 +487,22 @@ class RunDatabase:
         """
         sid = self._check_id(study_id)
         done: set[str] = set()
-        for path in _part_files(self._dir("runs", sid)):
-            done.update(_read_file(path, ["run_id"], strict=True).column("run_id").to_pylist())
+        for path in part_files(self._dir("runs", sid)):
+            done.update(read_file(path, ["run_id"], strict=True).column("run_id").to_pylist())
         return frozenset(done)
 
     def _runs_table(self, study_ids: list[str], columns: list[str] | None) -> pa.Table | None:
         tables = []
         for sid in study_ids:
-            for path in _part_files(self._dir("runs", sid)):
-                tables.append(_read_file(path, columns))
-        return _combine(tables) if tables else None
+            for path in part_files(self._dir("runs", sid)):
+                tables.append(read_file(path, columns))
+        return combine(tables) if tables else None
 
     def _runs_schemas(self, study_ids: list[str]) -> list[pa.Schema]:
         return [
-            _open_parquet(path).schema_arrow
+            open_parquet(path).schema_arrow
             for sid in study_ids
-            for path in _part_files(self._dir("runs", sid))
+            for path in part_files(self._dir("runs", sid))
         ]
 
     def read_runs(
@@ -736,7 +538,7 @@ class RunDatabase:
         """
         sids = [self._require_study(study_id)] if study_id is not None else self.study_ids()
         schemas = self._runs_schemas(sids)
-        units = _units_of(schemas)
+        units = units_of(schemas)
         available: list[str] = ["study_id", "run_id"]
         for schema in schemas:
             available += [n for n in schema.names if n not in available]
@@ -784,9 +586,9 @@ class RunDatabase:
         sid = self._require_study(study_id)
         owner: dict[str, str] = {}
         committed: dict[str, set[str]] = {}
-        for path in _part_files(self._dir("runs", sid)):
-            ids = _read_file(path, ["run_id"], strict=True).column("run_id").to_pylist()
-            part = _part_id(path)
+        for path in part_files(self._dir("runs", sid)):
+            ids = read_file(path, ["run_id"], strict=True).column("run_id").to_pylist()
+            part = part_id(path)
             committed[part] = set(ids)
             for r in ids:
                 owner.setdefault(r, part)
@@ -794,8 +596,8 @@ class RunDatabase:
             run_ids = [run_ids]
         wanted = None if run_ids is None else set(run_ids)
         tables, schemas = [], []
-        for path in _part_files(self._dir("timeseries", sid)):
-            part = _part_id(path)
+        for path in part_files(self._dir("timeseries", sid)):
+            part = part_id(path)
             if part not in committed:
                 continue  # interrupted batch: no commit record
             keep = {r for r in committed[part] if owner[r] == part}
@@ -803,7 +605,7 @@ class RunDatabase:
                 keep &= wanted
             if not keep:
                 continue
-            table = _read_file(path)
+            table = read_file(path)
             schemas.append(table.schema)
             if keep != committed[part]:
                 mask = pc.is_in(table.column("run_id"), value_set=pa.array(sorted(keep)))
@@ -813,7 +615,7 @@ class RunDatabase:
             return pd.DataFrame(
                 {c: pd.Series(dtype=object) for c in ("study_id", "run_id", "t_min")}
             )
-        return _to_pandas(_combine(tables), _units_of(schemas))
+        return to_pandas(combine(tables), units_of(schemas))
 
     def read_stability(self, study_id: str) -> pd.DataFrame:
         """The stability results table of a study (empty if none was written)."""
@@ -821,8 +623,8 @@ class RunDatabase:
         path = self._dir("stability", sid) / _STABILITY_FILE
         if not path.is_file():
             return pd.DataFrame({"study_id": pd.Series(dtype=object)})
-        table = _read_file(path)
-        return _to_pandas(table.replace_schema_metadata(None), _units_of([table.schema]))
+        table = read_file(path)
+        return to_pandas(table.replace_schema_metadata(None), units_of([table.schema]))
 
     def read_study(self, study_id: str) -> dict[str, Any]:
         """The study record written by :meth:`write_study` (JSON fields decoded)."""
@@ -830,7 +632,7 @@ class RunDatabase:
         path = self._dir("studies", sid) / _STUDY_FILE
         if not path.is_file():
             raise StoreError(f"study {sid!r} in database {self.root} has no study record")
-        table = _read_file(path)
+        table = read_file(path)
         row = table.to_pylist()[0]
         for field in table.schema:
             if field.metadata and field.metadata.get(JSON_KEY) and row[field.name] is not None:
@@ -845,8 +647,8 @@ class RunDatabase:
                 f"unknown dataset {dataset!r}; expected one of runs, timeseries, stability"
             )
         directory = self._dir(dataset, sid)
-        paths = [directory / _STABILITY_FILE] if dataset == "stability" else _part_files(directory)
-        return _units_of([_open_parquet(p).schema_arrow for p in paths if p.is_file()])
+        paths = [directory / _STABILITY_FILE] if dataset == "stability" else part_files(directory)
+        return units_of([open_parquet(p).schema_arrow for p in paths if p.is_file()])
 
     def list_studies(self) -> pd.DataFrame:
         """One row per study: study_id, name, n_runs, n_ok, n_diverged, n_failed, started,

@@ -19,7 +19,7 @@ import pyarrow as pa
 from ..scenario import Scenario, Storage
 from ..simulate import BatchResult, simulate_batch
 from ..stability.run_margins import margin_columns
-from ..store.db import encode_timeseries
+from ..store.parquet import encode_timeseries
 
 
 @dataclass(frozen=True)

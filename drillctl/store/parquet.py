@@ -1,0 +1,242 @@
+"""Parquet files of the run database: atomic writes, encoding, reading and merging parts.
+
+Every file is written to a hidden temporary name in its directory (``.<name>.<random>.tmp``),
+fsync'd and renamed into place, so a reader never sees half a file (:func:`atomic_write_table`,
+:func:`atomic_write_bytes`).  Tables carry a dictionary-encoded ``study_id`` column and the
+unit of each column in the Arrow field metadata (key ``b"unit"``).  Reading unifies the
+schemas of parts written at different times (missing columns become null).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import secrets
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from drillctl.errors import StoreError
+
+COMPRESSION = "zstd"
+UNIT_KEY = b"unit"
+TMP_SUFFIX = ".tmp"
+PART_PREFIX = "part-"
+PARQUET = ".parquet"
+
+
+def new_part_id() -> str:
+    """A fresh part id: nanosecond wall time (so names sort in write order), pid, random."""
+    return f"{time.time_ns():020d}-{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def fsync_dir(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_options(table: pa.Table) -> dict:
+    """Parquet writer options: zstd, and dictionary encoding only for string columns (run
+    ids, names, statuses).  Float columns of unique values gain nothing from a dictionary and
+    trying one costs ~8x the write time of a timeseries part."""
+    strings = [f.name for f in table.schema
+               if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
+               or pa.types.is_dictionary(f.type)]
+    return {"compression": COMPRESSION, "use_dictionary": strings}
+
+
+def atomic_write_table(table: pa.Table, path: Path) -> None:
+    """Write ``table`` to ``path`` (zstd Parquet) so that no reader ever sees a partial file.
+
+    The table goes to a hidden temporary name in the same directory, is fsync'd, and is
+    renamed into place; the directory is fsync'd after the rename.
+    """
+    _atomic_write(path, lambda fh: pq.write_table(table, fh, **write_options(table)))
+
+
+def atomic_write_bytes(data: bytes, path: Path) -> None:
+    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename, fsync dir)."""
+    _atomic_write(path, lambda fh: fh.write(data))
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Call ``write(fh)`` on a hidden temporary file beside ``path``, fsync it, rename it
+    into place and fsync the directory; on any failure the temporary file is removed."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{TMP_SUFFIX}"
+    try:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    fsync_dir(path.parent)
+
+
+@dataclasses.dataclass(frozen=True)
+class EncodedTimeseries:
+    """A timeseries part already encoded as Parquet (by a worker process), with its run ids.
+
+    Encoding (Arrow conversion and zstd compression) is the expensive part of storing time
+    series; workers do it in parallel and the parent only writes the bytes.
+    """
+
+    run_ids: frozenset
+    data: bytes
+
+
+def encode_timeseries(
+    study_id: str, timeseries: pd.DataFrame | pa.Table, units: Mapping[str, str]
+) -> EncodedTimeseries:
+    """Encode a long-format timeseries (DataFrame, or an Arrow table with a string ``run_id``
+    column) as the Parquet part :meth:`RunDatabase.write_batch` would write (study_id column,
+    unit metadata, zstd)."""
+    if isinstance(timeseries, pa.Table):
+        names = timeseries.column_names
+        if "run_id" not in names or "t_min" not in names or "study_id" in names:
+            raise StoreError("timeseries: run_id and t_min columns are required, no study_id")
+        if timeseries.column("run_id").null_count:
+            raise StoreError("timeseries: run_id has missing values")
+        table = arrow_with_study_and_units(timeseries, study_id, units)
+        run_ids = frozenset(pc.unique(timeseries.column("run_id")).to_pylist())
+    else:
+        check_run_ids(timeseries, "timeseries")
+        if "t_min" not in timeseries.columns:
+            raise StoreError("timeseries: a t_min column is required")
+        table = with_study_and_units(timeseries, study_id, units, "timeseries")
+        run_ids = frozenset(timeseries["run_id"].unique())
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, **write_options(table))
+    return EncodedTimeseries(run_ids, sink.getvalue().to_pybytes())
+
+
+def is_temp(path: Path) -> bool:
+    return path.name.startswith(".") and path.name.endswith(TMP_SUFFIX)
+
+
+def part_files(directory: Path) -> list[Path]:
+    """Committed part files of one partition, in write order; temp files are skipped."""
+    if not directory.is_dir():
+        return []
+    return sorted(
+        p
+        for p in directory.iterdir()
+        if p.name.startswith(PART_PREFIX) and p.name.endswith(PARQUET) and p.is_file()
+    )
+
+
+def part_id(path: Path) -> str:
+    return path.name[len(PART_PREFIX) : -len(PARQUET)]
+
+
+def open_parquet(path: Path) -> pq.ParquetFile:
+    try:
+        return pq.ParquetFile(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise StoreError(f"cannot read {path}: {exc}") from exc
+
+
+def read_file(path: Path, columns: list[str] | None = None, *, strict: bool = False) -> pa.Table:
+    """Read one file; with ``columns`` only those it has (all of them if ``strict``)."""
+    pf = open_parquet(path)
+    if columns is not None:
+        names = set(pf.schema_arrow.names)
+        if strict and not set(columns) <= names:
+            missing = sorted(set(columns) - names)
+            raise StoreError(f"{path} lacks the column(s) {', '.join(missing)}")
+        columns = [c for c in columns if c in names]
+    try:
+        table = pf.read(columns=columns)
+    except (OSError, pa.ArrowException) as exc:
+        raise StoreError(f"cannot read {path}: {exc}") from exc
+    # Decode the dictionary-encoded study_id so that parts concatenate as plain strings.
+    for i, field in enumerate(table.schema):
+        if pa.types.is_dictionary(field.type):
+            plain = pa.field(field.name, field.type.value_type, field.nullable, field.metadata)
+            table = table.set_column(i, plain, table.column(i).cast(plain.type))
+    return table
+
+
+def units_of(schemas: list[pa.Schema]) -> dict[str, str]:
+    """Column -> unit from the fields' metadata; the first file that gives one wins."""
+    units: dict[str, str] = {}
+    for schema in schemas:
+        for field in schema:
+            if field.metadata and UNIT_KEY in field.metadata and field.name not in units:
+                units[field.name] = field.metadata[UNIT_KEY].decode("utf-8")
+    return units
+
+
+def combine(tables: list[pa.Table]) -> pa.Table:
+    """Concatenate parts with different columns: missing columns become null."""
+    try:
+        return pa.concat_tables(
+            [t.replace_schema_metadata(None) for t in tables], promote_options="permissive"
+        )
+    except pa.ArrowException as exc:
+        raise StoreError(f"parts of the dataset have incompatible column types: {exc}") from exc
+
+
+def to_pandas(table: pa.Table, units: Mapping[str, str]) -> pd.DataFrame:
+    df = table.to_pandas()
+    df.attrs["units"] = {c: u for c, u in units.items() if c in df.columns}
+    return df
+
+
+def with_study_and_units(
+    df: pd.DataFrame, study_id: str, units: Mapping[str, str], what: str
+) -> pa.Table:
+    """Arrow table of ``df`` with a leading dictionary-encoded ``study_id`` and unit metadata."""
+    if not all(isinstance(c, str) for c in df.columns):
+        raise StoreError(f"{what}: column names must be strings, got {list(df.columns)!r}")
+    if df.columns.duplicated().any():
+        dup = sorted(set(df.columns[df.columns.duplicated()]))
+        raise StoreError(f"{what}: duplicated column(s) {', '.join(dup)}")
+    if "study_id" in df.columns:
+        other = set(df["study_id"].dropna().unique()) - {study_id}
+        if other or df["study_id"].isna().any():
+            raise StoreError(
+                f"{what}: column study_id must be {study_id!r} on every row, found {sorted(other)}"
+            )
+        df = df.drop(columns="study_id")
+    try:
+        table = pa.Table.from_pandas(df, preserve_index=False)
+    except (pa.ArrowException, TypeError, ValueError) as exc:
+        raise StoreError(f"{what}: cannot convert to Arrow: {exc}") from exc
+    return arrow_with_study_and_units(table, study_id, units)
+
+
+def arrow_with_study_and_units(
+    table: pa.Table, study_id: str, units: Mapping[str, str]
+) -> pa.Table:
+    """Arrow-level part of :func:`with_study_and_units`."""
+    study_col = pa.DictionaryArray.from_arrays(
+        pa.array(np.zeros(table.num_rows, dtype=np.int32)), pa.array([study_id], pa.string())
+    )
+    table = table.add_column(0, pa.field("study_id", study_col.type), study_col)
+    fields = []
+    for field in table.schema:
+        field = field.remove_metadata()
+        if field.name in units:
+            field = field.with_metadata({UNIT_KEY: str(units[field.name]).encode("utf-8")})
+        fields.append(field)
+    return pa.Table.from_arrays(table.columns, schema=pa.schema(fields))
+
+
+def check_run_ids(df: pd.DataFrame, what: str) -> None:
+    if "run_id" not in df.columns:
+        raise StoreError(f"{what}: a run_id column is required")
+    if df["run_id"].isna().any():
+        raise StoreError(f"{what}: run_id has missing values")
