@@ -107,7 +107,10 @@ def simulate(
     with _Guard():
         from .spec import load_scenario, parse_set_options
 
-        scen, _raw, _src = load_scenario(file, parse_set_options(set_))
+        scen, raw, _src = load_scenario(file, parse_set_options(set_))
+        if "sweep" in raw or "montecarlo" in raw:
+            err.print(f"note: {file} has a design; simulate runs its base scenario "
+                      "(`drillctl sweep` runs the design)", highlight=False)
         result = R.run_scenario(scen)
         if out_path is not None:
             R.write_timeseries(result, out_path)

@@ -9,7 +9,7 @@ A study file is a scenario plus a design (issue 3, "Study definitions")::
 
     [montecarlo]
     samples = 500
-    method = "lhs"                # "random" | "lhs" | "sobol"
+    method = "lhs"                # "random" | "lhs" | "sobol" | "saltelli"
     [montecarlo.params]
     disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", std = "0.1 deg/100ft" }
     tool.rop = { dist = "lognormal", median = "150 ft/hr", sigma = 0.3 }
@@ -64,6 +64,21 @@ Sobol points are balanced only for a power of 2: ``random_base2(m)`` is used wit
 would give, without its warning.  Uniforms are clipped to ``[2**-53, 1 - 2**-53]`` and mapped
 through each distribution's ppf (scipy.stats); ``choice`` maps the uniform to an index through
 the cumulative weights.
+
+Saltelli designs (Sobol' sensitivity indices)
+---------------------------------------------
+``method = "saltelli"`` plans the sample structure that ``scipy.stats.sobol_indices`` needs
+(Saltelli et al. 2010, Comput. Phys. Commun. 181, 259-270).  ``samples = n`` is then the
+*base* sample size and must be a power of 2.  With ``d`` sampled keys (in file order) one
+scrambled ``scipy.stats.qmc.Sobol`` sequence of dimension ``2 d`` gives ``n`` points
+(``random_base2``, seeded from ``children[0]`` as above); ``A`` is its first ``d`` columns,
+``B`` its last ``d``, and ``AB_i`` is ``A`` with column ``i`` taken from ``B``.  The design's
+samples are, in this order, the ``n`` rows of ``A``, the ``n`` rows of ``B``, then
+``AB_0, ..., AB_{d-1}`` (``n`` rows each): ``n_samples = n (d + 2)``, so sample ``j`` is in
+block ``j // n`` (0: A, 1: B, 2 + i: AB_i) at row ``j % n``.  Every sample is mapped through
+the ppf, gets its own run seed and is crossed with every grid point as for the other
+methods; :attr:`Design.saltelli` gives ``(n, d, keys)``.  ``choice`` keys may take part
+(their index is a ppf of the uniform like any other).
 """
 
 from __future__ import annotations
@@ -82,7 +97,7 @@ from ..units import KINDS, parse_quantity
 #: Kinds of parameter without a unit (besides the unit-ful kinds of ``drillctl.units.KINDS``).
 PLAIN_KINDS = ("float", "int", "bool", "str")
 #: Sampling methods of ``[montecarlo] method``.
-METHODS = ("random", "lhs", "sobol")
+METHODS = ("random", "lhs", "sobol", "saltelli")
 #: Fields of a grid range.
 GRID_FIELDS = ("start", "stop", "num", "step", "spacing")
 SPACINGS = ("linear", "log")
@@ -315,6 +330,22 @@ class Design:
 
     def __len__(self) -> int:
         return self.n_grid * self.n_samples
+
+    @property
+    def saltelli(self) -> tuple[int, int, tuple[str, ...]] | None:
+        """Block structure of a ``method = "saltelli"`` design, else None.
+
+        Returns
+        -------
+        (n, d, keys) : tuple or None
+            Base sample size ``n``, number ``d`` of sampled keys and those keys in column
+            order; samples ``[0, n)`` are A, ``[n, 2n)`` B and ``[(2 + i) n, (3 + i) n)``
+            AB_i (module docstring).
+        """
+        if self.method != "saltelli":
+            return None
+        keys = tuple(p.key for p in self.parameters if p.source == "montecarlo")
+        return self.n_samples // (len(keys) + 2), len(keys), keys
 
     def overrides(self, point: DesignPoint) -> dict[str, object]:
         """Scenario overrides of one point, as TOML-ready values.
@@ -623,7 +654,11 @@ def _engine(cls, d: int, rng: np.random.Generator, **kw):
 
 
 def uniforms(method: str, n: int, d: int, seed_seq: np.random.SeedSequence) -> np.ndarray:
-    """``(n, d)`` uniforms in ``[2**-53, 1 - 2**-53]`` from ``method`` (see :data:`METHODS`)."""
+    """``(n, d)`` uniforms in ``[2**-53, 1 - 2**-53]`` from ``method`` (see :data:`METHODS`).
+
+    For ``"saltelli"``, ``n`` is the base size (a power of 2) and the result has
+    ``n (d + 2)`` rows: A, B, AB_0 ... AB_{d-1} stacked (module docstring).
+    """
     from scipy.stats import qmc  # lazy: workers unpickle design points without scipy.stats
 
     rng = np.random.default_rng(seed_seq)
@@ -633,6 +668,14 @@ def uniforms(method: str, n: int, d: int, seed_seq: np.random.SeedSequence) -> n
         u = _engine(qmc.LatinHypercube, d, rng).random(n)
     elif method == "sobol":
         u = _engine(qmc.Sobol, d, rng, scramble=True).random_base2((n - 1).bit_length())[:n]
+    elif method == "saltelli":
+        if n & (n - 1):
+            raise ValueError(f"saltelli: n = {n} is not a power of 2")
+        ab = _engine(qmc.Sobol, 2 * d, rng, scramble=True).random_base2(n.bit_length() - 1)
+        a, b = ab[:, :d], ab[:, d:]
+        hybrids = np.repeat(a[None], d, axis=0)  # (d, n, d): AB_i = A with column i of B
+        hybrids[np.arange(d), :, np.arange(d)] = b.T
+        u = np.concatenate([a, b, hybrids.reshape(d * n, d)])
     else:
         raise ValueError(f"unknown method {method!r}")
     return np.clip(u, _U_MIN, 1.0 - _U_MIN)
@@ -722,6 +765,8 @@ def build_design(
         n_samples, method, dists = _montecarlo(montecarlo, set(grid_keys), kind_of, file)
         sampler = np.random.SeedSequence(seed, spawn_key=(0,))
         u = uniforms(method, n_samples, len(dists), sampler) if dists else None
+        if method == "saltelli":
+            n_samples *= len(dists) + 2
         for j, (key, kind, unit, dist) in enumerate(dists):
             draws = ppf(dist, u[:, j])
             if dist.name == "choice":
@@ -757,6 +802,12 @@ def _montecarlo(mc: Mapping, swept: set[str], kind_of, file: str):
     if method not in METHODS:
         raise _error(f"unknown method {method!r}; expected one of {', '.join(METHODS)}",
                      file, "montecarlo.method")
+    if method == "saltelli" and n & (n - 1):
+        raise _error(
+            f"method = \"saltelli\" takes the base sample size n, a power of 2 (the design "
+            f"runs n (d + 2) samples); got {n}, nearest {1 << max(n.bit_length() - 1, 0)} "
+            f"or {1 << n.bit_length()}",
+            file, "montecarlo.samples")
     params = mc.get("params", {})
     if not isinstance(params, Mapping):
         raise _error(f"expected a table of sampled keys, got {params!r}", file, "montecarlo.params")
@@ -774,4 +825,8 @@ def _montecarlo(mc: Mapping, swept: set[str], kind_of, file: str):
         conv = _Converter(_kind(kind_of, key, full, file), file, full)
         dist = _distribution(spec, conv)
         dists.append((key, conv.kind, conv.unit, dist))
+    if method == "saltelli" and not dists:
+        raise _error('method = "saltelli" needs at least one sampled key under '
+                     "[montecarlo.params] (Sobol indices are per sampled key)",
+                     file, "montecarlo.params")
     return n, method, dists
