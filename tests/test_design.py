@@ -386,6 +386,74 @@ def test_million_point_design_is_lazy():
     assert len(pickle.dumps(d)) < 100_000
 
 
+
+# --------------------------------------------------------------------------- saltelli
+
+SALTELLI = """
+[sweep]
+tool.rop = ["100 ft/hr", "200 ft/hr"]
+controller.kind = ["pi", "qbpi"]
+
+[montecarlo]
+samples = 16
+method = "saltelli"
+[montecarlo.params]
+disturbance.turn_rate = { low = "0 deg/100ft", high = "1 deg/100ft" }
+tool.sensor_offset = { low = "0 ft", high = "1 ft" }
+controller.saturate = { dist = "choice", values = [false, true] }
+"""
+SALTELLI_KEYS = ("disturbance.turn_rate", "tool.sensor_offset", "controller.saturate")
+
+
+def _saltelli_matrix(d) -> np.ndarray:
+    """The sampled columns of grid point 0 as floats (choice: the bool as 0/1)."""
+    frame = d.to_frame()
+    return frame[frame["grid_index"] == 0][list(SALTELLI_KEYS)].to_numpy(dtype=float)
+
+
+def test_saltelli_sample_count_and_structure():
+    d = design_from(SALTELLI, seed=4)
+    n, dim = 16, 3
+    assert d.saltelli == (n, dim, SALTELLI_KEYS)
+    assert (d.n_grid, d.n_samples, len(d)) == (4, n * (dim + 2), 4 * n * (dim + 2))
+    x = _saltelli_matrix(d)
+    a, b = x[:n], x[n:2 * n]
+    for i in range(dim):
+        ab = x[(2 + i) * n:(3 + i) * n]
+        others = [j for j in range(dim) if j != i]
+        np.testing.assert_array_equal(ab[:, others], a[:, others])
+        np.testing.assert_array_equal(ab[:, i], b[:, i])
+    # A and B are the two halves of one scrambled Sobol' sequence of dimension 2d drawn from
+    # children[0]; uniform(0, 1) keys: ppf is the identity up to one rounding of loc + u*scale.
+    rng = np.random.default_rng(np.random.SeedSequence(4).spawn(1)[0])
+    ref = qmc.Sobol(2 * dim, scramble=True, rng=rng).random_base2(4)
+    np.testing.assert_allclose(a[:, :2], ref[:, :2], rtol=0, atol=1e-16)
+    np.testing.assert_allclose(b[:, :2], ref[:, dim:dim + 2], rtol=0, atol=1e-16)
+    # choice [false, true] with equal weights: index = floor(2 u)
+    np.testing.assert_array_equal(a[:, 2], np.floor(2 * ref[:, 2]))
+    np.testing.assert_array_equal(b[:, 2], np.floor(2 * ref[:, dim + 2]))
+    # the A and B halves are distinct draws; every sample has its own run seed
+    assert not np.any(a[:, 0] == b[:, 0])
+    assert d.to_frame().groupby("grid_index")["seed"].nunique().eq(n * (dim + 2)).all()
+
+
+def test_saltelli_is_deterministic_and_crossed_with_the_grid():
+    a, b = design_from(SALTELLI, seed=0), design_from(SALTELLI, seed=0)
+    assert a == b and a.saltelli == b.saltelli
+    pd.testing.assert_frame_equal(a.to_frame(), b.to_frame(), check_exact=True)
+    frame = a.to_frame()
+    cols = [*SALTELLI_KEYS, "seed"]
+    by_grid = [g[cols].reset_index(drop=True) for _, g in frame.groupby("grid_index")]
+    for other in by_grid[1:]:
+        pd.testing.assert_frame_equal(other, by_grid[0], check_exact=True)
+    assert not np.array_equal(_saltelli_matrix(design_from(SALTELLI, seed=1)),
+                              _saltelli_matrix(a))
+
+
+@pytest.mark.parametrize("method", ["random", "lhs", "sobol"])
+def test_other_methods_have_no_saltelli_structure(method):
+    assert design_from(study(method)).saltelli is None
+
 # --------------------------------------------------------------------------- validation
 
 MC = "[montecarlo]\nsamples = 10\n[montecarlo.params]\n"
@@ -442,7 +510,13 @@ BAD = [
     ("samples-missing", '[montecarlo]\nmethod = "lhs"', "montecarlo.samples",
      "expected the number of samples"),
     ("unknown-method", '[montecarlo]\nsamples = 4\nmethod = "halton"', "montecarlo.method",
-     "expected one of random, lhs, sobol"),
+     "expected one of random, lhs, sobol, saltelli"),
+    ("saltelli-not-power-of-2", '[montecarlo]\nsamples = 12\nmethod = "saltelli"\n'
+     '[montecarlo.params]\ntool.rop = { low = "1 ft/hr", high = "2 ft/hr" }',
+     "montecarlo.samples", "a power of 2 (the design runs n (d + 2) samples); got 12, "
+     "nearest 8 or 16"),
+    ("saltelli-no-params", '[montecarlo]\nsamples = 8\nmethod = "saltelli"',
+     "montecarlo.params", "needs at least one sampled key"),
     ("unknown-mc-field", "[montecarlo]\nsamples = 4\nsample = 3", "montecarlo.sample",
      "[montecarlo] takes samples, method, params"),
     ("empty-num", '[sweep]\ntool.rop = { start = "1 ft/hr", stop = "2 ft/hr", num = 0 }',

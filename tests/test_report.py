@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import io
 import math
+import tomllib
 import warnings
 from pathlib import Path
 
@@ -73,6 +74,21 @@ method = "lhs"
 disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", std = "0.1 deg/100ft" }
 tool.sensor_offset = { low = "2 ft", high = "25 ft" }
 initial.inc = { low = "10 deg", high = "20 deg" }
+""",
+    # Saltelli design: 8 base samples x (2 + 2) blocks x 2 controllers = 64 runs.
+    "saltelli": """
+[study]
+name = "t-saltelli"
+seed = 9
+""" + COMMON.replace('duration = "100 min"', 'duration = "30 min"') + """
+[sweep]
+controller.kind = ["pi", "qbpi"]
+[montecarlo]
+samples = 8
+method = "saltelli"
+[montecarlo.params]
+tool.sensor_offset = { low = "2 ft", high = "30 ft" }
+tool.rop = { low = "100 ft/hr", high = "300 ft/hr" }
 """,
     "hfm": """
 [study]
@@ -306,6 +322,122 @@ def test_report_shows_the_stability_the_runner_stored(built):
     html = paths.html.read_text("utf-8")
     assert len(stab) >= 5 and "No stability results are stored" not in html
     assert "delay_margin" in html and "qbpi_eigenvalues_eq71" in html
+
+
+def test_sobol_table_matches_scipy_on_the_stored_runs(tmp_path):
+    """The report's S1/ST equal scipy.stats.sobol_indices on f_A, f_B, f_AB assembled here
+    from read_runs (A: samples [0, n), B: [n, 2n), AB_i: [(2 + i) n, (3 + i) n))."""
+    db, sid = _run(tmp_path, "saltelli")
+    paths = build_report(db, sid, tmp_path / "out")
+    page = _check_page(paths)
+    wide = _frame(page, "sobol").set_index("metric")
+    long = _frame(page, "sobol-long")
+    runs = db.read_runs(sid)
+    n, keys = 8, ["tool.sensor_offset", "tool.rop"]
+    labels = {"pi": "PI", "qbpi": "QBPI"}
+    computed = missing = 0
+    for ctl, sub in runs.groupby("controller"):
+        by_sample = {int(r.sample_index): r for r in sub.itertuples(index=False)}
+        assert sorted(by_sample) == list(range(n * (len(keys) + 2)))
+        for metric in wide.index:
+            def f(j, metric=metric, by_sample=by_sample):
+                r = by_sample[j]
+                return getattr(r, metric) if r.status == "ok" else math.nan
+            f_a = np.array([[f(j) for j in range(n)]], dtype=float)
+            f_b = np.array([[f(n + j) for j in range(n)]], dtype=float)
+            f_ab = np.array([[[f((2 + i) * n + j) for j in range(n)]] for i in range(2)],
+                            dtype=float)
+            cells = {(w, p): _num(wide.loc[metric, f"{labels[ctl]}: {w}({p})"])
+                     for w in ("S1", "ST") for p in keys}
+            bad = int((~np.isfinite(np.concatenate([f_a.ravel(), f_b.ravel(),
+                                                     f_ab.ravel()]))).sum())
+            notes = set(long[(long["controller"] == ctl) & (long["metric"] == metric)]["note"])
+            if bad or np.var(np.concatenate([f_a, f_b])) == 0:
+                assert all(math.isnan(v) for v in cells.values())
+                if bad:
+                    assert notes == {f"not available: {bad} non-finite evaluations"}
+                missing += 1
+                continue
+            ref = stats.sobol_indices(func={"f_A": f_a, "f_B": f_b, "f_AB": f_ab}, n=n)
+            got_s1 = [cells["S1", p] for p in keys]
+            got_st = [cells["ST", p] for p in keys]
+            # cells carry 6 significant digits (html.FLOAT_FORMAT): 5e-6 relative
+            np.testing.assert_allclose(got_s1, np.ravel(ref.first_order), rtol=5e-6, atol=1e-12)
+            np.testing.assert_allclose(got_st, np.ravel(ref.total_order), rtol=5e-6, atol=1e-12)
+            assert notes == {"ok"}
+            computed += 1
+    assert computed >= 10 and missing >= 1  # both branches exercised
+    assert "Sobol indices: not available" not in paths.html.read_text("utf-8")
+
+
+ISHIGAMI_S1 = (0.3139, 0.4424, 0.0)  # a = 7, b = 0.1 (Saltelli et al. 2008, sec. 2.9)
+ISHIGAMI_ST = (0.5576, 0.4424, 0.2437)
+
+
+@pytest.mark.parametrize("model", ["linear", "ishigami"])
+def test_sobol_assembly_recovers_known_indices(model):
+    """Design blocks -> runs table -> sobol_sensitivity recovers analytic indices, so the
+    A / B / AB_i order is right (a swapped block would exchange or zero the indices).
+
+    Linear f = x1 + 2 x2 + 3 x3 on uniform(0, 1): S1 = ST = c_i^2 / sum(c^2) = (1, 4, 9)/14.
+    Ishigami on uniform(-pi, pi): the values above (rounded to 1e-4).  With n = 2**12
+    scrambled Sobol' points the estimators' error measured over seeds 0-3 is below 3e-3;
+    0.01 leaves a 3x margin and is still a tenth of the smallest gap between indices that a
+    wrong block order would produce (0.11).  scipy's own callable interface on the same
+    function is held to the same 0.01.
+    """
+    from drillctl.spec import kind_of
+    from drillctl.study.design import build_design
+
+    keys = ["tool.sensor_offset", "tool.rop", "disturbance.turn_rate"]
+    units = ["ft", "ft/hr", "deg/100ft"]
+    lo, hi = (0.0, 1.0) if model == "linear" else (-math.pi, math.pi)
+    params = "\n".join(f'{k} = {{ low = "{lo!r} {u}", high = "{hi!r} {u}" }}'
+                       for k, u in zip(keys, units, strict=True))
+    n = 2**12
+    mc = tomllib.loads(f'samples = {n}\nmethod = "saltelli"\n[params]\n{params}\n')
+    design = build_design(None, mc, seed=2, kind_of=kind_of, file="t.toml")
+    frame = design.to_frame()
+    x = frame[keys].to_numpy(dtype=float)
+
+    def func(x):  # x: (..., 3)
+        x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2]
+        if model == "linear":
+            return x1 + 2 * x2 + 3 * x3
+        return np.sin(x1) + 7 * np.sin(x2) ** 2 + 0.1 * x3**4 * np.sin(x1)
+
+    runs = frame.assign(controller="pi", status="ok", y=func(x))
+    got = T.sobol_sensitivity(runs, n, keys, metrics=["y"], confidence=None)
+    s1_ref, st_ref = ((np.array([1, 4, 9]) / 14,) * 2 if model == "linear"
+                      else (np.array(ISHIGAMI_S1), np.array(ISHIGAMI_ST)))
+    np.testing.assert_allclose(got["first_order"], s1_ref, atol=0.01)
+    np.testing.assert_allclose(got["total_order"], st_ref, atol=0.01)
+    ref = stats.sobol_indices(func=lambda u: func(u.T), n=n, rng=np.random.default_rng(2),
+                              dists=[stats.uniform(lo, hi - lo)] * 3)
+    np.testing.assert_allclose(ref.first_order, s1_ref, atol=0.01)
+    np.testing.assert_allclose(ref.total_order, st_ref, atol=0.01)
+
+
+def test_sobol_bootstrap_interval_brackets_the_estimate():
+    """Percentile bootstrap over the rows: the interval holds the estimate and shrinks with n
+    (standard error ~ 1/sqrt(n))."""
+    from drillctl.study.design import uniforms
+
+    widths = []
+    for m in (6, 10):
+        n = 2**m
+        u = uniforms("saltelli", n, 2, np.random.SeedSequence(1))
+        runs = pd.DataFrame({"grid_index": 0, "sample_index": np.arange(len(u)),
+                             "controller": "pi", "status": "ok",
+                             "y": u[:, 0] + 0.5 * u[:, 1] ** 2})
+        got = T.sobol_sensitivity(runs, n, ["a", "b"], metrics=["y"])
+        assert np.all(got["first_low"] <= got["first_order"])
+        assert np.all(got["first_order"] <= got["first_high"])
+        assert np.all(got["total_low"] <= got["total_order"])
+        assert np.all(got["total_order"] <= got["total_high"])
+        widths.append((got["first_high"] - got["first_low"]).to_numpy())
+    # 16 times the rows: widths ~ 4 times narrower; at least 2 times allows for noise
+    assert np.all(widths[1] < widths[0] / 2)
 
 
 @pytest.mark.skipif(not _hfm_available(),

@@ -8,7 +8,8 @@
     counts by status, metric percentiles per controller, PI vs QBPI side by side,
     attitude-error envelopes, sweep maps with the stability boundary (2-D sweeps) or metric
     curves (1-D sweeps), Monte Carlo distributions, probability of convergence with Wilson
-    intervals, rank-correlation sensitivity, stability tables.
+    intervals, rank-correlation sensitivity (and Sobol' indices for a ``method = "saltelli"``
+    design), stability tables.
 ``summary.md``
     The same sections' text and tables in Markdown (figures only in the HTML).
 ``metrics.csv``
@@ -513,10 +514,61 @@ def _montecarlo_section(runs: pd.DataFrame, defn: StudyDefinition,
         paras.append("Rank correlations rho in [-1, 1] over the runs where both values are "
                      "finite; |rho| near 1 means the metric moves monotonically with the "
                      "parameter. p-values are unadjusted for the number of pairs tested.")
-    _, reason = T.sobol_availability(defn.method, len(sampled))
-    paras.append("Sobol indices: " + reason)
+    available, reason = T.sobol_availability(defn.method, len(defn.keys("sampled")))
+    if available:
+        sobol_tables, sobol_paras = _sobol_tables(all_runs, defn)
+        tables += sobol_tables
+        paras += sobol_paras
+    else:
+        paras.append("Sobol indices: " + reason)
     return Section("Monte Carlo", paragraphs=paras, tables=tables, figures=figs,
                    anchor="montecarlo", figures_first=True)
+
+
+def _sobol_tables(runs: pd.DataFrame, defn: StudyDefinition) -> tuple[list[Table], list[str]]:
+    """Sobol' indices of a ``method = "saltelli"`` study (:func:`tables.sobol_sensitivity`).
+
+    One wide table (metric rows; S1 and ST per parameter, PI and QBPI side by side) when
+    each controller has a single grid point, and the long table with bootstrap intervals
+    and the reasons for the missing ones.
+    """
+    keys = defn.keys("sampled")  # the design's column order
+    n = defn.n_samples // (len(keys) + 2)
+    sob = T.sobol_sensitivity(runs, n, keys)
+    paras = [
+        f"Sobol' indices (scipy.stats.sobol_indices, Saltelli 2010 / Jansen estimators) from "
+        f"the design's A, B and AB_i blocks: n = {n} base samples x ({len(keys)} + 2) blocks "
+        "per grid point. The first-order index S1 of a parameter is the share of the "
+        "metric's variance explained by that parameter alone (its main effect); the total "
+        "index ST adds every interaction it takes part in, so ST - S1 measures "
+        "interactions and ST near 0 means the parameter can be fixed anywhere in its range. "
+        "Both are estimates: with small n they can fall slightly outside [0, 1]; the long "
+        "table gives 95 % percentile-bootstrap intervals. Each run has its own seed, so any "
+        "run-level randomness adds noise to the indices. A metric is left out at a grid "
+        "point where an evaluation is not ok or not finite."]
+    tables = []
+    per_ctl = sob.groupby("controller")["grid_index"].nunique()
+    if len(sob) and (per_ctl <= 1).all():
+        kinds = [k for k in T.group_keys(runs) if k in set(sob["controller"])]
+        cols = [(k, p, which) for k in kinds for p in keys for which in ("first_order",
+                                                                          "total_order")]
+        wide = pd.DataFrame(index=pd.Index(list(dict.fromkeys(sob["metric"])), name="metric"))
+        for k, p, which in cols:
+            sel = sob[(sob["controller"] == k) & (sob["parameter"] == p)]
+            label = f"{F.CONTROLLER_LABELS.get(k, k)}: {'S1' if which == 'first_order' else 'ST'}"
+            wide[f"{label}({p})"] = sel.set_index("metric")[which].reindex(wide.index)
+        tables.append(Table(wide, caption="Sobol' first-order (S1) and total (ST) indices of "
+                                          "each metric per sampled parameter (– : not "
+                                          "available, see the long table)",
+                            table_id="sobol"))
+    else:
+        paras.append("The grid varies more than the controller: indices are given per grid "
+                     "point (grid_index) in the long table.")
+    long = sob.copy()
+    long["note"] = long["note"].replace("", "ok")
+    tables.append(Table(long, caption="Sobol' indices per grid point with 95 % bootstrap "
+                                      "intervals", table_id="sobol-long", max_rows=200))
+    return tables, paras
 
 
 def _stability_section(db: RunDatabase, study_id: str) -> Section:
