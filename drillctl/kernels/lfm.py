@@ -103,6 +103,16 @@ def _sin_near(s0, c0, d):
 
 
 @njit(cache=True, inline="always")
+def _stage_sin(s0, c0, d, exact):
+    """sin(inc + d) at an RK4 stage: branch-free series (vector path) or, for a lane whose
+    increment is large (``exact``), :func:`_sin_near`."""
+    if exact:
+        return _sin_near(s0, c0, d)
+    cd, sd = _cos_sin_series(d)
+    return s0 * cd + c0 * sd
+
+
+@njit(cache=True, inline="always")
 def _cos_sin_series(d):
     """(cos d, sin d) by their Taylor series (error < 1e-16 for |d| <= D_SERIES)."""
     d2 = d * d
@@ -259,11 +269,7 @@ def _stages234(z, o, h, exact):
     hh = 0.5 * h
     # stage 2
     d2 = hh * k1i
-    if exact:
-        s2 = _sin_near(s, c, d2)
-    else:
-        cd, sd = _cos_sin_series(d2)
-        s2 = s * cd + c * sd
+    s2 = _stage_sin(s, c, d2, exact)
     im = inc + d2 if m0 else z[X_MI2 * W + o]
     am = azi + hh * k1a if m0 else z[X_MA2 * W + o]
     sm = s2 if m0 else z[X_MS2 * W + o]
@@ -272,11 +278,7 @@ def _stages234(z, o, h, exact):
         z[X_V2 * W + o], z[X_A2 * W + o], z[X_B2 * W + o])
     # stage 3
     d3 = hh * k2i
-    if exact:
-        s3 = _sin_near(s, c, d3)
-    else:
-        cd, sd = _cos_sin_series(d3)
-        s3 = s * cd + c * sd
+    s3 = _stage_sin(s, c, d3, exact)
     im = inc + d3 if m0 else z[X_MI2 * W + o]
     am = azi + hh * k2a if m0 else z[X_MA2 * W + o]
     sm = s3 if m0 else z[X_MS2 * W + o]
@@ -285,11 +287,7 @@ def _stages234(z, o, h, exact):
         z[X_V2 * W + o], z[X_A2 * W + o], z[X_B2 * W + o])
     # stage 4
     d4 = h * k3i
-    if exact:
-        s4 = _sin_near(s, c, d4)
-    else:
-        cd, sd = _cos_sin_series(d4)
-        s4 = s * cd + c * sd
+    s4 = _stage_sin(s, c, d4, exact)
     im = inc + d4 if m0 else z[X_MI3 * W + o]
     am = azi + h * k3a if m0 else z[X_MA3 * W + o]
     sm = s4 if m0 else z[X_MS3 * W + o]
