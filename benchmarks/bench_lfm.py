@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -43,6 +44,7 @@ from drillctl.spec import load_scenario  # noqa: E402
 TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
 RESULTS = Path(__file__).resolve().parent / "results.json"
 MC_RUNS = 2000
+REPEATS = 3
 
 
 def _kernel_args(scenarios):
@@ -120,19 +122,23 @@ def bench_study(n_runs: int = MC_RUNS) -> dict | None:
         c0 = time.process_time()
         simulate_lfm_batch(*arrays, h, n_steps, every)
         out["bare_kernel_cpu_s"] = time.process_time() - c0
-        for jobs in (1, 2):
-            db = RunDatabase(tmp / f"db{jobs}")
-            w0 = time.perf_counter()
-            summary = run_study(study, db, RunOptions(jobs=jobs, fresh=True))
-            out[f"jobs{jobs}_wall_s"] = time.perf_counter() - w0
-            out[f"jobs{jobs}_ran"] = summary.ran
-            out[f"jobs{jobs}_ok"] = summary.ok
-        # the same again (the spread of the two jobs=2 figures is the machine's noise)
-        w0 = time.perf_counter()
-        run_study(study, RunDatabase(tmp / "db2-warm"), RunOptions(jobs=2, fresh=True))
-        out["jobs2_warm_wall_s"] = time.perf_counter() - w0
+        # alternate jobs=1 / jobs=2, REPEATS times each: on a shared machine one pair is
+        # noise; the figures are the medians, the spread is reported beside them
+        walls: dict[int, list[float]] = {1: [], 2: []}
+        for rep in range(REPEATS):
+            for jobs in (1, 2):
+                db = RunDatabase(tmp / f"db{jobs}-{rep}")
+                w0 = time.perf_counter()
+                summary = run_study(study, db, RunOptions(jobs=jobs, fresh=True))
+                walls[jobs].append(time.perf_counter() - w0)
+                out[f"jobs{jobs}_ran"] = summary.ran
+                out[f"jobs{jobs}_ok"] = summary.ok
+    for jobs in (1, 2):
+        out[f"jobs{jobs}_wall_s"] = statistics.median(walls[jobs])
+        out[f"jobs{jobs}_walls_s"] = walls[jobs]
+    ratios = [a / b for a, b in zip(walls[1], walls[2], strict=True)]
     out["parallel_speedup"] = out["jobs1_wall_s"] / out["jobs2_wall_s"]
-    out["parallel_speedup_warm"] = out["jobs1_wall_s"] / out["jobs2_warm_wall_s"]
+    out["parallel_speedup_pairs"] = ratios
     out["end_to_end_over_kernel"] = out["jobs1_wall_s"] / out["bare_kernel_cpu_s"]
     return out
 
@@ -162,14 +168,14 @@ def main(argv: list[str] | None = None) -> dict:
     ]
     if study and "error" not in study:
         rows += [
-            (f"MC {args.mc_runs:,} runs: jobs=1 wall [s]", f"{study['jobs1_wall_s']:.2f}",
+            (f"MC {args.mc_runs:,} runs: jobs=1 wall [s], median", f"{study['jobs1_wall_s']:.2f}",
              "info", None),
-            (f"MC {args.mc_runs:,} runs: jobs=2 wall [s]", f"{study['jobs2_wall_s']:.2f}",
+            (f"MC {args.mc_runs:,} runs: jobs=2 wall [s], median", f"{study['jobs2_wall_s']:.2f}",
              "info", None),
-            ("MC jobs=2 vs jobs=1 (wall ratio)", f"{study['parallel_speedup']:.2f}x", ">= 1.7x",
-             study["parallel_speedup"] >= 1.7),
-            ("MC jobs=2 vs jobs=1, repeated", f"{study['parallel_speedup_warm']:.2f}x",
-             "info", None),
+            ("MC jobs=2 vs jobs=1 (median wall ratio)", f"{study['parallel_speedup']:.2f}x",
+             ">= 1.7x", study["parallel_speedup"] >= 1.7),
+            ("MC jobs=2 vs jobs=1, each pair", " ".join(
+                f"{r:.2f}" for r in study["parallel_speedup_pairs"]), "info", None),
             ("MC end-to-end (jobs=1) / bare kernel", f"{study['end_to_end_over_kernel']:.2f}x",
              "<= 2x", study["end_to_end_over_kernel"] <= 2.0),
         ]
