@@ -28,8 +28,8 @@ from ..store.ids import spec_hash, study_id_for
 from .design import Design, DesignPoint, build_design
 from .worker import PlannedRun, RunPoint
 
-__all__ = ["PlannedRun", "Storage", "Study", "TIMESERIES_POLICIES", "load_study", "plan",
-           "resolve_point", "run_payload"]
+__all__ = ["PlannedRun", "Storage", "Study", "TIMESERIES_POLICIES", "identify", "load_study",
+           "plan", "resolve_all", "resolve_point", "run_payload"]
 
 TIMESERIES_POLICIES = ("all", "none", "failed")
 
@@ -179,14 +179,30 @@ def resolve_point(study: Study, point: DesignPoint) -> Scenario:
     return dataclasses.replace(scen, seed=point.seed)
 
 
-def plan(study: Study) -> Iterator[PlannedRun]:
-    """Every run of the study, resolved and identified (lazily, in design order)."""
+def resolve_all(study: Study) -> list[tuple[RunPoint, Scenario]]:
+    """Every design point resolved into its validated scenario, in design order.
+
+    Raises
+    ------
+    SpecError
+        For the first invalid point: nothing may run before the whole design is valid.
+    """
     if study.design is None:
-        point = DesignPoint(0, 0, 0, study.seed, ())
-        yield PlannedRun(RunPoint(0, 0, 0, study.seed),
-                         study.scenario, content_run_id(run_payload(study.scenario)))
-        return
+        return [(RunPoint(0, 0, 0, study.seed), study.scenario)]
+    out = []
     for point in study.design.points:
         scen = resolve_point(study, point)
         rp = RunPoint(point.index, point.grid_index, point.sample_index, point.seed, point.values)
-        yield PlannedRun(rp, scen, content_run_id(run_payload(scen)))
+        out.append((rp, scen))
+    return out
+
+
+def identify(point: RunPoint, scenario: Scenario) -> PlannedRun:
+    """A resolved run with its content id (the hash of :func:`run_payload`)."""
+    return PlannedRun(point, scenario, content_run_id(run_payload(scenario)))
+
+
+def plan(study: Study) -> Iterator[PlannedRun]:
+    """Every run of the study, resolved (all of them first) and identified, in design order."""
+    for point, scen in resolve_all(study):
+        yield identify(point, scen)

@@ -25,7 +25,7 @@ from ..simulate import TIMESERIES_UNITS, simulate_batch
 from ..stability.study import MARGIN_COLUMNS, study_stability_frame
 from ..store.db import RunDatabase
 from ..store.ids import provenance
-from .plan import PlannedRun, Study, plan
+from .plan import PlannedRun, Study, identify, resolve_all
 from .worker import BatchContext, RunPoint, run_batch
 
 #: joblib backends: ``threads`` (default: the compiled kernels release the GIL, so threads
@@ -146,14 +146,46 @@ def batch_context(study: Study) -> BatchContext:
                         study.stability.include_drop_rate, units_of(study))
 
 
-def _batches(todo: list[PlannedRun], size: int) -> list[list[PlannedRun]]:
-    groups: dict[tuple, list[PlannedRun]] = {}
-    for r in todo:
-        groups.setdefault((r.scenario.model, r.scenario.solver), []).append(r)
-    out = []
-    for g in groups.values():
-        out.extend(g[i:i + size] for i in range(0, len(g), size))
-    return out
+#: Batches per worker: enough that the last batch leaves little idle time, few enough that
+#: per-batch costs (packing, metrics, a Parquet part) stay small.
+BATCHES_PER_WORKER = 12
+#: The LFM kernel integrates this many runs side by side (drillctl.kernels.lfm.LANES).
+_LANES = 8
+
+
+def _batch_size(n_runs: int, n_jobs: int) -> int:
+    """Runs per batch: about BATCHES_PER_WORKER batches per worker, a multiple of the
+    kernel's lanes, at most 256."""
+    size = -(-n_runs // (BATCHES_PER_WORKER * n_jobs))
+    return max(1, min(256, -(-size // _LANES) * _LANES))
+
+
+def _todo_batches(resolved, done: frozenset, size: int, prog: Progress):
+    """Batches of the runs still to do, identified on the fly (generator).
+
+    Runs already stored (``done``) or repeated in the design (same content id) are counted
+    in ``prog.skipped`` (and repeats taken out of ``prog.total``) as they are met.  Batches
+    hold runs that share model and solver settings.
+    """
+    seen: set[str] = set()
+    buffers: dict[tuple, list[PlannedRun]] = {}
+    for point, scen in resolved:
+        r = identify(point, scen)
+        if r.run_id in seen:
+            prog.total -= 1
+            continue
+        seen.add(r.run_id)
+        if r.run_id in done:
+            prog.skipped += 1
+            continue
+        buf = buffers.setdefault((scen.model, scen.solver), [])
+        buf.append(r)
+        if len(buf) >= size:
+            yield buf
+            buffers[(scen.model, scen.solver)] = []
+    for buf in buffers.values():
+        if buf:
+            yield buf
 
 
 #: Below this much estimated kernel work a study runs in the parent process: starting
@@ -213,7 +245,7 @@ def run_study(
     t_start = time.perf_counter()
     warm = _start_workers(study, options)  # workers start while the parent plans
     try:
-        planned = list(plan(study))  # validates every point before anything runs
+        resolved = resolve_all(study)  # validates every point before anything runs
     finally:
         if warm is not None:
             warm.join()
@@ -223,12 +255,6 @@ def run_study(
             db.delete_study(sid)
         db.open_for_writing(sid)
         done = db.done_run_ids(sid)
-        seen: set[str] = set()
-        todo = []
-        for r in planned:
-            if r.run_id not in done and r.run_id not in seen:
-                todo.append(r)
-            seen.add(r.run_id)
         record = {
             "name": study.name,
             "file": study.file,
@@ -236,22 +262,25 @@ def run_study(
             "spec_hash": study.spec_hash,
             "seed": study.seed,
             "overrides": {k: str(v) for k, v in study.overrides.items()},
-            "planned_runs": len(planned),
+            "planned_runs": len(resolved),
             "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "finished": None,
             "drillctl_version": __version__,
             **provenance(),
         }
         db.write_study(sid, record)
-        prog = Progress(total=len(seen), skipped=len(seen) - len(todo))
+        prog = Progress(total=len(resolved), skipped=0)
         if progress:
             progress(prog)
         n_jobs = _n_jobs(options.jobs)
         if (options.backend == "loky" and options.jobs in (-1, 0)
-                and estimated_cost_s(todo) < IN_PROCESS_BELOW_S):
+                and estimated_cost_s([PlannedRun(p, sc, "") for p, sc in resolved])
+                < IN_PROCESS_BELOW_S):
             n_jobs = 1
-        size = options.batch_size or max(1, min(256, -(-len(todo) // (8 * n_jobs))))
-        batches = _batches(todo, size)
+        size = options.batch_size or _batch_size(len(resolved), n_jobs)
+        # identified (hashed) lazily as the workers ask for batches: hashing overlaps the
+        # simulations instead of preceding them; the design was validated above
+        batches = _todo_batches(resolved, done, size, prog)
         units = units_of(study)
         kernel_s = 0.0
         stopped = False
@@ -277,7 +306,7 @@ def run_study(
     return StudySummary(
         study_id=sid,
         db_root=str(db.root),
-        planned=len(seen),
+        planned=prog.total,
         skipped=prog.skipped,
         ran=prog.done,
         ok=prog.ok,
@@ -322,10 +351,8 @@ def _start_workers(study: Study, options: RunOptions):
     return t
 
 
-def _execute(ctx: BatchContext, batches: list, n_jobs: int, options: RunOptions):
-    """Yield (rows, timeseries) per batch as they finish."""
-    if not batches:
-        return
+def _execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
+    """Yield (rows, timeseries) per batch as they finish (``batches`` may be a generator)."""
     if n_jobs == 1 and options.backend in _JOBLIB_BACKEND:
         for b in batches:
             yield run_batch(ctx, b)
@@ -340,7 +367,7 @@ def _execute(ctx: BatchContext, batches: list, n_jobs: int, options: RunOptions)
         yield from par(delayed(run_batch)(ctx, b) for b in batches)
 
 
-def _execute_dask(ctx: BatchContext, batches: list, n_jobs: int, options: RunOptions):
+def _execute_dask(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - depends on the extra
