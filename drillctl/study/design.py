@@ -93,25 +93,16 @@ import pandas as pd
 
 from ..errors import SpecError
 from ..units import KINDS, parse_quantity
+from .sampling import DISTRIBUTIONS, METHODS, Distribution, ppf, uniforms
+
+__all__ = ["DISTRIBUTIONS", "METHODS", "Design", "DesignPoint", "DesignPoints", "Distribution",
+           "Parameter", "build_design", "ppf", "run_seed", "uniforms"]
 
 #: Kinds of parameter without a unit (besides the unit-ful kinds of ``drillctl.units.KINDS``).
 PLAIN_KINDS = ("float", "int", "bool", "str")
-#: Sampling methods of ``[montecarlo] method``.
-METHODS = ("random", "lhs", "sobol", "saltelli")
 #: Fields of a grid range.
 GRID_FIELDS = ("start", "stop", "num", "step", "spacing")
 SPACINGS = ("linear", "log")
-#: Distributions: name -> (required fields, optional fields).  ``lognormal``'s ``sigma`` is
-#: the standard deviation of ``log(x)`` (a bare number); every other field carries the
-#: parameter's unit, except ``choice``'s ``weights``.
-DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "uniform": (("low", "high"), ()),
-    "normal": (("mean", "std"), ()),
-    "truncnormal": (("mean", "std", "low", "high"), ()),
-    "lognormal": (("median", "sigma"), ()),
-    "triangular": (("low", "mode", "high"), ()),
-    "choice": (("values",), ("weights",)),
-}
 #: Keys the design itself fills in (columns of :meth:`Design.to_frame`).
 RESERVED_KEYS = ("index", "grid_index", "sample_index", "seed")
 #: Largest number of points of one grid axis (a guard against a mistyped step).
@@ -122,7 +113,6 @@ _SPEC_FIELDS = frozenset(GRID_FIELDS) | {"dist"} | {
     f for req, opt in DISTRIBUTIONS.values() for f in req + opt
 }
 _SEED_MASK = (1 << 63) - 1
-_U_MIN = 2.0**-53
 _NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
@@ -145,16 +135,6 @@ class Parameter:
     kind: str
     unit: str | None
     source: str
-
-
-@dataclass(frozen=True)
-class Distribution:
-    """A validated distribution; numeric ``params`` are magnitudes in the parameter's unit."""
-
-    name: str
-    params: tuple[tuple[str, float], ...] = ()
-    values: tuple[object, ...] = ()
-    weights: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -641,68 +621,6 @@ def _choice(spec: Mapping, conv: _Converter) -> Distribution:
     if min(w) < 0 or sum(w) <= 0:
         raise conv.fail(f"weights: expected non-negative numbers with a positive sum, got {w!r}")
     return Distribution("choice", values=parsed, weights=w)
-
-
-# --------------------------------------------------------------------------- sampling
-
-
-def _engine(cls, d: int, rng: np.random.Generator, **kw):
-    try:
-        return cls(d, rng=rng, **kw)
-    except TypeError:  # scipy < 1.15 names it `seed`
-        return cls(d, seed=rng, **kw)
-
-
-def uniforms(method: str, n: int, d: int, seed_seq: np.random.SeedSequence) -> np.ndarray:
-    """``(n, d)`` uniforms in ``[2**-53, 1 - 2**-53]`` from ``method`` (see :data:`METHODS`).
-
-    For ``"saltelli"``, ``n`` is the base size (a power of 2) and the result has
-    ``n (d + 2)`` rows: A, B, AB_0 ... AB_{d-1} stacked (module docstring).
-    """
-    from scipy.stats import qmc  # lazy: workers unpickle design points without scipy.stats
-
-    rng = np.random.default_rng(seed_seq)
-    if method == "random":
-        u = rng.random((n, d))
-    elif method == "lhs":
-        u = _engine(qmc.LatinHypercube, d, rng).random(n)
-    elif method == "sobol":
-        u = _engine(qmc.Sobol, d, rng, scramble=True).random_base2((n - 1).bit_length())[:n]
-    elif method == "saltelli":
-        if n & (n - 1):
-            raise ValueError(f"saltelli: n = {n} is not a power of 2")
-        ab = _engine(qmc.Sobol, 2 * d, rng, scramble=True).random_base2(n.bit_length() - 1)
-        a, b = ab[:, :d], ab[:, d:]
-        hybrids = np.repeat(a[None], d, axis=0)  # (d, n, d): AB_i = A with column i of B
-        hybrids[np.arange(d), :, np.arange(d)] = b.T
-        u = np.concatenate([a, b, hybrids.reshape(d * n, d)])
-    else:
-        raise ValueError(f"unknown method {method!r}")
-    return np.clip(u, _U_MIN, 1.0 - _U_MIN)
-
-
-def ppf(dist: Distribution, u: np.ndarray) -> np.ndarray:
-    """Map uniforms ``u`` through ``dist``'s inverse CDF (choice: to indices into values)."""
-    from scipy import stats  # lazy, as in uniforms()
-
-    p = dict(dist.params)
-    if dist.name == "uniform":
-        return stats.uniform.ppf(u, loc=p["low"], scale=p["high"] - p["low"])
-    if dist.name == "normal":
-        return stats.norm.ppf(u, loc=p["mean"], scale=p["std"])
-    if dist.name == "truncnormal":
-        a, b = (p["low"] - p["mean"]) / p["std"], (p["high"] - p["mean"]) / p["std"]
-        return stats.truncnorm.ppf(u, a, b, loc=p["mean"], scale=p["std"])
-    if dist.name == "lognormal":
-        return stats.lognorm.ppf(u, p["sigma"], scale=p["median"])
-    if dist.name == "triangular":
-        width = p["high"] - p["low"]
-        return stats.triang.ppf(u, (p["mode"] - p["low"]) / width, loc=p["low"], scale=width)
-    if dist.name == "choice":
-        cum = np.cumsum(dist.weights)
-        idx = np.searchsorted(cum / cum[-1], u, side="right")
-        return np.minimum(idx, len(dist.values) - 1).astype(np.int64)
-    raise ValueError(f"unknown distribution {dist.name!r}")
 
 
 # --------------------------------------------------------------------------- entry point
