@@ -255,6 +255,17 @@ def run_study(
             db.delete_study(sid)
         db.open_for_writing(sid)
         done = db.done_run_ids(sid)
+        prog = Progress(total=len(resolved), skipped=0)
+        n_jobs = _n_jobs(options.jobs)
+        if (options.backend == "loky" and options.jobs in (-1, 0)
+                and estimated_cost_s([PlannedRun(p, sc, "") for p, sc in resolved])
+                < IN_PROCESS_BELOW_S):
+            n_jobs = 1
+        size = options.batch_size or _batch_size(len(resolved), n_jobs)
+        # identified (hashed) lazily as the workers ask for batches: hashing overlaps the
+        # simulations instead of preceding them; the design was validated above
+        batches = _todo_batches(resolved, done, size, prog)
+        units = units_of(study)
         record = {
             "name": study.name,
             "file": study.file,
@@ -269,22 +280,15 @@ def run_study(
             **provenance(),
         }
         db.write_study(sid, record)
-        prog = Progress(total=len(resolved), skipped=0)
+        results = _execute(batch_context(study), batches, n_jobs, options)  # starts running
+        # written while the first batches run
+        db.write_stability(sid, study_stability_frame(study.scenario, study.stability),
+                           {"value": "see unit column"})
         if progress:
             progress(prog)
-        n_jobs = _n_jobs(options.jobs)
-        if (options.backend == "loky" and options.jobs in (-1, 0)
-                and estimated_cost_s([PlannedRun(p, sc, "") for p, sc in resolved])
-                < IN_PROCESS_BELOW_S):
-            n_jobs = 1
-        size = options.batch_size or _batch_size(len(resolved), n_jobs)
-        # identified (hashed) lazily as the workers ask for batches: hashing overlaps the
-        # simulations instead of preceding them; the design was validated above
-        batches = _todo_batches(resolved, done, size, prog)
-        units = units_of(study)
         kernel_s = 0.0
         stopped = False
-        for rows, ts in _execute(batch_context(study), batches, n_jobs, options):
+        for rows, ts in results:
             db.write_batch(sid, rows, ts, {k: v for k, v in units.items() if k in rows.columns})
             counts = rows["status"].value_counts()
             prog.done += len(rows)
@@ -297,9 +301,10 @@ def run_study(
                 progress(prog)
             if options.fail_fast and (prog.failed or prog.diverged):
                 stopped = True
+                close = getattr(results, "close", None)
+                if close is not None:
+                    close()  # joblib: abort the batches still queued
                 break
-        stab = study_stability_frame(study.scenario, study.stability)
-        db.write_stability(sid, stab, {"value": "see unit column"})
         record["finished"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
         record["stopped_early"] = stopped
         db.write_study(sid, record)
@@ -352,19 +357,21 @@ def _start_workers(study: Study, options: RunOptions):
 
 
 def _execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
-    """Yield (rows, timeseries) per batch as they finish (``batches`` may be a generator)."""
+    """Start running the batches; an iterator of (rows, timeseries) as they finish.
+
+    With joblib's threads or loky the first batches are dispatched before this returns, so
+    the caller's remaining bookkeeping overlaps the simulations.  ``batches`` may be a
+    generator.
+    """
     if n_jobs == 1 and options.backend in _JOBLIB_BACKEND:
-        for b in batches:
-            yield run_batch(ctx, b)
-        return
+        return (run_batch(ctx, b) for b in batches)
+    if options.backend == "dask":
+        return _execute_dask(ctx, batches, n_jobs, options)
     from joblib import Parallel, delayed, parallel_config
 
-    if options.backend == "dask":
-        yield from _execute_dask(ctx, batches, n_jobs, options)
-        return
     with parallel_config(backend=_JOBLIB_BACKEND[options.backend], n_jobs=n_jobs):
         par = Parallel(return_as="generator_unordered")
-        yield from par(delayed(run_batch)(ctx, b) for b in batches)
+        return par(delayed(run_batch)(ctx, b) for b in batches)
 
 
 def _execute_dask(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
