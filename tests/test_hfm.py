@@ -15,8 +15,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from drillctl.kernels import layout as L
+from drillctl.kernels.control import rop_segment, sensor_time_min
 from drillctl.kernels.hfm import (
-    _meas_time_min,
     cycle_switch_s,
     hfm_cycle_openloop,
     simulate_hfm_batch,
@@ -304,7 +304,7 @@ def test_depth_based_delay_equals_fixed_delay_for_constant_rop():
 
 @pytest.mark.parametrize(
     "t_min,expected",
-    [(2.0, -1.0), (10.0, 10.0 - 12.0 / 3.0), (21.0, 20.0 - (12.0 - 1.0 * 6.0) / 3.0)],
+    [(2.0, None), (10.0, 10.0 - 12.0 / 3.0), (21.0, 20.0 - (12.0 - 1.0 * 6.0) / 3.0)],
     ids=["before-first-reading", "first-segment", "across-rop-change"],
 )
 def test_depth_based_measurement_time(t_min, expected):
@@ -314,8 +314,11 @@ def test_depth_based_measurement_time(t_min, expected):
     rop_t = np.array([0.0, 20.0])
     rop_v = np.array([3.0, 6.0])
     cum = np.array([0.0, 60.0])
-    got = _meas_time_min(t_min, np.nan, 12.0, rop_t, rop_v, cum, 2)
-    assert got == pytest.approx(expected, abs=1e-12)
+    got = sensor_time_min(t_min, rop_segment(t_min, rop_t, 2), -1.0, 12.0, rop_t, rop_v, cum)
+    if expected is None:  # before the first reading: any t_m <= 0 (the initial attitude)
+        assert got <= 0.0
+    else:
+        assert got == pytest.approx(expected, abs=1e-12)
 
 
 def test_records_layout_and_saturation():

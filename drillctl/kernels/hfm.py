@@ -55,6 +55,7 @@ import numba as nb
 import numpy as np
 
 from . import layout as L
+from .control import control_law, rop_segment, sensor_time_min
 from .servo import TWO_PI, servo_advance, servo_matrices, wrap_angle
 
 #: Spacing of the stored attitude history used for the delayed measurement [s].
@@ -181,32 +182,6 @@ def hfm_cycle_openloop(
 
 
 @nb.njit(cache=True)
-def _depth_ft(t_min, rop_t, rop_v, cum, n_seg):
-    seg = 0
-    for j in range(1, n_seg):
-        if rop_t[j] <= t_min:
-            seg = j
-    return cum[seg] + rop_v[seg] * (t_min - rop_t[seg])
-
-
-@nb.njit(cache=True)
-def _meas_time_min(t_min, delay_min, d_t_ft, rop_t, rop_v, cum, n_seg):
-    """Time t_m whose attitude the sensor reads at t [min] (fixed or depth-based delay)."""
-    if math.isfinite(delay_min):
-        return t_min - delay_min
-    target = _depth_ft(t_min, rop_t, rop_v, cum, n_seg) - d_t_ft
-    if target <= 0.0:
-        return -1.0
-    seg = 0
-    for j in range(1, n_seg):
-        if cum[j] <= target and rop_t[j] <= t_min:
-            seg = j
-    if rop_v[seg] <= 0.0:
-        return rop_t[seg]
-    return rop_t[seg] + (target - cum[seg]) / rop_v[seg]
-
-
-@nb.njit(cache=True)
 def _run_one(
     p,
     rop_t,
@@ -235,6 +210,10 @@ def _run_one(
     kia = p[L.KIA]
     g = p[L.GAIN_SCALE]
     comp = int(p[L.COMP])
+    cq = 1.0 if comp == L.COMP_QB else 0.0
+    ce = 1.0 if comp == L.COMP_EXACT else 0.0
+    # fixed delay, or -1: depth-based (drillctl.kernels.control.sensor_time_min)
+    fixed_delay = delay if math.isfinite(delay) else -1.0
     aw = p[L.AW] == 1.0
     bound = p[L.ERR_BOUND]
     cycle_s = p[L.CYCLE_S]
@@ -243,6 +222,7 @@ def _run_one(
     drift = p[L.CYCLE_MODE] == L.CYCLE_DRIFT
     n_cycle = 1
     sin_inc0 = math.sin(inc0)
+    inv_sin_inc0 = 1.0 / sin_inc0
 
     phi_vel, gam_vel, phi_pos, gam_pos = servo_matrices(
         p[L.TA_S], p[L.KP_S], p[L.KVP], p[L.KVI_S], step_s
@@ -334,7 +314,8 @@ def _run_one(
             next_hist += n_hist_every
         # --- cycle start: sample the controller on the delayed measurement
         if n == next_cycle:
-            t_m = _meas_time_min(t_min, delay, d_t, rop_t, rop_v, cum, n_rop)
+            t_m = sensor_time_min(t_min, rop_segment(t_min, rop_t, n_rop), fixed_delay, d_t,
+                                  rop_t, rop_v, cum)
             if t_m <= 0.0:
                 inc_m = inc0
                 azi_m = azi0
@@ -354,17 +335,9 @@ def _run_one(
                         fr = (t_m - t0) / (t_min - t0)
                     inc_m = hist_inc[j0] + fr * (inc - hist_inc[j0])
                     azi_m = hist_azi[j0] + fr * (azi - hist_azi[j0])
-            e_inc = r_inc - inc_m
-            e_azi = r_azi - azi_m
-            u_inc = g * (kpi * e_inc + kii * zi)
-            ut_azi = g * (kpa * e_azi + kia * za)
-            if comp == L.COMP_QB:
-                x3 = 1.0 / sin_inc0 - 0.5 * math.pi * (math.sin(inc_m) - sin_inc0)
-                u_azi = ut_azi / x3
-            elif comp == L.COMP_EXACT:
-                u_azi = ut_azi * math.sin(inc_m)
-            else:
-                u_azi = ut_azi
+            u_inc, u_azi, e_inc, e_azi = control_law(
+                inc_m, azi_m, math.sin(inc_m), zi, za, r_inc, r_azi, g, kpi, kii, kpa, kia,
+                cq, ce, sin_inc0, inv_sin_inc0)
             duty = math.sqrt(u_inc * u_inc + u_azi * u_azi)
             if not math.isfinite(duty):
                 status = L.STATUS_DIVERGED

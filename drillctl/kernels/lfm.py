@@ -64,8 +64,7 @@ import numpy as np
 from numba import njit
 
 from . import layout as L
-
-HALF_PI = 0.5 * math.pi
+from .control import control_law, sensor_time_min
 
 #: Runs integrated side by side (SIMD lanes).
 LANES = 8
@@ -121,14 +120,6 @@ def _cos_sin_series(d):
     return cd, sd
 
 
-@njit(cache=True, inline="always")
-def _hermite(y0, y1, f0, f1, theta, h):
-    t2 = theta * theta
-    t3 = t2 * theta
-    return ((2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + theta) * h * f0
-            + (3.0 * t2 - 2.0 * t3) * y1 + (t3 - t2) * h * f1)
-
-
 @njit(cache=True, fastmath=_FM)
 def _hermite_weights(theta, h):
     t2 = theta * theta
@@ -144,20 +135,6 @@ def _advance(k, t, tarr, nseg):
     return k
 
 
-@njit(cache=True)
-def _delayed_time(t, k, fixed_delay, d_t, rop_t, rop_v, depth):
-    """Time t_m at which the sensor's present position was drilled (eq 72 generalised)."""
-    if fixed_delay >= 0.0:
-        return t - fixed_delay
-    target = depth[k] + rop_v[k] * (t - rop_t[k]) - d_t
-    if target <= 0.0:
-        return target / rop_v[0]
-    j = k
-    while j > 0 and depth[j] > target:
-        j -= 1
-    return rop_t[j] + (target - depth[j]) / rop_v[j]
-
-
 @njit(**_JIT)
 def _measure(tm, n_avail, h, hist, lane, inc0, azi0, sin0):
     """Delayed measurement (inc, azi, sin inc) of one lane at time tm from its history.
@@ -171,12 +148,7 @@ def _measure(tm, n_avail, h, hist, lane, inc0, azi0, sin0):
     j = int(s)
     if j >= n_avail:
         j = n_avail - 1
-    th = s - j
-    a = hist[j]
-    b = hist[j + 1]
-    return (_hermite(a[H_INC, lane], b[H_INC, lane], a[H_DINC, lane], b[H_DINC, lane], th, h),
-            _hermite(a[H_AZI, lane], b[H_AZI, lane], a[H_DAZI, lane], b[H_DAZI, lane], th, h),
-            _hermite(a[H_SIN, lane], b[H_SIN, lane], a[H_DSIN, lane], b[H_DSIN, lane], th, h))
+    return _weighted(hist, j, _hermite_weights(s - j, h), lane)
 
 
 @njit(inline="always", **_JIT)
@@ -200,13 +172,8 @@ def _rhs(inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr,
     Returns the derivatives of (inc, azi, zi, za), the unsaturated U_inc, U_azi and the
     demand duty^2.
     """
-    e_i = r_i - inc_m
-    e_a = r_a - azi_m
-    u_i = g * (kpi * e_i + kii * zi)
-    u_t = g * (kpa * e_a + kia * za)
-    num = u_t * sin_m if ce > 0.5 else u_t
-    x3 = inv_sin0 - HALF_PI * (sin_m - sin0)
-    u_a = num / x3 if cq > 0.5 else num
+    u_i, u_a, e_i, e_a = control_law(inc_m, azi_m, sin_m, zi, za, r_i, r_a, g, kpi, kii, kpa,
+                                     kia, cq, ce, sin0, inv_sin0)
     duty2 = u_i * u_i + u_a * u_a
     clip = (satf > 0.5) & (duty2 > 1.0)
     d = math.sqrt(duty2) if clip else 1.0
@@ -493,7 +460,7 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                     z[X_MA1 * W + o] = z[X_MA3 * W + o]
                     z[X_MS1 * W + o] = z[X_MS3 * W + o]
                 elif live[o]:
-                    tm = _delayed_time(t, kr[o], fixed[o], params[r, L.D_T], rop_t_min[r],
+                    tm = sensor_time_min(t, kr[o], fixed[o], params[r, L.D_T], rop_t_min[r],
                                        rop_ft_per_min[r], depth[o])
                     # the derivative at t_i is not known yet: intervals up to [i-2, i-1]
                     a, b, c = _measure(tm, i - 1, h, hist, o, inc0[o], azi0[o],
@@ -532,14 +499,14 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                     r = run[o]
                     sin0 = z[X_SIN0 * W + o]
                     k2 = _advance(kr[o], th, rop_t_min[r], rop_n[r])
-                    tm = _delayed_time(th, k2, fixed[o], params[r, L.D_T], rop_t_min[r],
+                    tm = sensor_time_min(th, k2, fixed[o], params[r, L.D_T], rop_t_min[r],
                                        rop_ft_per_min[r], depth[o])
                     a, b, c = _measure(tm, i, h, hist, o, inc0[o], azi0[o], sin0)
                     z[X_MI2 * W + o] = a
                     z[X_MA2 * W + o] = b
                     z[X_MS2 * W + o] = c
                     k3 = _advance(k2, t1, rop_t_min[r], rop_n[r])
-                    tm = _delayed_time(t1, k3, fixed[o], params[r, L.D_T], rop_t_min[r],
+                    tm = sensor_time_min(t1, k3, fixed[o], params[r, L.D_T], rop_t_min[r],
                                        rop_ft_per_min[r], depth[o])
                     a, b, c = _measure(tm, i, h, hist, o, inc0[o], azi0[o], sin0)
                     z[X_MI3 * W + o] = a
