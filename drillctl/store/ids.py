@@ -204,28 +204,19 @@ def study_id_for(name: str) -> str:
 def _git_commit(source_dir: Path) -> tuple[str | None, bool | None]:
     """``(commit, dirty)`` of the git checkout holding ``source_dir``, or ``(None, None)``."""
     env = {**os.environ, "GIT_OPTIONAL_LOCKS": "0"}  # never write .git/index.lock
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", "-C", str(source_dir), *args], capture_output=True,
+                              text=True, timeout=5, check=False, env=env)
+
     try:
-        top = subprocess.run(
-            ["git", "-C", str(source_dir), "rev-parse", "--show-toplevel", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-            env=env,
-        )
+        top = git("rev-parse", "--show-toplevel", "HEAD")
         if top.returncode != 0:
             return None, None
         lines = top.stdout.split()
         if len(lines) != 2 or not (source_dir.resolve().is_relative_to(Path(lines[0]).resolve())):
             return None, None
-        status = subprocess.run(
-            ["git", "-C", str(source_dir), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-            env=env,
-        )
+        status = git("status", "--porcelain", "--untracked-files=no")
         dirty = bool(status.stdout.strip()) if status.returncode == 0 else None
         return lines[1], dirty
     except (OSError, subprocess.SubprocessError):
