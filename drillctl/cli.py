@@ -114,13 +114,14 @@ def simulate(
         result = R.run_scenario(scen)
         if out_path is not None:
             R.write_timeseries(result, out_path)
+    summary = result.summary()
     if as_json:
-        _print_json(result.summary())
+        _print_json(summary)
     else:
-        _render_summary(result.summary())
+        _render_summary(summary)
     if out_path is not None:
         err.print(f"time series written to {out_path}")
-    raise typer.Exit(0 if result.summary()["status"] == "ok" else 1)
+    raise typer.Exit(0 if summary["status"] == "ok" else 1)
 
 
 def _render_summary(summary: dict) -> None:
