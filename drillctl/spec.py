@@ -189,8 +189,13 @@ def parse_set_value(text: str) -> Any:
 
 
 def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
-    """Return a copy of ``raw`` with dotted-key overrides set (values already parsed)."""
-    out = _deepcopy(raw)
+    """Return ``raw`` with dotted-key overrides set (values already parsed).
+
+    ``raw`` itself is not modified: the tables on the path of each override are copied, the
+    others are shared with ``raw`` (a study applies every design point to the same file).
+    """
+    out = dict(raw)
+    copied: set[tuple[str, ...]] = set()
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         if len(parts) < 2 or not all(parts):
@@ -200,10 +205,14 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
                 key=dotted,
             )
         node = out
-        for part in parts[:-1]:
-            nxt = node.setdefault(part, {})
+        for depth, part in enumerate(parts[:-1], start=1):
+            nxt = node.get(part, {})
             if not isinstance(nxt, dict):
                 raise SpecError(f"{part!r} is a value, not a section", file="--set", key=dotted)
+            path = tuple(parts[:depth])
+            if path not in copied:  # copy-on-write: raw's own tables stay as they are
+                nxt = node[part] = dict(nxt)
+                copied.add(path)
             node = nxt
         node[parts[-1]] = value
     return out
@@ -220,14 +229,6 @@ def parse_set_options(items: list[str] | None) -> dict[str, Any]:
         key, value = item.split("=", 1)
         out[key.strip()] = parse_set_value(value)
     return out
-
-
-def _deepcopy(d: Any) -> Any:
-    if isinstance(d, dict):
-        return {k: _deepcopy(v) for k, v in d.items()}
-    if isinstance(d, list):
-        return [_deepcopy(v) for v in d]
-    return d
 
 
 # --------------------------------------------------------------------------------------
@@ -349,12 +350,30 @@ def field_unit(dotted: str) -> str | None:
 # Scenario
 
 
+#: The sections each part of a :class:`Scenario` is read from (the solver needs the model,
+#: the disturbance the solver, the target the initial attitude).
+_DEPENDS: dict[str, frozenset[str]] = {
+    "study": frozenset({"study"}),
+    "solver": frozenset({"study", "solver"}),
+    "tool": frozenset({"tool"}),
+    "initial": frozenset({"initial"}),
+    "target": frozenset({"initial", "target"}),
+    "disturbance": frozenset({"study", "solver", "disturbance"}),
+    "controller": frozenset({"controller"}),
+    "servo": frozenset({"servo"}),
+    "openloop": frozenset({"openloop"}),
+}
+
+
 def scenario_from_raw(
     raw: Mapping[str, Any],
     source: Source,
     *,
     overridden: set[str] | None = None,
     allow_study_sections: bool = True,
+    base: sc.Scenario | None = None,
+    changed: frozenset[str] = frozenset(),
+    run_seed: int | None = None,
 ) -> sc.Scenario:
     """Validate a raw TOML mapping into a :class:`Scenario`.
 
@@ -368,10 +387,26 @@ def scenario_from_raw(
         Dotted keys that came from ``--set`` (errors name ``--set`` instead of the file).
     allow_study_sections : bool
         Accept ``[sweep]``, ``[montecarlo]``, ``[storage]``, ``[stability]`` (checked elsewhere).
+    base : Scenario, optional
+        The scenario this function returned for a ``raw`` that differs from this one only in
+        the sections named in ``changed``.  Only those sections, and the parts that depend on
+        them (:data:`_DEPENDS`), are validated again; the other parts are taken from
+        ``base``.  A study resolves thousands of design points that each change one or two
+        keys of the same file this way.
+    changed : frozenset of str
+        Sections of ``raw`` that differ from the raw ``base`` was built from (with ``base``).
+    run_seed : int, optional
+        The run's seed in place of ``study.seed`` (a design point's own seed).
     """
     ctx = _Ctx(source, overridden or set())
+
+    def stale(part: str) -> bool:
+        return base is None or not changed.isdisjoint(_DEPENDS[part])
+
     valid_sections = list(SCHEMA) + (list(STUDY_SECTIONS) if allow_study_sections else [])
     for section, body in raw.items():
+        if base is not None and section not in changed:
+            continue
         if section not in valid_sections:
             raise _unknown(ctx, section, valid_sections, "section")
         if not isinstance(body, dict):
@@ -394,21 +429,31 @@ def scenario_from_raw(
             raise ctx.error(f"{section}.{key}", f"missing; expected {f.help}")
         return get(section, key)
 
-    name = get("study", "name", Path(source.name).stem)
-    model = get("study", "model", "lfm")
-    seed = get("study", "seed", 0)
-    if seed < 0:
-        raise ctx.error("study.seed", f"expected a non-negative integer, got {seed}")
+    if stale("study"):
+        name = get("study", "name", Path(source.name).stem)
+        model = get("study", "model", "lfm")
+        seed = get("study", "seed", 0)
+        if seed < 0:
+            raise ctx.error("study.seed", f"expected a non-negative integer, got {seed}")
+    else:
+        name, model, seed = base.name, base.model, base.seed
+    if run_seed is not None:
+        seed = run_seed
 
-    solver = _solver(ctx, get, model)
-    tool = _tool(ctx, raw, require, get)
-    initial = sc.Attitude(require("initial", "inc"), require("initial", "azi"))
-    _check_inclination(ctx, "initial.inc", initial.inc_rad)
-    target = _target(ctx, raw, get, initial)
-    disturbance = _disturbance(ctx, raw, get, solver)
-    controller = _controller(ctx, get)
-    servo = _servo(ctx, get)
-    openloop = sc.OpenLoop(get("openloop", "u_inc", 0.5), get("openloop", "u_azi", 0.5))
+    solver = _solver(ctx, get, model) if stale("solver") else base.solver
+    tool = _tool(ctx, raw, require, get) if stale("tool") else base.tool
+    if stale("initial"):
+        initial = sc.Attitude(require("initial", "inc"), require("initial", "azi"))
+        _check_inclination(ctx, "initial.inc", initial.inc_rad)
+    else:
+        initial = base.initial
+    target = _target(ctx, raw, get, initial) if stale("target") else base.target
+    disturbance = (_disturbance(ctx, raw, get, solver) if stale("disturbance")
+                   else base.disturbance)
+    controller = _controller(ctx, get) if stale("controller") else base.controller
+    servo = _servo(ctx, get) if stale("servo") else base.servo
+    openloop = (sc.OpenLoop(get("openloop", "u_inc", 0.5), get("openloop", "u_azi", 0.5))
+                if stale("openloop") else base.openloop)
     return sc.Scenario(
         name=name,
         model=model,

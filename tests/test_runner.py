@@ -81,6 +81,94 @@ def study_files(db: Path, sid: str) -> list[Path]:
     return [p for p in db.rglob("*") if p.is_file() and f"study_id={sid}" in str(p)]
 
 
+# ------------------------------------------------------------------- planning
+
+WIDE_DESIGN = """
+[sweep]
+initial.inc = ["15 deg", "40 deg"]
+solver.record_every = ["1 min", "2 min"]
+controller.kind = ["pi", "qbpi"]
+servo.kp = ["10 /s", "12 /s"]
+
+[montecarlo]
+samples = 3
+method = "lhs"
+[montecarlo.params]
+tool.rop = { dist = "lognormal", median = "150 ft/hr", sigma = 0.3 }
+disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", std = "0.1 deg/100ft" }
+"""
+
+
+def test_design_points_resolve_as_the_whole_file_would(tmp_path):
+    """resolve_point validates only the sections a design changes (and the parts that depend
+    on them: the target on the initial attitude, the disturbance on the solver); every point
+    must equal the scenario of the whole file with the point's values written into it."""
+    import dataclasses
+
+    from drillctl.spec import apply_overrides, scenario_from_raw
+    from drillctl.study.plan import resolve_point
+
+    study = load_study(study_file(tmp_path, design=WIDE_DESIGN,
+                                  extra='[disturbance]\nrandom = { interval = "50 ft" }\n'))
+    raw_before = repr(study.raw)
+    assert study.design.sections == {"initial", "solver", "controller", "servo", "tool",
+                                     "disturbance"}
+    scens = []
+    for point in study.design.points:
+        ov = study.design.overrides(point)
+        whole = scenario_from_raw(apply_overrides(study.raw, ov), study.source)
+        got = resolve_point(study, point)
+        assert got == dataclasses.replace(whole, seed=point.seed)
+        scens.append(got)
+    assert repr(study.raw) == raw_before  # the base file is never modified
+    # the dependents really changed with their sections
+    assert len({s.initial.inc_rad for s in scens}) == 2
+    assert all(s.target.inc_rad - s.initial.inc_rad == pytest.approx(0.015, abs=1e-15)
+               for s in scens)
+    assert len({s.solver.record_every_min for s in scens}) == 2
+    assert len({s.controller.kind for s in scens}) == 2
+    assert len({s.servo.kp_per_s for s in scens}) == 2
+    # common random numbers: the same 3 draws at every grid point
+    assert len({s.tool.rop_schedule for s in scens}) == 3
+    assert len({s.disturbance.turn_rate_rad_per_ft for s in scens}) == 3
+
+
+def test_a_point_invalid_through_a_dependent_section_is_caught(tmp_path):
+    """The target is validated again when the design changes the initial attitude."""
+    from drillctl.errors import SpecError
+
+    design = '[sweep]\ninitial.inc = ["15 deg", "178.5 deg"]\n'
+    study = load_study(study_file(tmp_path, design=design))
+    with pytest.raises(SpecError) as info:
+        list(plan(study))
+    assert info.value.key == "target.inc_offset"
+    assert "design point 1" in info.value.message and "1/sin" in info.value.message
+
+
+def test_batches_shrink_towards_the_end_and_hold_every_run_once(tmp_path):
+    """Guided self-scheduling: full batches first, then smaller ones (multiples of the
+    kernel's 8 lanes), so the workers finish together; every run is in exactly one batch."""
+    from drillctl.study.plan import resolve_all
+    from drillctl.study.runner import Progress, _todo_batches
+
+    design = ('[montecarlo]\nsamples = 1000\nmethod = "random"\n[montecarlo.params]\n'
+              'disturbance.turn_rate = { dist = "uniform", low = "0 deg/100ft", '
+              'high = "1 deg/100ft" }\n')
+    resolved = resolve_all(load_study(study_file(tmp_path, design=design)))
+    sizes = {}
+    for n_jobs in (1, 2):
+        prog = Progress(total=len(resolved), skipped=0)
+        batches = list(_todo_batches(resolved, frozenset(), 48, prog, n_jobs))
+        ids = [r.run_id for b in batches for r in b]
+        assert len(ids) == len(set(ids)) == 1000
+        sizes[n_jobs] = [len(b) for b in batches]
+    assert set(sizes[1][:-1]) == {48}  # one worker: nothing to balance
+    two = sizes[2]
+    assert two[0] == 48 and all(k % 8 == 0 for k in two[:-1])
+    assert all(a >= b for a, b in zip(two, two[1:], strict=False))  # never grows again
+    assert two[-1] <= 8  # the last batch is one kernel call of 8 lanes at most
+
+
 # ------------------------------------------------------------------- kill -9 and resume
 
 

@@ -74,6 +74,12 @@ def _canon(obj: Any) -> str:
         return repr(obj)
     if t is str:
         return _json_str(obj)
+    if t is int:
+        return str(obj)
+    if t is tuple or t is list:
+        return "[" + ",".join(map(_canon, obj)) + "]"
+    if "__dataclass_fields__" in t.__dict__:  # a dataclass instance (its class has fields)
+        return _canon_dataclass(obj)
     # bool before int: bool is a subclass of int.
     if obj is None:
         return "null"
@@ -94,8 +100,7 @@ def _canon(obj: Any) -> str:
     if isinstance(obj, float):
         return repr(float(obj))
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return "{" + ",".join(k + ":" + _canon(getattr(obj, n))
-                              for n, k in _sorted_fields(t)) + "}"
+        return _canon_dataclass(obj)
     if isinstance(obj, Mapping):
         for key in obj:
             if not isinstance(key, str):
@@ -105,6 +110,28 @@ def _canon(obj: Any) -> str:
     if isinstance(obj, list | tuple):
         return "[" + ",".join(_canon(v) for v in obj) + "]"
     raise TypeError(f"cannot hash a value of type {type(obj).__name__} into a run_id: {obj!r}")
+
+
+#: Canonical texts of frozen dataclass instances, by identity: the design points of a study
+#: share the unchanged parts of their scenarios (the same objects), so each is written once.
+#: An entry holds its object, so an id is never reused while its entry lives.
+_FROZEN_TEXT: dict[int, tuple[Any, str]] = {}
+_FROZEN_TEXT_MAX = 4096
+
+
+def _canon_dataclass(obj: Any) -> str:
+    t = type(obj)
+    frozen = t.__dataclass_params__.frozen
+    if frozen:
+        hit = _FROZEN_TEXT.get(id(obj))
+        if hit is not None and hit[0] is obj:
+            return hit[1]
+    text = "{" + ",".join(k + ":" + _canon(getattr(obj, n)) for n, k in _sorted_fields(t)) + "}"
+    if frozen:
+        if len(_FROZEN_TEXT) >= _FROZEN_TEXT_MAX:
+            _FROZEN_TEXT.clear()
+        _FROZEN_TEXT[id(obj)] = (obj, text)
+    return text
 
 
 def canonical_json(payload: Any) -> str:

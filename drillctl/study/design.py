@@ -312,6 +312,11 @@ class Design:
         return self.n_grid * self.n_samples
 
     @property
+    def sections(self) -> frozenset[str]:
+        """Scenario sections the design changes (``"tool"`` for ``tool.rop``)."""
+        return frozenset(p.key.split(".", 1)[0] for p in self.parameters)
+
+    @property
     def saltelli(self) -> tuple[int, int, tuple[str, ...]] | None:
         """Block structure of a ``method = "saltelli"`` design, else None.
 

@@ -161,7 +161,11 @@ def resolve_point(study: Study, point: DesignPoint) -> Scenario:
     ov = study.design.overrides(point)
     raw = apply_overrides(study.raw, ov)
     try:
-        scen = scenario_from_raw(raw, study.source, overridden=set(study.overrides))
+        # only the sections the design changes are validated again; the rest is the base
+        # scenario's, validated when the study was loaded
+        return scenario_from_raw(raw, study.source, overridden=set(study.overrides),
+                                 base=study.scenario, changed=study.design.sections,
+                                 run_seed=point.seed)
     except SpecError as exc:
         where = ", ".join(f"{k} = {v!r}" for k, v in ov.items())
         # name the design key that made the point invalid, where the file sets it
@@ -176,7 +180,6 @@ def resolve_point(study: Study, point: DesignPoint) -> Scenario:
             f"design point {point.index} ({where}) is invalid: {exc.message}",
             file=study.source.name, key=key, line=line,
         ) from None
-    return dataclasses.replace(scen, seed=point.seed)
 
 
 def resolve_all(study: Study) -> list[tuple[RunPoint, Scenario]]:

@@ -160,16 +160,32 @@ def _batch_size(n_runs: int, n_jobs: int) -> int:
     return max(1, min(256, -(-size // _LANES) * _LANES))
 
 
-def _todo_batches(resolved, done: frozenset, size: int, prog: Progress):
+def _tail_size(size: int, remaining: int, n_jobs: int) -> int:
+    """Size of the next batch when ``remaining`` runs are left (guided self-scheduling).
+
+    ``size`` until fewer than two batches per worker are left (joblib keeps two per worker
+    queued); then an equal share of what is left over those ``2 * n_jobs`` batches, a
+    multiple of the kernel's lanes.  The last batches are small, so no worker idles long
+    at the end while another one finishes a full batch.  One worker: always ``size``.
+    """
+    if n_jobs <= 1:
+        return size
+    guided = -(-remaining // (2 * n_jobs))
+    return max(min(size, _LANES), min(size, -(-guided // _LANES) * _LANES))
+
+
+def _todo_batches(resolved, done: frozenset, size: int, prog: Progress, n_jobs: int = 1):
     """Batches of the runs still to do, identified on the fly (generator).
 
     Runs already stored (``done``) or repeated in the design (same content id) are counted
     in ``prog.skipped`` (and repeats taken out of ``prog.total``) as they are met.  Batches
-    hold runs that share model and solver settings.
+    hold runs that share model and solver settings; they shrink towards the end of the
+    study (:func:`_tail_size`).
     """
     seen: set[str] = set()
     buffers: dict[tuple, list[PlannedRun]] = {}
-    for point, scen in resolved:
+    n = len(resolved)
+    for i, (point, scen) in enumerate(resolved):
         r = identify(point, scen)
         if r.run_id in seen:
             prog.total -= 1
@@ -178,11 +194,12 @@ def _todo_batches(resolved, done: frozenset, size: int, prog: Progress):
         if r.run_id in done:
             prog.skipped += 1
             continue
-        buf = buffers.setdefault((scen.model, scen.solver), [])
+        key = (scen.model, scen.solver)
+        buf = buffers.setdefault(key, [])
         buf.append(r)
-        if len(buf) >= size:
+        if len(buf) >= _tail_size(size, n - i - 1 + len(buf), n_jobs):
             yield buf
-            buffers[(scen.model, scen.solver)] = []
+            buffers[key] = []
     for buf in buffers.values():
         if buf:
             yield buf
@@ -264,7 +281,7 @@ def run_study(
         size = options.batch_size or _batch_size(len(resolved), n_jobs)
         # identified (hashed) lazily as the workers ask for batches: hashing overlaps the
         # simulations instead of preceding them; the design was validated above
-        batches = _todo_batches(resolved, done, size, prog)
+        batches = _todo_batches(resolved, done, size, prog, n_jobs)
         units = units_of(study)
         record = {
             "name": study.name,
@@ -277,11 +294,11 @@ def run_study(
             "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "finished": None,
             "drillctl_version": __version__,
-            **provenance(),
         }
-        db.write_study(sid, record)
         results = _execute(batch_context(study), batches, n_jobs, options)  # starts running
-        # written while the first batches run
+        # written while the first batches run (before any run is stored)
+        record.update(provenance())
+        db.write_study(sid, record)
         db.write_stability(sid, study_stability_frame(study.scenario, study.stability),
                            {"value": "see unit column"})
         if progress:
