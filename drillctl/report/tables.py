@@ -314,7 +314,7 @@ def sobol_sensitivity(
         The runs table (``grid_index``, ``sample_index``, ``status``, ``controller``, the
         metric columns).
     n : int
-        Base sample size (:attr:`drillctl.study.design.Design.saltelli`).
+        Base sample size (:attr:`drillctl.study.points.Design.saltelli`).
     parameters : sequence of str
         The d sampled keys, in the design's column order.
     metrics : sequence of str, optional

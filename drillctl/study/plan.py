@@ -25,7 +25,8 @@ from ..spec import Source, apply_overrides, kind_of, read_toml, scenario_from_ra
 from ..stability.study import StabilitySpec, parse_stability
 from ..store.ids import run_id as content_run_id
 from ..store.ids import spec_hash, study_id_for
-from .design import Design, DesignPoint, build_design
+from .design import build_design
+from .points import Design, DesignPoint
 from .worker import PlannedRun, RunPoint
 
 __all__ = ["PlannedRun", "Storage", "Study", "TIMESERIES_POLICIES", "identify", "load_study",

@@ -4,9 +4,9 @@
 (``random``: numpy Generator; ``lhs``: scipy.stats.qmc.LatinHypercube; ``sobol``: scrambled
 Sobol' (``random_base2`` and the first ``n`` points); ``saltelli``: the A, B, AB_i blocks of
 a scrambled Sobol' sequence of dimension 2d, for Sobol' indices), and ``ppf(dist, u)`` maps
-them through a distribution's inverse CDF.  How a design uses them, and the seeds, is in
-:mod:`drillctl.study.design`.  scipy.stats is imported lazily: worker processes unpickle
-design points without it.
+them through a distribution's inverse CDF.  How a design uses them is in
+:mod:`drillctl.study.design`, the seeds in :mod:`drillctl.study.points`.  scipy.stats is
+imported lazily: worker processes unpickle design points without it.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from ..store.parquet import encode_timeseries
 class RunPoint:
     """The design point of a run, as plain data (a worker needs no design machinery).
 
-    Fields as :class:`drillctl.study.design.DesignPoint`: ``index = grid_index * n_samples +
+    Fields as :class:`drillctl.study.points.DesignPoint`: ``index = grid_index * n_samples +
     sample_index``, the run's seed, and ``values`` ((dotted key, value) in the parameter's
     unit).
     """
