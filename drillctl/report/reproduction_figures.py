@@ -1,0 +1,459 @@
+"""The figures of the paper reproduction report, one set per claim C1-C6.
+
+The figures re-run the simulations the claims ran (same studies, same
+``drillctl.claims._ctrl`` variants), because a :class:`~drillctl.claims.Claim` holds
+figures, not time series:
+
+* C1: azimuth of the nonlinear, linear and quasi-bilinear models (eqs 2-3, 4-5, 8) for
+  ``paper-fig3-openloop`` and their difference from the nonlinear model;
+* C2: the step-normalised azimuth response at the five inclinations pi/2 ... pi/18, PI and
+  QBPI side by side, both readings;
+* C3: inclination and azimuth errors of Table 3 (first 400 min), both readings, with the
+  72 min mark, the 2 % band of :mod:`drillctl.metrics` and the exact delay margins;
+* C4: the HFM (Table 4) errors over 180 min, both readings, and a zoom on the last 30 min;
+* C5: Kharitonov tables and the Hurwitz margin a2 a1 - a3 a0 of the position loop (eq 37)
+  over the 16 vertices of the parameter box and for the Kharitonov polynomials;
+* C6: the eigenvalues of eq (71) for the Table 3 gains under both readings, and a random
+  sample of positive parameters (normalised eigenvalues).
+
+Angles in the figures are in radians, as in the paper's figures and in ``measured``.
+
+:func:`claim_figures` gives the figures of one claim's section, and the tables that come
+from the same computations (the Kharitonov tables of C5, the eigenvalues of C6).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+
+from ..kernels import layout as L
+from ..metrics import BAND_FRACTION
+from .figures import CONTROLLER_COLORS, CONTROLLER_LABELS, new_figure
+from .html import Plot, Table
+from .reproduction_verdicts import _INC_LABELS, HOLDS, NOT_HOLDS, READING_TITLES, _unit
+
+__all__ = ["claim_figures"]
+
+#: Colours of the three open-loop models of Fig 3 (not controllers).
+MODEL_COLORS = {"nonlinear": "black", "linear": "#009E73", "quasi-bilinear": "#CC79A7"}
+#: The azimuth / inclination step of the paper's closed-loop studies [rad].
+STEP_RAD = 0.015
+C3_WINDOW_MIN = 400.0
+C3_DEADLINE_MIN = 72.0
+C4_DEADLINE_MIN = 180.0
+C4_TAIL_MIN = 30.0
+
+
+# ----------------------------------------------------------------------------- simulations
+
+
+def _scenario(name: str):
+    from ..claims import _study_scenario
+
+    return _study_scenario(name)
+
+
+def _variant(s, kind: str, basis: str):
+    from ..claims import _ctrl
+
+    return _ctrl(s, kind, basis)
+
+
+def _band(ax, b: float) -> None:
+    ax.axhspan(-b, b, color="0.55", alpha=0.25, lw=0, label=f"2 % band (±{b:.1e} rad)")
+    ax.axhline(0.0, color="0.3", lw=0.6)
+
+
+# ----------------------------------------------------------------------------- C1
+
+
+def _fig_c1(claim) -> list[Plot]:
+    from ..models.openloop import MODEL_NAMES, run_openloop
+
+    res = run_openloop(_scenario("paper-fig3-openloop"))
+    fig, axes = new_figure(1, 3, width_in=13.0, height_in=3.8)
+    ax_azi, ax_inc, ax_d = axes[0]
+    for name in MODEL_NAMES:
+        ax_azi.plot(res.t_min, res.azi_rad[name], color=MODEL_COLORS[name], lw=1.6,
+                    ls="-" if name == "nonlinear" else "--", label=name)
+        ax_inc.plot(res.t_min, res.inc_rad[name], color=MODEL_COLORS[name], lw=1.6,
+                    ls="-" if name == "nonlinear" else "--", label=name)
+    for name in MODEL_NAMES[1:]:
+        ax_d.plot(res.t_min, res.azi_rad[name] - res.azi_rad["nonlinear"],
+                  color=MODEL_COLORS[name], lw=1.6,
+                  label=f"{name} (RMS {res.azi_rms_diff_rad[name]:.3g} rad)")
+    ax_d.axhline(0.0, color="black", lw=0.8)
+    for ax, title, ylab in ((ax_azi, "Azimuth", "azimuth θ_azi [rad]"),
+                            (ax_inc, "Inclination", "inclination θ_inc [rad]"),
+                            (ax_d, "Azimuth difference from the nonlinear model",
+                             "θ_azi,model − θ_azi,nonlinear [rad]")):
+        ax.set_title(title)
+        ax.set_xlabel("time [min]")
+        ax.set_ylabel(ylab)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
+    fig.suptitle(f"Fig 3 reproduction (open loop): θ_inc(0) = {math.degrees(res.inc0_rad):.3g}°,"
+                 f" θ_azi(0) = {res.azi0_rad:.3g} rad, U_inc = {res.u_inc:g}, "
+                 f"U_azi = {res.u_azi:g}, a = {res.plant_gain_per_min:.4g} rad/min")
+    return [Plot(fig, caption="C1: the three models of Fig 3 under constant virtual controls "
+                              "(left, middle) and the azimuth error of the linear and "
+                              "quasi-bilinear models relative to the nonlinear one (right).")]
+
+
+# ----------------------------------------------------------------------------- C2
+
+
+def _fig_c2(claim) -> list[Plot]:
+    from ..claims import INVARIANCE_INCS_RAD
+    from ..simulate import simulate_batch
+
+    base = _scenario("paper-fig12-13-invariance")
+    step = base.target.azi_rad - base.initial.azi_rad
+    readings = [r.reading for r in claim.readings]
+    fig, axes = new_figure(len(readings), 2, width_in=12.0, height_in=3.6 * len(readings),
+                           sharey="row")
+    widths = np.linspace(3.2, 1.0, len(INVARIANCE_INCS_RAD))
+    styles = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)))
+    for row, basis in enumerate(readings):
+        dur = base.solver.duration_min if basis == "physical" else 200.0
+        spreads = claim.reading(basis).measured
+        for col, kind in enumerate(("pi", "qbpi")):
+            scens = []
+            for inc in INVARIANCE_INCS_RAD:
+                s = _variant(base, kind, basis)
+                s = dc.replace(s, initial=dc.replace(s.initial, inc_rad=inc),
+                               target=dc.replace(s.target, inc_rad=inc),
+                               solver=dc.replace(s.solver, duration_min=dur,
+                                                 record_every_min=min(
+                                                     s.solver.record_every_min, dur / 400)))
+                scens.append(s)
+            res = simulate_batch(scens)
+            ax = axes[row, col]
+            for i, lab in enumerate(_INC_LABELS):
+                d = (res.rec[i, :, L.S_AZI] - base.initial.azi_rad) / step
+                ax.plot(res.t_min, d, color=CONTROLLER_COLORS[kind], lw=widths[i],
+                        ls=styles[i], alpha=0.9, label=f"θ_inc = {lab}")
+            ax.axhline(1.0, color="0.3", lw=0.7, ls=":")
+            ax.set_title(f"{CONTROLLER_LABELS[kind]}, {READING_TITLES[basis]} — spread "
+                         f"{spreads[kind]['spread']:.2g} of the step",
+                         color=CONTROLLER_COLORS[kind])
+            ax.set_xlabel("time [min]")
+            ax.set_ylabel("Δθ_azi / 0.015 rad [-]")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="x-small", loc="lower right", ncols=1)
+    fig.suptitle("Figs 12-13 reproduction: azimuth response to a 0.015 rad step at five "
+                 "operating inclinations (QBPI curves coincide)")
+    return [Plot(fig, caption="C2: step-normalised azimuth response; left PI, right QBPI; top "
+                              "physical units (6000 min), bottom per-a reading (200 min). The "
+                              "five QBPI curves lie on top of each other.")]
+
+
+# ----------------------------------------------------------------------------- C3
+
+
+def _fig_c3(claim) -> list[Plot]:
+    from ..simulate import simulate_batch
+
+    base = _scenario("paper-table3-lfm")
+    tau = base.tool.delay0_min
+    readings = [r.reading for r in claim.readings]
+    band = BAND_FRACTION * STEP_RAD
+    fig, axes = new_figure(len(readings), 2, width_in=12.5, height_in=3.9 * len(readings))
+    for row, basis in enumerate(readings):
+        m = claim.reading(basis).measured
+        scens = [_variant(base, k, basis) for k in ("pi", "qbpi")]
+        res = simulate_batch(scens)
+        keep = res.t_min <= C3_WINDOW_MIN
+        t = res.t_min[keep]
+        for col, (ch, sig, target) in enumerate((("inclination", L.S_INC, base.target.inc_rad),
+                                                 ("azimuth", L.S_AZI, base.target.azi_rad))):
+            ax = axes[row, col]
+            errs = {k: target - res.rec[i, keep, sig] for i, k in enumerate(("pi", "qbpi"))}
+            for k, e in errs.items():
+                lab = CONTROLLER_LABELS[k] + (" (diverges)" if m[k]["status"] != "ok" else "")
+                ax.plot(t, e, color=CONTROLLER_COLORS[k], lw=3.2 if k == "pi" else 1.4,
+                        label=lab, zorder=2 if k == "pi" else 3)
+            _band(ax, band)
+            ax.axvline(C3_DEADLINE_MIN, color="black", ls="--", lw=1.0, label="72 min")
+            # clip a diverging PI to the QBPI's scale so the converging response stays legible
+            qb = np.nanmax(np.abs(errs["qbpi"]))
+            lim = 1.25 * max(qb, np.nanmax(np.abs(errs["pi"])) if m["pi"]["status"] == "ok"
+                             else qb)
+            ax.set_ylim(-lim, lim)
+            ax.set_xlim(0.0, C3_WINDOW_MIN)
+            short = "inc" if ch == "inclination" else "azi"
+            ax.set_title(f"{ch.capitalize()} error, {READING_TITLES[basis]}")
+            ax.set_xlabel("time [min]")
+            ax.set_ylabel(f"r_{short} − θ_{short} [rad]")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="x-small", loc="upper right")
+            ax.text(0.02, 0.04,
+                    f"delay margin ({ch}): PI {m['pi'][f'{short}_delay_margin_min']:.3g} min, "
+                    f"QBPI {m['qbpi'][f'{short}_delay_margin_min']:.3g} min;  τ = {tau:.3g} min",
+                    transform=ax.transAxes, fontsize="small",
+                    bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.7"})
+    fig.suptitle("Figs 14-16 reproduction (Table 3, 15°/15°, τ = 4.5 min, V_tr = 0.5°/100 ft, "
+                 "V_dr = 1°/100 ft)")
+    return [Plot(fig, caption="C3: attitude errors of PI and QBPI; top physical units, bottom "
+                              "per-a reading. Dashed: the paper's 72 min; grey: the 2 % band "
+                              "(3e-4 rad). A diverging PI leaves the axes, which are scaled to "
+                              "the QBPI response. The inclination loop (eq 67) is the same for "
+                              "both controllers: where the curves coincide, the wide PI line "
+                              "shows under the QBPI one until the PI run diverges.")]
+
+
+# ----------------------------------------------------------------------------- C4
+
+
+def _fig_c4(claim) -> list[Plot]:
+    from ..simulate import simulate_batch
+
+    base = _scenario("paper-table4-hfm")
+    readings = [r.reading for r in claim.readings]
+    band = BAND_FRACTION * STEP_RAD
+    color = CONTROLLER_COLORS["qbpi"]
+    fig, axes = new_figure(len(readings), 2, width_in=12.5, height_in=3.8 * len(readings))
+    for row, basis in enumerate(readings):
+        s = _variant(base, "qbpi", basis)
+        res = simulate_batch([s])
+        t = res.t_min
+        e = {"inclination": s.target.inc_rad - res.rec[0, :, L.S_INC],
+             "azimuth": s.target.azi_rad - res.rec[0, :, L.S_AZI]}
+        for col in (0, 1):
+            ax = axes[row, col]
+            for (ch, err), ls in zip(e.items(), ("-", "--"), strict=True):
+                ax.plot(t, err, color=color, ls=ls, lw=1.5 if ls == "-" else 1.3,
+                        label=f"QBPI {ch} error")
+            _band(ax, band)
+            ax.set_xlabel("time [min]")
+            ax.set_ylabel("r − θ [rad]")
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.axvline(C4_DEADLINE_MIN, color="black", ls="--", lw=1.0, label="180 min")
+                ax.axvspan(C4_DEADLINE_MIN - C4_TAIL_MIN, C4_DEADLINE_MIN, color="#FFE9A8",
+                           alpha=0.6, lw=0, label="zoomed at right")
+                ax.set_title(f"HFM errors, {READING_TITLES[basis]}")
+            else:
+                tail = t >= t[-1] - C4_TAIL_MIN
+                ax.set_xlim(t[-1] - C4_TAIL_MIN, t[-1])
+                lim = 1.3 * max(band, *(np.nanmax(np.abs(v[tail])) for v in e.values()))
+                ax.set_ylim(-lim, lim)
+                ax.set_title(f"Last {C4_TAIL_MIN:g} min (zoom), {READING_TITLES[basis]}")
+            ax.legend(fontsize="x-small", loc="upper right")
+    fig.suptitle("Figs 18-19 reproduction: QBPI with the drilling cycle and toolface servo "
+                 "(HFM, Table 4, 70°/70°, τ = 4.5 min)")
+    return [Plot(fig, caption="C4: HFM attitude errors (solid inclination, dashed azimuth); top "
+                              "physical units, bottom per-a reading; right: the last 30 min "
+                              "with the 2 % band (3e-4 rad), where the per-a limit cycle "
+                              "shows.")]
+
+
+# ----------------------------------------------------------------------------- C5
+
+
+def _servo_report():
+    from ..stability.analysis import servo_interval_report
+    from ..stability.kharitonov import PAPER_PARAMETER_INTERVALS
+
+    return servo_interval_report(PAPER_PARAMETER_INTERVALS)
+
+
+def _coef_names(n: int) -> list[str]:
+    return [f"a{n - 1 - i}" for i in range(n)]
+
+
+def _tables_c5(rep) -> list[Table]:
+    tabs = [Table(pd.DataFrame([{"parameter": k, "lower": v[0], "upper": v[1],
+                                 "unit": _unit(k) or "-"}
+                                for k, v in rep.intervals.items()]).astype(object),
+                  caption="Servo parameter intervals (Sections 4.1-4.2)",
+                  table_id="c5-intervals")]
+    for loop in (rep.velocity, rep.position):
+        names = _coef_names(loop.kharitonov.lower.size)
+        rows = []
+        for j, c in enumerate(names):
+            rows.append({"coefficient": c,
+                         "printed lower": loop.kharitonov_printed.lower[j],
+                         "printed upper": loop.kharitonov_printed.upper[j],
+                         "derived lower": loop.kharitonov.lower[j],
+                         "derived upper": loop.kharitonov.upper[j]})
+        eq = "eqs 26-31" if loop.loop == "velocity" else "eqs 44-51"
+        tabs.append(Table(pd.DataFrame(rows).astype(object),
+                          caption=f"{loop.loop.capitalize()} loop: coefficient bounds printed "
+                                  f"in the paper vs derived from the intervals ({eq})",
+                          table_id=f"c5-bounds-{loop.loop}"))
+        rows = []
+        for which, kh in (("printed", loop.kharitonov_printed), ("derived", loop.kharitonov)):
+            for p, poly in kh.polynomials.items():
+                rt = kh.routh[p]
+                row = {"bounds": which, "polynomial": p}
+                row.update({c: float(v) for c, v in zip(names, poly, strict=True)})
+                row["Routh first column"] = ", ".join(f"{v:.4g}" for v in rt.first_column)
+                row["RHP roots"] = int(rt.n_rhp)
+                row["Hurwitz"] = HOLDS if rt.n_rhp == 0 and rt.n_imag == 0 else NOT_HOLDS
+                rows.append(row)
+        tabs.append(Table(pd.DataFrame(rows).astype(object),
+                          caption=f"{loop.loop.capitalize()} loop: Kharitonov polynomials "
+                                  f"(highest power first) and Routh tests",
+                          table_id=f"c5-kharitonov-{loop.loop}"))
+    rows = []
+    for loop in (rep.velocity, rep.position):
+        b = loop.box
+        rows.append({"loop": loop.loop, "vertices": b.n_vertices, "edge points": b.n_edge_points,
+                     "interior points": b.n_interior,
+                     "max real part [1/s]": b.max_real_part_per_s,
+                     "worst point": ", ".join(f"{k} = {v:.4g}" for k, v in b.worst_point.items()),
+                     "box stable": HOLDS if b.stable else NOT_HOLDS})
+    tabs.append(Table(pd.DataFrame(rows).astype(object),
+                      caption="The parameter box itself (beyond the paper)", table_id="c5-box"))
+    return tabs
+
+
+def _fig_c5(rep) -> list[Plot]:
+    from ..stability.kharitonov import position_loop_polynomial
+
+    box = rep.intervals
+    names = ("ta_s", "kvp", "kvi_per_s", "kp_per_s")
+    corners = np.array([[box[n][(i >> (3 - j)) & 1] for j, n in enumerate(names)]
+                        for i in range(16)])
+    polys = position_loop_polynomial(*corners.T)
+    margin = polys[:, 1] * polys[:, 2] - polys[:, 0] * polys[:, 3]
+    fig, axes = new_figure(1, 2, width_in=13.0, height_in=4.2,
+                           gridspec_kw={"width_ratios": (3, 1.3)})
+    ax = axes[0, 0]
+    colors = np.where(margin > 0, "#0072B2", "#CC0000")
+    ax.bar(np.arange(16), margin, color=colors)
+    ax.set_xticks(np.arange(16), ["".join("−+"[(i >> (3 - j)) & 1] for j in range(4))
+                                  for i in range(16)], fontsize="small")
+    ax.set_xlabel("vertex: T_a, k_vp, k_vi, k_p at lower (−) / upper (+) bound")
+    ax.set_ylabel("a2 a1 − a3 a0 [1/s³]")
+    ax.set_title(f"Position loop (eq 37) at the 16 box vertices: smallest margin "
+                 f"{margin.min():.3g}")
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.grid(alpha=0.3, axis="y")
+    ax2 = axes[0, 1]
+    labels, vals, cols = [], [], []
+    for which, kh, c in (("printed", rep.position.kharitonov_printed, "#999999"),
+                         ("derived", rep.position.kharitonov, "#444444")):
+        for p, poly in kh.polynomials.items():
+            labels.append(f"{p}\n{which}")
+            v = poly[1] * poly[2] - poly[0] * poly[3]
+            vals.append(v)
+            cols.append(c if v > 0 else "#CC0000")
+    ax2.bar(np.arange(len(vals)), vals, color=cols)
+    ax2.set_xticks(np.arange(len(vals)), labels, fontsize="x-small")
+    ax2.axhline(0.0, color="black", lw=0.8)
+    ax2.set_ylabel("a2 a1 − a3 a0 [1/s³]")
+    ax2.set_title("Kharitonov polynomials (red: not Hurwitz)", fontsize="medium")
+    ax2.grid(alpha=0.3, axis="y")
+    fig.suptitle("Hurwitz condition of the cubic a3 s³ + a2 s² + a1 s + a0 (all a_i > 0 and "
+                 "a2 a1 > a3 a0)")
+    return [Plot(fig, caption="C5: the position loop's Hurwitz margin over the box vertices "
+                              "(left) and for the four Kharitonov polynomials of the printed and "
+                              "the derived coefficient bounds (right). Positive: stable.")]
+
+
+# ----------------------------------------------------------------------------- C6
+
+
+def _c6_eigen(basis: str):
+    from ..stability.analysis import eigen_report
+
+    return eigen_report(_variant(_scenario("paper-table3-lfm"), "qbpi", basis))
+
+
+def _fig_c6(claim) -> tuple[list[Plot], list[Table]]:
+    from ..claims import READINGS
+    from ..stability.analysis import qbpi_eigenvalues
+
+    fig, axes = new_figure(1, 3, width_in=13.5, height_in=4.0)
+    rows = []
+    color = CONTROLLER_COLORS["qbpi"]
+    for ax, basis in zip(axes[0][:2], READINGS, strict=True):
+        er = _c6_eigen(basis)
+        re, im = np.array(er.eigenvalues_re), np.array(er.eigenvalues_im)
+        ax.scatter(re, im, color=color, s=50, zorder=3, label="eigenvalues of A (eq 71)")
+        ax.axvline(0.0, color="black", lw=0.8)
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        lim = 1.25 * max(np.max(np.abs(re)), np.max(np.abs(im)))
+        ax.set_xlim(-lim, 0.3 * lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_xlabel("Re λ [1/min]")
+        ax.set_ylabel("Im λ [1/min]")
+        ax.set_title(f"Table 3 gains, {READING_TITLES[basis]} (a = {er.a_per_min:.4g} /min)",
+                     fontsize="medium")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="x-small", loc="upper left")
+        zeta = -re / np.hypot(re, im)
+        ax.text(0.97, 0.5, "Re λ = " + ", ".join(f"{v:.3g}" for v in sorted(set(re))) +
+                f" /min\nζ = {zeta.min():.2g} … {zeta.max():.2g}", transform=ax.transAxes,
+                fontsize="small", ha="right", va="center",
+                bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.7"})
+        for j, (x, y) in enumerate(zip(re, im, strict=True)):
+            rows.append({"reading": READING_TITLES[basis], "a [1/min]": er.a_per_min,
+                         "eigenvalue": j + 1, "Re [1/min]": x, "Im [1/min]": y})
+    # the random sample of claim_c6 (same generator, seed and order)
+    m = claim.reading("physical").measured
+    rng = np.random.default_rng(6)
+    pts = []
+    for _ in range(int(m["random_samples"])):
+        ev = qbpi_eigenvalues(*(10 ** rng.uniform(-4, 2, size=5)))
+        pts.append(ev / np.max(np.abs(ev)))
+    pts = np.concatenate(pts)
+    ax = axes[0, 2]
+    th = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(np.cos(th), np.sin(th), color="0.6", lw=0.8)
+    ax.scatter(pts.real, pts.imag, s=6, color=color, alpha=0.5)
+    ax.axvline(0.0, color="black", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.1, 1.1)
+    ax.set_ylim(-1.1, 1.1)
+    ax.set_xlabel("Re λ / max|λ| [-]")
+    ax.set_ylabel("Im λ / max|λ| [-]")
+    ax.set_title(f"{m['random_samples']} random positive sets in 10⁻⁴…10²\n"
+                 f"max Re λ/|λ| = {m['random_max_relative_real_part']:.2g}", fontsize="medium")
+    ax.grid(alpha=0.3)
+    fig.suptitle("Eq (71): eigenvalues of the delay-free QBPI loop")
+    tab = Table(pd.DataFrame(rows).astype(object),
+                caption="Eigenvalues of eq (71) for the Table 3 gains", table_id="c6-eigen")
+    return [Plot(fig, caption="C6: eigenvalues for the Table 3 gains under both readings (left, "
+                              "middle; the per-a reading multiplies a by 1/(a·1 min)), and of "
+                              "the random sample of the claim, each set scaled by its largest "
+                              "|λ| (right). All lie in the open left half plane; the points on the "
+                              "imaginary axis are lightly damped, not unstable (max Re λ/|λ| "
+                              "< 0).")], [tab]
+
+
+_FIGURES: dict[str, Callable] = {"C1": _fig_c1, "C2": _fig_c2, "C3": _fig_c3, "C4": _fig_c4}
+
+
+def claim_figures(claim) -> tuple[list[Plot], list[Table]]:
+    """The figures of one claim's section, and the tables computed with them.
+
+    Parameters
+    ----------
+    claim : drillctl.claims.Claim
+        A measured claim; its id (C1-C6) picks the figures, another id gets none.
+
+    Returns
+    -------
+    figures : list of Plot
+    tables : list of Table
+        Tables to show after the claim's measured values: the servo intervals, coefficient
+        bounds, Kharitonov polynomials and box of C5, the eigenvalues of C6; empty otherwise.
+    """
+    builder = _FIGURES.get(claim.id)
+    if claim.id == "C5":
+        rep = _servo_report()
+        tables = _tables_c5(rep)
+        return _fig_c5(rep), tables
+    if claim.id == "C6":
+        return _fig_c6(claim)
+    if builder is not None:
+        return builder(claim), []
+    return [], []
