@@ -1,8 +1,9 @@
 """The run database: Parquet datasets of studies, runs, time series and stability results.
 
 :class:`RunDatabase` writes and queries a database directory (layout in
-:mod:`drillctl.store.db`); :mod:`drillctl.store.ids` makes run ids, study ids and
-provenance records.  Nothing here imports the CLI or the simulator.
+:mod:`drillctl.store.db`; the write lock of a study in :mod:`drillctl.store.lock`, the
+Parquet files in :mod:`drillctl.store.parquet`); :mod:`drillctl.store.ids` makes run ids,
+study ids and provenance records.  Nothing here imports the CLI or the simulator.
 """
 
 from drillctl.store.db import (

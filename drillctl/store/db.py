@@ -61,13 +61,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import datetime as _dt
 import difflib
-import fcntl
 import json
 import os
-import socket
-import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -78,6 +74,7 @@ import pyarrow.compute as pc
 
 from drillctl.errors import LockedError, StoreError
 from drillctl.store.ids import is_valid_study_id
+from drillctl.store.lock import study_lock
 from drillctl.store.parquet import (  # noqa: F401 - re-exported
     COMPRESSION,
     PARQUET,
@@ -191,9 +188,6 @@ class RunDatabase:
     def _dir(self, dataset: str, study_id: str) -> Path:
         return self.root / dataset / f"study_id={study_id}"
 
-    def _lock_path(self, study_id: str) -> Path:
-        return self.root / "locks" / f"{study_id}.lock"
-
     def study_ids(self) -> list[str]:
         """Ids of the studies in the database (with a study record or a runs partition)."""
         found: set[str] = set()
@@ -242,64 +236,19 @@ class RunDatabase:
         Notes
         -----
         The kernel releases an ``flock`` when its holder dies, also on ``kill -9``, so a
-        crashed writer never leaves a stale lock.
+        crashed writer never leaves a stale lock (:mod:`drillctl.store.lock`).
         """
         sid = self._check_id(study_id)
         if sid in self._held:
             raise LockedError(
                 f"study {sid!r} in database {self.root} is already locked by this process"
             )
-        path = self._lock_path(sid)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise StoreError(f"cannot create the lock file {path}: {exc}") from exc
-        try:
-            deadline = time.monotonic() + max(float(wait), 0.0)
-            while True:
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    remaining = deadline - time.monotonic()
-                    if remaining <= 0:
-                        raise LockedError(self._locked_message(sid, path, wait)) from None
-                    time.sleep(min(0.05, remaining))
-                except OSError as exc:
-                    raise StoreError(f"cannot lock {path}: {exc}") from exc
-            holder = {
-                "pid": os.getpid(),
-                "host": socket.gethostname(),
-                "since": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-                "database": str(self.root),
-            }
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, (json.dumps(holder) + "\n").encode("utf-8"), 0)
+        with study_lock(self.root, sid, wait):
             self._held.add(sid)
             try:
                 yield
             finally:
                 self._held.discard(sid)
-                os.ftruncate(fd, 0)
-                fcntl.flock(fd, fcntl.LOCK_UN)
-        finally:
-            os.close(fd)
-
-    def _locked_message(self, study_id: str, path: Path, wait: float) -> str:
-        try:
-            holder = json.loads(path.read_text("utf-8"))
-            who = (
-                f"held by pid {holder.get('pid')} on host {holder.get('host')} "
-                f"since {holder.get('since')}"
-            )
-        except (OSError, ValueError, AttributeError):
-            who = "held by another process (holder details unavailable)"
-        waited = f" after waiting {wait:g} s" if wait and wait > 0 else ""
-        return (
-            f"study {study_id!r} in database {self.root} is locked{waited}: {who} "
-            f"(lock file {path}). Wait for that run to finish, or use another database (--db)."
-        )
 
     def delete_study(self, study_id: str) -> None:
         """Delete every stored file of a study (``--fresh``); call under :meth:`lock`.
