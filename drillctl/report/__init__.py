@@ -15,14 +15,9 @@
 ``metrics.csv``
     The runs table exactly as :meth:`~drillctl.store.RunDatabase.read_runs` returns it.
 
-Which keys were swept and which sampled is taken from the study's own definition: the
-stored ``spec_text`` is parsed again (``tomllib``, the stored ``--set`` overrides applied)
-and :func:`drillctl.study.design.build_design` gives each parameter's role and unit, and
-:func:`drillctl.spec.scenario_from_raw` the base scenario with its target attitude.  If
-the record cannot be parsed (no ``spec_text``, or a spec this drillctl no longer accepts)
-the roles are inferred from the columns (a parameter constant within every ``grid_index``
-is swept, otherwise sampled) and the target is estimated from the final approach (median
-final attitude of the converged runs); the report says so.
+Which keys were swept and which sampled, their units and the target attitude of each run
+come from the study's own definition (the stored spec text parsed again), or are inferred
+from the columns when it cannot be used: :mod:`drillctl.report.definition`.
 
 The page helpers (:mod:`drillctl.report.html`: :class:`Section`, :func:`render_page`;
 :mod:`drillctl.report.figures`) are reusable by other reports.
@@ -32,19 +27,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from ..errors import DrillctlError
-from ..stability.study import MARGIN_COLUMNS
 from ..store.db import RunDatabase
 from . import figures as F
 from . import tables as T
+from .definition import StudyDefinition, read_definition
 from .html import Plot, Section, Table, render_markdown, render_page
 
 __all__ = [
@@ -60,12 +53,6 @@ __all__ = [
 
 #: At most this many runs per controller go into the time-series envelopes.
 MAX_ENVELOPE_RUNS = 400
-#: Columns of the runs table that are not design parameters.
-_FIXED_COLUMNS = frozenset({
-    "study_id", "run_id", "point_index", "grid_index", "sample_index", "model", "controller",
-    "compensator", "gain_basis", "delay_min", "rop_ft_per_hr", "inc0_deg", "seed", "status",
-    "message", "wall_time_s", "kernel_time_s", "saturated_share",
-}) | frozenset(MARGIN_COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -84,156 +71,6 @@ class ReportPaths:
     markdown: Path
     csv: Path
     n_figures: int
-
-
-@dataclass(frozen=True)
-class ParameterInfo:
-    """A design parameter of a study: dotted key, role ("swept" or "sampled"), unit, and
-    its definition in the study file (TOML text) when known."""
-
-    key: str
-    role: str
-    unit: str
-    definition: str = ""
-
-
-@dataclass(frozen=True)
-class StudyDefinition:
-    """What the report knows of a study's design.
-
-    Attributes
-    ----------
-    parameters : tuple of ParameterInfo
-    method : str or None
-        Monte Carlo sampling method.
-    n_grid, n_samples : int
-    target_inc_rad, target_azi_rad : ndarray [n_runs] or None
-        Target attitude of each run (row order of the runs table) [rad].
-    from_spec : bool
-        True when parsed from the stored spec text, False when inferred from the columns.
-    note : str
-        Why the definition was inferred (empty when from the spec).
-    """
-
-    parameters: tuple[ParameterInfo, ...]
-    method: str | None
-    n_grid: int
-    n_samples: int
-    target_inc_rad: np.ndarray | None
-    target_azi_rad: np.ndarray | None
-    from_spec: bool
-    note: str = ""
-
-    def keys(self, role: str) -> list[str]:
-        return [p.key for p in self.parameters if p.role == role]
-
-
-# ----------------------------------------------------------------------------- definition
-
-
-def _definition_text(raw: dict, section: str, key: str) -> str:
-    node: Any = raw.get(section, {})
-    if section == "montecarlo":
-        node = node.get("params", {})
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return ""
-        node = node[part]
-    return _toml_value(node)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, str):
-        return f'"{v}"'
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    return str(v)
-
-
-def read_definition(record: dict, runs: pd.DataFrame) -> StudyDefinition:
-    """The study's design and per-run targets, from its stored spec text (or inferred).
-
-    Parameters
-    ----------
-    record : dict
-        :meth:`RunDatabase.read_study`.
-    runs : DataFrame
-        :meth:`RunDatabase.read_runs` of the study.
-    """
-    try:
-        return _definition_from_spec(record, runs)
-    except (DrillctlError, tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as exc:
-        return _inferred_definition(runs, f"the study's spec could not be used ({exc})")
-
-
-def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
-    from ..spec import Source, apply_overrides, kind_of, parse_set_value, scenario_from_raw
-    from ..study.design import build_design
-
-    text = record.get("spec_text")
-    if not text:
-        raise KeyError("no spec_text in the study record")
-    name = str(record.get("file") or "study.toml")
-    raw = tomllib.loads(text)
-    overrides = {k: parse_set_value(str(v)) for k, v in (record.get("overrides") or {}).items()}
-    raw = apply_overrides(raw, overrides)
-    source = Source(name, text)
-    base_raw = {k: v for k, v in raw.items() if k not in ("sweep", "montecarlo", "storage",
-                                                          "stability")}
-    base = scenario_from_raw(raw, source, overridden=set(overrides))
-    design = None
-    if "sweep" in raw or "montecarlo" in raw:
-        design = build_design(raw.get("sweep"), raw.get("montecarlo"), seed=base.seed,
-                              kind_of=kind_of, file=name)
-    params: list[ParameterInfo] = []
-    if design is not None:
-        for p in design.parameters:
-            sec = "sweep" if p.source == "grid" else "montecarlo"
-            params.append(ParameterInfo(p.key, "swept" if p.source == "grid" else "sampled",
-                                        p.unit or "", _definition_text(raw, sec, p.key)))
-    # Per-run targets: the base target, unless a varied key moves the initial attitude or
-    # the target; then every distinct combination of those keys is resolved like the runner.
-    n = len(runs)
-    inc = np.full(n, base.target.inc_rad)
-    azi = np.full(n, base.target.azi_rad)
-    moving = [p for p in params if p.key.split(".")[0] in ("initial", "target")]
-    if moving and n:
-        keys = [p.key for p in moving]
-        for combo, sub in runs.groupby(keys, dropna=False):
-            ov = {p.key: (f"{float(v)!r} {p.unit}" if p.unit else v)
-                  for p, v in zip(moving, combo, strict=True)}
-            scen = scenario_from_raw(apply_overrides(base_raw, ov), source)
-            pos = runs.index.get_indexer(sub.index)
-            inc[pos], azi[pos] = scen.target.inc_rad, scen.target.azi_rad
-    return StudyDefinition(
-        parameters=tuple(params),
-        method=None if design is None else design.method,
-        n_grid=1 if design is None else design.n_grid,
-        n_samples=1 if design is None else design.n_samples,
-        target_inc_rad=inc,
-        target_azi_rad=azi,
-        from_spec=True,
-    )
-
-
-def _inferred_definition(runs: pd.DataFrame, why: str) -> StudyDefinition:
-    units = runs.attrs.get("units", {})
-    cand = [c for c in runs.columns if c not in _FIXED_COLUMNS
-            and not c.startswith(("inc_", "azi_"))]
-    params = []
-    for c in cand:
-        constant = ("grid_index" in runs.columns
-                    and (runs.groupby("grid_index")[c].nunique(dropna=False) <= 1).all())
-        params.append(ParameterInfo(c, "swept" if constant else "sampled", units.get(c, "")))
-    n_grid = int(runs["grid_index"].nunique()) if "grid_index" in runs else 1
-    n_samples = int(runs["sample_index"].nunique()) if "sample_index" in runs else 1
-    return StudyDefinition(tuple(params), None, n_grid, n_samples, None, None, False,
-                           note=why + "; parameter roles are inferred from the columns and "
-                           "the target from the final approach.")
 
 
 # ----------------------------------------------------------------------------- envelopes
