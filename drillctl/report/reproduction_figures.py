@@ -35,7 +35,7 @@ from ..kernels import layout as L
 from ..metrics import BAND_FRACTION
 from .figures import CONTROLLER_COLORS, CONTROLLER_LABELS, new_figure
 from .html import Plot, Table
-from .reproduction_verdicts import _INC_LABELS, HOLDS, NOT_HOLDS, READING_TITLES, _unit
+from .reproduction_verdicts import HOLDS, INC_LABELS, NOT_HOLDS, READING_TITLES, unit_of_key
 
 __all__ = ["claim_figures"]
 
@@ -134,7 +134,7 @@ def _fig_c2(claim) -> list[Plot]:
                 scens.append(s)
             res = simulate_batch(scens)
             ax = axes[row, col]
-            for i, lab in enumerate(_INC_LABELS):
+            for i, lab in enumerate(INC_LABELS):
                 d = (res.rec[i, :, L.S_AZI] - base.initial.azi_rad) / step
                 ax.plot(res.t_min, d, color=CONTROLLER_COLORS[kind], lw=widths[i],
                         ls=styles[i], alpha=0.9, label=f"θ_inc = {lab}")
@@ -269,7 +269,7 @@ def _coef_names(n: int) -> list[str]:
 
 def _tables_c5(rep) -> list[Table]:
     tabs = [Table(pd.DataFrame([{"parameter": k, "lower": v[0], "upper": v[1],
-                                 "unit": _unit(k) or "-"}
+                                 "unit": unit_of_key(k) or "-"}
                                 for k, v in rep.intervals.items()]).astype(object),
                   caption="Servo parameter intervals (Sections 4.1-4.2)",
                   table_id="c5-intervals")]

@@ -27,7 +27,7 @@ NOT_APPLICABLE = {
     "C5": "n/a: servo loops, no attitude gains",
 }
 READING_TITLES = {"physical": "physical units", "per-a": "per-a reading"}
-_INC_LABELS = ("90 deg", "60 deg", "30 deg", "20 deg", "10 deg")  # claims.INVARIANCE_INCS_RAD
+INC_LABELS = ("90 deg", "60 deg", "30 deg", "20 deg", "10 deg")  # claims.INVARIANCE_INCS_RAD
 
 
 def verdict_text(claim, reading: str) -> str:
@@ -41,7 +41,8 @@ def verdict_text(claim, reading: str) -> str:
 # ----------------------------------------------------------------------------- tables
 
 
-def _unit(key: str) -> str:
+def unit_of_key(key: str) -> str:
+    """Unit of a measured value from the suffix of its key (``delay_margin_min`` -> min)."""
     for suffix, unit in (("_per_min", "1/min"), ("_per_s", "1/s"), ("_min", "min"),
                          ("_rad", "rad"), ("_pct_of_step", "% of step"), ("_pct", "%")):
         if key.endswith(suffix):
@@ -67,7 +68,7 @@ def _index_label(claim_id: str, part: str) -> str:
         return ""
     i, n = (int(x) for x in part[part.index("[") + 1:-1].split("/"))
     if claim_id == "C2":
-        return f" (at {_INC_LABELS[i]})"
+        return f" (at {INC_LABELS[i]})"
     if claim_id == "C5":
         return f" (a{n - 1 - i})"
     return ""
@@ -92,7 +93,7 @@ def measured_rows(claim) -> pd.DataFrame:
         base = path[-1].split("[")[0]
         shown = (*path[:-1], path[-1].split("/")[0] + "]") if "[" in path[-1] else path
         row = {"quantity": " / ".join(shown) + _index_label(claim.id, path[-1]),
-               "unit": _unit(base)}
+               "unit": unit_of_key(base)}
         for r in claim.readings:
             row[READING_TITLES[r.reading]] = values[r.reading].get(path)
         rows.append(row)
