@@ -11,7 +11,9 @@ RK4 steps), one process, compile excluded (a warm-up call first):
 Issue 3 (when :mod:`drillctl.study.runner` is importable): a 2,000-run Monte Carlo of the
 Table 3 case through :func:`drillctl.study.runner.run_study` into a temporary database:
 
-* jobs=2 vs jobs=1 wall-time ratio -- target >= 1.7x;
+* jobs=2 vs jobs=1 wall-time ratio -- target >= 1.7x (the median over REPEATS alternating
+  pairs; the bare kernel on 2 threads vs 1 is measured beside each pair, for the ceiling this
+  shared machine gives to two threads of pure compute);
 * end-to-end (planning, fan-out, kernel, metrics, Parquet) with jobs=1 vs the bare kernel CPU
   time of the same runs -- target within 2x.
 
@@ -44,7 +46,7 @@ from drillctl.spec import load_scenario  # noqa: E402
 TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
 RESULTS = Path(__file__).resolve().parent / "results.json"
 MC_RUNS = 2000
-REPEATS = 3
+REPEATS = 5
 
 
 def _kernel_args(scenarios):
@@ -104,7 +106,28 @@ def _mc_study_file(tmp: Path, n_runs: int = MC_RUNS) -> Path:
     return path
 
 
-def bench_study(n_runs: int = MC_RUNS) -> dict | None:
+def _kernel_walls(arrays, h, n_steps, every) -> tuple[float, float]:
+    """Wall time of the bare kernel on the runs: in one thread, and split in two halves on
+    two threads (the kernel releases the GIL).  Their ratio is what this machine gives two
+    threads of pure kernel work: the ceiling of the study's 2-core speedup."""
+    import threading
+
+    w0 = time.perf_counter()
+    simulate_lfm_batch(*arrays, h, n_steps, every)
+    one = time.perf_counter() - w0
+    half = arrays[0].shape[0] // 2
+    threads = [threading.Thread(target=simulate_lfm_batch,
+                                args=(*(a[sl] for a in arrays), h, n_steps, every))
+               for sl in (slice(0, half), slice(half, None))]
+    w0 = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return one, time.perf_counter() - w0
+
+
+def bench_study(n_runs: int = MC_RUNS, repeats: int = REPEATS) -> dict | None:
     """Issue 3: 2,000-run Monte Carlo via run_study, jobs=1 and jobs=2, vs the bare kernel."""
     try:
         from drillctl.store.db import RunDatabase
@@ -122,10 +145,12 @@ def bench_study(n_runs: int = MC_RUNS) -> dict | None:
         c0 = time.process_time()
         simulate_lfm_batch(*arrays, h, n_steps, every)
         out["bare_kernel_cpu_s"] = time.process_time() - c0
-        # alternate jobs=1 / jobs=2, REPEATS times each: on a shared machine one pair is
-        # noise; the figures are the medians, the spread is reported beside them
+        # alternate jobs=1 / jobs=2 (and the bare kernel on 1 / 2 threads) `repeats` times:
+        # on a shared machine one pair is noise; the figures are the medians, the spread is
+        # reported beside them
         walls: dict[int, list[float]] = {1: [], 2: []}
-        for rep in range(REPEATS):
+        kernel: dict[int, list[float]] = {1: [], 2: []}
+        for rep in range(repeats):
             for jobs in (1, 2):
                 db = RunDatabase(tmp / f"db{jobs}-{rep}")
                 w0 = time.perf_counter()
@@ -133,12 +158,18 @@ def bench_study(n_runs: int = MC_RUNS) -> dict | None:
                 walls[jobs].append(time.perf_counter() - w0)
                 out[f"jobs{jobs}_ran"] = summary.ran
                 out[f"jobs{jobs}_ok"] = summary.ok
+            for threads, wall in zip((1, 2), _kernel_walls(arrays, h, n_steps, every),
+                                     strict=True):
+                kernel[threads].append(wall)
     for jobs in (1, 2):
         out[f"jobs{jobs}_wall_s"] = statistics.median(walls[jobs])
         out[f"jobs{jobs}_walls_s"] = walls[jobs]
     ratios = [a / b for a, b in zip(walls[1], walls[2], strict=True)]
     out["parallel_speedup"] = out["jobs1_wall_s"] / out["jobs2_wall_s"]
     out["parallel_speedup_pairs"] = ratios
+    out["kernel_thread_speedup_pairs"] = [a / b for a, b in zip(kernel[1], kernel[2],
+                                                                strict=True)]
+    out["kernel_thread_speedup"] = statistics.median(kernel[1]) / statistics.median(kernel[2])
     out["end_to_end_over_kernel"] = out["jobs1_wall_s"] / out["bare_kernel_cpu_s"]
     return out
 
@@ -176,6 +207,10 @@ def main(argv: list[str] | None = None) -> dict:
              ">= 1.7x", study["parallel_speedup"] >= 1.7),
             ("MC jobs=2 vs jobs=1, each pair", " ".join(
                 f"{r:.2f}" for r in study["parallel_speedup_pairs"]), "info", None),
+            ("bare kernel, 2 threads vs 1 (median)", f"{study['kernel_thread_speedup']:.2f}x",
+             "info", None),
+            ("bare kernel, 2 threads vs 1, each pair", " ".join(
+                f"{r:.2f}" for r in study["kernel_thread_speedup_pairs"]), "info", None),
             ("MC end-to-end (jobs=1) / bare kernel", f"{study['end_to_end_over_kernel']:.2f}x",
              "<= 2x", study["end_to_end_over_kernel"] <= 2.0),
         ]

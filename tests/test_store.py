@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -325,17 +326,17 @@ def test_failed_write_leaves_nothing(db, monkeypatch):
 
 def test_interrupted_batch_is_ignored_then_cleaned(db, monkeypatch):
     write(db, SID, *make_batch(["r1"]))
-    real = dbmod.atomic_write_table
+    real = dbmod.atomic_write_bytes
 
-    def crash_on_runs(table, path):
+    def crash_on_runs(data, path):
         if path.parent.parent.name == "runs":
             raise KeyboardInterrupt  # the process dies between the two writes
-        real(table, path)
+        real(data, path)
 
-    monkeypatch.setattr(dbmod, "atomic_write_table", crash_on_runs)
+    monkeypatch.setattr(dbmod, "atomic_write_bytes", crash_on_runs)
     with pytest.raises(KeyboardInterrupt):
         write(db, SID, *make_batch(["r2"]))
-    monkeypatch.setattr(dbmod, "atomic_write_table", real)
+    monkeypatch.setattr(dbmod, "atomic_write_bytes", real)
 
     ts_dir = db.root / "timeseries" / f"study_id={SID}"
     assert len(list(ts_dir.glob("part-*.parquet"))) == 2  # the orphan is on disk
@@ -607,6 +608,43 @@ def test_write_batch_validation(db, mutate, match):
     runs, ts = mutate(*make_batch(["r1", "r2"]))
     with pytest.raises(StoreError, match=match):
         write(db, SID, runs, ts)
+
+
+def _arrow(df: pd.DataFrame) -> pa.Table:
+    return pa.Table.from_pandas(df, preserve_index=False).replace_schema_metadata(None)
+
+
+def test_arrow_batches_store_what_frames_store(tmp_path):
+    """Workers hand encode_batch Arrow tables (no pandas); the stored parts must read back
+    exactly as those written from the same rows as DataFrames."""
+    runs, ts = make_batch(["r1", "r2", "r3"], extra={"inc_settling_time_min": [1.5, np.nan, 2.0]})
+    read = {}
+    for kind in ("frame", "arrow"):
+        db = RunDatabase(tmp_path / kind)
+        if kind == "frame":
+            write(db, SID, runs, ts)
+        else:
+            write(db, SID, _arrow(runs), _arrow(ts))
+        read[kind] = (db.read_runs(SID), db.read_timeseries(SID))
+    pd.testing.assert_frame_equal(read["frame"][0], read["arrow"][0])
+    pd.testing.assert_frame_equal(read["frame"][1], read["arrow"][1])
+    assert read["arrow"][0]["inc_settling_time_min"].isna().tolist() == [False, True, False]
+
+
+@pytest.mark.parametrize(
+    ("mutate", "match"),
+    [
+        (lambda r: r.drop_columns("run_id"), "run_id column is required"),
+        (lambda r: pa.concat_tables([r, r]), "unique within a batch"),
+        (lambda r: r.append_column("study_id", pa.array([SID] * r.num_rows)), "no study_id"),
+        (lambda r: r.set_column(0, "run_id", pa.array(["r1", None])), "missing values"),
+    ],
+    ids=["no-run-id", "dup-run-id", "study-id-column", "null-run-id"],
+)
+def test_arrow_batch_validation(db, mutate, match):
+    runs, ts = make_batch(["r1", "r2"])
+    with pytest.raises(StoreError, match=match):
+        write(db, SID, mutate(_arrow(runs)), None)
 
 
 def test_write_batch_rejects_stray_units_and_bad_ids(db):

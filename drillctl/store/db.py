@@ -73,18 +73,17 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from drillctl.errors import LockedError, StoreError
-from drillctl.store.ids import is_valid_study_id
+from drillctl.store.batch import EncodedBatch, encode_batch
+from drillctl.store.ids import check_study_id, is_valid_study_id
 from drillctl.store.lock import study_lock
 from drillctl.store.parquet import (  # noqa: F401 - re-exported
     COMPRESSION,
     PARQUET,
     PART_PREFIX,
-    EncodedTimeseries,
     atomic_write_bytes,
     atomic_write_table,
     check_run_ids,
     combine,
-    encode_timeseries,
     fsync_dir,
     is_temp,
     new_part_id,
@@ -178,12 +177,7 @@ class RunDatabase:
     # ------------------------------------------------------------------ paths
 
     def _check_id(self, study_id: str) -> str:
-        if not is_valid_study_id(study_id):
-            raise StoreError(
-                f"{study_id!r} is not a valid study id (lower-case letter first, then "
-                "letters, digits, '-' or '_'; see drillctl.store.ids.study_id_for)"
-            )
-        return study_id
+        return check_study_id(study_id)
 
     def _dir(self, dataset: str, study_id: str) -> Path:
         return self.root / dataset / f"study_id={study_id}"
@@ -350,70 +344,31 @@ class RunDatabase:
         self,
         study_id: str,
         runs: pd.DataFrame,
-        timeseries: pd.DataFrame | EncodedTimeseries | None,
+        timeseries: pd.DataFrame | pa.Table | None,
         units: Mapping[str, str],
     ) -> str:
         """Write a batch of runs (and their time series) as one part; returns its part id.
+
+        Checks and encodes the batch (:func:`drillctl.store.batch.encode_batch`: its
+        parameters, and the errors it raises), then writes it (:meth:`write_encoded`).
+        """
+        return self.write_encoded(encode_batch(study_id, runs, timeseries, units))
+
+    def write_encoded(self, batch: EncodedBatch) -> str:
+        """Write a batch encoded by :func:`drillctl.store.batch.encode_batch` (in a worker) as
+        one part; returns its part id.
 
         The timeseries part is written first and the runs part, the commit record, last, so
         a crash in between leaves an orphan that readers ignore and the next
         :meth:`open_for_writing` removes: the batch's runs are then not done and will be
         simulated again.
-
-        Parameters
-        ----------
-        study_id : str
-        runs : DataFrame
-            One row per run; a ``run_id`` column (unique in the batch) is required.  A
-            ``study_id`` column is optional (it must then equal ``study_id``).
-        timeseries : DataFrame, EncodedTimeseries or None
-            Long format with ``run_id`` and ``t_min`` columns; its run ids must be in ``runs``.
-            Already encoded (:func:`encode_timeseries`, in a worker): written as it is.
-        units : mapping
-            Column -> unit for columns of ``runs`` and ``timeseries``; stored in the Arrow
-            field metadata (key ``b"unit"``).
         """
-        sid = self._check_id(study_id)
-        check_run_ids(runs, "runs")
-        if runs["run_id"].duplicated().any():
-            dup = sorted(set(runs.loc[runs["run_id"].duplicated(), "run_id"]))[:5]
-            raise StoreError(f"runs: run_id must be unique within a batch, repeated: {dup}")
-        known_cols = set(runs.columns) | {"study_id"}
-        if isinstance(timeseries, EncodedTimeseries):
-            extra = set(timeseries.run_ids) - set(runs["run_id"])
-            if extra:
-                raise StoreError(
-                    f"timeseries: run_id(s) not in this batch's runs: {sorted(extra)[:5]}"
-                )
-            encoded, timeseries = timeseries, None
-        else:
-            encoded = None
-        if timeseries is not None:
-            check_run_ids(timeseries, "timeseries")
-            if "t_min" not in timeseries.columns:
-                raise StoreError("timeseries: a t_min column is required")
-            extra = set(timeseries["run_id"].unique()) - set(runs["run_id"])
-            if extra:
-                raise StoreError(
-                    f"timeseries: run_id(s) not in this batch's runs: {sorted(extra)[:5]}"
-                )
-            known_cols |= set(timeseries.columns)
-        stray = sorted(set(units) - known_cols)
-        if stray:
-            raise StoreError(f"units given for unknown column(s): {', '.join(stray)}")
-        runs_table = with_study_and_units(runs, sid, units, "runs")
-        ts_table = (
-            None
-            if timeseries is None
-            else with_study_and_units(timeseries, sid, units, "timeseries")
-        )
+        sid = self._check_id(batch.study_id)
         part = new_part_id()
         name = f"{PART_PREFIX}{part}{PARQUET}"
-        if ts_table is not None:
-            atomic_write_table(ts_table, self._dir("timeseries", sid) / name)
-        elif encoded is not None:
-            atomic_write_bytes(encoded.data, self._dir("timeseries", sid) / name)
-        atomic_write_table(runs_table, self._dir("runs", sid) / name)
+        if batch.timeseries is not None:
+            atomic_write_bytes(batch.timeseries, self._dir("timeseries", sid) / name)
+        atomic_write_bytes(batch.runs, self._dir("runs", sid) / name)
         return part
 
     def write_stability(self, study_id: str, df: pd.DataFrame, units: Mapping[str, str]) -> Path:

@@ -30,12 +30,13 @@ from typing import Any
 import numpy as np
 
 from drillctl import __version__
-from drillctl.errors import SpecError
+from drillctl.errors import SpecError, StoreError
 
 __all__ = [
     "PROVENANCE_PACKAGES",
     "STUDY_ID_MAX_LEN",
     "canonical_json",
+    "check_study_id",
     "is_valid_study_id",
     "provenance",
     "run_id",
@@ -188,6 +189,22 @@ def is_valid_study_id(study_id: str) -> bool:
         and 0 < len(study_id) <= STUDY_ID_MAX_LEN
         and _STUDY_ID_RE.match(study_id) is not None
     )
+
+
+def check_study_id(study_id: str) -> str:
+    """``study_id`` if it is valid (:func:`is_valid_study_id`).
+
+    Raises
+    ------
+    StoreError
+        Naming the rule, otherwise.
+    """
+    if not is_valid_study_id(study_id):
+        raise StoreError(
+            f"{study_id!r} is not a valid study id (lower-case letter first, then "
+            "letters, digits, '-' or '_'; see drillctl.store.ids.study_id_for)"
+        )
+    return study_id
 
 
 def study_id_for(name: str) -> str:

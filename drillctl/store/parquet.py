@@ -9,7 +9,6 @@ schemas of parts written at different times (missing columns become null).
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import secrets
 import time
@@ -19,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from drillctl.errors import StoreError
@@ -83,43 +81,6 @@ def _atomic_write(path: Path, write) -> None:
         tmp.unlink(missing_ok=True)
         raise
     fsync_dir(path.parent)
-
-
-@dataclasses.dataclass(frozen=True)
-class EncodedTimeseries:
-    """A timeseries part already encoded as Parquet (by a worker process), with its run ids.
-
-    Encoding (Arrow conversion and zstd compression) is the expensive part of storing time
-    series; workers do it in parallel and the parent only writes the bytes.
-    """
-
-    run_ids: frozenset
-    data: bytes
-
-
-def encode_timeseries(
-    study_id: str, timeseries: pd.DataFrame | pa.Table, units: Mapping[str, str]
-) -> EncodedTimeseries:
-    """Encode a long-format timeseries (DataFrame, or an Arrow table with a string ``run_id``
-    column) as the Parquet part :meth:`RunDatabase.write_batch` would write (study_id column,
-    unit metadata, zstd)."""
-    if isinstance(timeseries, pa.Table):
-        names = timeseries.column_names
-        if "run_id" not in names or "t_min" not in names or "study_id" in names:
-            raise StoreError("timeseries: run_id and t_min columns are required, no study_id")
-        if timeseries.column("run_id").null_count:
-            raise StoreError("timeseries: run_id has missing values")
-        table = arrow_with_study_and_units(timeseries, study_id, units)
-        run_ids = frozenset(pc.unique(timeseries.column("run_id")).to_pylist())
-    else:
-        check_run_ids(timeseries, "timeseries")
-        if "t_min" not in timeseries.columns:
-            raise StoreError("timeseries: a t_min column is required")
-        table = with_study_and_units(timeseries, study_id, units, "timeseries")
-        run_ids = frozenset(timeseries["run_id"].unique())
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, **write_options(table))
-    return EncodedTimeseries(run_ids, sink.getvalue().to_pybytes())
 
 
 def is_temp(path: Path) -> bool:

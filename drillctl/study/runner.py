@@ -282,7 +282,6 @@ def run_study(
         # identified (hashed) lazily as the workers ask for batches: hashing overlaps the
         # simulations instead of preceding them; the design was validated above
         batches = _todo_batches(resolved, done, size, prog, n_jobs)
-        units = units_of(study)
         record = {
             "name": study.name,
             "file": study.file,
@@ -305,15 +304,13 @@ def run_study(
             progress(prog)
         kernel_s = 0.0
         stopped = False
-        for rows, ts in results:
-            db.write_batch(sid, rows, ts, {k: v for k, v in units.items() if k in rows.columns})
-            counts = rows["status"].value_counts()
-            prog.done += len(rows)
-            prog.ok += int(counts.get("ok", 0))
-            prog.diverged += int(counts.get("diverged", 0))
-            prog.failed += int(counts.get("failed", 0))
-            if "kernel_time_s" in rows:
-                kernel_s += float(rows["kernel_time_s"].sum())
+        for out in results:
+            db.write_encoded(out.encoded)  # the workers encoded it: only bytes to write here
+            prog.done += len(out)
+            prog.ok += out.counts.get("ok", 0)
+            prog.diverged += out.counts.get("diverged", 0)
+            prog.failed += out.counts.get("failed", 0)
+            kernel_s += out.kernel_s
             if progress:
                 progress(prog)
             if options.fail_fast and (prog.failed or prog.diverged):

@@ -9,17 +9,18 @@ from __future__ import annotations
 
 import time
 import traceback
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from ..scenario import Scenario, Storage
 from ..simulate import BatchResult, simulate_batch
 from ..stability.run_margins import margin_columns
-from ..store.parquet import encode_timeseries
+from ..store.batch import EncodedBatch, encode_batch
 
 
 @dataclass(frozen=True)
@@ -80,33 +81,41 @@ def _param_columns(ctx: BatchContext, runs: Sequence[PlannedRun]) -> dict[str, l
     return cols
 
 
+def _column(values) -> pa.Array:
+    """One column of the runs rows as Arrow: NaN and None become null, strings are
+    ``large_string`` (what a pandas frame of the same rows converts to)."""
+    arr = pa.array(values, from_pandas=True)
+    return arr.cast(pa.large_string()) if pa.types.is_string(arr.type) else arr
+
+
 def _rows(ctx: BatchContext, runs: Sequence[PlannedRun], res: BatchResult | None,
-          status: Sequence[str], message: Sequence[str], wall_s: float) -> pd.DataFrame:
+          status: Sequence[str], message: Sequence[str], wall_s: float,
+          extra: Mapping[str, object] | None = None) -> pa.Table:
+    """The runs rows of a batch (one per run), straight to Arrow: no pandas in the worker's
+    share of a batch, which it runs holding the GIL."""
     n = len(runs)
-    df = pd.DataFrame(
-        {
-            "run_id": [r.run_id for r in runs],
-            "point_index": np.array([r.point.index for r in runs], dtype=np.int64),
-            "grid_index": np.array([r.point.grid_index for r in runs], dtype=np.int64),
-            "sample_index": np.array([r.point.sample_index for r in runs], dtype=np.int64),
-            **_param_columns(ctx, runs),
-            "model": [r.scenario.model for r in runs],
-            "controller": [r.scenario.controller.kind for r in runs],
-            "compensator": [r.scenario.controller.compensator for r in runs],
-            "gain_basis": [r.scenario.controller.gain_basis for r in runs],
-            "delay_min": [r.scenario.tool.delay0_min for r in runs],
-            "rop_ft_per_hr": [r.scenario.tool.rop_ft_per_min * 60.0 for r in runs],
-            "inc0_deg": [np.degrees(r.scenario.initial.inc_rad) for r in runs],
-            "seed": np.array([r.point.seed for r in runs], dtype=np.int64),
-            "status": list(status),
-            "message": list(message),
-            "wall_time_s": np.full(n, wall_s / max(n, 1)),
-        }
-    )
+    cols = {
+        "run_id": [r.run_id for r in runs],
+        "point_index": np.array([r.point.index for r in runs], dtype=np.int64),
+        "grid_index": np.array([r.point.grid_index for r in runs], dtype=np.int64),
+        "sample_index": np.array([r.point.sample_index for r in runs], dtype=np.int64),
+        **_param_columns(ctx, runs),
+        "model": [r.scenario.model for r in runs],
+        "controller": [r.scenario.controller.kind for r in runs],
+        "compensator": [r.scenario.controller.compensator for r in runs],
+        "gain_basis": [r.scenario.controller.gain_basis for r in runs],
+        "delay_min": [r.scenario.tool.delay0_min for r in runs],
+        "rop_ft_per_hr": [r.scenario.tool.rop_ft_per_min * 60.0 for r in runs],
+        "inc0_deg": [float(np.degrees(r.scenario.initial.inc_rad)) for r in runs],
+        "seed": np.array([r.point.seed for r in runs], dtype=np.int64),
+        "status": list(status),
+        "message": list(message),
+        "wall_time_s": np.full(n, wall_s / max(n, 1)),
+    }
     if res is not None:
-        for k, v in res.metrics.items():
-            df[k] = v
-    return df
+        cols.update(res.metrics)
+    cols.update(extra or {})
+    return pa.table({k: _column(v) for k, v in cols.items()})
 
 
 def _timeseries(ctx: BatchContext, runs: Sequence[PlannedRun], res: BatchResult,
@@ -124,9 +133,9 @@ def _timeseries(ctx: BatchContext, runs: Sequence[PlannedRun], res: BatchResult,
 
 def _simulate_rows(
     ctx: BatchContext, runs: Sequence[PlannedRun]
-) -> tuple[pd.DataFrame, pd.DataFrame | None]:
-    """Simulate a batch: the runs rows and the time-series frame to store.  A batch whose
-    kernel raises is retried run by run; a run that still raises is a ``failed`` row."""
+) -> tuple[pa.Table, pa.Table | None]:
+    """Simulate a batch: the runs rows and the time series to store.  A batch whose kernel
+    raises is retried run by run; a run that still raises is a ``failed`` row."""
     t0 = time.perf_counter()
     try:
         res = simulate_batch([r.scenario for r in runs])
@@ -135,7 +144,7 @@ def _simulate_rows(
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
             return _rows(ctx, runs, None, ["failed"], [msg], time.perf_counter() - t0), None
         parts = [_simulate_rows(ctx, [r]) for r in runs]
-        rows = pd.concat([p[0] for p in parts], ignore_index=True)
+        rows = pa.concat_tables([p[0] for p in parts], promote_options="permissive")
         ts = [p[1] for p in parts if p[1] is not None]
         return rows, (pa.concat_tables(ts) if ts else None)
     margins = margin_columns([r.scenario for r in runs], ctx.include_drop_rate)
@@ -143,23 +152,40 @@ def _simulate_rows(
     status = [str(s) for s in res.status]
     message = ["" if s == "ok" else "state non-finite or error beyond solver.error_bound"
                for s in status]
-    rows = _rows(ctx, runs, res, status, message, wall)
-    rows["kernel_time_s"] = res.kernel_s / len(runs)
-    for k, v in margins.items():
-        rows[k] = v
+    extra = {"kernel_time_s": np.full(len(runs), res.kernel_s / len(runs)), **margins}
+    rows = _rows(ctx, runs, res, status, message, wall, extra)
     return rows, _timeseries(ctx, runs, res, status)
 
 
-def run_batch(ctx: BatchContext, runs: Sequence[PlannedRun]):
-    """Worker side: simulate a batch and encode its time series as Parquet bytes (the
-    expensive part of storing them), so the parent only writes files.
+@dataclass(frozen=True)
+class BatchOutcome:
+    """What a worker sends back for a batch.
 
-    Returns
-    -------
-    rows : DataFrame
-    timeseries : EncodedTimeseries or None
+    Attributes
+    ----------
+    counts : mapping
+        Runs per status (``"ok"``, ``"diverged"``, ``"failed"``).
+    kernel_s : float
+        Kernel time of the batch [s].
+    encoded : EncodedBatch
+        The batch's runs and time series, encoded for the database.
     """
+
+    counts: Mapping[str, int]
+    kernel_s: float
+    encoded: EncodedBatch
+
+    def __len__(self) -> int:
+        return len(self.encoded)
+
+
+def run_batch(ctx: BatchContext, runs: Sequence[PlannedRun]) -> BatchOutcome:
+    """Worker side: simulate a batch and encode it for the database (the expensive part of
+    storing it: Arrow conversion and compression), so the parent only writes files."""
     rows, ts = _simulate_rows(ctx, runs)
-    if ts is not None:
-        ts = encode_timeseries(ctx.study_id, ts, ctx.units)
-    return rows, ts
+    columns = set(rows.column_names) | (set(ts.column_names) if ts is not None else set())
+    units = {k: v for k, v in ctx.units.items() if k in columns}
+    kernel_s = (pc.sum(rows.column("kernel_time_s")).as_py() or 0.0
+                if "kernel_time_s" in columns else 0.0)
+    return BatchOutcome(dict(Counter(rows.column("status").to_pylist())), kernel_s,
+                        encode_batch(ctx.study_id, rows, ts, units))
