@@ -2,7 +2,8 @@
 
 :class:`RunDatabase` writes and queries a database directory (layout in
 :mod:`drillctl.store.db`; the write lock of a study in :mod:`drillctl.store.lock`, the
-Parquet files in :mod:`drillctl.store.parquet`); :mod:`drillctl.store.ids` makes run ids,
+Parquet files in :mod:`drillctl.store.parquet`, batches encoded by a study's workers in
+:mod:`drillctl.store.batch`); :mod:`drillctl.store.ids` makes run ids,
 study ids and provenance records.  Nothing here imports the CLI or the simulator.
 """
 

@@ -1,12 +1,15 @@
 """Run a study: batches of planned runs -> joblib/dask workers -> kernels -> the database.
 
-The parent plans the study (every point resolved and identified by its content hash),
-skips the runs already committed in the database, cuts the rest into batches of runs that
-share model and solver settings, and hands the batches to joblib
-(``return_as="generator_unordered"``): results stream back as they finish and the parent
-writes each batch as one Parquet part, so memory stays bounded whatever the campaign size.
-A batch whose kernel raises is retried run by run; a run that still raises is recorded
-with status ``failed`` and its message.  Progress is reported through a callback.
+The parent validates every design point first, then cuts the runs into batches of runs
+that share model and solver settings as the workers ask for them (each run identified by
+its content hash on the way; runs already committed in the database are skipped; the last
+batches shrink so that the workers finish together) and hands them to joblib
+(``return_as="generator_unordered"``).  A worker simulates its batch and encodes it for the
+database (:func:`drillctl.store.batch.encode_batch`); the encoded batches stream back as
+they finish and the parent only writes their bytes, one Parquet part each, so memory stays
+bounded whatever the campaign size.  A batch whose kernel raises is retried run by run; a
+run that still raises is recorded with status ``failed`` and its message.  Progress is
+reported through a callback.
 """
 
 from __future__ import annotations

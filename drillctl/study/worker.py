@@ -1,4 +1,4 @@
-"""The worker side of a study run: simulate a batch, reduce it to rows, encode its series.
+"""The worker side of a study run: simulate a batch, reduce it to rows, encode it for storage.
 
 Kept light on purpose: a worker process imports this module (and the kernels) only, not the
 spec loader or the design samplers, and receives a :class:`BatchContext` (what the rows need
