@@ -250,6 +250,41 @@ def test_gain_margin_agrees_with_delay_margin(g, kp, ki):
     assert (m.gain_margin > 1.0) == m.stable == (tau < _closed_form(g, kp, ki)[2])
 
 
+@pytest.mark.parametrize(("g", "kp", "ki", "c", "tau"), [
+    (1.0, 0.13, 0.01, 0.0, 4.5),        # per-a azimuth loop, Table 3 delay
+    (4.65e-3, 0.15, 0.01, 0.0, 12.0),   # physical units: slow loop, long delay
+    (0.8, 0.3, 0.05, 0.02, 1.5),        # with a drop-rate pole
+    (2.0, 0.05, 0.002, 0.0, 30.0),      # hundreds of crossings
+])
+def test_phase_crossovers_match_the_analytic_phase(g, kp, ki, c, tau):
+    """Every phase crossover of L(jw) e^{-jw tau}, L = g (kp s + ki)/(s (s + c)), against
+    Brent's method on the closed-form phase atan2(kp w, ki) - pi/2 - atan2(w, c) - w tau,
+    bracketed on its own linear grid (independent of the log grid of the implementation)."""
+    from drillctl.stability.margins import phase_crossovers
+
+    num, den = pi_loop(g, kp, ki, c)
+    got = phase_crossovers(num, den, tau)
+
+    def phase(w):
+        return math.atan2(kp * w, ki) - math.pi / 2 - math.atan2(w, c) - w * tau
+
+    wc = gain_crossovers(num, den)
+    lo, hi = wc.max() * 1e-4, wc.max() * 1e3
+    grid = np.linspace(lo, hi, 400_000)
+    ph = np.arctan2(kp * grid, ki) - math.pi / 2 - np.arctan2(grid, c) - grid * tau
+    band = np.floor((ph + math.pi) / (2 * math.pi))
+    ref = []
+    for i in np.flatnonzero(band[1:] != band[:-1]):
+        level = 2 * math.pi * max(band[i], band[i + 1]) - math.pi
+        ref.append(brentq(lambda w, lv=level: phase(w) - lv, grid[i], grid[i + 1],
+                          xtol=1e-15, rtol=1e-13))
+    ref = np.array(ref)
+    assert got.size == ref.size >= 1
+    np.testing.assert_allclose(got, ref, rtol=1e-10)
+    if tau == 30.0:
+        assert got.size > 100
+
+
 @pytest.mark.parametrize("basis", ["physical", "per-a"])
 @pytest.mark.parametrize("kind", ["pi", "qbpi"])
 def test_table3_verdicts_match_closed_form(kind, basis):

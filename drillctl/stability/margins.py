@@ -35,7 +35,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..scenario import DEFAULT_COMPENSATOR, Scenario
 from .routh import routh
@@ -57,9 +56,17 @@ def _poly_times_mirror(p: np.ndarray) -> np.ndarray:
     return np.polymul(p, mirror)
 
 
+def _trim_leading_zeros(p) -> np.ndarray:
+    """A polynomial (highest power first) without its leading zero coefficients
+    (``np.trim_zeros(p, "f")``, for the short arrays here without its overhead)."""
+    p = np.atleast_1d(np.asarray(p, dtype=float))
+    nz = np.flatnonzero(p)
+    return p[nz[0]:] if nz.size else p[:0]
+
+
 def _even_in_s_to_w2(q: np.ndarray) -> np.ndarray:
     # q(s) even in s, highest power first -> polynomial in x = w^2 with s^2 = -x
-    q = np.trim_zeros(np.asarray(q, dtype=float), "f")
+    q = _trim_leading_zeros(q)
     deg = len(q) - 1
     asc = q[::-1]
     coeffs = [asc[2 * k] * (-1.0) ** k for k in range(deg // 2 + 1)]
@@ -114,36 +121,24 @@ def closed_loop_polynomial(num, den) -> np.ndarray:
     return np.polyadd(np.asarray(den, dtype=float), np.asarray(num, dtype=float))
 
 
-def phase_crossovers(num, den, delay_min: float, *, n_grid: int = 20000) -> np.ndarray:
+def phase_crossovers(num, den, delay_min: float, *, n_grid: int = 20000,
+                     crossovers: np.ndarray | None = None) -> np.ndarray:
     """Phase crossovers of ``L(jw) e^{-j w tau}``: unwrapped phase ``= -(2k+1) pi``.
 
     Searched on a log grid spanning four decades below and three above the gain crossovers
-    (or 1e-6..1e3 rad/min without one), refined by Brent's method.  Returns w [rad/min].
+    (or 1e-6..1e3 rad/min without one); every bracketing grid interval is refined by
+    bisection to ``xtol + rtol |w|`` with ``xtol = 1e-14``, ``rtol = 1e-12`` rad/min (the
+    compiled scan of :func:`drillctl.kernels.crossings.phase_crossings`: a delay gives
+    hundreds of crossings).  ``crossovers``: the gain crossovers when the caller has them
+    (:func:`gain_crossovers`).  Returns w [rad/min], ascending.
     """
-    wc = gain_crossovers(num, den)
+    from ..kernels.crossings import phase_crossings
+
+    wc = gain_crossovers(num, den) if crossovers is None else crossovers
     w_ref = float(wc.max()) if wc.size else 1.0
     w = np.logspace(math.log10(w_ref) - 4.0, math.log10(w_ref) + 3.0, n_grid)
-    h = freqresp(num, den, w) * np.exp(-1j * w * delay_min)
-    phase = np.unwrap(np.angle(h))
-    # levels -(2k+1) pi crossed between grid points
-    level = np.floor((phase + math.pi) / TWO_PI)  # integer band index
-    idx = np.flatnonzero(level[1:] != level[:-1])
-    out = []
-    for i in idx:
-        target = TWO_PI * max(level[i], level[i + 1]) - math.pi
-        base_w, base_phase = w[i], phase[i]
-        h0 = freqresp(num, den, base_w) * np.exp(-1j * base_w * delay_min)
-
-        def f(x, h0=h0, base_phase=base_phase, target=target):
-            hx = freqresp(num, den, x) * np.exp(-1j * x * delay_min)
-            return base_phase + float(np.angle(hx / h0)) - target
-
-        fa, fb = f(w[i]), f(w[i + 1])
-        if fa == 0.0:
-            out.append(w[i])
-        elif fa * fb < 0.0:
-            out.append(brentq(f, w[i], w[i + 1], xtol=1e-14, rtol=1e-12))
-    return np.array(out)
+    return phase_crossings(np.asarray(num, dtype=float), np.asarray(den, dtype=float),
+                           float(delay_min), w, 1e-14, 1e-12)
 
 
 @dataclass(frozen=True)
@@ -235,8 +230,8 @@ def loop_margins(num, den, delay_min: float = 0.0) -> LoopMargins:
     -------
     LoopMargins
     """
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    num = _trim_leading_zeros(num)
+    den = _trim_leading_zeros(den)
     if len(num) >= len(den):
         raise ValueError("L(s) must be strictly proper (deg num < deg den)")
     if delay_min < 0.0:
@@ -257,7 +252,7 @@ def loop_margins(num, den, delay_min: float = 0.0) -> LoopMargins:
         tau_star = math.inf if stable0 else 0.0
         w_star = math.nan
         pm_min = math.inf
-    wpc = phase_crossovers(num, den, delay_min)
+    wpc = phase_crossovers(num, den, delay_min, crossovers=wc)
     if wpc.size:
         gm_all = 1.0 / np.abs(freqresp(num, den, wpc))
         j = int(np.argmin(gm_all))

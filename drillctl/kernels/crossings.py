@@ -1,0 +1,100 @@
+"""Phase crossovers of a delayed loop ``L(jw) e^{-j w tau}``, compiled (no GIL).
+
+The gain margin of a loop with a measurement delay is read at its phase crossovers: the
+frequencies where the unwrapped phase of ``L(jw) e^{-j w tau}`` equals ``-(2k+1) pi``.  A
+delay makes them many (the phase falls by ``w tau``), hundreds over the frequency range a
+study's loops are searched on, and every run of a sweep needs them for both attitude loops,
+so the scan and the refinement run here, compiled and without the GIL (the threads of a
+study run them side by side).
+
+Algorithm (:func:`phase_crossings`): evaluate ``L(jw) e^{-j w tau}`` on the given grid,
+unwrap its phase step by step (each step adds the angle of ``h_i / h_{i-1}``, in
+``(-pi, pi]``), and bracket every grid interval across which the band index
+``floor((phase + pi) / 2 pi)`` changes; each bracket is refined by bisection on
+``phase_i + arg(h(w) / h_i) - target`` to ``xtol + rtol |w|``.  An interval whose ends do
+not differ in sign (a numerical touch of the level) holds no crossing.
+
+Only :mod:`numpy`, :mod:`numba` and :mod:`math` are imported here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _polyval(p: np.ndarray, s: complex) -> complex:
+    acc = 0j
+    for c in p:
+        acc = acc * s + c
+    return acc
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _response(num: np.ndarray, den: np.ndarray, delay: float, w: float) -> complex:
+    s = 1j * w
+    return _polyval(num, s) / _polyval(den, s) * complex(math.cos(w * delay),
+                                                         -math.sin(w * delay))
+
+
+@njit(cache=True, nogil=True)
+def phase_crossings(num: np.ndarray, den: np.ndarray, delay: float, w: np.ndarray,
+                    xtol: float, rtol: float) -> np.ndarray:
+    """Phase crossovers of ``num/den (jw) e^{-j w delay}`` found on the grid ``w``.
+
+    Parameters
+    ----------
+    num, den : ndarray
+        Polynomials in ``s`` [1/min], highest power first.
+    delay : float
+        Delay tau [min].
+    w : ndarray
+        Increasing frequency grid [rad/min], fine enough that the phase changes by less
+        than pi between neighbours.
+    xtol, rtol : float
+        Bisection stops when the bracket is narrower than ``xtol + rtol |w|``.
+
+    Returns
+    -------
+    ndarray
+        The crossover frequencies [rad/min], ascending.
+    """
+    n = w.size
+    out = np.empty(n)
+    k = 0
+    h_prev = _response(num, den, delay, w[0])
+    phase_prev = math.atan2(h_prev.imag, h_prev.real)
+    level_prev = math.floor((phase_prev + math.pi) / TWO_PI)
+    for i in range(1, n):
+        h = _response(num, den, delay, w[i])
+        r = h / h_prev
+        phase = phase_prev + math.atan2(r.imag, r.real)
+        level = math.floor((phase + math.pi) / TWO_PI)
+        if level != level_prev:
+            target = TWO_PI * max(level, level_prev) - math.pi
+            a, b = w[i - 1], w[i]
+            fa = phase_prev - target
+            fb = phase - target
+            if fa == 0.0:
+                out[k] = a
+                k += 1
+            elif fa * fb < 0.0:
+                while b - a > xtol + rtol * abs(a):
+                    m = 0.5 * (a + b)
+                    rm = _response(num, den, delay, m) / h_prev
+                    fm = phase_prev + math.atan2(rm.imag, rm.real) - target
+                    if fm == 0.0:
+                        a = b = m
+                    elif (fm > 0.0) == (fa > 0.0):
+                        a, fa = m, fm
+                    else:
+                        b = m
+                out[k] = 0.5 * (a + b)
+                k += 1
+        h_prev, phase_prev, level_prev = h, phase, level
+    return out[:k]
