@@ -255,7 +255,8 @@ def test_gain_margin_agrees_with_delay_margin(g, kp, ki):
     (4.65e-3, 0.15, 0.01, 0.0, 12.0),   # physical units: slow loop, long delay
     (0.8, 0.3, 0.05, 0.02, 1.5),        # with a drop-rate pole
     (2.0, 0.05, 0.002, 0.0, 30.0),      # hundreds of crossings
-])
+    (1.0, 0.5, 0.05, 0.0, 20.0),        # tau w_c = 10: the delay turns the phase by
+])                                      # several rad per grid step at the top (sub-steps)
 def test_phase_crossovers_match_the_analytic_phase(g, kp, ki, c, tau):
     """Every phase crossover of L(jw) e^{-jw tau}, L = g (kp s + ki)/(s (s + c)), against
     Brent's method on the closed-form phase atan2(kp w, ki) - pi/2 - atan2(w, c) - w tau,
@@ -281,7 +282,7 @@ def test_phase_crossovers_match_the_analytic_phase(g, kp, ki, c, tau):
     ref = np.array(ref)
     assert got.size == ref.size >= 1
     np.testing.assert_allclose(got, ref, rtol=1e-10)
-    if tau == 30.0:
+    if tau >= 20.0:
         assert got.size > 100
 
 

@@ -8,8 +8,10 @@ so the scan and the refinement run here, compiled and without the GIL (the threa
 study run them side by side).
 
 Algorithm (:func:`phase_crossings`): evaluate ``L(jw) e^{-j w tau}`` on the given grid,
-unwrap its phase step by step (each step adds the angle of ``h_i / h_{i-1}``, in
-``(-pi, pi]``), and bracket every grid interval across which the band index
+with sub-steps wherever the delay alone would turn the phase by more than pi/2 between
+grid points (a long delay at high frequency), unwrap its phase step by step (each step adds
+the angle of ``h_i / h_{i-1}``, in ``(-pi, pi]``), and bracket every step across which the
+band index
 ``floor((phase + pi) / 2 pi)`` changes; each bracket is refined by bisection on
 ``phase_i + arg(h(w) / h_i) - target`` to ``xtol + rtol |w|``.  An interval whose ends do
 not differ in sign (a numerical touch of the level) holds no crossing.
@@ -54,8 +56,9 @@ def phase_crossings(num: np.ndarray, den: np.ndarray, delay: float, w: np.ndarra
     delay : float
         Delay tau [min].
     w : ndarray
-        Increasing frequency grid [rad/min], fine enough that the phase changes by less
-        than pi between neighbours.
+        Increasing frequency grid [rad/min], fine enough that the phase of ``num/den``
+        changes by much less than pi between neighbours (the delay's share is sub-stepped
+        here).
     xtol, rtol : float
         Bisection stops when the bracket is narrower than ``xtol + rtol |w|``.
 
@@ -65,36 +68,52 @@ def phase_crossings(num: np.ndarray, den: np.ndarray, delay: float, w: np.ndarra
         The crossover frequencies [rad/min], ascending.
     """
     n = w.size
-    out = np.empty(n)
+    out = np.empty(16)
     k = 0
     h_prev = _response(num, den, delay, w[0])
     phase_prev = math.atan2(h_prev.imag, h_prev.real)
     level_prev = math.floor((phase_prev + math.pi) / TWO_PI)
+    w_prev = w[0]
     for i in range(1, n):
-        h = _response(num, den, delay, w[i])
-        r = h / h_prev
-        phase = phase_prev + math.atan2(r.imag, r.real)
-        level = math.floor((phase + math.pi) / TWO_PI)
-        if level != level_prev:
-            target = TWO_PI * max(level, level_prev) - math.pi
-            a, b = w[i - 1], w[i]
-            fa = phase_prev - target
-            fb = phase - target
-            if fa == 0.0:
-                out[k] = a
-                k += 1
-            elif fa * fb < 0.0:
-                while b - a > xtol + rtol * abs(a):
-                    m = 0.5 * (a + b)
-                    rm = _response(num, den, delay, m) / h_prev
-                    fm = phase_prev + math.atan2(rm.imag, rm.real) - target
-                    if fm == 0.0:
-                        a = b = m
-                    elif (fm > 0.0) == (fa > 0.0):
-                        a, fa = m, fm
-                    else:
-                        b = m
-                out[k] = 0.5 * (a + b)
-                k += 1
-        h_prev, phase_prev, level_prev = h, phase, level
+        # sub-steps keep the delay's share of a step's phase change below pi/2
+        n_sub = max(1, math.ceil(delay * (w[i] - w[i - 1]) / (0.5 * math.pi)))
+        for j in range(1, n_sub + 1):
+            w_j = w[i] if j == n_sub else w[i - 1] + (w[i] - w[i - 1]) * j / n_sub
+            h = _response(num, den, delay, w_j)
+            r = h / h_prev
+            phase = phase_prev + math.atan2(r.imag, r.real)
+            level = math.floor((phase + math.pi) / TWO_PI)
+            if level != level_prev:
+                if k == out.size:
+                    out = np.concatenate((out, np.empty(out.size)))
+                out[k] = _refine(num, den, delay, w_prev, w_j, h_prev, phase_prev, phase,
+                                 TWO_PI * max(level, level_prev) - math.pi, xtol, rtol)
+                if not math.isnan(out[k]):
+                    k += 1
+            h_prev, phase_prev, level_prev, w_prev = h, phase, level, w_j
     return out[:k]
+
+
+@njit(cache=True, nogil=True)
+def _refine(num: np.ndarray, den: np.ndarray, delay: float, a: float, b: float,
+            h_a: complex, phase_a: float, phase_b: float, target: float, xtol: float,
+            rtol: float) -> float:
+    """The crossing of ``target`` in ``[a, b]`` by bisection on the phase continued from
+    ``a`` (``nan`` if the ends do not differ in sign: a numerical touch, no crossing)."""
+    fa = phase_a - target
+    fb = phase_b - target
+    if fa == 0.0:
+        return a
+    if fa * fb > 0.0 or fb == 0.0:
+        return math.nan
+    while b - a > xtol + rtol * abs(a):
+        m = 0.5 * (a + b)
+        rm = _response(num, den, delay, m) / h_a
+        fm = phase_a + math.atan2(rm.imag, rm.real) - target
+        if fm == 0.0:
+            return m
+        if (fm > 0.0) == (fa > 0.0):
+            a, fa = m, fm
+        else:
+            b = m
+    return 0.5 * (a + b)
