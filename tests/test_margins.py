@@ -160,6 +160,20 @@ MULTI = {
 }
 
 
+def test_loops_computed_together_equal_loops_computed_alone():
+    """loop_margins_many pads the loops of a batch to one array (polynomials of different
+    degrees, delays, one without delay): each result must equal the loop's own."""
+    from drillctl.stability.margins import loop_margins_many
+
+    loops = [(num, den, tau) for (num, den), tau in zip(MULTI.values(), (3.0, 0.0, 4.5, 12.0,
+                                                                          1.0, 7.0, 2.0),
+                                                        strict=False)]
+    together = loop_margins_many(loops)
+    assert len(together) == len(loops) >= 4
+    for (num, den, tau), m in zip(loops, together, strict=True):
+        assert m == loop_margins(num, den, tau)
+
+
 @pytest.mark.parametrize(("num", "den"), MULTI.values(), ids=MULTI.keys())
 def test_quasi_polynomial_root_on_imaginary_axis(num, den):
     m = loop_margins(num, den)

@@ -7,12 +7,11 @@ study's loops are searched on, and every run of a sweep needs them for both atti
 so the scan and the refinement run here, compiled and without the GIL (the threads of a
 study run them side by side).
 
-Algorithm (:func:`phase_crossings`): evaluate ``L(jw) e^{-j w tau}`` on the given grid,
+Algorithm (:func:`phase_crossings`): evaluate ``L(jw) e^{-j w tau}`` on a log grid,
 with sub-steps wherever the delay alone would turn the phase by more than pi/2 between
 grid points (a long delay at high frequency), unwrap its phase step by step (each step adds
 the angle of ``h_i / h_{i-1}``, in ``(-pi, pi]``), and bracket every step across which the
-band index
-``floor((phase + pi) / 2 pi)`` changes; each bracket is refined by bisection on
+band index ``floor((phase + pi) / 2 pi)`` changes; each bracket is refined by bisection on
 ``phase_i + arg(h(w) / h_i) - target`` to ``xtol + rtol |w|``.  An interval whose ends do
 not differ in sign (a numerical touch of the level) holds no crossing.
 
@@ -45,53 +44,71 @@ def _response(num: np.ndarray, den: np.ndarray, delay: float, w: float) -> compl
 
 
 @njit(cache=True, nogil=True)
-def phase_crossings(num: np.ndarray, den: np.ndarray, delay: float, w: np.ndarray,
-                    xtol: float, rtol: float) -> np.ndarray:
-    """Phase crossovers of ``num/den (jw) e^{-j w delay}`` found on the grid ``w``.
+def phase_crossings(nums: np.ndarray, dens: np.ndarray, delays: np.ndarray,
+                    w_lo: np.ndarray, w_hi: np.ndarray, n_grid: int, xtol: float,
+                    rtol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Phase crossovers of several loops ``num/den (jw) e^{-j w delay}`` in one call.
+
+    One call for all the loops of a batch of runs: the threads of a study hand the GIL
+    back and forth once per batch, not once per loop.
 
     Parameters
     ----------
-    num, den : ndarray
-        Polynomials in ``s`` [1/min], highest power first.
-    delay : float
-        Delay tau [min].
-    w : ndarray
-        Increasing frequency grid [rad/min], fine enough that the phase of ``num/den``
-        changes by much less than pi between neighbours (the delay's share is sub-stepped
-        here).
+    nums, dens : ndarray [n_loops, k]
+        Polynomials in ``s`` [1/min], highest power first, one row per loop, padded with
+        leading zeros to a common length (they do not change the value).
+    delays : ndarray [n_loops]
+        Delay tau of each loop [min].
+    w_lo, w_hi : ndarray [n_loops]
+        Ends of each loop's log-spaced search grid [rad/min].
+    n_grid : int
+        Grid points per loop (``np.logspace(log10 w_lo, log10 w_hi, n_grid)``), fine enough
+        that the phase of ``num/den`` changes by much less than pi between neighbours (the
+        delay's share is sub-stepped here).
     xtol, rtol : float
         Bisection stops when the bracket is narrower than ``xtol + rtol |w|``.
 
     Returns
     -------
-    ndarray
-        The crossover frequencies [rad/min], ascending.
+    crossings : ndarray
+        The crossover frequencies of all loops [rad/min], loop after loop, each ascending.
+    counts : ndarray of int64 [n_loops]
+        How many belong to each loop.
     """
-    n = w.size
-    out = np.empty(16)
+    n_loops = nums.shape[0]
+    out = np.empty(64)
+    counts = np.zeros(n_loops, dtype=np.int64)
     k = 0
-    h_prev = _response(num, den, delay, w[0])
-    phase_prev = math.atan2(h_prev.imag, h_prev.real)
-    level_prev = math.floor((phase_prev + math.pi) / TWO_PI)
-    w_prev = w[0]
-    for i in range(1, n):
-        # sub-steps keep the delay's share of a step's phase change below pi/2
-        n_sub = max(1, math.ceil(delay * (w[i] - w[i - 1]) / (0.5 * math.pi)))
-        for j in range(1, n_sub + 1):
-            w_j = w[i] if j == n_sub else w[i - 1] + (w[i] - w[i - 1]) * j / n_sub
-            h = _response(num, den, delay, w_j)
-            r = h / h_prev
-            phase = phase_prev + math.atan2(r.imag, r.real)
-            level = math.floor((phase + math.pi) / TWO_PI)
-            if level != level_prev:
-                if k == out.size:
-                    out = np.concatenate((out, np.empty(out.size)))
-                out[k] = _refine(num, den, delay, w_prev, w_j, h_prev, phase_prev, phase,
-                                 TWO_PI * max(level, level_prev) - math.pi, xtol, rtol)
-                if not math.isnan(out[k]):
-                    k += 1
-            h_prev, phase_prev, level_prev, w_prev = h, phase, level, w_j
-    return out[:k]
+    for lp in range(n_loops):
+        num, den, delay = nums[lp], dens[lp], delays[lp]
+        a_exp, b_exp = math.log10(w_lo[lp]), math.log10(w_hi[lp])
+        step = (b_exp - a_exp) / (n_grid - 1)
+        w_prev = 10.0 ** a_exp
+        h_prev = _response(num, den, delay, w_prev)
+        phase_prev = math.atan2(h_prev.imag, h_prev.real)
+        level_prev = math.floor((phase_prev + math.pi) / TWO_PI)
+        grid_prev = w_prev
+        for i in range(1, n_grid):
+            grid_i = 10.0 ** (b_exp if i == n_grid - 1 else a_exp + i * step)
+            # sub-steps keep the delay's share of a step's phase change below pi/2
+            n_sub = max(1, math.ceil(delay * (grid_i - grid_prev) / (0.5 * math.pi)))
+            for j in range(1, n_sub + 1):
+                w_j = grid_i if j == n_sub else grid_prev + (grid_i - grid_prev) * j / n_sub
+                h = _response(num, den, delay, w_j)
+                r = h / h_prev
+                phase = phase_prev + math.atan2(r.imag, r.real)
+                level = math.floor((phase + math.pi) / TWO_PI)
+                if level != level_prev:
+                    if k == out.size:
+                        out = np.concatenate((out, np.empty(out.size)))
+                    out[k] = _refine(num, den, delay, w_prev, w_j, h_prev, phase_prev, phase,
+                                     TWO_PI * max(level, level_prev) - math.pi, xtol, rtol)
+                    if not math.isnan(out[k]):
+                        k += 1
+                        counts[lp] += 1
+                h_prev, phase_prev, level_prev, w_prev = h, phase, level, w_j
+            grid_prev = grid_i
+    return out[:k], counts
 
 
 @njit(cache=True, nogil=True)

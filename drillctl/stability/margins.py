@@ -121,24 +121,49 @@ def closed_loop_polynomial(num, den) -> np.ndarray:
     return np.polyadd(np.asarray(den, dtype=float), np.asarray(num, dtype=float))
 
 
-def phase_crossovers(num, den, delay_min: float, *, n_grid: int = 20000,
+#: Points of the log grid the phase crossovers are searched on, per loop.
+PHASE_GRID_POINTS = 20000
+
+
+def _search_range(wc: np.ndarray) -> tuple[float, float]:
+    """The phase-crossover search range: four decades below and three above the highest
+    gain crossover (1e-4..1e3 rad/min without one) [rad/min]."""
+    w_ref = float(wc.max()) if wc.size else 1.0
+    return w_ref * 1e-4, w_ref * 1e3
+
+
+def _phase_crossovers_many(loops, crossovers, n_grid: int = PHASE_GRID_POINTS):
+    """Phase crossovers of several ``(num, den, delay)`` loops with one compiled call."""
+    from ..kernels.crossings import phase_crossings
+
+    if not loops:
+        return []
+    width = max(max(len(n), len(d)) for n, d, _ in loops)
+    nums = np.zeros((len(loops), width))
+    dens = np.zeros((len(loops), width))
+    for i, (num, den, _) in enumerate(loops):  # leading zeros do not change a polynomial
+        nums[i, width - len(num):] = num
+        dens[i, width - len(den):] = den
+    delays = np.array([float(t) for _, _, t in loops])
+    lo, hi = np.array([_search_range(wc) for wc in crossovers]).T
+    values, counts = phase_crossings(nums, dens, delays, lo, hi, n_grid, 1e-14, 1e-12)
+    return np.split(values, np.cumsum(counts)[:-1])
+
+
+def phase_crossovers(num, den, delay_min: float, *, n_grid: int = PHASE_GRID_POINTS,
                      crossovers: np.ndarray | None = None) -> np.ndarray:
     """Phase crossovers of ``L(jw) e^{-j w tau}``: unwrapped phase ``= -(2k+1) pi``.
 
     Searched on a log grid spanning four decades below and three above the gain crossovers
-    (or 1e-6..1e3 rad/min without one); every bracketing grid interval is refined by
+    (or 1e-4..1e3 rad/min without one); every bracketing grid interval is refined by
     bisection to ``xtol + rtol |w|`` with ``xtol = 1e-14``, ``rtol = 1e-12`` rad/min (the
     compiled scan of :func:`drillctl.kernels.crossings.phase_crossings`: a delay gives
     hundreds of crossings).  ``crossovers``: the gain crossovers when the caller has them
     (:func:`gain_crossovers`).  Returns w [rad/min], ascending.
     """
-    from ..kernels.crossings import phase_crossings
-
+    num, den = _trim_leading_zeros(num), _trim_leading_zeros(den)
     wc = gain_crossovers(num, den) if crossovers is None else crossovers
-    w_ref = float(wc.max()) if wc.size else 1.0
-    w = np.logspace(math.log10(w_ref) - 4.0, math.log10(w_ref) + 3.0, n_grid)
-    return phase_crossings(np.asarray(num, dtype=float), np.asarray(den, dtype=float),
-                           float(delay_min), w, 1e-14, 1e-12)
+    return _phase_crossovers_many([(num, den, delay_min)], [wc], n_grid)[0]
 
 
 @dataclass(frozen=True)
@@ -230,13 +255,30 @@ def loop_margins(num, den, delay_min: float = 0.0) -> LoopMargins:
     -------
     LoopMargins
     """
-    num = _trim_leading_zeros(num)
-    den = _trim_leading_zeros(den)
-    if len(num) >= len(den):
-        raise ValueError("L(s) must be strictly proper (deg num < deg den)")
-    if delay_min < 0.0:
-        raise ValueError("delay_min must be >= 0")
-    wc = gain_crossovers(num, den)
+    return loop_margins_many([(num, den, delay_min)])[0]
+
+
+def loop_margins_many(loops) -> list[LoopMargins]:
+    """:func:`loop_margins` of several ``(num, den, delay_min)`` loops, with their phase
+    crossovers found in one compiled call (a batch of a study's runs at once)."""
+    prepared = []
+    for num, den, delay_min in loops:
+        num, den = _trim_leading_zeros(num), _trim_leading_zeros(den)
+        if len(num) >= len(den):
+            raise ValueError("L(s) must be strictly proper (deg num < deg den)")
+        if delay_min < 0.0:
+            raise ValueError("delay_min must be >= 0")
+        prepared.append((num, den, float(delay_min)))
+    crossovers = [gain_crossovers(num, den) for num, den, _ in prepared]
+    phase_xs = _phase_crossovers_many(prepared, crossovers)
+    return [_loop_margins(num, den, delay_min, wc, wpc)
+            for (num, den, delay_min), wc, wpc in zip(prepared, crossovers, phase_xs,
+                                                      strict=True)]
+
+
+def _loop_margins(num: np.ndarray, den: np.ndarray, delay_min: float, wc: np.ndarray,
+                  wpc: np.ndarray) -> LoopMargins:
+    """The margins of one loop from its gain crossovers ``wc`` and phase crossovers ``wpc``."""
     lw = freqresp(num, den, wc)
     pm = np.angle(-lw)  # arg L + pi wrapped into (-pi, pi]
     pm_pos = np.mod(pm, TWO_PI)
@@ -252,7 +294,6 @@ def loop_margins(num, den, delay_min: float = 0.0) -> LoopMargins:
         tau_star = math.inf if stable0 else 0.0
         w_star = math.nan
         pm_min = math.inf
-    wpc = phase_crossovers(num, den, delay_min, crossovers=wc)
     if wpc.size:
         gm_all = 1.0 / np.abs(freqresp(num, den, wpc))
         j = int(np.argmin(gm_all))
@@ -451,28 +492,45 @@ def attitude_margins(
     -------
     AttitudeMargins
     """
-    ctl = scenario.controller
-    gains = loop_gains_per_min(scenario)
-    tau = scenario.tool.delay0_min if delay_min is None else delay_min
-    c = gains.drop_pole_per_min if include_drop_rate else 0.0
-    inc = loop_margins(*pi_loop(gains.g_inc_per_min, ctl.kpi, ctl.kii_per_min, c), tau)
-    azi = loop_margins(*pi_loop(gains.g_azi_per_min, ctl.kpa, ctl.kia_per_min), tau)
-    rop = scenario.tool.rop_ft_per_min
-    return AttitudeMargins(
-        kind=ctl.kind,
-        compensator=ctl.compensator,
-        gain_basis=ctl.gain_basis,
-        inc_rad=scenario.initial.inc_rad,
-        gains=gains,
-        inclination=inc,
-        azimuth=azi,
-        rop_ft_per_min=rop,
-        critical_sensor_offset_ft={
-            "inclination": critical_sensor_offset_ft(inc.delay_margin_min, rop),
-            "azimuth": critical_sensor_offset_ft(azi.delay_margin_min, rop),
-        },
-        stable=inc.stable and azi.stable,
-    )
+    return attitude_margins_many([scenario], include_drop_rate=include_drop_rate,
+                                 delay_min=delay_min)[0]
+
+
+def attitude_margins_many(
+    scenarios, *, include_drop_rate: bool = False, delay_min: float | None = None
+) -> list[AttitudeMargins]:
+    """:func:`attitude_margins` of several scenarios, the phase crossovers of all their
+    loops found in one compiled call."""
+    loops, parts = [], []
+    for scenario in scenarios:
+        ctl = scenario.controller
+        gains = loop_gains_per_min(scenario)
+        tau = scenario.tool.delay0_min if delay_min is None else delay_min
+        c = gains.drop_pole_per_min if include_drop_rate else 0.0
+        loops.append((*pi_loop(gains.g_inc_per_min, ctl.kpi, ctl.kii_per_min, c), tau))
+        loops.append((*pi_loop(gains.g_azi_per_min, ctl.kpa, ctl.kia_per_min), tau))
+        parts.append((scenario, gains))
+    margins = loop_margins_many(loops)
+    out = []
+    for k, (scenario, gains) in enumerate(parts):
+        ctl, rop = scenario.controller, scenario.tool.rop_ft_per_min
+        inc, azi = margins[2 * k], margins[2 * k + 1]
+        out.append(AttitudeMargins(
+            kind=ctl.kind,
+            compensator=ctl.compensator,
+            gain_basis=ctl.gain_basis,
+            inc_rad=scenario.initial.inc_rad,
+            gains=gains,
+            inclination=inc,
+            azimuth=azi,
+            rop_ft_per_min=rop,
+            critical_sensor_offset_ft={
+                "inclination": critical_sensor_offset_ft(inc.delay_margin_min, rop),
+                "azimuth": critical_sensor_offset_ft(azi.delay_margin_min, rop),
+            },
+            stable=inc.stable and azi.stable,
+        ))
+    return out
 
 
 @dataclass(frozen=True)

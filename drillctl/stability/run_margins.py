@@ -3,19 +3,19 @@
 Every run of a sweep stores the exact delay margin, phase margin, gain margin and gain
 crossover of both attitude loops at its own operating point
 (:func:`drillctl.stability.margins.attitude_margins`), cached over the runs that share
-what the margins depend on.
+what the margins depend on; the margins a batch still needs are computed together
+(:func:`~drillctl.stability.margins.attitude_margins_many`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from functools import lru_cache
 
 import numpy as np
 
 from ..scenario import Scenario
-from .margins import attitude_margins
+from .margins import attitude_margins_many
 
 MARGIN_COLUMNS = {
     "inc_delay_margin_min": "min",
@@ -30,14 +30,39 @@ MARGIN_COLUMNS = {
 }
 
 
-@lru_cache(maxsize=65536)
-def _margins_cached(scenario: Scenario, include_drop_rate: bool) -> tuple:
-    m = attitude_margins(scenario, include_drop_rate=include_drop_rate)
+#: Margins already computed, by (margin key, include_drop_rate): the runs of a sweep that
+#: differ only where the margins do not look share one entry.  Bounded: cleared when full.
+_CACHE: dict[tuple[Scenario, bool], tuple] = {}
+_CACHE_MAX = 65536
+
+
+def _row(m) -> tuple:
     out = []
     for loop in (m.inclination, m.azimuth):
         out.append((loop.delay_margin_min, math.degrees(loop.phase_margin_rad),
                     loop.gain_margin, loop.critical_crossover_rad_per_min))
     return tuple(out) + (m.stable,)
+
+
+def _margin_rows(keys: Sequence[Scenario], include_drop_rate: bool) -> list[tuple]:
+    """The margin rows of the keys, the missing ones computed together (one compiled call
+    for all their loops' phase crossovers: few GIL hand-overs between a study's threads)."""
+    known: dict[Scenario, tuple] = {}
+    missing = []
+    for k in dict.fromkeys(keys):  # read once: another thread may clear the cache meanwhile
+        row = _CACHE.get((k, include_drop_rate))
+        if row is None:
+            missing.append(k)
+        else:
+            known[k] = row
+    if missing:
+        rows = [_row(m) for m in attitude_margins_many(missing,
+                                                       include_drop_rate=include_drop_rate)]
+        if len(_CACHE) + len(missing) > _CACHE_MAX:
+            _CACHE.clear()
+        _CACHE.update({(k, include_drop_rate): r for k, r in zip(missing, rows, strict=True)})
+        known.update(zip(missing, rows, strict=True))
+    return [known[k] for k in keys]
 
 
 def _key(s: Scenario, include_drop_rate: bool) -> Scenario:
@@ -64,7 +89,7 @@ def margin_columns(
 
     Infinite margins (no crossover) are stored as ``inf``.
     """
-    rows = [_margins_cached(_key(s, include_drop_rate), include_drop_rate) for s in scenarios]
+    rows = _margin_rows([_key(s, include_drop_rate) for s in scenarios], include_drop_rate)
     (inc, azi, stable) = zip(*rows, strict=True) if rows else ((), (), ())
     inc = np.array(inc, dtype=float).reshape(-1, 4)
     azi = np.array(azi, dtype=float).reshape(-1, 4)
