@@ -32,7 +32,7 @@ MARGIN_COLUMNS = {
 
 #: Margins already computed, by (margin key, include_drop_rate): the runs of a sweep that
 #: differ only where the margins do not look share one entry.  Bounded: cleared when full.
-_CACHE: dict[tuple[Scenario, bool], tuple] = {}
+_CACHE: dict[tuple, tuple] = {}
 _CACHE_MAX = 65536
 
 
@@ -44,31 +44,18 @@ def _row(m) -> tuple:
     return tuple(out) + (m.stable,)
 
 
-def _margin_rows(keys: Sequence[Scenario], include_drop_rate: bool) -> list[tuple]:
-    """The margin rows of the keys, the missing ones computed together (one compiled call
-    for all their loops' phase crossovers: few GIL hand-overs between a study's threads)."""
-    known: dict[Scenario, tuple] = {}
-    missing = []
-    for k in dict.fromkeys(keys):  # read once: another thread may clear the cache meanwhile
-        row = _CACHE.get((k, include_drop_rate))
-        if row is None:
-            missing.append(k)
-        else:
-            known[k] = row
-    if missing:
-        rows = [_row(m) for m in attitude_margins_many(missing,
-                                                       include_drop_rate=include_drop_rate)]
-        if len(_CACHE) + len(missing) > _CACHE_MAX:
-            _CACHE.clear()
-        _CACHE.update({(k, include_drop_rate): r for k, r in zip(missing, rows, strict=True)})
-        known.update(zip(missing, rows, strict=True))
-    return [known[k] for k in keys]
+def _key(s: Scenario, include_drop_rate: bool) -> tuple:
+    """What the loop margins of a run depend on: its controller, K_dls, the ROP and delay
+    at t = 0, the operating (initial) inclination and, with include_drop_rate, the drop
+    rate.  Runs differing elsewhere (targets, disturbances, seeds, solver) share a cache
+    entry.  A tuple: cheap to hash, for every run of a batch."""
+    t = s.tool
+    return (s.controller, t.kdls_rad_per_ft, t.rop_ft_per_min, t.delay0_min, s.initial.inc_rad,
+            s.disturbance.drop_rate_rad_per_ft if include_drop_rate else 0.0)
 
 
-def _key(s: Scenario, include_drop_rate: bool) -> Scenario:
-    """The scenario reduced to what the loop margins depend on (operating inclination, ROP
-    and delay at t = 0, K_dls, controller; the drop rate only with include_drop_rate), so
-    that runs differing elsewhere (targets, disturbances, seeds, solver) share the cache."""
+def _reduced(s: Scenario, include_drop_rate: bool) -> Scenario:
+    """The scenario reduced to what :func:`_key` holds (the margins are computed on it)."""
     from dataclasses import replace
 
     from ..scenario import Disturbance
@@ -81,6 +68,31 @@ def _key(s: Scenario, include_drop_rate: bool) -> Scenario:
                    disturbance=Disturbance(drop_rate_rad_per_ft=drop))
 
 
+def _margin_rows(scenarios: Sequence[Scenario], include_drop_rate: bool) -> list[tuple]:
+    """The margin rows of the runs, those not cached computed together (one compiled call
+    for all their loops' phase crossovers: few GIL hand-overs between a study's threads)."""
+    keys = [(_key(s, include_drop_rate), include_drop_rate) for s in scenarios]
+    known: dict[tuple, tuple] = {}
+    missing: dict[tuple, Scenario] = {}
+    for k, s in zip(keys, scenarios, strict=True):
+        if k in known or k in missing:
+            continue
+        row = _CACHE.get(k)  # read once: another thread may clear the cache meanwhile
+        if row is None:
+            missing[k] = _reduced(s, include_drop_rate)
+        else:
+            known[k] = row
+    if missing:
+        margins = attitude_margins_many(list(missing.values()),
+                                        include_drop_rate=include_drop_rate)
+        rows = dict(zip(missing, (_row(m) for m in margins), strict=True))
+        if len(_CACHE) + len(rows) > _CACHE_MAX:
+            _CACHE.clear()
+        _CACHE.update(rows)
+        known.update(rows)
+    return [known[k] for k in keys]
+
+
 def margin_columns(
     scenarios: Sequence[Scenario], include_drop_rate: bool = False
 ) -> dict[str, np.ndarray]:
@@ -89,7 +101,7 @@ def margin_columns(
 
     Infinite margins (no crossover) are stored as ``inf``.
     """
-    rows = _margin_rows([_key(s, include_drop_rate) for s in scenarios], include_drop_rate)
+    rows = _margin_rows(scenarios, include_drop_rate)
     (inc, azi, stable) = zip(*rows, strict=True) if rows else ((), (), ())
     inc = np.array(inc, dtype=float).reshape(-1, 4)
     azi = np.array(azi, dtype=float).reshape(-1, 4)
