@@ -344,9 +344,25 @@ def sweep_line_figure(
 # ----------------------------------------------------------------------------- Monte Carlo
 
 
-def _grid_shape(n: int) -> tuple[int, int]:
-    ncols = min(3, n)
-    return math.ceil(n / ncols), ncols
+def _metric_grid(runs: pd.DataFrame, n_metrics: int):
+    """A grid of panels for ``n_metrics`` metrics (3 a row) and the controllers of ``runs``
+    in legend order: (fig, axes, kinds)."""
+    nc = min(3, n_metrics)
+    nr = math.ceil(n_metrics / nc)
+    fig, axes = new_figure(nr, nc, width_in=4.2 * nc, height_in=3.0 * nr)
+    present = set(runs["controller"])
+    kinds = [k for k in CONTROLLER_COLORS if k in present]
+    kinds += sorted(present - set(kinds))
+    return fig, axes, kinds
+
+
+def _finish_grid(fig: Figure, axes, n_metrics: int, title: str) -> Figure:
+    """Hide the panels of the grid left without a metric; add the title."""
+    for ax in list(axes.flat)[n_metrics:]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
 
 
 def histogram_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
@@ -358,10 +374,7 @@ def histogram_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
     ----------
     metrics : sequence of (column, axis label)
     """
-    nr, nc = _grid_shape(len(metrics))
-    fig, axes = new_figure(nr, nc, width_in=4.2 * nc, height_in=3.0 * nr)
-    kinds = [k for k in CONTROLLER_COLORS if k in set(runs["controller"])]
-    kinds += sorted(set(runs["controller"]) - set(kinds))
+    fig, axes, kinds = _metric_grid(runs, len(metrics))
     for ax, (col, label) in zip(axes.flat, metrics, strict=False):
         v = pd.to_numeric(runs[col], errors="coerce").to_numpy(dtype=float)
         fin = v[np.isfinite(v)]
@@ -385,21 +398,14 @@ def histogram_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
         ax.set_ylabel("runs")
         _legend(ax, fontsize="x-small")
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(metrics):]:
-        ax.set_visible(False)
-    if title:
-        fig.suptitle(title)
-    return fig
+    return _finish_grid(fig, axes, len(metrics), title)
 
 
 def ecdf_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
                 title: str = "") -> Figure:
     """Empirical CDFs of metrics per controller.  A run with a NaN value (e.g. never
     settled) counts in the denominator, so a curve ending below 1 shows that share."""
-    nr, nc = _grid_shape(len(metrics))
-    fig, axes = new_figure(nr, nc, width_in=4.2 * nc, height_in=3.0 * nr)
-    kinds = [k for k in CONTROLLER_COLORS if k in set(runs["controller"])]
-    kinds += sorted(set(runs["controller"]) - set(kinds))
+    fig, axes, kinds = _metric_grid(runs, len(metrics))
     for ax, (col, label) in zip(axes.flat, metrics, strict=False):
         for kind in kinds:
             x = pd.to_numeric(runs.loc[runs["controller"] == kind, col], errors="coerce")
@@ -416,11 +422,7 @@ def ecdf_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
         ax.set_ylim(0, 1.02)
         _legend(ax, fontsize="x-small", loc="lower right")
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(metrics):]:
-        ax.set_visible(False)
-    if title:
-        fig.suptitle(title)
-    return fig
+    return _finish_grid(fig, axes, len(metrics), title)
 
 
 def convergence_figure(prob: pd.DataFrame, title: str = "") -> Figure:

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
-from ..scenario import Scenario
+from ..scenario import Disturbance, Scenario
 from .margins import attitude_margins_many
 
 MARGIN_COLUMNS = {
@@ -56,10 +57,6 @@ def _key(s: Scenario, include_drop_rate: bool) -> tuple:
 
 def _reduced(s: Scenario, include_drop_rate: bool) -> Scenario:
     """The scenario reduced to what :func:`_key` holds (the margins are computed on it)."""
-    from dataclasses import replace
-
-    from ..scenario import Disturbance
-
     tool = replace(s.tool, rop_schedule=((0.0, s.tool.rop_ft_per_min),), sensor_offset_ft=0.0,
                    delay_min=s.tool.delay0_min)
     drop = s.disturbance.drop_rate_rad_per_ft if include_drop_rate else 0.0

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -238,9 +239,10 @@ class Design:
     def __len__(self) -> int:
         return self.n_grid * self.n_samples
 
-    @property
+    @cached_property
     def sections(self) -> frozenset[str]:
-        """Scenario sections the design changes (``"tool"`` for ``tool.rop``)."""
+        """Scenario sections the design changes (``"tool"`` for ``tool.rop``); computed once,
+        read for every design point."""
         return frozenset(p.key.split(".", 1)[0] for p in self.parameters)
 
     @property
