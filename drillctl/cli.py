@@ -213,8 +213,9 @@ DbOpt = Annotated[
 class _ProgressView:
     """Progress on stderr: a live bar on a terminal, plain log lines otherwise."""
 
-    def __init__(self, label: str):
+    def __init__(self, label: str, check=None):
         self.label = label
+        self.check = check  # called first on every update (raises to stop the sweep)
         self.tty = err.is_terminal
         self.bar = None
         self.task = None
@@ -224,6 +225,8 @@ class _ProgressView:
     def __call__(self, p) -> None:
         import time
 
+        if self.check is not None:
+            self.check()
         self.last = p
         if self.tty:
             if self.bar is None:
@@ -254,6 +257,7 @@ class _ProgressView:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.stop()
+            self.bar = None
 
 
 def _refuse_stability_only(file: Path) -> None:
@@ -299,47 +303,69 @@ def sweep(
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Run a study: plan the design, skip stored runs, run the rest into the database."""
-    with _Guard():
-        from .spec import parse_set_options
-        from .store.db import RunDatabase, resolve_db_root
-        from .study.plan import load_study
-        from .study.runner import RunOptions, run_study
+    from .interrupt import CtrlC
 
-        _refuse_stability_only(file)
-        study = load_study(file, parse_set_options(set_))
-        database = RunDatabase(resolve_db_root(db))
-        view = _ProgressView(study.study_id)
+    with _Guard(), CtrlC() as ctrl_c:
+        study = view = database = None
         try:
+            from .spec import parse_set_options
+            from .store.db import RunDatabase, resolve_db_root
+            from .study.plan import load_study
+            from .study.runner import RunOptions, run_study
+
+            _refuse_stability_only(file)
+            study = load_study(file, parse_set_options(set_))
+            database = RunDatabase(resolve_db_root(db))
+            view = _ProgressView(study.study_id, check=ctrl_c.check)
             summary = run_study(
                 study, database,
                 RunOptions(jobs=jobs, backend=backend, scheduler=scheduler, fresh=fresh,
                            fail_fast=fail_fast, batch_size=batch_size, lock_wait_s=wait),
                 progress=view,
             )
-        except KeyboardInterrupt:
-            view.close()
-            total = view.last.total if view.last is not None else len(study)
-            try:  # what the database holds (a batch may be stored but not yet counted)
-                stored = len(database.done_run_ids(study.study_id))
-            except DrillctlError:
-                stored = view.last.stored if view.last is not None else 0
-            err.print(f"interrupted: {stored} of {total} runs stored; run the same command "
-                      "to resume", highlight=False)
+            ctrl_c.check()  # a SIGINT whose KeyboardInterrupt was lost on its way
+            _print_summary(summary, as_json)
+        except BaseException as exc:
+            if not ctrl_c.caused(exc):
+                raise
+            ctrl_c.hold()
+            _interrupted(study, database, view)
             raise typer.Exit(130) from None
         finally:
-            view.close()
+            if view is not None:
+                view.close()
+    raise typer.Exit(summary.exit_code)
+
+
+def _print_summary(summary, as_json: bool) -> None:
     if as_json:
         _print_json(summary.to_dict())
-    else:
-        err.print(
-            f"{summary.study_id}: {summary.planned} runs planned, {summary.skipped} already "
-            f"stored, {summary.ran} run: {summary.ok} ok, {summary.diverged} diverged, "
-            f"{summary.failed} failed; {summary.wall_s:.2f} s wall"
-            + (" (stopped early: --fail-fast)" if summary.stopped_early else "")
-            + f"; stored in {Path(summary.db_root).resolve()}",
-            highlight=False,
-        )
-    raise typer.Exit(summary.exit_code)
+        return
+    err.print(
+        f"{summary.study_id}: {summary.planned} runs planned, {summary.skipped} already "
+        f"stored, {summary.ran} run: {summary.ok} ok, {summary.diverged} diverged, "
+        f"{summary.failed} failed; {summary.wall_s:.2f} s wall"
+        + (" (stopped early: --fail-fast)" if summary.stopped_early else "")
+        + f"; stored in {Path(summary.db_root).resolve()}",
+        highlight=False,
+    )
+
+
+def _interrupted(study, database, view) -> None:
+    """Ctrl-C: what the database holds of the study (a batch may be stored but not yet
+    counted) and how to go on."""
+    if view is not None:
+        view.close()
+    if study is None or database is None:
+        err.print("interrupted before the sweep started; nothing was stored", highlight=False)
+        return
+    total = view.last.total if view is not None and view.last is not None else len(study)
+    try:
+        stored = len(database.done_run_ids(study.study_id))
+    except DrillctlError:
+        stored = view.last.stored if view is not None and view.last is not None else 0
+    err.print(f"interrupted: {stored} of {total} runs stored; run the same command to resume",
+              highlight=False)
 
 
 @runs_app.command("list")

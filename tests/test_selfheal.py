@@ -15,6 +15,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -297,38 +298,54 @@ def test_disk_full_ends_with_a_message_and_resumes(tmp_path, monkeypatch):
 # ----------------------------------------------------------------------------- Ctrl-C
 
 
+#: The sweep as a subprocess, SIGINT handled as in a terminal even when the test runner
+#: itself was started with SIGINT ignored (a background job inherits SIG_IGN).
+SWEEP = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+         "from drillctl.cli import app; app()")
+#: SIGINT moments tried by test_ctrl_c_at_random_moments (more by hand:
+#: DRILLCTL_SIGINT_TRIES=300).
+SIGINT_TRIES = int(os.environ.get("DRILLCTL_SIGINT_TRIES", "15"))
+INTERRUPTED = " of 120 runs stored; run the same command to resume"
+
+
+def _sweep_process(f: Path, db: Path, jobs: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", SWEEP, "sweep", str(f), "--db", str(db),
+                             "--jobs", jobs, "--batch-size", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _interrupted(proc: subprocess.Popen) -> str:
+    """The stderr of a sweep sent SIGINT (60 s at most to stop)."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, stderr = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("the sweep did not stop within 60 s of a SIGINT")
+    return stderr
+
+
+def _stored_by_message(stderr: str) -> int:
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("interrupted: ") and last.endswith(INTERRUPTED), stderr
+    assert "Traceback" not in stderr and "Warning" not in stderr, stderr
+    assert "Exception ignored" not in stderr, stderr
+    return int(last.split()[1])
+
+
 @pytest.mark.parametrize("jobs", ["1", "2"], ids=["in-process", "two-threads"])
 def test_ctrl_c_says_what_is_stored_and_the_study_resumes(tmp_path, jobs):
     design = DESIGN.replace("samples = 2", "samples = 20")  # 120 runs
     f = make_study(tmp_path, design=design)
     db = tmp_path / "db"
-    cmd = [sys.executable, "-c", "from drillctl.cli import app; app()", "sweep", str(f),
-           "--db", str(db), "--jobs", jobs, "--batch-size", "2"]
-    for attempt in range(2):
-        shutil.rmtree(db, ignore_errors=True)
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 60
-        while len(parts(db, "heal")) < 5 and time.monotonic() < deadline:
-            assert proc.poll() is None, "the sweep ended before it could be interrupted"
-            time.sleep(0.005)
-        proc.send_signal(signal.SIGINT)
-        try:
-            _, stderr = proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            pytest.fail("the sweep did not stop within 60 s of a SIGINT")
-        if proc.returncode != 0:
-            break
-        # Seen once in about fifty trials under heavy load: the SIGINT had no effect and
-        # the sweep ran to its end (exit 0, every run stored once); cause not found, so the
-        # scenario is tried once more rather than calling that a failure of the message.
-        assert attempt == 0, f"a SIGINT was lost twice in a row:\n{stderr}"
+    proc = _sweep_process(f, db, jobs)
+    deadline = time.monotonic() + 60
+    while len(parts(db, "heal")) < 5 and time.monotonic() < deadline:
+        assert proc.poll() is None, "the sweep ended before it could be interrupted"
+        time.sleep(0.005)
+    stderr = _interrupted(proc)
     assert proc.returncode == 130, stderr
-    last = stderr.strip().splitlines()[-1]
-    assert last.startswith("interrupted: ") and last.endswith(
-        " of 120 runs stored; run the same command to resume"), stderr
-    assert "Traceback" not in stderr and "Warning" not in stderr, stderr
-    n_stored = int(last.split()[1])
+    n_stored = _stored_by_message(stderr)
     n_parts = len(parts(db, "heal"))
     assert n_stored == 2 * n_parts and 0 < n_stored < 120
 
@@ -349,6 +366,78 @@ def test_ctrl_c_says_what_is_stored_and_the_study_resumes(tmp_path, jobs):
     # the progress counts what was stored before
     assert f"{n_stored}/120 runs stored ({n_stored} before this run)" in resumed.stderr
     assert lost_and_duplicated(db, f) == (0, 0)
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_random_moments(tmp_path):
+    """SIGINT at SIGINT_TRIES random moments of real two-thread sweeps: every one stops the
+    sweep with exit 130 and the message counting what is stored; the next sweep resumes
+    (and is itself interrupted), and once a study is complete every planned run is stored
+    exactly once.
+
+    A KeyboardInterrupt used to be lost in finalizers (the sweep ran on to exit 0) or
+    turned into another exception inside compiled code (exit 1 and a traceback):
+    :mod:`drillctl.interrupt`.  A signal that arrives after the sweep printed its summary
+    is not a trial (the command was over); those are counted and must stay a minority.
+    """
+    import random
+
+    f = make_study(tmp_path, design=DESIGN.replace("samples = 2", "samples = 20"))
+    rng = random.Random(20261215)
+
+    def started(db: Path) -> tuple[subprocess.Popen, list[str], threading.Thread]:
+        """A sweep that has printed its first progress line (its lines as they come)."""
+        proc = _sweep_process(f, db, "2")
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+        reader.start()
+        while not any("runs stored (" in x for x in lines) and proc.poll() is None:
+            time.sleep(0.002)
+        return proc, lines, reader
+
+    def stopped(proc, lines, reader) -> str:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            pytest.fail("the sweep did not stop within 60 s of a SIGINT")
+        reader.join(10)
+        proc.stderr.close()
+        proc.stdout.close()
+        return "".join(lines)
+
+    proc, lines, reader = started(tmp_path / "calibrate")
+    t0 = time.monotonic()
+    while not any(" runs planned, " in x for x in lines) and proc.poll() is None:
+        time.sleep(0.002)
+    span_s = time.monotonic() - t0  # from the first progress line to the summary
+    assert stopped(proc, lines, reader) and proc.returncode in (0, 130)
+
+    late, trials, studies, stored = 0, [], 0, 0
+    db = tmp_path / "db0"
+    for _ in range(SIGINT_TRIES):
+        proc, lines, reader = started(db)
+        time.sleep(rng.uniform(0.0, span_s * (120 - stored) / 120))
+        stderr = stopped(proc, lines, reader)
+        over = " runs planned, " in stderr  # the summary: the sweep was over
+        if over:
+            late += 1
+        else:
+            assert proc.returncode == 130, stderr
+            stored = _stored_by_message(stderr)
+            assert stored == len(RunDatabase(db).done_run_ids("heal"))
+            trials.append(stored)
+        if over or stored >= 100:  # finish this study and check it; then a new one
+            assert cli("sweep", f, "--db", db, "--jobs", "2").exit_code == 0
+            assert lost_and_duplicated(db, f) == (0, 0)
+            studies += 1
+            stored, db = 0, tmp_path / f"db{studies}"
+    if stored:
+        assert cli("sweep", f, "--db", db, "--jobs", "2").exit_code == 0
+        assert lost_and_duplicated(db, f) == (0, 0)
+    assert late <= SIGINT_TRIES // 3, f"{late} of {SIGINT_TRIES} signals came after the end"
+    assert len(set(trials)) > 1, trials  # the moments fall at different places
 
 
 def test_db_check_rewrites_files_of_an_older_drillctl(two_studies):

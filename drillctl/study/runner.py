@@ -15,6 +15,7 @@ reported through a callback.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime as dt
 import os
@@ -25,6 +26,7 @@ from dataclasses import dataclass, field
 
 from .. import __version__, schema
 from ..errors import DrillctlError, SpecError, StoreError
+from ..interrupt import ignore_in_worker
 from ..kernels.lfm_simd import LANES
 from ..kernels.registry import KERNELS, kernel
 from ..simulate import simulate_batch
@@ -37,6 +39,9 @@ from .plan import Plan, Study, make_plan
 from .worker import BatchContext, run_batch
 
 _JOBLIB_BACKEND = {"threads": "threading", "loky": "loky"}
+#: Worker processes ignore SIGINT: the parent's Ctrl-C stops them (the same parameters for
+#: the warm-up and the sweep, so that loky reuses the warmed workers).
+_BACKEND_PARAMS = {"loky": {"initializer": ignore_in_worker}}
 
 
 @dataclass(frozen=True)
@@ -255,7 +260,9 @@ def run_study(
         if warm is not None:
             warm.join()
     sid = study.study_id
-    with db.lock(sid, wait=options.lock_wait_s):
+    # the cleanup closes the results on any way out (Ctrl-C, disk full, an error before the
+    # first batch is stored): the queued batches are aborted before the lock is released
+    with db.lock(sid, wait=options.lock_wait_s), contextlib.ExitStack() as cleanup:
         effective = _same_spec(study, db, options.fresh)
         if options.fresh:
             db.delete_study(sid)
@@ -288,7 +295,8 @@ def run_study(
             "stopped_early": False,
             "drillctl_version": __version__,
         }
-        results = _closing_quietly(_execute(batch_context(plan), batches, n_jobs, options))
+        results = cleanup.enter_context(contextlib.closing(
+            _Results(_execute(batch_context(plan), batches, n_jobs, options))))
         # written while the first batches run (before any run is stored)
         record.update(provenance())
         db.write_study(sid, record)
@@ -314,9 +322,7 @@ def run_study(
                 progress(prog)
             if options.fail_fast and (prog.failed or prog.diverged):
                 stopped = True
-                close = getattr(results, "close", None)
-                if close is not None:
-                    close()  # joblib: abort the batches still queued
+                results.close()  # joblib: abort the batches still queued
                 break
         record["planned_runs"] = prog.total  # repeated design points counted once
         record["finished"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
@@ -341,20 +347,22 @@ def run_study(
     )
 
 
-def _closing_quietly(results):
-    """``results`` (starts running), closed on an early end (Ctrl-C, disk full, --fail-fast)
-    without joblib's warning about the batches it ran but nobody used (they are simply not
-    stored: the next sweep runs them)."""
-    it = iter(results)
-    try:
-        while True:
-            try:
-                out = next(it)
-            except StopIteration:
-                return
-            yield out
-    finally:
-        close = getattr(it, "close", None)
+class _Results:
+    """The workers' results as they finish (the batches start running when it is made);
+    :meth:`close` aborts the batches still queued without joblib's warning about batches it
+    ran but nobody used (they are simply not stored: the next sweep runs them)."""
+
+    def __init__(self, results):
+        self._it = iter(results)
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        return next(self._it)
+
+    def close(self) -> None:
+        close = getattr(self._it, "close", None)
         if close is not None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
@@ -408,7 +416,7 @@ def _start_workers(study: Study, options: RunOptions):
     def warm() -> None:
         from joblib import Parallel, delayed, parallel_config
 
-        with parallel_config(backend="loky", n_jobs=n_jobs):
+        with parallel_config(backend="loky", n_jobs=n_jobs, **_BACKEND_PARAMS["loky"]):
             Parallel()(delayed(_warm_worker)(study.scenario) for _ in range(n_jobs))
 
     t = threading.Thread(target=warm, name="drillctl-warm-workers", daemon=True)
@@ -429,7 +437,8 @@ def _execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
         return _execute_dask(ctx, batches, n_jobs, options)
     from joblib import Parallel, delayed, parallel_config
 
-    with parallel_config(backend=_JOBLIB_BACKEND[options.backend], n_jobs=n_jobs):
+    with parallel_config(backend=_JOBLIB_BACKEND[options.backend], n_jobs=n_jobs,
+                         **_BACKEND_PARAMS.get(options.backend, {})):
         par = Parallel(return_as="generator_unordered")
         return par(delayed(run_batch)(ctx, b) for b in batches)
 
