@@ -380,8 +380,9 @@ def runs_list(
         render_frame(out, err, df, fmt, title="studies")
 
 
-WHERE_HELP = ("pandas query over the runs, e.g. \"status == 'ok' and tool.rop > 100\"; "
-              "dotted design keys as they are, other odd names in backquotes.")
+WHERE_HELP = ("pandas query over the runs' stored columns, e.g. \"status == 'ok' and "
+              "rop_ft_per_hr > 100\" (a design key is stored in fixed units: tool.rop as "
+              "rop_ft_per_hr); odd names in backquotes.")
 
 
 @runs_app.command("show")
@@ -412,8 +413,24 @@ def runs_show(
         except StoreError as exc:  # a bad --where or --columns: the user's input
             raise SpecError(str(exc), key="--where" if where else "--columns") from None
         if cols is None and fmt == "table":
-            df = df[default_show_columns(df, DEFAULT_SHOW)]
+            df = df[default_show_columns(df, DEFAULT_SHOW, _design_columns(database, study))]
         render_frame(out, err, df, fmt, title=study, limit=limit)
+
+
+def _design_columns(database, study: str) -> list[str]:
+    """The stored columns of a study's design keys, from the spec in its record (none when
+    the record cannot be read back)."""
+    import tomllib
+
+    from .schema import key_column
+    from .study.stored import stored_design
+
+    try:
+        design = stored_design(database.read_study(study))
+    except (DrillctlError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError):
+        return []
+    return [] if design is None else [key_column(p.key, p.unit).name
+                                      for p in design.parameters]
 
 
 def _existing_db(db: str | None):

@@ -6,8 +6,9 @@ row that any reader (pandas, a spreadsheet, duckdb) takes as it is:
 * stored columns are named with their unit already (``delay_min``, ``rop_ft_per_hr``,
   ``azi_settling_time_min``, ``md_ft``; ``u_inc`` and ``saturated_share`` are dimensionless)
   and keep their names;
-* design-parameter columns are named by their dotted TOML key (``tool.rop``), which does not
-  say the unit the values are in: they get it in brackets, ``tool.rop [ft/hr]``.
+* a column named by a dotted TOML key (the report's design values in the study's own unit,
+  ``tool.rop``; the database stores them only in the fixed-unit columns) does not say the
+  unit its values are in: it gets it in brackets, ``tool.rop [ft/hr]``.
 
 JSON numbers are written with Python's shortest round-trip ``repr``: every float comes back
 bit for bit (``1.2889689315898067e-13`` stays that, not ``0.0``); NaN and infinities (and

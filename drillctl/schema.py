@@ -14,13 +14,12 @@ Roles (:data:`ROLES`)
     Identity of a run and its place in the design (``run_id``, ``point_index``, ...).
 ``parameter``
     The resolved scenario of the run, in fixed units: stored for *every* run of every
-    study, whether the study varies it or not, so a reader of the whole ``runs/`` dataset
-    (``pd.read_parquet("data/db/runs", filters=...)``) sees the same columns, types and
-    units in every part and never loses a column to schema inference.
-``design``
-    A study's own design columns, named by their dotted scenario key (``tool.rop``), in the
-    unit the study file gives first for that key (field metadata ``unit``).  They exist only
-    in the studies that vary the key; :func:`design_column` describes them.
+    study, whether the study varies it or not, so every part of every study has exactly
+    the columns of :data:`RUNS` and a reader of the whole ``runs/`` dataset
+    (``pd.read_parquet("data/db/runs")``) sees the same columns, types and units in every
+    part.  Every key a study can sweep or sample is one of them (:attr:`Column.key`,
+    :func:`key_column`): a study's design parameters are read from these columns, in
+    their fixed units, never stored a second time under their dotted key.
 ``metric``, ``margin``
     Simulation metrics (:mod:`drillctl.metrics`) and per-run loop margins.
 ``status``
@@ -41,11 +40,11 @@ import pyarrow as pa
 
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 
-__all__ = ["Column", "RUNS", "ROLES", "STABILITY", "TIMESERIES",
-           "arrow_type", "by_role", "column", "design_column", "runs_units", "units"]
+__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "TIMESERIES",
+           "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
 
-ROLES = ("index", "parameter", "design", "metric", "margin", "status", "provenance",
-         "signal", "stability")
+ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
+         "stability")
 _TYPES = {
     "string": pa.string(),
     "large_string": pa.large_string(),
@@ -132,22 +131,69 @@ PARAMETERS: tuple[Column, ...] = (
        "drop-rate constant alpha at t = 0", "disturbance.drop_rate"),
     _c("turn_rate_deg_per_100ft", _F, "deg/100ft", "parameter", "turn-rate bias at t = 0",
        "disturbance.turn_rate"),
+    _c("inc_target_offset_deg", _F, "deg", "parameter",
+       "inclination target minus initial inclination", "target.inc_offset"),
+    _c("azi_target_offset_deg", _F, "deg", "parameter", "azimuth target minus initial azimuth",
+       "target.azi_offset"),
+    _c("random_interval_ft", _F, "ft", "parameter",
+       "random formation: depth between draws (null: none)", "disturbance.random.interval"),
+    _c("random_drop_std_deg_per_100ft", _F, "deg/100ft", "parameter",
+       "random formation: std of the drop-rate draws (null: none)",
+       "disturbance.random.drop_std"),
+    _c("random_turn_std_deg_per_100ft", _F, "deg/100ft", "parameter",
+       "random formation: std of the turn-rate draws (null: none)",
+       "disturbance.random.turn_std"),
     _c("kpi", _F, "", "parameter", "inclination proportional gain", "controller.kpi"),
-    _c("kii_per_min", _F, "1/min", "parameter", "inclination integral gain", "controller.kii"),
+    _c("kii_per_min", _F, "1/min", "parameter",
+       "inclination integral gain, time domain (null: depth domain)", "controller.kii"),
+    _c("kii_per_ft", _F, "1/ft", "parameter",
+       "inclination integral gain, depth domain (null: time domain)", "controller.kii"),
     _c("kpa", _F, "", "parameter", "azimuth proportional gain", "controller.kpa"),
-    _c("kia_per_min", _F, "1/min", "parameter", "azimuth integral gain", "controller.kia"),
+    _c("kia_per_min", _F, "1/min", "parameter",
+       "azimuth integral gain, time domain (null: depth domain)", "controller.kia"),
+    _c("kia_per_ft", _F, "1/ft", "parameter",
+       "azimuth integral gain, depth domain (null: time domain)", "controller.kia"),
     _c("saturate", _B, "", "parameter", "U_dls clipped at K_dls", "controller.saturate"),
     _c("antiwindup", _S, "", "parameter", "none | conditional", "controller.antiwindup"),
+    _c("domain", _S, "", "parameter", "time | depth: what the integrators integrate over",
+       "controller.domain"),
+    _c("predictor", _S, "", "parameter", "none | smith | filtered-smith",
+       "controller.predictor"),
+    _c("predictor_kdls_scale", _F, "", "parameter", "predictor's model K_dls / true K_dls",
+       "controller.predictor_kdls_scale"),
+    _c("predictor_delay_scale", _F, "", "parameter", "predictor's model delay / true delay",
+       "controller.predictor_delay_scale"),
     _c("servo_ta_s", _F, "s", "parameter", "servo actuator lag T_a", "servo.ta"),
     _c("servo_kp_per_s", _F, "1/s", "parameter", "servo position gain k_p", "servo.kp"),
     _c("servo_kvp", _F, "", "parameter", "servo velocity gain k_vp", "servo.kvp"),
     _c("servo_kvi_per_s", _F, "1/s", "parameter", "servo velocity integral gain k_vi",
        "servo.kvi"),
     _c("servo_cycle_s", _F, "s", "parameter", "drilling cycle t_cycle", "servo.cycle"),
+    _c("servo_nutate_rate_rad_per_s", _F, "rad/s", "parameter",
+       "neutral-phase toolface rate", "servo.nutate_rate"),
+    _c("servo_cycle_mode", _S, "", "parameter", "fixed | drift (eqs 11-13)",
+       "servo.cycle_mode"),
+    _c("survey_interval_ft", _F, "ft", "parameter",
+       "hole between MWD survey stations (null: continuous measurement)", "survey.interval"),
+    _c("survey_inc_noise_deg", _F, "deg", "parameter",
+       "1-sigma inclination error of a station (null: no survey)", "survey.inc_noise"),
+    _c("survey_azi_noise_deg", _F, "deg", "parameter",
+       "1-sigma azimuth error of a station (null: no survey)", "survey.azi_noise"),
+    _c("survey_inc_bias_deg", _F, "deg", "parameter",
+       "inclination bias of every station (null: no survey)", "survey.inc_bias"),
+    _c("survey_azi_bias_deg", _F, "deg", "parameter",
+       "azimuth bias of every station (null: no survey)", "survey.azi_bias"),
+    _c("openloop_u_inc", _F, "", "parameter", "open-loop U_inc (Fig 3)", "openloop.u_inc"),
+    _c("openloop_u_azi", _F, "", "parameter", "open-loop U_azi (Fig 3)", "openloop.u_azi"),
     _c("duration_min", _F, "min", "parameter", "simulated time", "solver.duration"),
     _c("step_min", _F, "min", "parameter", "integration step", "solver.step"),
     _c("record_every_min", _F, "min", "parameter", "time-series spacing",
        "solver.record_every"),
+    _c("tolerance_rad", _F, "rad", "parameter",
+       "attitude tolerance of step = \"auto\" (null: a fixed step)", "solver.tolerance"),
+    _c("error_bound_rad", _F, "rad", "parameter", "attitude error beyond which a run diverged",
+       "solver.error_bound"),
+    _c("servo_step_s", _F, "s", "parameter", "HFM toolface-servo step", "solver.servo_step"),
 )
 
 _STATUS = (
@@ -186,8 +232,8 @@ MARGINS: tuple[Column, ...] = tuple(
     _c("sensor_offset_ft", _F, "ft", "margin", "the loops' delay as drilled length (tau V_rop)"),
 )
 
-#: The runs table, in stored order: index, the study's design columns (not declared here:
-#: :func:`design_column`), parameters, provenance seed, status, timings, metrics, margins.
+#: The runs table, in stored order: index, parameters, provenance seed, status, timings,
+#: metrics, margins.  Every runs part of every study has exactly these columns.
 RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
                             + _PROVENANCE[1:] + METRICS + MARGINS)
 
@@ -235,7 +281,7 @@ _BY_NAME = {c.name: c for c in RUNS}
 
 
 def column(name: str) -> Column:
-    """The declared runs column ``name`` (KeyError for a design column or unknown name)."""
+    """The declared runs column ``name`` (KeyError for an unknown name)."""
     return _BY_NAME[name]
 
 
@@ -246,15 +292,40 @@ def by_role(role: str, table: tuple[Column, ...] = RUNS) -> tuple[Column, ...]:
     return tuple(c for c in table if c.role == role)
 
 
-def design_column(key: str, kind: str, unit: str | None) -> Column:
-    """A study's design column: the dotted key, in the study's unit for it.
+#: Scenario key -> the parameter columns that hold it: one column, or for the integral
+#: gains one per controller domain (``kii_per_min`` in the time domain, ``kii_per_ft`` in
+#: the depth domain; the other one is null).
+KEY_COLUMNS: dict[str, tuple[Column, ...]] = {}
+for _col in PARAMETERS:
+    KEY_COLUMNS.setdefault(_col.key, ())
+    KEY_COLUMNS[_col.key] += (_col,)
+del _col
 
-    ``kind`` is the design parameter's kind (a unit-ful kind of ``drillctl.units.KINDS``, or
-    ``float``, ``int``, ``bool``, ``str``).
+
+def key_column(key: str, unit: str | None = None) -> Column:
+    """The parameter column of a dotted scenario key (``"tool.rop"`` -> ``rop_ft_per_hr``).
+
+    ``unit`` (the study's unit for the key) picks among the columns of a key stored per
+    controller domain: the one of the same dimension (``"1/ft"`` -> ``kii_per_ft``).
+
+    Raises
+    ------
+    KeyError
+        For a key no column holds.
     """
-    dtype = {"int": _I, "bool": _B, "str": _S}.get(kind, _F)
-    return Column(key, dtype, unit or "", "design", "design parameter as the study gives it",
-                  key)
+    cols = KEY_COLUMNS[key]
+    if len(cols) > 1 and unit:
+        import pint
+
+        from .units import unit_factor
+
+        for c in cols:
+            try:
+                unit_factor(unit, c.unit)
+            except pint.DimensionalityError:
+                continue
+            return c
+    return cols[0]
 
 
 def units(table: tuple[Column, ...]) -> dict[str, str]:
@@ -262,9 +333,8 @@ def units(table: tuple[Column, ...]) -> dict[str, str]:
     return {c.name: c.unit for c in table}
 
 
-def runs_units(design: tuple[Column, ...] = ()) -> dict[str, str]:
+def runs_units() -> dict[str, str]:
     """Units of the runs columns and of the time series (what a study's batches store)."""
-    out = {c.name: c.unit for c in design}
-    out.update((c.name, c.unit) for c in RUNS if c.name not in out)
+    out = {c.name: c.unit for c in RUNS}
     out.update((c.name, c.unit) for c in TIMESERIES if c.name != "run_id")
     return out

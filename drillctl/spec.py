@@ -331,6 +331,9 @@ def kind_of(dotted: str) -> str:
     valid = [f"{s}.{k}" for s, keys in SCHEMA.items() for k in keys]
     if len(parts) == 2 and parts[0] in SCHEMA and parts[1] in SCHEMA[parts[0]]:
         f = SCHEMA[parts[0]][parts[1]]
+        if parts[0] == "study" and parts[1] != "model":  # names the study, or seeds all runs
+            raise SpecError(f"{dotted} belongs to the study as a whole and cannot be swept or "
+                            "sampled (each run's seed derives from study.seed)")
         if f.kind in ("list", "table"):
             raise SpecError(f"{dotted} is a {f.kind} and cannot be swept or sampled")
         if f.kind == "enum":

@@ -91,34 +91,12 @@ def render_summary(console: Console, summary: dict) -> None:
         console.print(f"note: {note}", highlight=False)
 
 
-def default_show_columns(df, default: Sequence[str]) -> list[str]:
+def default_show_columns(df, default: Sequence[str], design: Sequence[str] = ()) -> list[str]:
     """The narrow default columns of a `runs show` table: ``default[0]`` (the run id), the
-    design parameters (dotted keys), then ``default[1:]``, leaving out a column equal to a
-    design column (``controller`` beside ``controller.kind``, ``rop_ft_per_hr`` beside
-    ``tool.rop``)."""
-    import numpy as np
-    import pandas as pd
-
-    design = [c for c in df.columns if "." in str(c)]
-    chosen = [c for c in (default[0], *design) if c in df.columns]
-    for c in default[1:]:
-        if c not in df.columns:
-            continue
-        a = df[c]
-        same = False
-        for d in design:
-            b = df[d]
-            if pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b) and \
-                    not pd.api.types.is_bool_dtype(a):
-                x, y = a.to_numpy(float), b.to_numpy(float)
-                same = bool(np.allclose(x, y, rtol=1e-12, atol=0.0, equal_nan=True))
-            else:
-                same = a.astype(str).equals(b.astype(str))
-            if same:
-                break
-        if not same:
-            chosen.append(c)
-    return chosen
+    stored columns of the study's design parameters (``design``: ``rop_ft_per_hr`` for
+    ``tool.rop``, :func:`drillctl.schema.key_column`), then ``default[1:]``, each once."""
+    chosen = [c for c in (default[0], *design, *default[1:]) if c in df.columns]
+    return list(dict.fromkeys(chosen))
 
 
 def render_frame(console: Console, note: Console, df, fmt: str, title: str,

@@ -138,3 +138,18 @@ def to_unit(magnitude: float, unit_from: str, unit_to: str) -> float:
 
 #: Conversion factors used in output columns.
 FT_PER_MIN_TO_FT_PER_HR = 60.0
+
+
+def unit_factor(from_unit: str, to_unit: str) -> float:
+    """Magnitude in ``to_unit`` of one ``from_unit`` (``"ft/hr"``, ``"m/min"`` -> 0.00508...;
+    drilling notation as in :func:`parse_quantity`: ``"deg/100ft"``).
+
+    Raises
+    ------
+    pint.DimensionalityError
+        For units of different dimensions.
+    """
+    if not (from_unit or to_unit) or from_unit == to_unit:
+        return 1.0
+    ratio = _parse(f"1 {from_unit or 'dimensionless'}") / _parse(f"1 {to_unit or 'dimensionless'}")
+    return float(ratio.to("dimensionless").magnitude)

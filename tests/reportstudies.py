@@ -7,7 +7,7 @@ import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
-from drillctl.report import build_report, read_definition
+from drillctl.report import build_report, read_definition, with_design_columns
 from drillctl.store.db import RunDatabase
 from drillctl.study.plan import load_study
 from drillctl.study.runner import RunOptions, run_study
@@ -32,5 +32,6 @@ def swept_reports(tmp: Path, studies: Mapping[str, str]) -> dict:
         db, sid = run_text(tmp, kind, text)
         runs = db.read_runs(sid)
         defn = read_definition(db.read_study(sid), runs)
+        runs = with_design_columns(runs, defn)  # as the report reads them
         out[kind] = (db, sid, runs, defn, build_report(db, sid, tmp / "out" / sid))
     return out

@@ -7,8 +7,14 @@ drillctl before the design-as-columns / one-schema / closed-form-margins redesig
 the runs back with plain pandas (no drillctl reader) and matches them to the golden rows by
 design point (``point_index``).
 
+The golden files store each design parameter a second time under its dotted key
+(``tool.rop``, in the unit the study file gives it); the runs parts now store it only in its
+schema column (``rop_ft_per_hr``, :func:`drillctl.schema.key_column`), so each dotted
+golden column is compared with that column, converted from the study's unit (pint).
+
 Tolerances: simulation metrics and design columns must agree to 1e-12 relative (the kernels
-did not change; in practice they are bit-identical).  The loop margins (``*_margin_*``,
+did not change; in practice they are bit-identical; a unit conversion such as rad -> deg
+adds a few 1e-16).  The loop margins (``*_margin_*``,
 ``*_crossover_*``) were computed by a numerical phase-crossover scan before and in closed
 form / compiled Newton steps after; the two agree to 1e-9 relative (the accuracy the margin
 tests demand of the closed form against the scan), which is the tolerance used here.
@@ -23,7 +29,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+from drillctl import schema
 from drillctl.cli import app
+from drillctl.study.plan import load_study
+from drillctl.units import unit_factor
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = Path(__file__).resolve().parent / "golden"
@@ -54,6 +63,16 @@ def test_stored_results_unchanged(golden: Path, tmp_path: Path):
     assert len(new) == len(old), f"{sid}: {len(new)} runs stored, golden has {len(old)}"
     new = new.sort_values("point_index").reset_index(drop=True)
     old = old.sort_values("point_index").reset_index(drop=True)
+    units = {p.key: p.unit for p in load_study(_study_file(sid)).design.parameters}
+    for key in [c for c in old.columns if "." in c]:  # the dotted design copies
+        col = schema.key_column(key, units[key])
+        a, b = new[col.name], old.pop(key)
+        if pd.api.types.is_float_dtype(b):
+            b = b * unit_factor(units[key] or "", col.unit)
+            np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), rtol=1e-12,
+                                       atol=0.0, err_msg=f"{sid}.{key} as {col.name}")
+        else:
+            assert a.tolist() == b.tolist(), f"{sid}.{key} as {col.name}"
     missing = [c for c in old.columns if c not in new.columns and c not in VOLATILE]
     assert not missing, f"{sid}: columns no longer stored: {missing}"
     for col in old.columns:

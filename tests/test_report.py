@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from drillctl.export import csv_column_name
-from drillctl.report import ReportPaths, build_report, read_definition
+from drillctl.report import ReportPaths, build_report, read_definition, with_design_columns
 from drillctl.report import tables as T
 from drillctl.report.figures import CONTROLLER_COLORS
 from drillctl.report.html import MISSING, Plot, Section, Table, render_markdown, render_page
@@ -198,7 +198,8 @@ def test_report_builds_and_parses(built, kind):
 @pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
 def test_metrics_csv_is_the_runs_table(built, kind):
     db, sid, paths = built[kind]
-    runs = db.read_runs(sid)
+    runs = db.read_runs(sid)  # with its design values in the study's units, as reported
+    runs = with_design_columns(runs, read_definition(db.read_study(sid), runs))
     got = pd.read_csv(paths.csv, dtype={"run_id": str, "message": str, "study_id": str})
     # CSV headers carry units: dotted design keys as "key [unit]" (drillctl.export)
     units = runs.attrs.get("units", {})
@@ -278,6 +279,7 @@ def test_grid_report_has_stability_maps(built):
 def test_montecarlo_sensitivity_and_sobol_note(built):
     db, sid, paths = built["mc"]
     ok = db.read_runs(sid, where="status == 'ok'")
+    ok = with_design_columns(ok, read_definition(db.read_study(sid), ok))
     page = _parse(paths.html)
     sens = _frame(page, "spearman-long")
     key_of = {"turn rate": "disturbance.turn_rate", "sensor offset": "tool.sensor_offset",
@@ -304,6 +306,7 @@ def test_targets_follow_sampled_initial_inclination(built):
     runs = db.read_runs(sid)
     defn = read_definition(db.read_study(sid), runs)
     assert defn.from_spec
+    runs = with_design_columns(runs, defn)
     # target.inc_offset = 0.015 rad on top of the sampled initial inclination (spec.py)
     np.testing.assert_allclose(defn.target_inc_rad,
                                np.radians(runs["initial.inc"].astype(float)) + 0.015,
@@ -476,7 +479,9 @@ def test_hfm_report_shows_target_control_and_servo(tmp_path):
 
     db, sid = _run(tmp_path, "hfm")
     runs = db.read_runs(sid)
-    resp = read_responses(db, sid, runs, read_definition(db.read_study(sid), runs))
+    defn = read_definition(db.read_study(sid), runs)
+    runs = with_design_columns(runs, defn)
+    resp = read_responses(db, sid, runs, defn)
     assert resp.per_run and resp.hfm  # 2 runs per controller: one curve each
     ts = db.read_timeseries(sid).sort_values(["run_id", "t_min"]).reset_index(drop=True)
     got = resp.frame.sort_values(["run_id", "t_min"]).reset_index(drop=True)
@@ -504,7 +509,9 @@ def test_small_grid_draws_every_run_with_its_parameters(built):
 
     db, sid, _ = built["grid"]
     runs = db.read_runs(sid)
-    resp = read_responses(db, sid, runs, read_definition(db.read_study(sid), runs))
+    defn = read_definition(db.read_study(sid), runs)
+    runs = with_design_columns(runs, defn)
+    resp = read_responses(db, sid, runs, defn)
     assert resp.per_run and set(resp.labels) == set(runs["run_id"])
     for r in runs.to_dict("records"):
         label = resp.labels[r["run_id"]]

@@ -13,7 +13,7 @@ import pytest
 from browser import check_report_page, chromium
 from reportstudies import run_text, swept_reports
 
-from drillctl.report import read_definition
+from drillctl.report import read_definition, with_design_columns
 from drillctl.report.domains import (
     MARGIN_PANELS,
     attitude_figure,
@@ -152,8 +152,10 @@ def test_a_study_without_domain_or_predictor_shows_no_domain_section(tmp_path):
 tool.rop = ["100 ft/hr", "200 ft/hr"]
 """)
     runs = db.read_runs(sid)
+    defn = read_definition(db.read_study(sid), runs)
+    runs = with_design_columns(runs, defn)
     assert domain_keys(runs) == []
-    assert domain_section(db, sid, runs, read_definition(db.read_study(sid), runs)) is None
+    assert domain_section(db, sid, runs, defn) is None
 
 
 @pytest.mark.skipif(chromium() is None, reason="no Chromium on PATH")

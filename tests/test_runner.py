@@ -304,10 +304,11 @@ def test_failed_run_is_recorded_and_campaign_goes_on(tmp_path, monkeypatch):
     runs = raw_runs(db, "camp")
     assert len(runs) == N_RUNS and not runs["run_id"].duplicated().any()
     failed = runs[runs["status"] == "failed"]
-    assert (failed["controller.kpi"] == 0.777).all() and len(failed) == N_RUNS // 2
+    # the failed runs' rows still say their design point (controller.kpi is stored as kpi)
+    assert (failed["kpi"] == 0.777).all() and len(failed) == N_RUNS // 2
     assert failed["message"].str.contains("RuntimeError: marker run blew up").all()
     ok = runs[runs["status"] == "ok"]
-    assert (ok["controller.kpi"] == 0.15).all() and ok["inc_iae_rad_min"].notna().all()
+    assert (ok["kpi"] == 0.15).all() and ok["inc_iae_rad_min"].notna().all()
     # a rerun retries nothing (failed runs are stored results) and still reports success
     again = sweep(path, "--db", db, "--jobs", "1")
     assert again.exit_code == 0 and f"{N_RUNS} already stored, 0 run" in again.stderr

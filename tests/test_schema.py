@@ -53,8 +53,7 @@ def test_every_part_has_the_declared_columns_types_and_units(db):
             f = s.field(c.name)
             assert f.type == c.arrow_type, (part, c.name)
             assert (f.metadata or {}).get(b"unit", b"").decode() == c.unit, (part, c.name)
-        extra = [n for n in s.names if n not in declared and n != "study_id"]
-        assert extra and all("." in n for n in extra)  # the study's own design columns
+        assert s.names == list(declared)  # nothing else: no study's own design copies
 
 
 def test_whole_runs_dataset_reads_with_every_parameter_column(db):
@@ -62,8 +61,10 @@ def test_whole_runs_dataset_reads_with_every_parameter_column(db):
     declared column: every study stores every parameter, varied or not."""
     runs = pd.read_parquet(db / "runs")
     assert len(runs) == 2 + 6
+    optional = {c.name for c in schema.by_role("parameter") if "(null" in c.help}
     for c in schema.by_role("parameter"):
-        assert c.name in runs.columns and runs[c.name].notna().all(), c.name
+        assert c.name in runs.columns, c.name
+        assert c.name in optional or runs[c.name].notna().all(), c.name
     a = runs[runs["study_id"] == "a-rop"]
     np.testing.assert_allclose(sorted(a["rop_ft_per_hr"]), [100.0, 250.0], rtol=1e-15)
     np.testing.assert_allclose(runs["kdls_deg_per_100ft"], 8.0, rtol=1e-14)
@@ -77,16 +78,35 @@ def test_whole_runs_dataset_reads_with_every_parameter_column(db):
     assert b["turn_rate_deg_per_100ft"].nunique() == 3  # the sampled column, resolved
 
 
-def test_design_columns_carry_the_study_unit(db):
-    for part in _parts(db):
-        s = pq.read_schema(part)
-        if "tool.rop" in s.names:
-            assert s.field("tool.rop").metadata[b"unit"] == b"ft/hr"
-            assert s.field("tool.rop").type == schema.design_column("tool.rop", "speed",
-                                                                    "ft/hr").arrow_type
-        if "disturbance.turn_rate" in s.names:
-            assert s.field("disturbance.turn_rate").metadata[b"unit"] == b"deg/100ft"
-            assert s.field("controller.kind").type == schema.arrow_type("large_string")
+def _keys():
+    """Every key a study can sweep or sample (spec.kind_of accepts it)."""
+    from drillctl.errors import SpecError
+    from drillctl.spec import _SUB_FIELDS, SCHEMA, kind_of
+
+    out = []
+    for section, fields in SCHEMA.items():
+        for name in fields:
+            try:
+                kind_of(f"{section}.{name}")
+            except SpecError:
+                continue
+            out.append(f"{section}.{name}")
+    out += [f"disturbance.random.{k}" for k in _SUB_FIELDS["disturbance.random"]]
+    return out
+
+
+@pytest.mark.parametrize("key", _keys())
+def test_every_design_key_has_one_schema_column(key):
+    """A design key is stored in one parameter column (the integral gains: one per
+    controller domain, told apart by the study's unit)."""
+    cols = schema.KEY_COLUMNS[key]
+    assert all(c.role == "parameter" for c in cols)
+    if key in ("controller.kii", "controller.kia"):
+        assert [c.unit for c in cols] == ["1/min", "1/ft"]
+        assert schema.key_column(key, "/ft") == cols[1]
+        assert schema.key_column(key, "1/min") == cols[0]
+    else:
+        assert len(cols) == 1 and schema.key_column(key) == cols[0]
 
 
 def test_schema_matches_what_metrics_and_margins_compute():

@@ -1,16 +1,20 @@
 """One database, every engine: pandas, pyarrow.dataset, DuckDB and polars read the runs of
-several studies (with different design parameters) and get the rows and columns that
+several shipped studies (with different design parameters) and get the rows and columns that
 :meth:`RunDatabase.read_runs` returns.
 
-The reference is drillctl's own reader (schemas unified, one row per run id); the other
-engines read the files as the README shows.  The study id is only the Hive partition key, so
-no engine meets two types for it.
+The reference is drillctl's own reader (one row per run id); the other engines read the
+files as the README shows, the whole ``runs/`` root with and without a filter.  Every part
+has exactly the declared columns (a study's design parameters are stored in their schema
+columns, never as dotted copies of their own), so no engine loses a column to the first
+file's schema; the study id is only the Hive partition key, so no engine meets two types for
+it.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow.dataset as ds
 import pytest
@@ -21,26 +25,26 @@ from drillctl.store.db import RunDatabase
 from drillctl.study.plan import load_study
 from drillctl.study.runner import RunOptions, run_study
 
-# Three studies whose design columns differ: tool.rop / initial.inc + a sampled turn rate /
-# no design at all.
-DESIGNS = {
-    "alpha": '[sweep]\ntool.rop = ["100 ft/hr", "200 ft/hr"]\ncontroller.kind = ["pi", "qbpi"]\n',
-    "beta": ('[sweep]\ninitial.inc = ["15 deg", "30 deg"]\n[montecarlo]\nsamples = 2\n'
-             '[montecarlo.params]\ndisturbance.turn_rate = { low = "0.1 deg/100ft", '
-             'high = "0.5 deg/100ft" }\n'),
-    "gamma": "",
+ROOT = Path(__file__).resolve().parent.parent
+#: Shipped studies whose designs differ (their design keys), and a tiny one without a design.
+SHIPPED = {
+    "paper-table3-lfm": ("controller.kind", "controller.gain_basis"),
+    "delay-rop-grid": ("tool.sensor_offset", "tool.rop", "controller.kind"),
+    "paper-fig12-13-invariance": ("initial.inc", "controller.kind"),
+    "rop-invariance": ("tool.rop", "controller.domain", "controller.kind"),
 }
-N_RUNS = {"alpha": 4, "beta": 4, "gamma": 1}
+STUDIES = [*SHIPPED, "gamma"]
 
 
 @pytest.fixture(scope="module")
 def database(tmp_path_factory) -> RunDatabase:
     root = tmp_path_factory.mktemp("engines")
     db = RunDatabase(root / "db")
-    for i, (name, design) in enumerate(DESIGNS.items()):
-        f = root / f"{name}.toml"
-        f.write_text(tiny_scenario(name, i) + design)
-        run_study(load_study(f), db, RunOptions(jobs=1))
+    for name in SHIPPED:
+        run_study(load_study(ROOT / "studies" / f"{name}.toml"), db, RunOptions(jobs=2))
+    f = root / "gamma.toml"
+    f.write_text(tiny_scenario("gamma", 2))
+    run_study(load_study(f), db, RunOptions(jobs=1))
     return db
 
 
@@ -82,44 +86,48 @@ ENGINES = {"pandas": _pandas, "pyarrow": _pyarrow, "duckdb": _duckdb, "polars": 
 DECLARED = [c.name for c in schema.RUNS] + ["study_id"]
 
 
-@pytest.mark.parametrize("study", [None, "beta"], ids=["all", "filtered"])
+@pytest.mark.parametrize("study", [None, *STUDIES], ids=["all", *STUDIES])
 @pytest.mark.parametrize("engine", list(ENGINES))
-def test_every_engine_reads_the_same_rows(database, engine, study):
-    ours = database.read_runs(study)
-    theirs = ENGINES[engine](database, study)
-    expected = sum(N_RUNS.values()) if study is None else N_RUNS[study]
-    assert len(ours) == expected
-    assert rows(theirs) == rows(ours)
-    assert set(theirs["study_id"].astype(str)) == set(ours["study_id"])
-
-
-@pytest.mark.parametrize("study", [None, "beta"], ids=["all", "filtered"])
-@pytest.mark.parametrize("engine", list(ENGINES))
-def test_every_engine_reads_the_same_columns_and_values(database, engine, study):
-    """Every declared column, in every engine, with drillctl's values; a study's design
-    columns (dotted keys, only in its own parts) where the engine has them (pandas,
-    pyarrow and polars take the dataset's schema from its first file: they may leave out
-    another study's design columns, see the next test)."""
+def test_every_engine_reads_the_same_rows_and_columns(database, engine, study):
+    """The whole root (``study=None``) or one study by a filter: the same rows, exactly the
+    declared columns, drillctl's values, in every engine."""
     ours = database.read_runs(study).sort_values(["study_id", "run_id"]).reset_index(drop=True)
     theirs = ENGINES[engine](database, study)
-    assert set(DECLARED) <= set(theirs.columns)
-    # another study's design columns in the first file's schema are null on a filtered read
-    theirs = theirs[[c for c in theirs.columns if c in ours.columns or theirs[c].notna().any()]]
-    assert set(theirs.columns) <= set(ours.columns)
-    if engine == "duckdb":  # union_by_name: every study's design columns too
-        assert set(theirs.columns) == set(ours.columns)
+    assert len(ours) == (len(database.read_runs()) if study is None
+                         else len(database.done_run_ids(study)))
+    assert rows(theirs) == rows(ours)
+    assert sorted(theirs.columns) == sorted(DECLARED) == sorted(ours.columns)
     theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
     theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
-    cols = [c for c in ours.columns if c in theirs.columns]
-    pd.testing.assert_frame_equal(theirs[cols], ours[cols], check_dtype=False,
+    pd.testing.assert_frame_equal(theirs[ours.columns], ours, check_dtype=False,
                                   check_exact=True)
 
 
+@pytest.mark.parametrize("engine", list(ENGINES))
+def test_every_study_keeps_its_design_columns_in_a_whole_read(database, engine):
+    """Read as one dataset, each study's design keys are in their schema columns with the
+    values its design gives (delay-rop-grid's ROPs, fig 12-13's inclinations in degrees)."""
+    theirs = ENGINES[engine](database)
+    theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
+    for sid, keys in SHIPPED.items():
+        sub = theirs[theirs["study_id"] == sid]
+        for key in keys:
+            col = schema.key_column(key).name
+            assert sub[col].nunique() > 1, (sid, key, col)
+    grid = theirs[theirs["study_id"] == "delay-rop-grid"]
+    assert sorted(grid["rop_ft_per_hr"].unique()) == [50.0, 100.0, 150.0, 200.0, 300.0]
+    # the file's "1.5707963267948966 rad" ... "0.17453292519943295 rad": 90 ... 10 deg
+    fig = theirs[theirs["study_id"] == "paper-fig12-13-invariance"]
+    np.testing.assert_allclose(sorted(fig["inc0_deg"].unique()), [10, 20, 30, 60, 90],
+                               rtol=1e-14)
+    assert set(theirs[theirs["study_id"] == "rop-invariance"]["domain"]) == {"time", "depth"}
+
+
 @pytest.mark.parametrize("engine", ["pandas", "pyarrow", "polars"])
-@pytest.mark.parametrize("study", list(DESIGNS))
+@pytest.mark.parametrize("study", STUDIES)
 def test_one_study_partition_reads_every_column(database, engine, study):
-    """A study's partition directory read alone has all of its columns, its design columns
-    included, with drillctl's values."""
+    """A study's partition directory read alone has every declared column, with
+    drillctl's values."""
     part = database.root / "runs" / f"study_id={study}"
     if engine == "pandas":
         theirs = pd.read_parquet(part)
@@ -128,17 +136,22 @@ def test_one_study_partition_reads_every_column(database, engine, study):
     else:
         pl = pytest.importorskip("polars")
         theirs = pl.scan_parquet(str(part / "*.parquet")).collect().to_pandas()
-    ours = database.read_runs(study).drop(columns="study_id").dropna(axis=1, how="all")
-    theirs = theirs.dropna(axis=1, how="all")
-    assert set(theirs.columns) == set(ours.columns)
-    keys = {"alpha": {"tool.rop", "controller.kind"}, "beta": {"initial.inc",
-                                                               "disturbance.turn_rate"},
-            "gamma": set()}[study]
-    assert keys <= set(theirs.columns)
+    ours = database.read_runs(study).drop(columns="study_id")
+    assert sorted(theirs.columns) == sorted(ours.columns)
     ours = ours.sort_values("run_id").reset_index(drop=True)
     theirs = theirs.sort_values("run_id").reset_index(drop=True)
     pd.testing.assert_frame_equal(theirs[ours.columns], ours, check_dtype=False,
                                   check_exact=True)
+
+
+def test_every_part_has_one_arrow_schema(database):
+    """Every runs part of every study: the same Arrow schema, byte for byte (field types,
+    nullability and unit metadata; the file-level metadata aside)."""
+    import pyarrow.parquet as pq
+
+    raw = {p: pq.read_schema(p).remove_metadata().serialize().to_pybytes()
+           for p in Path(database.root, "runs").rglob("part-*.parquet")}
+    assert len(raw) > len(STUDIES) and len(set(raw.values())) == 1
 
 
 def test_the_files_do_not_hold_the_partition_key(database):

@@ -145,44 +145,51 @@ def test_runs_show_json_keeps_full_precision(swept):
                 assert got[rid][col] == v  # bit for bit, not to 10 digits
 
 
-def test_where_takes_dotted_names(swept):
+def test_where_names_stored_columns_and_points_design_keys_to_them(swept):
     root, _ = swept
     res = invoke("runs", "show", "manners", "--db", str(root), "--format", "csv",
-                 "--where", "tool.rop > 150 and controller.kind == 'qbpi'")
+                 "--where", "rop_ft_per_hr > 150 and controller == 'qbpi'")
     assert res.exit_code == 0, res.output
     # run ids are hex strings: "846322231210e583" would read as a float
     got = pd.read_csv(io.StringIO(res.stdout), dtype={"run_id": str})
     stored = _stored_runs(root, "manners")
-    want = stored[(stored["tool.rop"] > 150) & (stored["controller.kind"] == "qbpi")]
+    want = stored[(stored["rop_ft_per_hr"] > 150) & (stored["controller"] == "qbpi")]
     assert sorted(got.run_id) == sorted(want.run_id) and len(want) == 1
+    # a dotted design key is not a column: the message names the one that stores it
+    res = invoke("runs", "show", "manners", "--db", str(root), "--where", "tool.rop > 150")
+    assert res.exit_code == 2
+    assert "tool.rop is stored as rop_ft_per_hr [ft/hr]" in res.output
 
 
 def test_csv_carries_units_in_the_header(swept):
     root, _ = swept
     res = invoke("runs", "show", "manners", "--db", str(root), "--format", "csv")
     header = res.stdout.splitlines()[0].split(",")
-    # design keys get their unit in brackets; stored names already carry theirs
-    assert "tool.rop [ft/hr]" in header
-    assert "controller.kind" in header  # no unit
+    # stored names carry their unit; no dotted design copies
+    assert "rop_ft_per_hr" in header and "controller" in header
     assert "delay_min" in header and "inc_target_deg" in header
+    assert not [h for h in header if "." in h and h != "study_id"]
     got = pd.read_csv(io.StringIO(res.stdout), dtype={"run_id": str})
     stored = _stored_runs(root, "manners").set_index("run_id")
-    np.testing.assert_array_equal(got["tool.rop [ft/hr]"],
-                                  stored.loc[got.run_id, "tool.rop"].to_numpy())
+    np.testing.assert_array_equal(got["rop_ft_per_hr"],
+                                  stored.loc[got.run_id, "rop_ft_per_hr"].to_numpy())
 
 
 def test_default_table_is_narrow_and_has_no_duplicates(swept, monkeypatch):
     root, _ = swept
     df = RunDatabase(root).read_runs("manners")
-    cols = cli_module.default_show_columns(df, cli_module.DEFAULT_SHOW)
-    assert "controller" not in cols and "controller.kind" in cols  # same values: once
-    assert "rop_ft_per_hr" not in cols and "tool.rop" in cols
+    design = cli_module._design_columns(RunDatabase(root), "manners")
+    assert design == ["controller", "rop_ft_per_hr"]  # controller.kind, tool.rop
+    cols = cli_module.default_show_columns(df, cli_module.DEFAULT_SHOW, design)
+    assert cols[:3] == ["run_id", "controller", "rop_ft_per_hr"]
+    assert len(cols) == len(set(cols)) and "status" in cols
     buf = io.StringIO()
     monkeypatch.setattr(cli_module, "out", Console(file=buf, width=120, soft_wrap=True))
     res = invoke("runs", "show", "manners", "--db", str(root))
     assert res.exit_code == 0, res.output
     text = buf.getvalue()
     assert max(len(line) for line in text.splitlines()) <= 120
+    assert "rop_ft_per_hr" in text
     # every number is on one line, whole (not folded over two)
     for v in df["azi_final_abs_error_rad"]:
         assert f"{v:.4g}" in text

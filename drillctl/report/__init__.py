@@ -6,7 +6,7 @@ reproduction report (:mod:`drillctl.report.reproduction`); the page helpers
 :func:`render_page`) are reusable by other reports.
 """
 
-from .definition import StudyDefinition, read_definition
+from .definition import StudyDefinition, read_definition, with_design_columns
 from .html import Plot, Section, Table, render_page
 from .study import ReportPaths, build_report
 
@@ -18,5 +18,6 @@ __all__ = [
     "Table",
     "build_report",
     "read_definition",
+    "with_design_columns",
     "render_page",
 ]

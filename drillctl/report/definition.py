@@ -12,6 +12,11 @@ final attitude of the converged runs); the report says so.
 :func:`read_definition` returns a :class:`StudyDefinition`: each design parameter's role
 (swept or sampled), unit and definition in the study file (:class:`ParameterInfo`), the
 sampling method, the grid and sample counts and the target attitude of every run.
+
+The database stores a design parameter once, in its fixed-unit schema column
+(:func:`drillctl.schema.key_column`: ``tool.rop`` in ``rop_ft_per_hr``);
+:func:`with_design_columns` gives the report its values in the study's own unit under the
+dotted key (``tool.rop`` [the unit of the study file]), as the report shows them.
 """
 
 from __future__ import annotations
@@ -24,23 +29,33 @@ import numpy as np
 import pandas as pd
 
 from ..errors import DrillctlError
-from ..schema import RUNS
+from ..schema import PARAMETERS, column, key_column
 
-__all__ = ["ParameterInfo", "StudyDefinition", "read_definition"]
+__all__ = ["ParameterInfo", "StudyDefinition", "read_definition", "with_design_columns"]
 
-#: Columns of the runs table that are not design parameters.
-_FIXED_COLUMNS = frozenset(c.name for c in RUNS) | {"study_id"}
+#: Parameter columns that follow from others when those vary (the delay from the ROP and
+#: sensor offset, eq 72; targets and offsets from the initial attitude; the compensator
+#: from the controller kind): an inferred design leaves them out when the other varied
+#: columns determine them.
+_DERIVED = ("delay_min", "inc_target_deg", "azi_target_deg", "inc_target_offset_deg",
+            "azi_target_offset_deg", "compensator")
 
 
 @dataclass(frozen=True)
 class ParameterInfo:
-    """A design parameter of a study: dotted key, role ("swept" or "sampled"), unit, and
-    its definition in the study file (TOML text) when known."""
+    """A design parameter of a study: dotted key, role ("swept" or "sampled"), unit (the
+    study's), its definition in the study file (TOML text) when known, and the runs column
+    that stores it (:func:`drillctl.schema.key_column`, in that column's unit)."""
 
     key: str
     role: str
     unit: str
     definition: str = ""
+    column: str = ""
+
+    @property
+    def stored(self) -> str:
+        return self.column or key_column(self.key, self.unit).name
 
 
 @dataclass(frozen=True)
@@ -121,30 +136,23 @@ def read_definition(record: dict, runs: pd.DataFrame) -> StudyDefinition:
 
 
 def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
-    from ..spec import Source, apply_overrides, kind_of, parse_set_value, scenario_from_raw
-    from ..study.design import build_design
+    from ..spec import Source, apply_overrides, scenario_from_raw
+    from ..study.stored import stored_design, stored_raw
 
-    text = record.get("spec_text")
-    if not text:
-        raise KeyError("no spec_text in the study record")
+    raw = stored_raw(record)
     name = str(record.get("file") or "study.toml")
-    raw = tomllib.loads(text)
-    overrides = {k: parse_set_value(str(v)) for k, v in (record.get("overrides") or {}).items()}
-    raw = apply_overrides(raw, overrides)
-    source = Source(name, text)
+    source = Source(name, record["spec_text"])
     base_raw = {k: v for k, v in raw.items() if k not in ("sweep", "montecarlo", "storage",
                                                           "stability")}
-    base = scenario_from_raw(raw, source, overridden=set(overrides))
-    design = None
-    if "sweep" in raw or "montecarlo" in raw:
-        design = build_design(raw.get("sweep"), raw.get("montecarlo"), seed=base.seed,
-                              kind_of=kind_of, file=name)
+    base = scenario_from_raw(raw, source, overridden=set(record.get("overrides") or {}))
+    design = stored_design(record, raw)
     params: list[ParameterInfo] = []
     if design is not None:
         for p in design.parameters:
             sec = "sweep" if p.source == "grid" else "montecarlo"
             params.append(ParameterInfo(p.key, "swept" if p.source == "grid" else "sampled",
-                                        p.unit or "", _definition_text(raw, sec, p.key)))
+                                        p.unit or "", _definition_text(raw, sec, p.key),
+                                        key_column(p.key, p.unit).name))
     # Per-run targets: the base target, unless a varied key moves the initial attitude or
     # the target; then every distinct combination of those keys is resolved like the runner.
     n = len(runs)
@@ -153,7 +161,8 @@ def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
     moving = [p for p in params if p.key.split(".")[0] in ("initial", "target")]
     if moving and n:
         keys = [p.key for p in moving]
-        for combo, sub in runs.groupby(keys, dropna=False):
+        view = with_design_columns(runs, moving)
+        for combo, sub in view.groupby(keys, dropna=False):
             ov = {p.key: (f"{float(v)!r} {p.unit}" if p.unit else v)
                   for p, v in zip(moving, combo, strict=True)}
             scen = scenario_from_raw(apply_overrides(base_raw, ov), source)
@@ -172,16 +181,48 @@ def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
 
 
 def _inferred_definition(runs: pd.DataFrame, why: str) -> StudyDefinition:
-    units = runs.attrs.get("units", {})
-    cand = [c for c in runs.columns if c not in _FIXED_COLUMNS
-            and not c.startswith(("inc_", "azi_"))]
+    cand = [c.name for c in PARAMETERS if c.name in runs
+            and runs[c.name].nunique(dropna=False) > 1]
+    for d in _DERIVED:  # determined by the other varied columns: not a design key
+        others = [c for c in cand if c != d]
+        if d in cand and others and \
+                (runs.groupby(others, dropna=False)[d].nunique(dropna=False) <= 1).all():
+            cand.remove(d)
     params = []
     for c in cand:
         constant = ("grid_index" in runs.columns
                     and (runs.groupby("grid_index")[c].nunique(dropna=False) <= 1).all())
-        params.append(ParameterInfo(c, "swept" if constant else "sampled", units.get(c, "")))
+        col = column(c)
+        params.append(ParameterInfo(col.key, "swept" if constant else "sampled", col.unit,
+                                    column=c))
     n_grid = int(runs["grid_index"].nunique()) if "grid_index" in runs else 1
     n_samples = int(runs["sample_index"].nunique()) if "sample_index" in runs else 1
     return StudyDefinition(tuple(params), None, n_grid, n_samples, None, None, False,
                            note=why + "; parameter roles are inferred from the columns and "
                            "the target from the final approach.")
+
+
+def with_design_columns(runs: pd.DataFrame, design) -> pd.DataFrame:
+    """The runs with each design parameter also under its dotted key, in the study's unit
+    (converted from its stored column), after the index columns; ``design`` a
+    :class:`StudyDefinition` or its parameters.  ``attrs["units"]`` gains their units."""
+    from ..units import unit_factor
+
+    params = design.parameters if isinstance(design, StudyDefinition) else tuple(design)
+    out = runs.copy()
+    units = dict(runs.attrs.get("units", {}))
+    cols = list(out.columns)
+    at = cols.index("sample_index") + 1 if "sample_index" in cols else min(4, len(cols))
+    for p in params:
+        src = p.stored
+        if src not in out or p.key in out:
+            continue
+        v = out[src]
+        if pd.api.types.is_float_dtype(v):
+            factor = unit_factor(column(src).unit, p.unit)
+            v = v if factor == 1.0 else v * factor
+        out.insert(at, p.key, v)
+        at += 1
+        units[p.key] = p.unit
+    out.attrs["units"] = units
+    return out

@@ -35,9 +35,11 @@ from .labels import display_unit, header, key_words, value_text
 __all__ = ["ATTITUDE_MAX_RUNS", "MARGIN_PANELS", "domain_keys", "domain_section",
            "margin_axis", "margin_figure", "margin_points"]
 
-#: Column names of the controller domain and the predictor (dotted design key first).
-DOMAIN_COLUMNS = {"domain": ("controller.domain", "domain"),
-                  "predictor": ("controller.predictor", "predictor")}
+#: Column names of the controller domain and the predictor when the study varies them: the
+#: dotted design keys of :func:`drillctl.report.definition.with_design_columns` (the stored
+#: ``domain`` and ``predictor`` columns are in every study).
+DOMAIN_COLUMNS = {"domain": ("controller.domain",),
+                  "predictor": ("controller.predictor",)}
 #: (column, row title, axis label) of the margin panels: rows minutes and feet, columns
 #: inclination and azimuth.
 MARGIN_PANELS = (

@@ -39,7 +39,7 @@ from ..store.status import completeness
 from . import figures as F
 from . import sections as S
 from . import tables as T
-from .definition import StudyDefinition, read_definition
+from .definition import StudyDefinition, read_definition, with_design_columns
 from .domains import domain_section
 from .html import Plot, Section, Table, render_markdown, render_page, write_figures
 from .labels import display_unit, header, key_words, metric_words, value_text
@@ -407,8 +407,9 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
     out_dir = Path(out_dir)
     record = db.read_study(study_id)
     runs = db.read_runs(study_id)
-    units = dict(runs.attrs.get("units", {}))
     defn = read_definition(record, runs)
+    runs = with_design_columns(runs, defn)  # design values in the study's units
+    units = dict(runs.attrs.get("units", {}))
     sections: list[Section] = [
         _provenance_section(study_id, record, runs),
         _parameter_section(defn, runs),

@@ -10,10 +10,11 @@ Parquet datasets (zstd-compressed) and a lock directory::
       studies/study_id=<id>/study.parquet        one row per study: name, spec text and hash,
                                                  seed, drillctl version, git commit, package
                                                  versions, host, started, finished
-      runs/study_id=<id>/part-<part>.parquet     one row per run: study_id, run_id, every
-                                                 design parameter (unit in the Arrow field
-                                                 metadata, key b"unit"), model, controller,
-                                                 seed, status, message, wall time, metrics
+      runs/study_id=<id>/part-<part>.parquet     one row per run, the columns of
+                                                 drillctl.schema.RUNS in every study: run_id,
+                                                 the resolved parameters (unit in the Arrow
+                                                 field metadata, key b"unit"), seed, status,
+                                                 message, wall time, metrics, margins
       timeseries/study_id=<id>/part-<part>.parquet
                                                  long format: study_id, run_id, t_min, signals
       stability/study_id=<id>/stability.parquet  free-form table of stability results
@@ -27,8 +28,9 @@ never sees half a file.  A batch of runs is written as a ``timeseries`` part fir
 a ``runs`` part with the same ``<part>`` id: the runs part is the commit record.  A
 timeseries part without its runs part is an interrupted batch; it is ignored by the readers
 below and deleted the next time the study is opened for writing
-(:meth:`RunDatabase.open_for_writing`).  Parts of one dataset may have different columns
-(a study that gains a swept key); the readers below unify them (missing values are null).
+(:meth:`RunDatabase.open_for_writing`).  Parts written by an older drillctl may have other
+columns (dotted design copies such as ``tool.rop``); the readers below unify them (missing
+values are null).
 Reading is :class:`drillctl.store.reading.DatabaseReader`'s, writing and locking
 :class:`RunDatabase`'s.  A file that cannot be read is moved to ``<db>/quarantine/`` with a warning
 (:mod:`drillctl.store.quarantine`) instead of failing every reader; ``drillctl db check``

@@ -33,7 +33,7 @@ from .parquet import (
     units_of,
 )
 from .quarantine import Quarantined, quarantine
-from .query import quote_columns
+from .query import quote_columns, stored_as
 from .records import STUDY_FILE, decode_record
 
 __all__ = ["REQUIRED_COLUMNS", "STABILITY_FILE", "DatabaseReader", "schema_problem"]
@@ -192,9 +192,9 @@ class DatabaseReader:
             The study; ``None`` reads every study.
         where : str, optional
             A :meth:`pandas.DataFrame.query` expression, e.g.
-            ``"status == 'ok' and delay_min > 1"``; dotted design columns as they are
-            (``"tool.rop > 100"``, :func:`~drillctl.store.query.quote_columns`), other odd
-            names backquoted (`` `a b` ``).
+            ``"status == 'ok' and delay_min > 1"``; a design key is named by its stored
+            column (``rop_ft_per_hr > 100``, not ``tool.rop``: an error says which), other
+            odd names backquoted (`` `a b` ``).
         columns : list of str, optional
             Columns to return, in this order (default: all).
 
@@ -226,6 +226,10 @@ class DatabaseReader:
                     + ", ".join(available)
                 )
         where = quote_columns(where.strip(), available) if where else None
+        hint = stored_as(where) if where else ""
+        if hint:  # a design key: its values are in a fixed-unit schema column
+            raise StoreError(f"bad where expression {where!r}: {hint}; write the column "
+                             "(its values in that unit)")
         needed = (
             None
             if (columns is None or where)

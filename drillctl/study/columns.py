@@ -388,11 +388,18 @@ def _disturbance(d: Disturbance, layout: Layout, drop: float | None,
 
 
 def parameter_columns(pk: Packed, groups: list[Group], group_of: np.ndarray,
-                      drop_rad_per_ft: np.ndarray, turn_rad_per_ft: np.ndarray) -> dict:
+                      drop_rad_per_ft: np.ndarray, turn_rad_per_ft: np.ndarray,
+                      continuous: Mapping[str, np.ndarray] | None = None) -> dict:
     """The ``parameter`` columns of :data:`drillctl.schema.RUNS` from a batch's kernel
-    arrays (numbers), base formation rates and groups (names), in the schema's units."""
+    arrays (numbers), base formation rates and groups (names), in the schema's units.
+
+    ``continuous`` (key -> the batch's design values of a continuous key, internal units)
+    gives the values the kernel arrays hold only combined with others (the predictor's
+    K_dls scale, target offsets), so that a design value is stored as it was drawn.
+    """
     p = pk.params
     rop0 = pk.rop_ft_per_min[:, 0]
+    col = continuous or {}
 
     def text(get):
         return np.array([get(g.scenario) for g in groups], dtype=object)[group_of]
@@ -400,8 +407,17 @@ def parameter_columns(pk: Packed, groups: list[Group], group_of: np.ndarray,
     def number(get):
         return np.array([get(g.scenario) for g in groups], dtype=np.float64)[group_of]
 
+    def optional(part, get):  # NaN (stored as null) where the scenario has no such part
+        return number(lambda s: np.nan if getattr(s, part) is None else get(getattr(s, part)))
+
     fixed = p[:, L.DELAY]
     offset_over_rop = p[:, L.D_T] / rop0  # eq (72) at t = 0 (Tool.delay0_min)
+    depth = text(lambda s: s.controller.domain) == "depth"
+    curvature = RAD_PER_FT_TO_DEG_PER_100FT
+    offsets = {ch: np.degrees(col[f"target.{ch}_offset"]) if f"target.{ch}_offset" in col
+               else np.degrees(p[:, r] - p[:, x0])
+               for ch, r, x0 in (("inc", L.R_INC, L.INC0), ("azi", L.R_AZI, L.AZI0))}
+    kdls_scale = col.get("controller.predictor_kdls_scale")
     return {
         "model": text(lambda s: s.model),
         "controller": text(lambda s: s.controller.kind),
@@ -417,24 +433,53 @@ def parameter_columns(pk: Packed, groups: list[Group], group_of: np.ndarray,
         "tvd0_ft": p[:, L.TVD0].copy(),
         "north0_ft": p[:, L.NORTH0].copy(),
         "east0_ft": p[:, L.EAST0].copy(),
-        "kdls_deg_per_100ft": p[:, L.KDLS] * RAD_PER_FT_TO_DEG_PER_100FT,
+        "kdls_deg_per_100ft": p[:, L.KDLS] * curvature,
         "tool_sensor_offset_ft": p[:, L.D_T].copy(),
-        "drop_rate_deg_per_100ft": drop_rad_per_ft * RAD_PER_FT_TO_DEG_PER_100FT,
-        "turn_rate_deg_per_100ft": turn_rad_per_ft * RAD_PER_FT_TO_DEG_PER_100FT,
+        "drop_rate_deg_per_100ft": drop_rad_per_ft * curvature,
+        "turn_rate_deg_per_100ft": turn_rad_per_ft * curvature,
+        "inc_target_offset_deg": offsets["inc"],
+        "azi_target_offset_deg": offsets["azi"],
+        "random_interval_ft": number(lambda s: np.nan if s.disturbance.random is None
+                                     else s.disturbance.random.interval_ft),
+        "random_drop_std_deg_per_100ft": number(
+            lambda s: np.nan if s.disturbance.random is None
+            else s.disturbance.random.drop_std_rad_per_ft * curvature),
+        "random_turn_std_deg_per_100ft": number(
+            lambda s: np.nan if s.disturbance.random is None
+            else s.disturbance.random.turn_std_rad_per_ft * curvature),
         "kpi": p[:, L.KPI].copy(),
-        "kii_per_min": p[:, L.KII].copy(),
+        "kii_per_min": np.where(depth, np.nan, p[:, L.KII]),
+        "kii_per_ft": np.where(depth, p[:, L.KII], np.nan),
         "kpa": p[:, L.KPA].copy(),
-        "kia_per_min": p[:, L.KIA].copy(),
+        "kia_per_min": np.where(depth, np.nan, p[:, L.KIA]),
+        "kia_per_ft": np.where(depth, p[:, L.KIA], np.nan),
         "saturate": p[:, L.SAT] != 0.0,
         "antiwindup": text(lambda s: s.controller.antiwindup),
+        "domain": text(lambda s: s.controller.domain),
+        "predictor": text(lambda s: s.controller.predictor),
+        "predictor_kdls_scale": (number(lambda s: s.controller.predictor_kdls_scale)
+                                 if kdls_scale is None else np.array(kdls_scale, copy=True)),
+        "predictor_delay_scale": p[:, L.SMITH_DELAY_SCALE].copy(),
         "servo_ta_s": p[:, L.TA_S].copy(),
         "servo_kp_per_s": p[:, L.KP_S].copy(),
         "servo_kvp": p[:, L.KVP].copy(),
         "servo_kvi_per_s": p[:, L.KVI_S].copy(),
         "servo_cycle_s": p[:, L.CYCLE_S].copy(),
+        "servo_nutate_rate_rad_per_s": p[:, L.NUTATE_S].copy(),
+        "servo_cycle_mode": text(lambda s: s.servo.cycle_mode),
+        "survey_interval_ft": optional("survey", lambda v: v.interval_ft),
+        "survey_inc_noise_deg": optional("survey", lambda v: np.degrees(v.inc_noise_rad)),
+        "survey_azi_noise_deg": optional("survey", lambda v: np.degrees(v.azi_noise_rad)),
+        "survey_inc_bias_deg": optional("survey", lambda v: np.degrees(v.inc_bias_rad)),
+        "survey_azi_bias_deg": optional("survey", lambda v: np.degrees(v.azi_bias_rad)),
+        "openloop_u_inc": p[:, L.U_INC_OL].copy(),
+        "openloop_u_azi": p[:, L.U_AZI_OL].copy(),
         "duration_min": number(lambda s: s.solver.duration_min),
         "step_min": number(lambda s: s.solver.step_min),
         "record_every_min": number(lambda s: s.solver.record_every_min),
+        "tolerance_rad": number(lambda s: getattr(s.solver, "tolerance_rad", np.nan)),
+        "error_bound_rad": number(lambda s: s.solver.error_bound_rad),
+        "servo_step_s": number(lambda s: s.solver.servo_step_s),
     }
 
 

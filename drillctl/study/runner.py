@@ -145,19 +145,11 @@ class StudySummary:
 # ----------------------------------------------------------------------------- parent
 
 
-def design_columns(study: Study) -> tuple[schema.Column, ...]:
-    """The study's design columns (dotted keys, in the study's units)."""
-    if study.design is None:
-        return ()
-    return tuple(schema.design_column(p.key, p.kind, p.unit) for p in study.design.parameters)
-
-
 def batch_context(plan: Plan) -> BatchContext:
     """What the workers need of a study (sent with every batch instead of the study)."""
     study = plan.study
-    design = design_columns(study)
-    return BatchContext(study.study_id, design, plan.layout, study.storage,
-                        study.stability.include_drop_rate, schema.runs_units(design))
+    return BatchContext(study.study_id, plan.layout, study.storage,
+                        study.stability.include_drop_rate, schema.runs_units())
 
 
 #: Batches per worker: enough that the last batch leaves little idle time, few enough that

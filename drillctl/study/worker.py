@@ -40,8 +40,6 @@ class BatchContext:
     Attributes
     ----------
     study_id : str
-    design : tuple of schema.Column
-        The study's design columns (dotted keys, in the study's units), in design order.
     layout : Layout
         How the continuous design columns land in the kernel arrays.
     storage : Storage
@@ -53,7 +51,6 @@ class BatchContext:
     """
 
     study_id: str
-    design: tuple[schema.Column, ...]
     layout: Layout
     storage: Storage
     include_drop_rate: bool
@@ -61,14 +58,14 @@ class BatchContext:
 
 
 def _table(ctx: BatchContext, b: RunBatch, cols: Mapping[str, object]) -> pa.Table:
-    """The runs rows of a batch by the schema (design columns after the index columns);
-    a declared column the batch has no values for is null.  NaN is stored as null."""
+    """The runs rows of a batch by the schema (the same columns in every study); a
+    declared column the batch has no values for is null.  NaN is stored as null."""
     n = len(b)
     data = {"run_id": b.run_id, "point_index": b.rows.index, "grid_index": b.rows.grid_index,
             "sample_index": b.rows.sample_index, "seed": b.rows.seed, **cols}
     fields, arrays = [], []
-    for c in schema.RUNS[:4] + ctx.design + schema.RUNS[4:]:
-        v = b.rows.values[c.key] if c.role == "design" else data.get(c.name)
+    for c in schema.RUNS:
+        v = data.get(c.name)
         fields.append(pa.field(c.name, c.arrow_type))
         arrays.append(pa.nulls(n, c.arrow_type) if v is None
                       else pa.array(v, type=c.arrow_type, from_pandas=True))
@@ -100,7 +97,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver) -> tuple[pa.Table, pa
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
-            cols = {"status": ["failed"], "message": [msg],
+            cols = {**_parameters(ctx, b), "status": ["failed"], "message": [msg],
                     "wall_time_s": [time.perf_counter() - t0]}
             return _table(ctx, b, cols), None
         parts = [_simulate_part(ctx, b.take(np.array([i])), solver) for i in range(len(b))]
@@ -111,7 +108,8 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver) -> tuple[pa.Table, pa
     wall = time.perf_counter() - t0
     status = [str(s) for s in res.status]
     cols = {
-        **parameter_columns(pk, groups, b.group_of, drop, turn),
+        **parameter_columns(pk, groups, b.group_of, drop, turn,
+                            dict(zip(ctx.layout.keys, b.values.T, strict=True))),
         "step_min": np.full(len(b), solver.step_min),
         "status": status,
         "message": ["" if s == "ok" else _DIVERGED for s in status],
@@ -121,6 +119,18 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver) -> tuple[pa.Table, pa
         **margins,
     }
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
+
+
+def _parameters(ctx: BatchContext, b: RunBatch) -> dict:
+    """The parameter columns of a failed run (none when even its arrays cannot be packed):
+    the row says which design point failed."""
+    try:
+        pk, drop, turn = pack_rows(ctx.layout, list(b.groups), b.group_of, b.values,
+                                   b.rows.seed)
+        return parameter_columns(pk, list(b.groups), b.group_of, drop, turn,
+                                 dict(zip(ctx.layout.keys, b.values.T, strict=True)))
+    except Exception:  # noqa: BLE001 - the run is recorded as failed either way
+        return {}
 
 
 def _margins(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
