@@ -82,24 +82,12 @@ or a constant delay shorter than the step), where the delayed time is found per 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from . import layout as L
-from .control import plan_reference, sensor_time_min
+from .control import sensor_time_min
 from .lfm_history import (
-    H_AZI,
-    H_DAZI,
-    H_DINC,
-    H_DPA,
-    H_DPI,
-    H_DSIN,
-    H_INC,
-    H_PA,
-    H_PI,
-    H_SIN,
     measure,
     measure_model,
     take_station,
@@ -108,9 +96,12 @@ from .lfm_history import (
 )
 from .lfm_lanes import (
     advance,
+    keep_rates,
+    keep_values,
     lane_arrays,
     load_chunk,
     md_at,
+    plan_targets,
     record_lanes,
     restart_lane,
     schedules,
@@ -125,18 +116,11 @@ from .lfm_simd import (
     X_AZI,
     X_BIG,
     X_BIGA,
-    X_C,
-    X_CA,
-    X_DSIN,
     X_EA,
     X_INC,
     X_ITF_T,
     X_ITF_T1,
     X_ITF_TH,
-    X_K1A,
-    X_K1I,
-    X_K1PA,
-    X_K1PI,
     X_MA_T,
     X_MA_T1,
     X_MA_TH,
@@ -149,18 +133,13 @@ from .lfm_simd import (
     X_MS_TH,
     X_NO,
     X_OK,
-    X_PA,
     X_PDA_T,
     X_PDA_T1,
     X_PDA_TH,
     X_PDI_T,
     X_PDI_T1,
     X_PDI_TH,
-    X_PI,
-    X_RA,
-    X_RI,
     X_S,
-    X_SA,
     X_SATN,
     X_SIN0,
     X_TV,
@@ -243,39 +222,15 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
             t = i * h
             th = t + 0.5 * h
             t1 = t + h
-            resync = i % RESYNC == 0
-            # scalar part A: history, schedules, measurement at the step start
+            keep_values(z, hist, hm, i, i * hm_on, i % RESYNC == 0)
+            # scalar part A: schedules, measurement at the step start
             for o in range(W):
-                if resync:
-                    x = z[X_INC * W + o]
-                    z[X_S * W + o] = math.sin(x)
-                    z[X_C * W + o] = math.cos(x)
-                    x = z[X_AZI * W + o]
-                    z[X_SA * W + o] = math.sin(x)
-                    z[X_CA * W + o] = math.cos(x)
-                hi = hist[i]
-                hi[H_INC, o] = z[X_INC * W + o]
-                hi[H_AZI, o] = z[X_AZI * W + o]
-                hi[H_SIN, o] = z[X_S * W + o]
-                hmi = hm[i * hm_on]
-                hmi[H_PI, o] = z[X_PI * W + o]
-                hmi[H_PA, o] = z[X_PA * W + o]
                 r = run[o]
                 if t1 >= nxt[o]:
                     nxt[o] = schedules(z, o, t, th, t1, kr, kd, rop_t_min[r],
                                         rop_ft_per_min[r], rop_n[r], dist_t_min[r],
                                         dist_alpha_rad_per_ft[r], dist_vtr_rad_per_ft[r],
                                         dist_n[r])
-                j = prow[o]
-                if j >= 0:  # the plan's attitude at the bit (+ look-ahead) at t + h/2
-                    q = md_at(th, advance(kr[o], th, rop_t_min[r], rop_n[r]),
-                               z[X_MD0 * W + o], depth[o], rop_t_min[r],
-                               rop_ft_per_min[r]) + params[r, L.LOOK_AHEAD]
-                    k, ri, ra = plan_reference(q, kp[o], plan_md_ft[j], plan_inc_rad[j],
-                                               plan_azi_rad[j], plan_n[j])
-                    kp[o] = k
-                    z[X_RI * W + o] = ri
-                    z[X_RA * W + o] = ra + params[r, L.PLAN_AZI_SHIFT]
                 md = mode[o]
                 if md == 0:
                     z[X_MI_T * W + o] = z[X_INC * W + o]
@@ -306,17 +261,12 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                         z[X_PDA_T * W + o] = b
                         if filtered[o]:
                             z[X_ITF_T * W + o] = 1.0 / (dscale[o] * (t - tm))
+            plan_targets(z, th, run, kr, prow, kp, depth, params, rop_t_min, rop_ft_per_min,
+                         rop_n, plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n)
             # vector part 1
             stage1(z, h)
             # scalar part B: history derivatives, records, measurements at t+h/2, t+h
-            for o in range(W):
-                hi = hist[i]
-                hi[H_DINC, o] = z[X_K1I * W + o]
-                hi[H_DAZI, o] = z[X_K1A * W + o]
-                hi[H_DSIN, o] = z[X_DSIN * W + o]
-                hmi = hm[i * hm_on]
-                hmi[H_DPI, o] = z[X_K1PI * W + o]
-                hmi[H_DPA, o] = z[X_K1PA * W + o]
+            keep_rates(z, hist, hm, i, i * hm_on)
             if i % rec_every == 0:
                 record_lanes(rec, i // rec_every, z, run, live, kr, depth, t, rop_t_min,
                               rop_ft_per_min)
