@@ -12,13 +12,12 @@ file fast; the accuracy against independent references is tested elsewhere.
 
 from __future__ import annotations
 
-import dataclasses as dc
 import math
 
 import numpy as np
 import pytest
+from lfm_variants import VARIANTS, table3_case
 
-from drillctl import scenario as sc
 from drillctl.kernels import layout as L
 from drillctl.kernels.lfm import simulate_lfm_batch
 from drillctl.kernels.lfm_simd import LANES
@@ -26,57 +25,6 @@ from drillctl.simulate import pack, slice_runs
 
 DEG = math.pi / 180.0
 TOL = 1e-13
-
-
-def _base() -> sc.Scenario:
-    """Table 3 case (15 deg / 15 deg, +0.015 rad, QBPI, eq (72) delay), 40 min, per-a."""
-    v = 200.0 / 60.0
-    return sc.Scenario(
-        name="t3", model="lfm", seed=1,
-        solver=sc.Solver(duration_min=40.0, step_min=0.01, record_every_min=0.5),
-        tool=sc.Tool(kdls_rad_per_ft=8 * DEG / 100, rop_schedule=((0.0, v),),
-                     sensor_offset_ft=14.997),
-        initial=sc.Attitude(15 * DEG, 15 * DEG),
-        target=sc.Attitude(15 * DEG + 0.015, 15 * DEG + 0.015),
-        disturbance=sc.Disturbance(1 * DEG / 100, 0.5 * DEG / 100),
-        controller=sc.Controller(gain_basis="per-a"),
-    )
-
-
-def _ctrl(s, **kw):
-    return dc.replace(s, controller=dc.replace(s.controller, **kw))
-
-
-def _tool(s, **kw):
-    return dc.replace(s, tool=dc.replace(s.tool, **kw))
-
-
-def _variants() -> dict[str, sc.Scenario]:
-    b = _base()
-    big = dc.replace(_ctrl(b, kpi=1.5, kpa=1.3, kii_per_min=0.1, kia_per_min=0.1),
-                     target=sc.Attitude(15 * DEG + 0.1, 15 * DEG + 0.1))
-    return {
-        "qbpi_eq72": b,
-        "qbpi_physical": _ctrl(b, gain_basis="physical"),
-        "pi": _ctrl(b, kind="pi", compensator="none"),
-        "exact": _ctrl(b, compensator="exact"),
-        "sat_aw": _ctrl(big, saturate=True, antiwindup="conditional"),
-        "sat_noaw_pi": _ctrl(big, saturate=True, kind="pi", compensator="none"),
-        "delay0": _tool(b, delay_min=0.0),
-        "delay_fixed": _tool(b, delay_min=1.234),
-        "delay_small": _tool(big, delay_min=0.004),
-        "rop_schedule": _tool(b, rop_schedule=((0.0, 200 / 60), (10.0, 100 / 60),
-                                               (25.0, 300 / 60))),
-        "formation_steps": dc.replace(b, disturbance=dc.replace(
-            b.disturbance, steps=(sc.FormationStep(10.0, 2 * DEG / 100, -1 * DEG / 100),
-                                  sc.FormationStep(20.005, -1 * DEG / 100, 0.0)))),
-        "diverging": _ctrl(b, kpi=40.0, kpa=40.0, kii_per_min=5.0, kia_per_min=5.0),
-        "high_inc": dc.replace(b, initial=sc.Attitude(70 * DEG, 70 * DEG),
-                               target=sc.Attitude(70 * DEG + 0.015, 70 * DEG + 0.015)),
-    }
-
-
-VARIANTS = _variants()
 
 
 def _run(scens):
@@ -156,7 +104,7 @@ def test_batch_size_independent_of_position():
 
 
 def test_empty_batch():
-    s = _base()
+    s = table3_case()
     pk = pack([s])
     rec, st, sat = simulate_lfm_batch(*slice_runs(pk.arrays, slice(0, 0)), 0.01, 100, 50)
     assert rec.shape == (0, 3, L.N_SIGNALS) and st.shape == (0,) and sat.shape == (0,)

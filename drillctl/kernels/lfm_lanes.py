@@ -4,9 +4,8 @@ piecewise-constant ROP and formation schedules, the measured depth, records and 
 These are the parts of :func:`.lfm.simulate_lfm_batch` that do not vectorise (per-lane
 segment pointers, gathers, stores into the outputs); they run in small loops over the lanes
 between the vector parts of :mod:`.lfm_simd`.  ``load_chunk`` and ``record_lanes`` are
-inlined into the driver (they run once per chunk and once per record); the per-step scalar
-parts stay in the driver's loop because every array argument of an inlined helper costs a
-reference-count pair per call (measured: three times slower with them split out).
+inlined into the driver (they run once per chunk and once per record); the pieces of each
+step are in :mod:`.lfm_steps`.
 """
 
 from __future__ import annotations
@@ -17,18 +16,7 @@ import numpy as np
 from numba import njit
 
 from . import layout as L
-from .control import plan_reference
 from .lfm_history import (
-    H_AZI,
-    H_DAZI,
-    H_DINC,
-    H_DPA,
-    H_DPI,
-    H_DSIN,
-    H_INC,
-    H_PA,
-    H_PI,
-    H_SIN,
     hermite_weights,
 )
 from .lfm_simd import (
@@ -48,7 +36,6 @@ from .lfm_simd import (
     X_CE,
     X_CQ,
     X_DEP,
-    X_DSIN,
     X_DUTY2,
     X_EA,
     X_EA0,
@@ -59,10 +46,6 @@ from .lfm_simd import (
     X_ITF_T,
     X_ITF_T1,
     X_ITF_TH,
-    X_K1A,
-    X_K1I,
-    X_K1PA,
-    X_K1PI,
     X_K1WA,
     X_K1WI,
     X_KDLS,
@@ -249,59 +232,8 @@ def load_chunk(z, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, p
 
 
 @njit(inline="always", **JIT)
-def keep_values(z, hist, hm, i, hm_i, resync):
-    """The history at t (step i): inc, azi, sin(inc) and the Smith model's states (row
-    ``hm_i`` of ``hm``); at a ``resync`` step the carried sin/cos of inc and azi exactly."""
-    W = LANES
-    for o in range(W):
-        if resync:
-            x = z[X_INC * W + o]
-            z[X_S * W + o] = math.sin(x)
-            z[X_C * W + o] = math.cos(x)
-            x = z[X_AZI * W + o]
-            z[X_SA * W + o] = math.sin(x)
-            z[X_CA * W + o] = math.cos(x)
-        hist[i, H_INC, o] = z[X_INC * W + o]
-        hist[i, H_AZI, o] = z[X_AZI * W + o]
-        hist[i, H_SIN, o] = z[X_S * W + o]
-        hm[hm_i, H_PI, o] = z[X_PI * W + o]
-        hm[hm_i, H_PA, o] = z[X_PA * W + o]
-
-
-@njit(inline="always", **JIT)
-def keep_rates(z, hist, hm, i, hm_i):
-    """The history's derivatives at t (step i): the rates of RK4 stage 1."""
-    W = LANES
-    for o in range(W):
-        hist[i, H_DINC, o] = z[X_K1I * W + o]
-        hist[i, H_DAZI, o] = z[X_K1A * W + o]
-        hist[i, H_DSIN, o] = z[X_DSIN * W + o]
-        hm[hm_i, H_DPI, o] = z[X_K1PI * W + o]
-        hm[hm_i, H_DPA, o] = z[X_K1PA * W + o]
-
-
-@njit(inline="always", **JIT)
-def plan_targets(z, th, run, kr, prow, kp, depth, params, rop_t, rop_v, rop_n, plan_md,
-                 plan_inc, plan_azi, plan_n):
-    """The references of the lanes that follow a plan: the plan's attitude at the bit's
-    measured depth (+ look-ahead) at th = t + h/2, held over the step."""
-    W = LANES
-    for o in range(W):
-        j = prow[o]
-        if j >= 0:
-            r = run[o]
-            q = md_at(th, advance(kr[o], th, rop_t[r], rop_n[r]), z[X_MD0 * W + o], depth[o],
-                      rop_t[r], rop_v[r]) + params[r, L.LOOK_AHEAD]
-            k, ri, ra = plan_reference(q, kp[o], plan_md[j], plan_inc[j], plan_azi[j],
-                                       plan_n[j])
-            kp[o] = k
-            z[X_RI * W + o] = ri
-            z[X_RA * W + o] = ra + params[r, L.PLAN_AZI_SHIFT]
-
-
-@njit(inline="always", **JIT)
 def record_lanes(rec, j, z, run, live, kr, depth, t, rop_t, rop_v):
-    """Scalar part B2: record j (time t) of every live lane."""
+    """Record j (time t) of every live lane (every ``rec_every`` steps)."""
     W = LANES
     for o in range(W):
         if live[o]:
