@@ -1,9 +1,12 @@
 """The paper's claims C1-C6 (docs/paper.md, section 5), measured under physical units and under the
 normalisation that makes them hold.
 
-Each ``claim_cN()`` runs what it needs (simulations, stability analyses) and returns a
-:class:`Claim`: the paper's statement, and per reading what drillctl measured, with the
-criterion used and whether the claim holds.  Two readings of the attitude gains:
+Each ``claim_cN(data)`` reads what it needs from the run database, as the reproduce step
+stored it (:func:`drillctl.reproduce.read_paper_data`: the paper studies' runs and time
+series, and the analytic checks of :mod:`drillctl.checks` in the stability dataset), and
+returns a :class:`Claim`: the paper's statement, and per reading what drillctl measured, with
+the criterion used and whether the claim holds.  Nothing here simulates.  Two readings of the
+attitude gains:
 
 ``physical``
     Tables 3/4 literally: plant gain a = V_rop K_dls = 4.654e-3 rad/min at 200 ft/hr and
@@ -25,15 +28,14 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import pandas as pd
 
-from .resources import studies_dir
-from .scenario import Scenario
-from .simulate import simulate_batch
-from .spec import load_scenario
+from .checks import flags, scalars, select
+from .reproduce import READINGS, STUDIES, PaperData
 
-#: The shipped study files (package data; the top-level studies/ of a source checkout).
-STUDIES = studies_dir()
-READINGS = ("physical", "per-a")
+__all__ = ["CLAIMS", "INVARIANCE_INCS_RAD", "INVARIANCE_LABELS", "READINGS", "STUDIES",
+           "Claim", "PaperData", "Reading", "all_claims", "invariance_runs",
+           "normalised_azimuth"]
 
 
 @dataclass(frozen=True)
@@ -69,61 +71,47 @@ class Claim:
         }
 
 
-def _study_scenario(name: str) -> Scenario:
-    return load_scenario(STUDIES / f"{name}.toml")[0]
-
-
-def _ctrl(s: Scenario, kind: str, basis: str) -> Scenario:
-    """``s`` with controller ``kind`` (its default compensator) read in gain basis ``basis``."""
-    from .stability.attitude import controller_variant
-
-    v = controller_variant(s, kind)
-    return dc.replace(v, controller=dc.replace(v.controller, gain_basis=basis))
-
-
 def _minutes(x: float | None) -> str:
     return "not settled" if x is None else f"{x:.3g} min"
 
 
 def _f(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
+    return float(x) if pd.notna(x) and np.isfinite(x) else None
 
 
 # ------------------------------------------------------------------------------------ C1
 
 
-def claim_c1() -> Claim:
+def claim_c1(data: PaperData) -> Claim:
     """C1 (Fig 3): the quasi-bilinear azimuth is closer to the nonlinear model than the linear
-    one.  Measured on the shipped open-loop study and on a sweep of initial inclinations."""
-    from .models.openloop import run_openloop
-
-    base = _study_scenario("paper-fig3-openloop")
-    res = run_openloop(base)
+    one.  Measured on the shipped open-loop study and on other initial inclinations (the
+    ``openloop_*`` checks of :mod:`drillctl.checks`)."""
+    ck = data.checks
+    m = scalars(ck, "openloop_fig3")
     rows = {}
-    for inc_deg in (10, 30, 52.9, 80, 120, 150):
-        s = dc.replace(base, initial=dc.replace(base.initial, inc_rad=math.radians(inc_deg)),
-                       solver=dc.replace(base.solver, duration_min=300.0))
-        try:
-            r = run_openloop(s)
-        except Exception as exc:  # noqa: BLE001 - a path into the singularity is a result
-            rows[f"{inc_deg:g} deg"] = {"error": str(exc)}
+    by = select(ck, "openloop_by_inclination")
+    for inc_deg in dict.fromkeys(by["inc0_deg"]):
+        case = by[by["inc0_deg"] == inc_deg]
+        err = case[case["item"] == "error"]
+        if len(err):
+            rows[f"{inc_deg:g} deg"] = {"error": str(err["detail"].iloc[0])}
             continue
+        v = scalars(case, "openloop_by_inclination")
         rows[f"{inc_deg:g} deg"] = {
-            "linear_rms_rad": r.azi_rms_diff_rad["linear"],
-            "qb_rms_rad": r.azi_rms_diff_rad["quasi-bilinear"],
-            "qb_closer": bool(r.qb_closer),
+            "linear_rms_rad": v["linear_rms_rad"], "qb_rms_rad": v["qb_rms_rad"],
+            "qb_closer": flags(case, "openloop_by_inclination")["qb_closer"],
         }
     measured = {
-        "case": f"inc0 = {math.degrees(res.inc0_rad):.3g} deg, azi0 = {res.azi0_rad:.3g} rad, "
-                f"U = ({res.u_inc:g}, {res.u_azi:g}), {res.t_min[-1]:g} min, "
-                f"a = {res.plant_gain_per_min:.4g} rad/min",
-        "linear_rms_rad": res.azi_rms_diff_rad["linear"],
-        "qb_rms_rad": res.azi_rms_diff_rad["quasi-bilinear"],
-        "linear_max_rad": res.azi_max_diff_rad["linear"],
-        "qb_max_rad": res.azi_max_diff_rad["quasi-bilinear"],
+        "case": f"inc0 = {math.degrees(m['inc0_rad']):.3g} deg, azi0 = {m['azi0_rad']:.3g} "
+                f"rad, U = ({m['u_inc']:g}, {m['u_azi']:g}), {m['duration_min']:g} min, "
+                f"a = {m['plant_gain_per_min']:.4g} rad/min",
+        "linear_rms_rad": m["linear_rms_rad"],
+        "qb_rms_rad": m["qb_rms_rad"],
+        "linear_max_rad": m["linear_max_rad"],
+        "qb_max_rad": m["qb_max_rad"],
         "by_initial_inclination_300min": rows,
     }
-    holds = bool(res.qb_closer)
+    holds = flags(ck, "openloop_fig3")["qb_closer"]
     r = Reading(
         "physical", holds, measured,
         f"azimuth RMS difference from the nonlinear model: linear "
@@ -142,33 +130,60 @@ def claim_c1() -> Claim:
 
 # ------------------------------------------------------------------------------------ C2
 
+#: The five operating inclinations of Figs 12-13, in the order of the report [rad].
 INVARIANCE_INCS_RAD = (math.pi / 2, math.pi / 3, math.pi / 6, math.pi / 9, math.pi / 18)
+INVARIANCE_LABELS = ("90 deg = π/2 rad", "60 deg = π/3 rad", "30 deg = π/6 rad",
+                     "20 deg = π/9 rad", "10 deg = π/18 rad")
+#: The study of Figs 12-13 under each reading.
+INVARIANCE_STUDIES = {"physical": "paper-fig12-13-invariance", "per-a": "paper-fig12-13-per-a"}
 
 
-def claim_c2() -> Claim:
+def invariance_runs(data: PaperData, basis: str, kind: str) -> pd.DataFrame:
+    """The runs of C2 for one reading and controller, one per inclination of
+    :data:`INVARIANCE_INCS_RAD`, in that order."""
+    runs = data[INVARIANCE_STUDIES[basis]].runs
+    runs = runs[runs["controller"] == kind].sort_values("inc0_deg", ascending=False)
+    if not np.allclose(np.radians(runs["inc0_deg"].to_numpy(float)), INVARIANCE_INCS_RAD,
+                       rtol=1e-12):
+        raise LookupError(f"{INVARIANCE_STUDIES[basis]}: {kind} runs are not at the five "
+                          "inclinations of Figs 12-13")
+    return runs.reset_index(drop=True)
+
+
+def normalised_azimuth(data: PaperData, basis: str, kind: str) -> pd.DataFrame:
+    """(azimuth - initial azimuth) / step of each C2 run: index t_min, one column per
+    inclination of :data:`INVARIANCE_INCS_RAD` (NaN where a run stored no record)."""
+    study = data[INVARIANCE_STUDIES[basis]]
+    runs = invariance_runs(data, basis, kind)
+    ts = study.timeseries
+    ts = ts[ts["run_id"].isin(runs["run_id"])]
+    azi = ts.pivot(index="t_min", columns="run_id", values="azi_rad")[list(runs["run_id"])]
+    first = ts[ts["t_min"] == ts["t_min"].min()].iloc[0]
+    step = first["azi_target_rad"] - first["azi_rad"]
+    out = (azi - first["azi_rad"]) / step
+    out.columns = range(len(runs))
+    return out
+
+
+def claim_c2(data: PaperData) -> Claim:
     """C2 (Figs 12-13): QBPI azimuth step responses are the same at every operating
-    inclination, PI's are not.  Spread = max over t and inclinations of the difference of
-    the normalised azimuth response from the one at 90 deg."""
-    base = _study_scenario("paper-fig12-13-invariance")
+    inclination, PI's are not.  Spread = max over the records and inclinations of the
+    difference of the normalised azimuth response from the one at 90 deg; per inclination
+    (``by_inclination``) each controller's azimuth settling time and status."""
     readings = []
     for basis in READINGS:
-        dur = base.solver.duration_min if basis == "physical" else 200.0
-        out = {}
+        out: dict = {}
+        cases: dict = {label: {} for label in INVARIANCE_LABELS}
         for kind in ("pi", "qbpi"):
-            scens = []
-            for inc in INVARIANCE_INCS_RAD:
-                s = _ctrl(base, kind, basis)
-                s = dc.replace(s, initial=dc.replace(s.initial, inc_rad=inc),
-                               target=dc.replace(s.target, inc_rad=inc),
-                               solver=dc.replace(s.solver, duration_min=dur))
-                scens.append(s)
-            res = simulate_batch(scens)
-            step = base.target.azi_rad - base.initial.azi_rad
-            d_azi = (res.rec[:, :, 2] - base.initial.azi_rad) / step
-            spread = float(np.nanmax(np.abs(d_azi - d_azi[0])))
-            settle = [_f(x) for x in res.metrics["azi_settling_time_min"]]
-            out[kind] = {"spread": spread, "settling_time_min": settle,
-                         "status": list(map(str, res.status))}
+            runs = invariance_runs(data, basis, kind)
+            d = normalised_azimuth(data, basis, kind).to_numpy(float)
+            out[kind] = {"spread": float(np.nanmax(np.abs(d - d[:, :1])))}
+            for label, settle, status in zip(INVARIANCE_LABELS, runs["azi_settling_time_min"],
+                                             runs["status"], strict=True):
+                cases[label][f"{kind}_azi_settling_time_min"] = _f(settle)
+                cases[label][f"{kind}_status"] = str(status)
+        out["by_inclination"] = cases
+        dur = float(runs["duration_min"].iloc[0])
         holds = out["qbpi"]["spread"] < 1e-6 and out["pi"]["spread"] > 0.05
         readings.append(Reading(
             basis, holds, out,
@@ -187,34 +202,37 @@ def claim_c2() -> Claim:
 # ------------------------------------------------------------------------------------ C3
 
 
-def claim_c3() -> Claim:
+def _at(ts: pd.DataFrame, column: str, t_min: float) -> float | None:
+    """|column| at the record t_min (None: no record there, e.g. after a divergence)."""
+    hit = ts[np.isclose(ts["t_min"], t_min, rtol=0, atol=1e-9)]
+    return _f(abs(float(hit[column].iloc[0]))) if len(hit) else None
+
+
+def claim_c3(data: PaperData) -> Claim:
     """C3 (Figs 14-16): Table 3 with tau = 4.5 min: PI oscillates and does not converge; QBPI
     converges, errors -> 0 within 72 min."""
-    from .stability.attitude import attitude_margins
-
-    base = _study_scenario("paper-table3-lfm")
+    study = data["paper-table3-lfm"]
     readings = []
     for basis in READINGS:
-        scens = [_ctrl(base, k, basis) for k in ("pi", "qbpi")]
-        res = simulate_batch(scens)
         out = {}
-        for i, k in enumerate(("pi", "qbpi")):
-            m = attitude_margins(scens[i])
+        for k in ("pi", "qbpi"):
+            run = study.run(controller=k, gain_basis=basis)
+            ts = study.series(run)
             out[k] = {
-                "status": str(res.status[i]),
-                "inc_settling_time_min": _f(res.metrics["inc_settling_time_min"][i]),
-                "azi_settling_time_min": _f(res.metrics["azi_settling_time_min"][i]),
-                "inc_converged": bool(res.metrics["inc_converged"][i]),
-                "azi_converged": bool(res.metrics["azi_converged"][i]),
-                "azi_oscillations": int(res.metrics["azi_oscillations"][i]),
-                "inc_error_at_72min_rad": _f(abs(base.target.inc_rad
-                                                - res.rec[i, int(72 / 0.5), 1])),
-                "azi_error_at_72min_rad": _f(abs(base.target.azi_rad
-                                                - res.rec[i, int(72 / 0.5), 2])),
-                "azi_delay_margin_min": _f(m.azimuth.delay_margin_min),
-                "inc_delay_margin_min": _f(m.inclination.delay_margin_min),
-                "max_duty": _f(float(np.nanmax(res.rec[i, :, 8])) / base.tool.kdls_rad_per_ft),
+                "status": str(run["status"]),
+                "inc_settling_time_min": _f(run["inc_settling_time_min"]),
+                "azi_settling_time_min": _f(run["azi_settling_time_min"]),
+                "inc_converged": bool(run["inc_converged"]),
+                "azi_converged": bool(run["azi_converged"]),
+                "azi_oscillations": int(run["azi_oscillations"]),
+                "inc_error_at_72min_rad": _at(ts, "inc_error_rad", 72.0),
+                "azi_error_at_72min_rad": _at(ts, "azi_error_rad", 72.0),
+                "azi_delay_margin_min": _f(run["azi_delay_margin_min"]),
+                "inc_delay_margin_min": _f(run["inc_delay_margin_min"]),
+                "max_duty": _f(float(np.nanmax(ts["dls_deg_per_100ft"]))
+                               / float(run["kdls_deg_per_100ft"])),
             }
+        tau = float(run["delay_min"])
         pi, qb = out["pi"], out["qbpi"]
         qb_ok = (qb["inc_converged"] and qb["azi_converged"]
                  and max(qb["inc_settling_time_min"] or math.inf,
@@ -226,7 +244,7 @@ def claim_c3() -> Claim:
             f"{_minutes(qb['azi_settling_time_min'])} (inc/azi), PI: {pi['status']}, "
             f"{pi['azi_oscillations']} azimuth oscillations; "
             f"azimuth delay margins PI {pi['azi_delay_margin_min']:.3g} min, QBPI "
-            f"{qb['azi_delay_margin_min']:.3g} min vs tau = {base.tool.delay0_min:.3g} min",
+            f"{qb['azi_delay_margin_min']:.3g} min vs tau = {tau:.3g} min",
         ))
     return Claim(
         "C3",
@@ -243,34 +261,38 @@ def claim_c3() -> Claim:
 
 # ------------------------------------------------------------------------------------ C4
 
+#: C4's studies: the fixed drilling cycle of eqs (11)-(13), and its drift reading.
+HFM_STUDIES = {"fixed": "paper-table4-hfm", "drift": "paper-table4-hfm-drift"}
 
-def claim_c4() -> Claim:
+
+def _hfm_measure(data: PaperData, cycle: str, basis: str) -> dict:
+    study = data[HFM_STUDIES[cycle]]
+    run = study.run(controller="qbpi", gain_basis=basis)
+    ts = study.series(run)
+    t = ts["t_min"].to_numpy(float)
+    tail = t >= 0.9 * t[-1]
+    e_inc = np.abs(ts["inc_error_rad"].to_numpy(float))
+    e_azi = np.abs(ts["azi_error_rad"].to_numpy(float))
+    return {
+        "status": str(run["status"]),
+        "inc_converged": bool(run["inc_converged"]),
+        "azi_converged": bool(run["azi_converged"]),
+        "inc_settling_time_min": _f(run["inc_settling_time_min"]),
+        "azi_settling_time_min": _f(run["azi_settling_time_min"]),
+        "inc_final_tail_max_error_rad": float(np.max(e_inc[tail])),
+        "azi_final_tail_max_error_rad": float(np.max(e_azi[tail])),
+        "tail_error_pct_of_step": 100 * float(max(np.max(e_inc[tail]), np.max(e_azi[tail])))
+                                  / 0.015,
+    }
+
+
+def claim_c4(data: PaperData) -> Claim:
     """C4 (Figs 18-19): with the drilling cycle (HFM, Table 4, 70/70 deg) QBPI still converges
     within 180 min."""
-    base = _study_scenario("paper-table4-hfm")
     readings = []
-
-    def measure(s: Scenario) -> dict:
-        res = simulate_batch([s])
-        tail = res.t_min >= 0.9 * res.t_min[-1]
-        e_inc = np.abs(s.target.inc_rad - res.rec[0, :, 1])
-        e_azi = np.abs(s.target.azi_rad - res.rec[0, :, 2])
-        return {
-            "status": str(res.status[0]),
-            "inc_converged": bool(res.metrics["inc_converged"][0]),
-            "azi_converged": bool(res.metrics["azi_converged"][0]),
-            "inc_settling_time_min": _f(res.metrics["inc_settling_time_min"][0]),
-            "azi_settling_time_min": _f(res.metrics["azi_settling_time_min"][0]),
-            "inc_final_tail_max_error_rad": float(np.max(e_inc[tail])),
-            "azi_final_tail_max_error_rad": float(np.max(e_azi[tail])),
-            "tail_error_pct_of_step": 100 * float(max(np.max(e_inc[tail]), np.max(e_azi[tail])))
-                                      / 0.015,
-        }
-
     for basis in READINGS:
-        s = _ctrl(base, "qbpi", basis)
-        out = measure(s)
-        drift = measure(dc.replace(s, servo=dc.replace(s.servo, cycle_mode="drift")))
+        out = _hfm_measure(data, "fixed", basis)
+        drift = _hfm_measure(data, "drift", basis)
         out.update({f"drift_cycle_{k}": v for k, v in drift.items() if k != "status"})
         holds = out["inc_converged"] and out["azi_converged"]
         readings.append(Reading(
@@ -297,26 +319,28 @@ def claim_c4() -> Claim:
 # ------------------------------------------------------------------------------------ C5
 
 
-def claim_c5() -> Claim:
+def claim_c5(data: PaperData) -> Claim:
     """C5 (Tables 1-2): servo velocity and position loops robustly stable over the stated
-    intervals."""
-    from .stability.analysis import servo_interval_report
-    from .stability.kharitonov import PAPER_PARAMETER_INTERVALS
-
-    rep = servo_interval_report(PAPER_PARAMETER_INTERVALS)
+    intervals (the servo checks of :mod:`drillctl.checks`)."""
+    ck = data.checks
     out = {}
-    for loop in (rep.velocity, rep.position):
-        out[loop.loop] = {
-            "kharitonov_printed_bounds": bool(loop.kharitonov_printed.robustly_stable),
-            "kharitonov_derived_bounds": bool(loop.kharitonov.robustly_stable),
-            "derived_lower": [float(x) for x in loop.kharitonov.lower],
-            "derived_upper": [float(x) for x in loop.kharitonov.upper],
-            "box_stable": bool(loop.box.stable),
-            "box_max_real_part_per_s": float(loop.box.max_real_part_per_s),
-            "kharitonov_scale": float(loop.conservatism.kharitonov_scale),
-            "box_scale": float(loop.conservatism.box_scale),
+    for loop in ("velocity", "position"):
+        kh = {b: flags(ck, "kharitonov", loop=loop, bounds=b)["robustly_stable"]
+              for b in ("printed", "derived")}
+        bounds = select(ck, "coefficient_bounds", loop=loop, bounds="derived")
+        bounds = bounds.sort_values("position")
+        box = scalars(ck, "parameter_box", loop=loop)
+        out[loop] = {
+            "kharitonov_printed_bounds": kh["printed"],
+            "kharitonov_derived_bounds": kh["derived"],
+            "derived_lower": [float(x) for x in bounds["lower"]],
+            "derived_upper": [float(x) for x in bounds["upper"]],
+            "box_stable": flags(ck, "parameter_box", loop=loop)["stable"],
+            "box_max_real_part_per_s": box["max_real_part_per_s"],
+            "kharitonov_scale": box["kharitonov_scale"],
+            "box_scale": box["box_scale"],
         }
-    holds = rep.robustly_stable
+    holds = all(v["box_stable"] for v in out.values())
     proof = all(v["kharitonov_derived_bounds"] for v in out.values())
     r = Reading(
         "physical", bool(holds), out,
@@ -342,30 +366,24 @@ def claim_c5() -> Claim:
 # ------------------------------------------------------------------------------------ C6
 
 
-def claim_c6(n: int = 300, seed: int = 6) -> Claim:
+def claim_c6(data: PaperData) -> Claim:
     """C6 (eq 71): the delay-free QBPI loop is exponentially stable for all positive gains
     and a: eigenvalues of A for the Table 3 gains in each reading, and on a log-uniform random
-    sample of positive (gains, a)."""
-    from .stability.analysis import eigen_report, qbpi_eigenvalues
-
-    rng = np.random.default_rng(seed)
-    worst = -math.inf
-    for _ in range(n):
-        kpi, kii, kpa, kia, a = 10 ** rng.uniform(-4, 2, size=5)
-        ev = qbpi_eigenvalues(kpi, kii, kpa, kia, a)
-        worst = max(worst, float(np.max(np.real(ev)) / max(1e-300, np.max(np.abs(ev)))))
-    base = _study_scenario("paper-table3-lfm")
+    sample of positive (gains, a) (the eq 71 checks of :mod:`drillctl.checks`)."""
+    ck = data.checks
+    rnd = scalars(ck, "eq71_random_sample")
+    n, worst = int(rnd["samples"]), rnd["max_relative_real_part"]
     readings = []
     for basis in READINGS:
-        eig = eigen_report(_ctrl(base, "qbpi", basis))
-        stable = bool(eig.exponentially_stable) and worst < 0
+        eig = scalars(ck, "eq71_eigenvalues", reading=basis)
+        stable = flags(ck, "eq71_eigenvalues", reading=basis)["exponentially_stable"]
         readings.append(Reading(
-            basis, stable,
-            {"a_per_min": eig.a_per_min, "max_real_part_per_min": eig.max_real_part_per_min,
+            basis, bool(stable and worst < 0),
+            {"a_per_min": eig["a_per_min"], "max_real_part_per_min": eig["max_real_part_per_min"],
              "random_samples": n, "random_max_relative_real_part": worst},
-            f"Table 3 gains, a = {eig.a_per_min:.4g} /min: largest Re(lambda) = "
-            f"{eig.max_real_part_per_min:.3g} /min; largest Re(lambda)/|lambda| over {n} random "
-            f"positive parameter sets: {worst:.3g}",
+            f"Table 3 gains, a = {eig['a_per_min']:.4g} /min: largest Re(lambda) = "
+            f"{eig['max_real_part_per_min']:.3g} /min; largest Re(lambda)/|lambda| over {n} "
+            f"random positive parameter sets: {worst:.3g}",
         ))
     return Claim(
         "C6",
@@ -382,6 +400,6 @@ CLAIMS = {"C1": claim_c1, "C2": claim_c2, "C3": claim_c3, "C4": claim_c4, "C5": 
           "C6": claim_c6}
 
 
-def all_claims() -> list[Claim]:
-    """Every claim, measured."""
-    return [f() for f in CLAIMS.values()]
+def all_claims(data: PaperData) -> list[Claim]:
+    """Every claim, from what the reproduce step stored."""
+    return [f(data) for f in CLAIMS.values()]

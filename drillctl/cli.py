@@ -505,10 +505,6 @@ def stability(
 MARGIN_CURVE_INC_DEG = (5, 10, 15, 20, 30, 45, 60, 90, 120, 150)
 
 
-#: The paper's studies that `drillctl reproduce` runs into the database.
-PAPER_STUDIES = ("paper-table3-lfm", "paper-fig12-13-invariance", "paper-table4-hfm")
-
-
 @app.command()
 def reproduce(
     db: DbOpt = None,
@@ -522,23 +518,22 @@ def reproduce(
 ) -> None:
     """Run the paper's studies and build the paper reproduction report.
 
-    Sweeps the shipped studies paper-*.toml (package data) into the database, then reports
-    the paper's claims C1-C6: what drillctl measured, whether each holds."""
+    Sweeps the shipped studies paper-*.toml (package data) into the database and stores the
+    analytic checks beside them, then reports the paper's claims C1-C6 from the database:
+    what drillctl measured, whether each holds."""
     with _Guard():
-        from .claims import STUDIES
         from .report.reproduction import build_reproduction_report
+        from .reproduce import run_reproduction
         from .store.db import RunDatabase, resolve_db_root
-        from .study.plan import load_study
-        from .study.runner import RunOptions, run_study
 
-        database = RunDatabase(resolve_db_root(db))
-        for name in PAPER_STUDIES:
-            summary = run_study(load_study(STUDIES / f"{name}.toml"), database,
-                                RunOptions(jobs=jobs))
+        def said(name: str, summary) -> None:
             err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
                       f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
                       highlight=False)
-        paths = build_reproduction_report(out_dir or Path("reports") / "reproduction")
+
+        database = RunDatabase(resolve_db_root(db))
+        run_reproduction(database, jobs, said)
+        paths = build_reproduction_report(out_dir or Path("reports") / "reproduction", database)
     t = Table(title="paper claims: what holds, under which reading")
     for c in ("claim", "physical units", "per-a reading"):
         t.add_column(c)

@@ -229,6 +229,23 @@ STABILITY: tuple[Column, ...] = (
     _c("crossover_rad_per_min", _F, "rad/min", "stability",
        "delay_margin rows: the critical crossover frequency"),
     _c("detail", _S, "", "stability", "how the verdict was reached"),
+    # the rows `drillctl reproduce` adds (drillctl.checks): one row per element of a check
+    _c("reading", _S, "", "stability", "physical | per-a: the attitude-gain reading of the "
+       "row's analysis (empty: none)"),
+    _c("bounds", _S, "", "stability", "printed | derived: the coefficient bounds of a "
+       "Kharitonov row (empty: none)"),
+    _c("item", _S, "", "stability", "the element a row holds: a measured quantity, model, "
+       "servo parameter, Kharitonov polynomial or box vertex"),
+    _c("position", _I, "", "stability", "the row's place in its element's vector (a record, "
+       "a coefficient, highest power first, an eigenvalue); -1: a scalar"),
+    _c("lower", _F, "see unit column", "stability", "interval and coefficient-bound rows: "
+       "the lower bound"),
+    _c("upper", _F, "see unit column", "stability", "interval and coefficient-bound rows: "
+       "the upper bound"),
+    _c("value_im", _F, "see unit column", "stability", "eigenvalue rows: the imaginary part "
+       "(value: the real part)"),
+    _c("t_min", _F, "min", "stability", "open-loop response rows: the record time"),
+    _c("inc0_deg", _F, "deg", "stability", "open-loop rows: the case's initial inclination"),
 )
 
 _BY_NAME = {c.name: c for c in RUNS}

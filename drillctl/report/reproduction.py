@@ -1,7 +1,9 @@
 """The paper reproduction report: claims C1-C6 (docs/paper.md, section 5), verdicts, figures.
 
-:func:`build_reproduction_report` takes the measured claims of :mod:`drillctl.claims` (or
-measures them) and writes into ``out_dir``
+:func:`build_reproduction_report` reads what ``drillctl reproduce`` stored in the run database
+(:func:`drillctl.reproduce.read_paper_data`: the paper studies' runs and time series, the
+analytic checks in the stability dataset), takes the claims of :mod:`drillctl.claims` from
+it and writes into ``out_dir``
 
 ``reproduction.html``
     Self-contained page: an opening summary table (claim, the paper's statement, verdict
@@ -21,8 +23,8 @@ The verdicts are the claims' ``holds`` flags, never recomputed here; a claim mea
 one reading only (C1 open loop, C5 servo) says so in the other
 column.
 
-The figures (:mod:`drillctl.report.reproduction_figures`) re-run the simulations the
-claims ran; the verdict texts, the tables of measured values and the one-line headlines are
+The figures (:mod:`drillctl.report.reproduction_figures`) draw the same stored data; nothing
+here simulates.  The verdict texts, the tables of measured values and the one-line headlines are
 in :mod:`drillctl.report.reproduction_verdicts`.
 """
 
@@ -90,7 +92,7 @@ def _readable(summary: str) -> str:
                                                                                   "never")
 
 
-def _claim_section(claim) -> Section:
+def _claim_section(claim, data) -> Section:
     readings = [r.reading for r in claim.readings]
     verdicts = "; ".join(f"under {READING_TITLES[r]}: {verdict_text(claim, r)}"
                          for r in ("physical", "per-a"))
@@ -108,7 +110,7 @@ def _claim_section(claim) -> Section:
     tables += [Table(frame, caption=f"What drillctl measured: {cap}",
                      table_id=f"measured-{claim.id.lower()}-cases-{i}")
                for i, (cap, frame) in enumerate(pivots)]
-    figs, extra = claim_figures(claim)
+    figs, extra = claim_figures(claim, data)
     tables += extra
     title = CLAIM_SOURCES.get(claim.id, "")
     return Section(f"{claim.id} ({title})" if title else claim.id, paragraphs=tuple(paras),
@@ -144,24 +146,31 @@ _INTRO = (
 )
 
 
-def build_reproduction_report(out_dir: Path, claims: list | None = None) -> ReproductionPaths:
-    """Write the paper reproduction report (``reproduction.html``, ``reproduction.md``).
+def build_reproduction_report(out_dir: Path, db, claims: list | None = None
+                              ) -> ReproductionPaths:
+    """Write the paper reproduction report (``reproduction.html``, ``reproduction.md``) from
+    the run database.
 
     Parameters
     ----------
     out_dir : Path
         Created if missing; existing files of the same names are replaced.
+    db : drillctl.store.db.RunDatabase or drillctl.reproduce.PaperData
+        A database the reproduce step (:func:`drillctl.reproduce.run_reproduction`) filled,
+        or what :func:`~drillctl.reproduce.read_paper_data` read from one.
     claims : list of drillctl.claims.Claim, optional
-        The measured claims to report, in page order (default: ``all_claims()``, C1-C6).
+        The claims to report, in page order (default: ``all_claims(data)``, C1-C6).
 
     Returns
     -------
     ReproductionPaths
     """
-    if claims is None:
-        from ..claims import all_claims
+    from ..claims import all_claims
+    from ..reproduce import PaperData, read_paper_data
 
-        claims = all_claims()
+    data = db if isinstance(db, PaperData) else read_paper_data(db)
+    if claims is None:
+        claims = all_claims(data)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = _summary_rows(claims)
@@ -171,7 +180,7 @@ def build_reproduction_report(out_dir: Path, claims: list | None = None) -> Repr
                       caption="Claims, verdicts under each reading, headline measurement",
                       table_id="summary"),),
         anchor="summary")
-    sections = [summary] + [_claim_section(c) for c in claims]
+    sections = [summary] + [_claim_section(c, data) for c in claims]
     n_figures = sum(len(s.figures) for s in sections)
     title = "Reproducing the QBPI paper: which claims hold, under which reading"
     subtitle = ("Inyang & Whidborne, attitude control of directional drilling tools (PI vs "

@@ -1,8 +1,8 @@
 """The figures of the paper reproduction report, one set per claim C1-C6.
 
-The figures re-run the simulations the claims ran (same studies, same
-``drillctl.claims._ctrl`` variants), because a :class:`~drillctl.claims.Claim` holds
-figures, not time series:
+The figures draw what the reproduce step stored (:func:`drillctl.reproduce.read_paper_data`):
+the paper studies' time series and the analytic checks of :mod:`drillctl.checks` in the
+stability dataset; nothing here simulates or analyses:
 
 * C1: azimuth of the nonlinear, linear and quasi-bilinear models (eqs 2-3, 4-5, 8) for
   ``paper-fig3-openloop`` and their difference from the nonlinear model;
@@ -24,18 +24,19 @@ from the same computations (the Kharitonov tables of C5, the eigenvalues of C6).
 
 from __future__ import annotations
 
-import dataclasses as dc
 import math
 from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
 
-from ..kernels import layout as L
+from ..checks import flags, scalars, select, vector
+from ..claims import INVARIANCE_INCS_RAD, INVARIANCE_LABELS, READINGS, normalised_azimuth
 from ..metrics import BAND_FRACTION
+from ..models.openloop import MODEL_NAMES
 from .figures import CONTROLLER_COLORS, CONTROLLER_LABELS, new_figure
 from .html import Plot, Table
-from .reproduction_verdicts import HOLDS, INC_LABELS, NOT_HOLDS, READING_TITLES, unit_of_key
+from .reproduction_verdicts import HOLDS, NOT_HOLDS, READING_TITLES, unit_of_key
 
 __all__ = ["claim_figures"]
 
@@ -49,21 +50,6 @@ C4_DEADLINE_MIN = 180.0
 C4_TAIL_MIN = 30.0
 
 
-# ----------------------------------------------------------------------------- simulations
-
-
-def _scenario(name: str):
-    from ..claims import _study_scenario
-
-    return _study_scenario(name)
-
-
-def _variant(s, kind: str, basis: str):
-    from ..claims import _ctrl
-
-    return _ctrl(s, kind, basis)
-
-
 def _band(ax, b: float) -> None:
     ax.axhspan(-b, b, color="0.55", alpha=0.25, lw=0, label=f"2 % band (±{b:.1e} rad)")
     ax.axhline(0.0, color="0.3", lw=0.6)
@@ -72,21 +58,23 @@ def _band(ax, b: float) -> None:
 # ----------------------------------------------------------------------------- C1
 
 
-def _fig_c1(claim) -> list[Plot]:
-    from ..models.openloop import MODEL_NAMES, run_openloop
-
-    res = run_openloop(_scenario("paper-fig3-openloop"))
+def _fig_c1(claim, data) -> list[Plot]:
+    ck = data.checks
+    case = scalars(ck, "openloop_fig3")
+    t = vector(ck, "openloop_response", "nonlinear", "t_min", loop="azimuth")
+    azi = {n: vector(ck, "openloop_response", n, loop="azimuth") for n in MODEL_NAMES}
+    inc = {n: vector(ck, "openloop_response", n, loop="inclination") for n in MODEL_NAMES}
+    rms = {"linear": case["linear_rms_rad"], "quasi-bilinear": case["qb_rms_rad"]}
     fig, axes = new_figure(1, 3, width_in=13.0, height_in=3.8)
     ax_azi, ax_inc, ax_d = axes[0]
     for name in MODEL_NAMES:
-        ax_azi.plot(res.t_min, res.azi_rad[name], color=MODEL_COLORS[name], lw=1.6,
+        ax_azi.plot(t, azi[name], color=MODEL_COLORS[name], lw=1.6,
                     ls="-" if name == "nonlinear" else "--", label=name)
-        ax_inc.plot(res.t_min, res.inc_rad[name], color=MODEL_COLORS[name], lw=1.6,
+        ax_inc.plot(t, inc[name], color=MODEL_COLORS[name], lw=1.6,
                     ls="-" if name == "nonlinear" else "--", label=name)
     for name in MODEL_NAMES[1:]:
-        ax_d.plot(res.t_min, res.azi_rad[name] - res.azi_rad["nonlinear"],
-                  color=MODEL_COLORS[name], lw=1.6,
-                  label=f"{name} (RMS {res.azi_rms_diff_rad[name]:.3g} rad)")
+        ax_d.plot(t, azi[name] - azi["nonlinear"], color=MODEL_COLORS[name], lw=1.6,
+                  label=f"{name} (RMS {rms[name]:.3g} rad)")
     ax_d.axhline(0.0, color="black", lw=0.8)
     for ax, title, ylab in ((ax_azi, "Azimuth", "azimuth θ_azi [rad]"),
                             (ax_inc, "Inclination", "inclination θ_inc [rad]"),
@@ -97,10 +85,10 @@ def _fig_c1(claim) -> list[Plot]:
         ax.set_ylabel(ylab)
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small")
-    fig.suptitle(f"Fig 3 reproduction (open loop): θ_inc(0) = {res.inc0_rad:.3g} rad "
-                 f"({math.degrees(res.inc0_rad):.3g}°), θ_azi(0) = {res.azi0_rad:.3g} rad, "
-                 f"U_inc = {res.u_inc:g}, "
-                 f"U_azi = {res.u_azi:g}, a = {res.plant_gain_per_min:.4g} rad/min")
+    fig.suptitle(f"Fig 3 reproduction (open loop): θ_inc(0) = {case['inc0_rad']:.3g} rad "
+                 f"({math.degrees(case['inc0_rad']):.3g}°), θ_azi(0) = "
+                 f"{case['azi0_rad']:.3g} rad, U_inc = {case['u_inc']:g}, "
+                 f"U_azi = {case['u_azi']:g}, a = {case['plant_gain_per_min']:.4g} rad/min")
     return [Plot(fig, caption="C1: the three models of Fig 3 under constant virtual controls "
                               "(left, middle) and the azimuth error of the linear and "
                               "quasi-bilinear models relative to the nonlinear one (right).")]
@@ -109,35 +97,19 @@ def _fig_c1(claim) -> list[Plot]:
 # ----------------------------------------------------------------------------- C2
 
 
-def _fig_c2(claim) -> list[Plot]:
-    from ..claims import INVARIANCE_INCS_RAD
-    from ..simulate import simulate_batch
-
-    base = _scenario("paper-fig12-13-invariance")
-    step = base.target.azi_rad - base.initial.azi_rad
+def _fig_c2(claim, data) -> list[Plot]:
     readings = [r.reading for r in claim.readings]
     fig, axes = new_figure(len(readings), 2, width_in=12.0, height_in=3.6 * len(readings),
                            sharey="row")
     widths = np.linspace(3.2, 1.0, len(INVARIANCE_INCS_RAD))
     styles = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)))
     for row, basis in enumerate(readings):
-        dur = base.solver.duration_min if basis == "physical" else 200.0
         spreads = claim.reading(basis).measured
         for col, kind in enumerate(("pi", "qbpi")):
-            scens = []
-            for inc in INVARIANCE_INCS_RAD:
-                s = _variant(base, kind, basis)
-                s = dc.replace(s, initial=dc.replace(s.initial, inc_rad=inc),
-                               target=dc.replace(s.target, inc_rad=inc),
-                               solver=dc.replace(s.solver, duration_min=dur,
-                                                 record_every_min=min(
-                                                     s.solver.record_every_min, dur / 400)))
-                scens.append(s)
-            res = simulate_batch(scens)
+            d = normalised_azimuth(data, basis, kind)
             ax = axes[row, col]
-            for i, lab in enumerate(INC_LABELS):
-                d = (res.rec[i, :, L.S_AZI] - base.initial.azi_rad) / step
-                ax.plot(res.t_min, d, color=CONTROLLER_COLORS[kind], lw=widths[i],
+            for i, lab in enumerate(INVARIANCE_LABELS):
+                ax.plot(d.index, d[i], color=CONTROLLER_COLORS[kind], lw=widths[i],
                         ls=styles[i], alpha=0.9, label=f"θ_inc = {lab}")
             ax.axhline(1.0, color="0.3", lw=0.7, ls=":")
             ax.set_title(f"{CONTROLLER_LABELS[kind]}, {READING_TITLES[basis]} — spread "
@@ -157,27 +129,25 @@ def _fig_c2(claim) -> list[Plot]:
 # ----------------------------------------------------------------------------- C3
 
 
-def _fig_c3(claim) -> list[Plot]:
-    from ..simulate import simulate_batch
-
-    base = _scenario("paper-table3-lfm")
-    tau = base.tool.delay0_min
+def _fig_c3(claim, data) -> list[Plot]:
+    study = data["paper-table3-lfm"]
     readings = [r.reading for r in claim.readings]
     band = BAND_FRACTION * STEP_RAD
     fig, axes = new_figure(len(readings), 2, width_in=12.5, height_in=3.9 * len(readings))
     for row, basis in enumerate(readings):
         m = claim.reading(basis).measured
-        scens = [_variant(base, k, basis) for k in ("pi", "qbpi")]
-        res = simulate_batch(scens)
-        keep = res.t_min <= C3_WINDOW_MIN
-        t = res.t_min[keep]
-        for col, (ch, sig, target) in enumerate((("inclination", L.S_INC, base.target.inc_rad),
-                                                 ("azimuth", L.S_AZI, base.target.azi_rad))):
+        runs = {k: study.run(controller=k, gain_basis=basis) for k in ("pi", "qbpi")}
+        tau = float(runs["qbpi"]["delay_min"])
+        ts = {k: study.series(r) for k, r in runs.items()}
+        ts = {k: v[v["t_min"] <= C3_WINDOW_MIN] for k, v in ts.items()}
+        for col, ch in enumerate(("inclination", "azimuth")):
             ax = axes[row, col]
-            errs = {k: target - res.rec[i, keep, sig] for i, k in enumerate(("pi", "qbpi"))}
+            short = "inc" if ch == "inclination" else "azi"
+            errs = {k: v[f"{short}_error_rad"].to_numpy(float) for k, v in ts.items()}
             for k, e in errs.items():
                 lab = CONTROLLER_LABELS[k] + (" (diverges)" if m[k]["status"] != "ok" else "")
-                ax.plot(t, e, color=CONTROLLER_COLORS[k], lw=3.2 if k == "pi" else 1.4,
+                ax.plot(ts[k]["t_min"], e, color=CONTROLLER_COLORS[k],
+                        lw=3.2 if k == "pi" else 1.4,
                         label=lab, zorder=2 if k == "pi" else 3)
             _band(ax, band)
             ax.axvline(C3_DEADLINE_MIN, color="black", ls="--", lw=1.0, label="72 min")
@@ -187,7 +157,6 @@ def _fig_c3(claim) -> list[Plot]:
                              else qb)
             ax.set_ylim(-lim, lim)
             ax.set_xlim(0.0, C3_WINDOW_MIN)
-            short = "inc" if ch == "inclination" else "azi"
             ax.set_title(f"{ch.capitalize()} error, {READING_TITLES[basis]}")
             ax.set_xlabel("time [min]")
             ax.set_ylabel(f"r_{short} − θ_{short} [rad]")
@@ -211,20 +180,17 @@ def _fig_c3(claim) -> list[Plot]:
 # ----------------------------------------------------------------------------- C4
 
 
-def _fig_c4(claim) -> list[Plot]:
-    from ..simulate import simulate_batch
-
-    base = _scenario("paper-table4-hfm")
+def _fig_c4(claim, data) -> list[Plot]:
+    study = data["paper-table4-hfm"]
     readings = [r.reading for r in claim.readings]
     band = BAND_FRACTION * STEP_RAD
     color = CONTROLLER_COLORS["qbpi"]
     fig, axes = new_figure(len(readings), 2, width_in=12.5, height_in=3.8 * len(readings))
     for row, basis in enumerate(readings):
-        s = _variant(base, "qbpi", basis)
-        res = simulate_batch([s])
-        t = res.t_min
-        e = {"inclination": s.target.inc_rad - res.rec[0, :, L.S_INC],
-             "azimuth": s.target.azi_rad - res.rec[0, :, L.S_AZI]}
+        ts = study.series(study.run(controller="qbpi", gain_basis=basis))
+        t = ts["t_min"].to_numpy(float)
+        e = {"inclination": ts["inc_error_rad"].to_numpy(float),
+             "azimuth": ts["azi_error_rad"].to_numpy(float)}
         for col in (0, 1):
             ax = axes[row, col]
             for (ch, err), ls in zip(e.items(), ("-", "--"), strict=True):
@@ -257,80 +223,80 @@ def _fig_c4(claim) -> list[Plot]:
 # ----------------------------------------------------------------------------- C5
 
 
-def _servo_report():
-    from ..stability.analysis import servo_interval_report
-    from ..stability.kharitonov import PAPER_PARAMETER_INTERVALS
-
-    return servo_interval_report(PAPER_PARAMETER_INTERVALS)
-
-
 def _coef_names(n: int) -> list[str]:
     return [f"a{n - 1 - i}" for i in range(n)]
 
 
-def _tables_c5(rep) -> list[Table]:
-    tabs = [Table(pd.DataFrame([{"parameter": k, "lower": v[0], "upper": v[1],
+def _polynomials(ck, loop: str, bounds: str) -> dict[str, np.ndarray]:
+    """Kharitonov polynomial name -> coefficients (highest power first), in stored order."""
+    rows = select(ck, "kharitonov_polynomial", loop=loop, bounds=bounds)
+    return {p: vector(ck, "kharitonov_polynomial", p, loop=loop, bounds=bounds)
+            for p in dict.fromkeys(rows["item"])}
+
+
+def _tables_c5(ck) -> list[Table]:
+    iv = select(ck, "servo_interval")
+    tabs = [Table(pd.DataFrame([{"parameter": k, "lower": lo, "upper": hi,
                                  "unit": unit_of_key(k) or "-"}
-                                for k, v in rep.intervals.items()]).astype(object),
+                                for k, lo, hi in zip(iv["item"], iv["lower"], iv["upper"],
+                                                     strict=True)]).astype(object),
                   caption="Servo parameter intervals (Sections 4.1-4.2)",
                   table_id="c5-intervals")]
-    for loop in (rep.velocity, rep.position):
-        names = _coef_names(loop.kharitonov.lower.size)
-        rows = []
-        for j, c in enumerate(names):
-            rows.append({"coefficient": c,
-                         "printed lower": loop.kharitonov_printed.lower[j],
-                         "printed upper": loop.kharitonov_printed.upper[j],
-                         "derived lower": loop.kharitonov.lower[j],
-                         "derived upper": loop.kharitonov.upper[j]})
-        eq = "eqs 26-31" if loop.loop == "velocity" else "eqs 44-51"
+    for loop in ("velocity", "position"):
+        b = {w: select(ck, "coefficient_bounds", loop=loop, bounds=w).sort_values("position")
+             for w in ("printed", "derived")}
+        names = _coef_names(len(b["derived"]))
+        rows = [{"coefficient": c,
+                 "printed lower": b["printed"]["lower"].iloc[j],
+                 "printed upper": b["printed"]["upper"].iloc[j],
+                 "derived lower": b["derived"]["lower"].iloc[j],
+                 "derived upper": b["derived"]["upper"].iloc[j]}
+                for j, c in enumerate(names)]
+        eq = "eqs 26-31" if loop == "velocity" else "eqs 44-51"
         tabs.append(Table(pd.DataFrame(rows).astype(object),
-                          caption=f"{loop.loop.capitalize()} loop: coefficient bounds printed "
+                          caption=f"{loop.capitalize()} loop: coefficient bounds printed "
                                   f"in the paper vs derived from the intervals ({eq})",
-                          table_id=f"c5-bounds-{loop.loop}"))
+                          table_id=f"c5-bounds-{loop}"))
         rows = []
-        for which, kh in (("printed", loop.kharitonov_printed), ("derived", loop.kharitonov)):
-            for p, poly in kh.polynomials.items():
-                rt = kh.routh[p]
+        for which in ("printed", "derived"):
+            routh = select(ck, "routh", loop=loop, bounds=which).set_index("item")
+            for p, poly in _polynomials(ck, loop, which).items():
+                first = vector(ck, "routh_first_column", p, loop=loop, bounds=which)
                 row = {"bounds": which, "polynomial": p}
                 row.update({c: float(v) for c, v in zip(names, poly, strict=True)})
-                row["Routh first column"] = ", ".join(f"{v:.4g}" for v in rt.first_column)
-                row["RHP roots"] = int(rt.n_rhp)
-                row["Hurwitz"] = HOLDS if rt.n_rhp == 0 and rt.n_imag == 0 else NOT_HOLDS
+                row["Routh first column"] = ", ".join(f"{v:.4g}" for v in first)
+                row["RHP roots"] = int(routh.loc[p, "value"])
+                row["Hurwitz"] = HOLDS if routh.loc[p, "verdict"] == "stable" else NOT_HOLDS
                 rows.append(row)
         tabs.append(Table(pd.DataFrame(rows).astype(object),
-                          caption=f"{loop.loop.capitalize()} loop: Kharitonov polynomials "
+                          caption=f"{loop.capitalize()} loop: Kharitonov polynomials "
                                   f"(highest power first) and Routh tests",
-                          table_id=f"c5-kharitonov-{loop.loop}"))
+                          table_id=f"c5-kharitonov-{loop}"))
     rows = []
-    for loop in (rep.velocity, rep.position):
-        b = loop.box
-        rows.append({"loop": loop.loop, "vertices": b.n_vertices, "edge points": b.n_edge_points,
-                     "interior points": b.n_interior,
-                     "max real part [1/s]": b.max_real_part_per_s,
-                     "worst point": ", ".join(f"{k} = {v:.4g}" for k, v in b.worst_point.items()),
-                     "box stable": HOLDS if b.stable else NOT_HOLDS})
+    for loop in ("velocity", "position"):
+        b = scalars(ck, "parameter_box", loop=loop)
+        worst = scalars(ck, "parameter_box_worst_point", loop=loop)
+        rows.append({"loop": loop, "vertices": int(b["n_vertices"]),
+                     "edge points": int(b["n_edge_points"]),
+                     "interior points": int(b["n_interior"]),
+                     "max real part [1/s]": b["max_real_part_per_s"],
+                     "worst point": ", ".join(f"{k} = {v:.4g}" for k, v in worst.items()),
+                     "box stable": HOLDS if flags(ck, "parameter_box", loop=loop)["stable"]
+                     else NOT_HOLDS})
     tabs.append(Table(pd.DataFrame(rows).astype(object),
                       caption="The parameter box itself (beyond the paper)", table_id="c5-box"))
     return tabs
 
 
-def _fig_c5(rep) -> list[Plot]:
-    from ..stability.kharitonov import position_loop_polynomial
-
-    box = rep.intervals
-    names = ("ta_s", "kvp", "kvi_per_s", "kp_per_s")
-    corners = np.array([[box[n][(i >> (3 - j)) & 1] for j, n in enumerate(names)]
-                        for i in range(16)])
-    polys = position_loop_polynomial(*corners.T)
-    margin = polys[:, 1] * polys[:, 2] - polys[:, 0] * polys[:, 3]
+def _fig_c5(ck) -> list[Plot]:
+    vertices = select(ck, "hurwitz_margin_vertex", loop="position").sort_values("position")
+    margin = vertices["value"].to_numpy(float)
     fig, axes = new_figure(1, 2, width_in=13.0, height_in=4.2,
                            gridspec_kw={"width_ratios": (3, 1.3)})
     ax = axes[0, 0]
     colors = np.where(margin > 0, "#0072B2", "#CC0000")
-    ax.bar(np.arange(16), margin, color=colors)
-    ax.set_xticks(np.arange(16), ["".join("−+"[(i >> (3 - j)) & 1] for j in range(4))
-                                  for i in range(16)], fontsize="small")
+    ax.bar(np.arange(len(margin)), margin, color=colors)
+    ax.set_xticks(np.arange(len(margin)), list(vertices["item"]), fontsize="small")
     ax.set_xlabel("vertex: T_a, k_vp, k_vi, k_p at lower (−) / upper (+) bound")
     ax.set_ylabel("a2 a1 − a3 a0 [1/s³]")
     ax.set_title(f"Position loop (eq 37) at the 16 box vertices: smallest margin "
@@ -339,9 +305,8 @@ def _fig_c5(rep) -> list[Plot]:
     ax.grid(alpha=0.3, axis="y")
     ax2 = axes[0, 1]
     labels, vals, cols = [], [], []
-    for which, kh, c in (("printed", rep.position.kharitonov_printed, "#999999"),
-                         ("derived", rep.position.kharitonov, "#444444")):
-        for p, poly in kh.polynomials.items():
+    for which, c in (("printed", "#999999"), ("derived", "#444444")):
+        for p, poly in _polynomials(ck, "position", which).items():
             labels.append(f"{p}\n{which}")
             v = poly[1] * poly[2] - poly[0] * poly[3]
             vals.append(v)
@@ -362,22 +327,15 @@ def _fig_c5(rep) -> list[Plot]:
 # ----------------------------------------------------------------------------- C6
 
 
-def _c6_eigen(basis: str):
-    from ..stability.analysis import eigen_report
-
-    return eigen_report(_variant(_scenario("paper-table3-lfm"), "qbpi", basis))
-
-
-def _fig_c6(claim) -> tuple[list[Plot], list[Table]]:
-    from ..claims import READINGS
-    from ..stability.analysis import qbpi_eigenvalues
-
+def _fig_c6(claim, data) -> tuple[list[Plot], list[Table]]:
+    ck = data.checks
     fig, axes = new_figure(1, 3, width_in=13.5, height_in=4.0)
     rows = []
     color = CONTROLLER_COLORS["qbpi"]
     for ax, basis in zip(axes[0][:2], READINGS, strict=True):
-        er = _c6_eigen(basis)
-        re, im = np.array(er.eigenvalues_re), np.array(er.eigenvalues_im)
+        a_per_min = scalars(ck, "eq71_eigenvalues", reading=basis)["a_per_min"]
+        re = vector(ck, "eq71_eigenvalues", "eigenvalue", reading=basis)
+        im = vector(ck, "eq71_eigenvalues", "eigenvalue", "value_im", reading=basis)
         ax.scatter(re, im, color=color, s=50, zorder=3, label="eigenvalues of A (eq 71)")
         ax.axvline(0.0, color="black", lw=0.8)
         ax.axhline(0.0, color="0.5", lw=0.6)
@@ -386,7 +344,7 @@ def _fig_c6(claim) -> tuple[list[Plot], list[Table]]:
         ax.set_ylim(-lim, lim)
         ax.set_xlabel("Re λ [1/min]")
         ax.set_ylabel("Im λ [1/min]")
-        ax.set_title(f"Table 3 gains, {READING_TITLES[basis]} (a = {er.a_per_min:.4g} /min)",
+        ax.set_title(f"Table 3 gains, {READING_TITLES[basis]} (a = {a_per_min:.4g} /min)",
                      fontsize="medium")
         ax.grid(alpha=0.3)
         ax.legend(fontsize="x-small", loc="upper left")
@@ -396,20 +354,15 @@ def _fig_c6(claim) -> tuple[list[Plot], list[Table]]:
                 fontsize="small", ha="right", va="center",
                 bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.7"})
         for j, (x, y) in enumerate(zip(re, im, strict=True)):
-            rows.append({"reading": READING_TITLES[basis], "a [1/min]": er.a_per_min,
+            rows.append({"reading": READING_TITLES[basis], "a [1/min]": a_per_min,
                          "eigenvalue": j + 1, "Re [1/min]": x, "Im [1/min]": y})
-    # the random sample of claim_c6 (same generator, seed and order)
     m = claim.reading("physical").measured
-    rng = np.random.default_rng(6)
-    pts = []
-    for _ in range(int(m["random_samples"])):
-        ev = qbpi_eigenvalues(*(10 ** rng.uniform(-4, 2, size=5)))
-        pts.append(ev / np.max(np.abs(ev)))
-    pts = np.concatenate(pts)
+    pts_re = vector(ck, "eq71_random_sample", "scaled_eigenvalue")
+    pts_im = vector(ck, "eq71_random_sample", "scaled_eigenvalue", "value_im")
     ax = axes[0, 2]
     th = np.linspace(0, 2 * np.pi, 200)
     ax.plot(np.cos(th), np.sin(th), color="0.6", lw=0.8)
-    ax.scatter(pts.real, pts.imag, s=6, color=color, alpha=0.5)
+    ax.scatter(pts_re, pts_im, s=6, color=color, alpha=0.5)
     ax.axvline(0.0, color="black", lw=0.8)
     ax.set_aspect("equal")
     ax.set_xlim(-1.1, 1.1)
@@ -430,16 +383,15 @@ def _fig_c6(claim) -> tuple[list[Plot], list[Table]]:
                               "< 0).")], [tab]
 
 
-def _section_c5(claim) -> tuple[list[Plot], list[Table]]:
-    rep = _servo_report()
-    return _fig_c5(rep), _tables_c5(rep)
+def _section_c5(claim, data) -> tuple[list[Plot], list[Table]]:
+    return _fig_c5(data.checks), _tables_c5(data.checks)
 
 
 def _figures_only(build: Callable) -> Callable:
-    return lambda claim: (build(claim), [])
+    return lambda claim, data: (build(claim, data), [])
 
 
-#: Figures and tables of each claim's section: claim id -> claim -> (figures, tables).
+#: Figures and tables of each claim's section: claim id -> (claim, data) -> (figures, tables).
 _FIGURES: dict[str, Callable] = {
     "C1": _figures_only(_fig_c1), "C2": _figures_only(_fig_c2),
     "C3": _figures_only(_fig_c3), "C4": _figures_only(_fig_c4),
@@ -447,14 +399,16 @@ _FIGURES: dict[str, Callable] = {
 }
 
 
-def claim_figures(claim) -> tuple[list[Plot], list[Table]]:
-    """The figures of one claim's section, and the tables computed with them.
+def claim_figures(claim, data) -> tuple[list[Plot], list[Table]]:
+    """The figures of one claim's section, and the tables drawn from the same stored data.
 
     Parameters
     ----------
     claim : drillctl.claims.Claim
         A measured claim; its id (C1-C6) picks the figures (:data:`_FIGURES`), another id
         gets none.
+    data : drillctl.reproduce.PaperData
+        What the reproduce step stored (runs, time series, analytic checks).
 
     Returns
     -------
@@ -464,4 +418,4 @@ def claim_figures(claim) -> tuple[list[Plot], list[Table]]:
         bounds, Kharitonov polynomials and box of C5, the eigenvalues of C6; empty otherwise.
     """
     build = _FIGURES.get(claim.id)
-    return build(claim) if build is not None else ([], [])
+    return build(claim, data) if build is not None else ([], [])

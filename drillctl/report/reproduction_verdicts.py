@@ -29,8 +29,6 @@ NOT_APPLICABLE = {
     "C5": "n/a: servo loops, no attitude gains",
 }
 READING_TITLES = {"physical": "physical units", "per-a": "per-a reading"}
-INC_LABELS = ("90 deg = π/2 rad", "60 deg = π/3 rad", "30 deg = π/6 rad", "20 deg = π/9 rad",
-              "10 deg = π/18 rad")  # claims.INVARIANCE_INCS_RAD
 
 
 def verdict_text(claim, reading: str) -> str:
@@ -66,10 +64,9 @@ def _leaves(d: dict, prefix: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, 
             yield path, v
 
 
-#: A reader's name for element i of n of a measured list, per claim: the inclination (C2),
-#: the polynomial coefficient, highest power first (C5).
+#: A reader's name for element i of n of a measured list, per claim: the polynomial
+#: coefficient, highest power first (C5).
 _INDEX_LABELS: dict[str, Callable[[int, int], str]] = {
-    "C2": lambda i, n: f" (at {INC_LABELS[i]})",
     "C5": lambda i, n: f" (a{n - 1 - i})",
 }
 
@@ -113,14 +110,14 @@ def _at(d: dict, path: tuple[str, ...]) -> dict:
 
 def measured_tables(claim) -> tuple[pd.DataFrame, list[tuple[str, pd.DataFrame]]]:
     """The claim's ``measured`` dicts as tables: one row per leaf with a column per reading,
-    and each table of cases (a dict of flat dicts, e.g. C1's runs by initial inclination)
-    pivoted on its own, a row per case.
+    and each table of cases (a dict of flat dicts, e.g. C1's runs by initial inclination,
+    C2's runs by operating inclination) pivoted on its own, a row per case.
 
     Returns
     -------
     leaves : DataFrame
         Columns ``quantity`` (the leaf's path in words: ``PI / azimuth delay margin``, list
-        elements with a reader's label, e.g. C2's inclination), ``unit`` (``-`` when none)
+        elements with a reader's label, e.g. C5's coefficient), ``unit`` (``-`` when none)
         and one column per reading.
     pivots : list of (caption, DataFrame)
         One per table of cases and reading: index the case, columns its quantities with
@@ -143,7 +140,7 @@ def measured_tables(claim) -> tuple[pd.DataFrame, list[tuple[str, pd.DataFrame]]
             cases = _at(r.measured, p)
             keys = list(dict.fromkeys(k for case in cases.values() for k in case))
             frame = pd.DataFrame(
-                {header(column_words(k), unit_of_key(k)): [case.get(k) for case in
+                {header(_part_words(k), unit_of_key(k)): [case.get(k) for case in
                                                             cases.values()] for k in keys},
                 index=pd.Index(list(cases), name="case")).astype(object)
             pivots.append((f"{' / '.join(map(_part_words, p))} ({READING_TITLES[r.reading]})",
