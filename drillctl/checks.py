@@ -226,7 +226,7 @@ def analytic_checks(openloop: Scenario, eq71: Mapping[str, Scenario]) -> pd.Data
     rows = _openloop_rows(openloop) + _servo_rows() + _eq71_rows(eq71)
     df = pd.DataFrame(rows, columns=_COLUMNS)
     for c in _TEXT:
-        df[c] = df[c].fillna("").astype(str)
+        df[c] = df[c].astype(object).where(df[c].notna(), "").astype(str)
     return df.astype({"position": "int64"})
 
 

@@ -94,7 +94,7 @@ def run_reproduction(db: RunDatabase, jobs: int = -1,
     frame = pd.concat([stored, checks], ignore_index=True)
     for c in checks.columns:  # the sweep's rows have no value in the checks' own columns
         if checks[c].dtype == object:
-            frame[c] = frame[c].fillna("")
+            frame[c] = frame[c].astype(object).where(frame[c].notna(), "")
     frame["position"] = frame["position"].fillna(-1).astype("int64")
     units = check_units()
     db.write_stability(CHECKS_STUDY, frame, {c: units.get(c, "") for c in frame.columns})

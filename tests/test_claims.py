@@ -1,9 +1,10 @@
 """Claims C1-C6 (docs/paper.md): what holds under physical units, what under the per-a reading.
 
-Each test states the finding and checks it against the measurement (drillctl.claims runs the
-simulations and analyses; the thresholds are the paper's own numbers and the 2 % band of
-drillctl.metrics).  Independent cross-checks: C3's verdicts are compared with the exact delay
-margins of drillctl.stability.attitude, C5's with the closed-form Hurwitz condition of a cubic.
+Each test states the finding and checks it against the measurement (drillctl.claims reads
+the runs, time series and analytic checks the reproduce step stored; the thresholds are the
+paper's own numbers and the 2 % band of drillctl.metrics).  Independent cross-checks: C3's
+verdicts are compared with the exact delay margins of drillctl.stability.attitude, C5's with
+the closed-form Hurwitz condition of a cubic.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ from drillctl.stability.routh import routh
 
 
 @pytest.fixture(scope="module")
-def measured():
-    return {k: f() for k, f in claims.CLAIMS.items()}
+def measured(paper_data):
+    return {k: f(paper_data) for k, f in claims.CLAIMS.items()}
 
 
 def test_c1_quasi_bilinear_closer_than_linear(measured):

@@ -1,6 +1,7 @@
 """The paper reproduction report (drillctl.report.reproduction).
 
-The report is built once from the real measured claims (drillctl.claims, ~2 s) and checked
+The report is built once, from a database the reproduce step filled (``paper_db`` in
+conftest.py), with the claims drillctl.claims takes from it, and checked
 against them: the page is well-formed HTML with balanced tags, every figure is a real PNG,
 the summary verdicts are the claims' ``holds`` flags, and every number shown equals the
 claim's ``measured`` value to the printed precision (4 significant digits in the tables,
@@ -37,14 +38,14 @@ def _rows(page: _Page, table_id: str) -> list[dict[str, str]]:
 
 
 @pytest.fixture(scope="module")
-def measured() -> list:
-    return C.all_claims()
+def measured(paper_data) -> list:
+    return C.all_claims(paper_data)
 
 
 @pytest.fixture(scope="module")
-def built(measured, tmp_path_factory) -> tuple[ReproductionPaths, _Page]:
+def built(measured, paper_data, tmp_path_factory) -> tuple[ReproductionPaths, _Page]:
     out = tmp_path_factory.mktemp("repro")
-    paths = build_reproduction_report(out, measured)
+    paths = build_reproduction_report(out, paper_data, measured)
     page = _Page()
     page.feed(paths.html.read_text(encoding="utf-8"))
     page.close()
@@ -176,9 +177,9 @@ def test_markdown_has_the_same_summary(built, measured):
         assert cells[2:4] == [v["physical units"], v["per-a reading"]]
 
 
-def test_subset_of_claims(tmp_path: Path):
-    # C6 alone: no simulation, one figure, one summary row
-    paths = build_reproduction_report(tmp_path / "sub", [C.claim_c6(n=20)])
+def test_subset_of_claims(tmp_path: Path, paper_data):
+    # C6 alone: one figure, one summary row
+    paths = build_reproduction_report(tmp_path / "sub", paper_data, [C.claim_c6(paper_data)])
     page = _Page()
     page.feed(paths.html.read_text(encoding="utf-8"))
     assert page.errors == [] and page.stack == []
