@@ -31,10 +31,10 @@ import numpy as np
 import pandas as pd
 
 from .checks import flags, scalars, select
-from .reproduce import READINGS, STUDIES, PaperData
+from .reproduce import READINGS, PaperData
 
-__all__ = ["CLAIMS", "INVARIANCE_INCS_RAD", "INVARIANCE_LABELS", "READINGS", "STUDIES",
-           "Claim", "PaperData", "Reading", "all_claims", "invariance_runs",
+__all__ = ["CLAIMS", "HFM_STUDIES", "INVARIANCE_INCS_RAD", "INVARIANCE_LABELS",
+           "INVARIANCE_STUDIES", "Claim", "Reading", "all_claims", "invariance_runs",
            "normalised_azimuth"]
 
 

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from drillctl import claims
+from drillctl.reproduce import READINGS
 from drillctl.stability.kharitonov import (
     PAPER_PARAMETER_INTERVALS,
     kharitonov,
@@ -39,7 +40,7 @@ def test_c1_quasi_bilinear_closer_than_linear(measured):
     assert rows and all(r["qb_closer"] for r in rows)
 
 
-@pytest.mark.parametrize("reading", claims.READINGS)
+@pytest.mark.parametrize("reading", READINGS)
 def test_c2_qbpi_invariant_pi_not(measured, reading):
     r = measured["C2"].reading(reading)
     assert r.holds, r.summary
@@ -140,7 +141,7 @@ def test_c5_box_stable_but_paper_proof_fails(measured):
     assert worst - 1e-12 <= pos["box_max_real_part_per_s"] < 0.0
 
 
-@pytest.mark.parametrize("reading", claims.READINGS)
+@pytest.mark.parametrize("reading", READINGS)
 def test_c6_eq71_stable(measured, reading):
     r = measured["C6"].reading(reading)
     assert r.holds and r.measured["random_max_relative_real_part"] < 0

@@ -83,7 +83,7 @@ def test_installed_package_runs_from_another_directory(installed: Path, tmp_path
     from drillctl import __version__
 
     where = _run(installed, tmp_path, "-c",
-                 "import drillctl, drillctl.claims as c; print(drillctl.__file__); "
+                 "import drillctl, drillctl.reproduce as c; print(drillctl.__file__); "
                  "print(c.STUDIES)")
     assert where.returncode == 0, where.stderr
     module, studies = where.stdout.split()

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import importlib
 import shutil
 from pathlib import Path
 
@@ -28,11 +29,18 @@ import drillctl.stability.analysis as analysis
 import drillctl.stability.attitude as attitude
 from drillctl import claims as C
 from drillctl.cli import app
+from drillctl.reproduce import READINGS
+
+# the package face re-exports these functions under their modules' names
+kharitonov = importlib.import_module("drillctl.stability.kharitonov")
+routh = importlib.import_module("drillctl.stability.routh")
 
 #: (module, name) of every entry point that simulates or analyses.
 FORBIDDEN = ((simulate, "simulate_batch"), (openloop, "run_openloop"),
              (analysis, "servo_interval_report"), (analysis, "eigen_report"),
-             (analysis, "qbpi_eigenvalues"), (attitude, "attitude_margins"))
+             (analysis, "qbpi_eigenvalues"), (attitude, "attitude_margins"),
+             (kharitonov, "kharitonov"), (kharitonov, "position_loop_polynomial"),
+             (routh, "routh"))
 
 
 class _NoKernel:
@@ -99,7 +107,7 @@ def test_c2_c3_c4_numbers_are_the_stored_runs(paper_db, paper_data):
     # C3: settling times, delay margins from runs/; error at 72 min from timeseries/
     runs = _parquet(paper_db, "runs", "paper-table3-lfm")
     ts = _parquet(paper_db, "timeseries", "paper-table3-lfm")
-    for basis in C.READINGS:
+    for basis in READINGS:
         m = got["C3"].reading(basis).measured
         for kind in ("pi", "qbpi"):
             run = runs[(runs["controller"] == kind) & (runs["gain_basis"] == basis)].iloc[0]
@@ -112,7 +120,7 @@ def test_c2_c3_c4_numbers_are_the_stored_runs(paper_db, paper_data):
     for cycle, study in C.HFM_STUDIES.items():
         ts = _parquet(paper_db, "timeseries", study)
         runs = _parquet(paper_db, "runs", study)
-        for basis in C.READINGS:
+        for basis in READINGS:
             rid = runs[runs["gain_basis"] == basis]["run_id"].iloc[0]
             r = ts[ts["run_id"] == rid]
             tail = r[r["t_min"] >= 0.9 * r["t_min"].max()]
@@ -141,7 +149,7 @@ def test_c1_c5_c6_numbers_are_the_stored_checks(paper_db, paper_data):
     for loop in ("velocity", "position"):
         assert c5[loop]["box_max_real_part_per_s"] == value("parameter_box",
                                                             "max_real_part_per_s", loop=loop)
-    for basis in C.READINGS:
+    for basis in READINGS:
         c6 = got["C6"].reading(basis).measured
         re = st[(st["analysis"] == "eq71_eigenvalues") & (st["item"] == "eigenvalue")
                 & (st["reading"] == basis)]["value"]

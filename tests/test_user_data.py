@@ -108,7 +108,7 @@ def test_stability_help_keeps_bracketed_section_name():
 
 
 def test_shipped_studies_found_as_package_data():
-    from drillctl.claims import STUDIES
+    from drillctl.reproduce import STUDIES
     from drillctl.resources import shipped_studies
 
     assert sorted(shipped_studies()) == sorted(p.stem for p in (ROOT / "studies").glob("*.toml"))

@@ -31,9 +31,10 @@ import numpy as np
 import pandas as pd
 
 from ..checks import flags, scalars, select, vector
-from ..claims import INVARIANCE_INCS_RAD, INVARIANCE_LABELS, READINGS, normalised_azimuth
+from ..claims import INVARIANCE_INCS_RAD, INVARIANCE_LABELS, normalised_azimuth
 from ..metrics import BAND_FRACTION
 from ..models.openloop import MODEL_NAMES
+from ..reproduce import READINGS
 from .figures import CONTROLLER_COLORS, CONTROLLER_LABELS, new_figure
 from .html import Plot, Table
 from .reproduction_verdicts import HOLDS, NOT_HOLDS, READING_TITLES, unit_of_key
