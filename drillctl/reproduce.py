@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from .checks import CHECK_ANALYSES, analytic_checks, check_units
+from .errors import StoreError
 from .resources import studies_dir
 from .scenario import Scenario
 from .spec import load_scenario
@@ -137,8 +138,17 @@ class PaperData:
 
 
 def read_paper_data(db: RunDatabase) -> PaperData:
-    """Read what :func:`run_reproduction` stored (through the database's reading API)."""
+    """Read what :func:`run_reproduction` stored (through the database's reading API).
+
+    Raises
+    ------
+    StoreError
+        A paper study is not in the database, or the analytic checks are not stored.
+    """
     studies = {name: StudyData(name, db.read_runs(name), db.read_timeseries(name),
                                db.read_stability(name)) for name in PAPER_STUDIES}
     checks = studies[CHECKS_STUDY].stability
+    if "analysis" not in checks or not checks["analysis"].isin(CHECK_ANALYSES).any():
+        raise StoreError(f"database {db.root} holds no analytic checks of the paper "
+                         f"reproduction (study {CHECKS_STUDY}); run `drillctl reproduce`")
     return PaperData(studies, checks[checks["analysis"].isin(CHECK_ANALYSES)])

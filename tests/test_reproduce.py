@@ -157,3 +157,17 @@ def test_c1_c5_c6_numbers_are_the_stored_checks(paper_db, paper_data):
         assert c6["a_per_min"] == value("eq71_eigenvalues", "a_per_min", reading=basis)
     # the sweep's own stability rows are kept beside the checks
     assert "delay_margin" in set(st["analysis"])
+
+
+def test_report_of_a_database_without_the_checks_is_a_store_error(paper_db, tmp_path):
+    """Swept studies without the analytic checks (a plain `drillctl sweep`): the report
+    says what is missing instead of failing on a key."""
+    from drillctl.errors import StoreError
+    from drillctl.reproduce import read_paper_data
+    from drillctl.store.db import RunDatabase
+
+    db = tmp_path / "db"
+    shutil.copytree(paper_db, db)
+    (db / "stability" / f"study_id={reproduce.CHECKS_STUDY}" / "stability.parquet").unlink()
+    with pytest.raises(StoreError, match="no analytic checks"):
+        read_paper_data(RunDatabase(db))
