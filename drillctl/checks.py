@@ -60,14 +60,17 @@ def _row(analysis: str, item: str = "", value: float = math.nan, *, unit: str | 
     return row
 
 
-def _scalar_rows(analysis: str, values: Mapping[str, object], **cols) -> list[dict]:
-    """One row per entry: a number in ``value``, a flag as verdict ``yes`` / ``no``."""
+def _scalar_rows(analysis: str, values: Mapping[str, object],
+                 units: Mapping[str, str] | None = None, **cols) -> list[dict]:
+    """One row per entry: a number in ``value`` (unit from ``units``, else from the key's
+    suffix), a flag as verdict ``yes`` / ``no``."""
+    units = units or {}
     out = []
     for k, v in values.items():
         if isinstance(v, bool | np.bool_):
             out.append(_row(analysis, k, unit="", verdict="yes" if v else "no", **cols))
         else:
-            out.append(_row(analysis, k, float(v), **cols))
+            out.append(_row(analysis, k, float(v), unit=units.get(k), **cols))
     return out
 
 
@@ -86,8 +89,8 @@ def _openloop_rows(base: Scenario) -> list[dict]:
         "qb_rms_rad": res.azi_rms_diff_rad["quasi-bilinear"],
         "linear_max_rad": res.azi_max_diff_rad["linear"],
         "qb_max_rad": res.azi_max_diff_rad["quasi-bilinear"],
-        "qb_closer": bool(res.qb_closer)}, loop="openloop")
-    rows[5]["unit"] = "rad/min"  # a = V_rop K_dls
+        "qb_closer": bool(res.qb_closer)},
+        {"plant_gain_per_min": "rad/min"}, loop="openloop")  # a = V_rop K_dls
     for name in MODEL_NAMES:
         for loop, series in (("inclination", res.inc_rad[name]), ("azimuth", res.azi_rad[name])):
             rows += [_row("openloop_response", name, v, unit="rad", position=k, loop=loop,
