@@ -1,9 +1,10 @@
 """Claims C1-C6 (docs/paper.md): what holds under physical units, what under the per-a reading.
 
-Each test states the finding and checks it against the measurement (drillctl.claims runs the
-simulations and analyses; the thresholds are the paper's own numbers and the 2 % band of
-drillctl.metrics).  Independent cross-checks: C3's verdicts are compared with the exact delay
-margins of drillctl.stability.attitude, C5's with the closed-form Hurwitz condition of a cubic.
+Each test states the finding and checks it against the measurement (drillctl.claims reads
+the runs, time series and analytic checks the reproduce step stored; the thresholds are the
+paper's own numbers and the 2 % band of drillctl.metrics).  Independent cross-checks: C3's
+verdicts are compared with the exact delay margins of drillctl.stability.attitude, C5's with
+the closed-form Hurwitz condition of a cubic.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 
 from drillctl import claims
+from drillctl.reproduce import READINGS
 from drillctl.stability.kharitonov import (
     PAPER_PARAMETER_INTERVALS,
     kharitonov,
@@ -23,8 +25,8 @@ from drillctl.stability.routh import routh
 
 
 @pytest.fixture(scope="module")
-def measured():
-    return {k: f() for k, f in claims.CLAIMS.items()}
+def measured(paper_data):
+    return {k: f(paper_data) for k, f in claims.CLAIMS.items()}
 
 
 def test_c1_quasi_bilinear_closer_than_linear(measured):
@@ -38,7 +40,7 @@ def test_c1_quasi_bilinear_closer_than_linear(measured):
     assert rows and all(r["qb_closer"] for r in rows)
 
 
-@pytest.mark.parametrize("reading", claims.READINGS)
+@pytest.mark.parametrize("reading", READINGS)
 def test_c2_qbpi_invariant_pi_not(measured, reading):
     r = measured["C2"].reading(reading)
     assert r.holds, r.summary
@@ -139,7 +141,7 @@ def test_c5_box_stable_but_paper_proof_fails(measured):
     assert worst - 1e-12 <= pos["box_max_real_part_per_s"] < 0.0
 
 
-@pytest.mark.parametrize("reading", claims.READINGS)
+@pytest.mark.parametrize("reading", READINGS)
 def test_c6_eq71_stable(measured, reading):
     r = measured["C6"].reading(reading)
     assert r.holds and r.measured["random_max_relative_real_part"] < 0
