@@ -18,12 +18,18 @@ Tried before this (Table 3 case, ns per RK4 step, old and new drivers interleave
 process on the shared 2-core machine; ratios new/old, medians of paired runs):
 
 * pieces inlined as they were (views and calls inside): 2.95x (2.4-3.6);
-* pieces written with full indexing (no views) and the called helpers inlined too:
-  more copies, more unpruned pairs (26/30 in the measurement piece alone), not faster;
+* pieces written with full indexing (no views) and the called helpers inlined too
+  (``inline="always"``): each inlined level adds its own copies; more unpruned pairs in
+  the step loop, not fewer (measurement piece 22 -> 26, schedule piece 12 -> 16; not
+  timed);
 * only the call-free pieces split (history writes, plan reference), the rest left in the
   driver, default pipeline: 0.99x (0.84-1.17) -- the reference counts are pruned there;
-* all pieces, this pipeline: 1.012-1.017x (paired runs 0.96-1.08, two series of 9 on a
-  loaded machine), the Smith predictor 1.03x; kept.
+* all pieces, this pipeline: 1.00-1.03x (Table 3 1.020/1.031, depth domain 1.012/1.001,
+  Smith predictor 1.006/1.021: medians of 9 and 11 interleaved runs, three-way with the
+  partial split above, which measured 1.00-1.04x in the same series, i.e. the machine's
+  noise); the worst series seen, under a load of 4, 1.03-1.2x.  Kept; the generated code
+  has the refcount calls and the vector instructions (``ymm``, ``vdivpd``) of the
+  single-function driver.
 
 The numba internals used (``ir_utils.remove_dels``, ``ir_utils.simplify``, the
 ``pipeline_class`` option) are checked with numba 0.68.1; the compiled driver is cached like
