@@ -26,7 +26,7 @@ import pytest
 
 from drillctl.errors import LockedError, SpecError, StoreError
 from drillctl.store import db as dbmod
-from drillctl.store import ids
+from drillctl.store import ids, provenance
 from drillctl.store.db import RunDatabase, resolve_db_root
 
 REPO = Path(__file__).resolve().parents[1]
@@ -147,13 +147,13 @@ def test_study_id_for_rejects_names_without_letters(name):
 
 
 def test_provenance():
-    prov = ids.provenance()
+    prov = provenance.provenance()
     import drillctl
 
     assert prov["drillctl_version"] == drillctl.__version__
     assert prov["host"] == socket.gethostname()
     assert prov["packages"]["pandas"] == pd.__version__
-    assert set(prov["packages"]) == set(ids.PROVENANCE_PACKAGES)
+    assert set(prov["packages"]) == set(provenance.PROVENANCE_PACKAGES)
     git = shutil.which("git")
     head = (
         subprocess.run([git, "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True)
@@ -235,7 +235,7 @@ def test_roundtrip_with_units(db):
 
 
 def test_study_record_and_list_studies(db):
-    prov = ids.provenance()
+    prov = provenance.provenance()
     record = {
         "name": "Delay sweep",
         "spec_text": "a = 1\n",

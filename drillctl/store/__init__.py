@@ -4,12 +4,12 @@
 :mod:`drillctl.store.db`; the write lock of a study in :mod:`drillctl.store.lock`, the
 Parquet files in :mod:`drillctl.store.parquet`, the study record in
 :mod:`drillctl.store.records`, batches encoded by a study's workers in
-:mod:`drillctl.store.batch`); :mod:`drillctl.store.ids` makes run ids, study ids and
-provenance records.  Self-healing and checks: unreadable files go to quarantine
-(:mod:`drillctl.store.quarantine`), :mod:`drillctl.store.check` verifies a database against
-its studies' plans, :mod:`drillctl.store.status` says how complete a study is and
-:mod:`drillctl.store.studyspec` refuses a changed spec in an existing study.  Nothing here
-imports the CLI or the simulator.
+:mod:`drillctl.store.batch`); :mod:`drillctl.store.ids` makes run ids and study ids,
+:mod:`drillctl.store.provenance` the provenance of a study record.  Self-healing and
+checks: unreadable files go to quarantine (:mod:`drillctl.store.quarantine`),
+:mod:`drillctl.store.check` verifies a database against its studies' plans,
+:mod:`drillctl.store.status` says how complete a study is and :mod:`drillctl.store.studyspec`
+refuses a changed spec in an existing study.  Nothing here imports the CLI or the simulator.
 """
 
 from drillctl.store.db import (
@@ -20,7 +20,7 @@ from drillctl.store.db import (
     RunDatabase,
     resolve_db_root,
 )
-from drillctl.store.ids import provenance, run_id, spec_hash, study_id_for
+from drillctl.store.ids import run_id, spec_hash, study_id_for
 from drillctl.store.quarantine import QuarantineWarning
 from drillctl.store.status import Completeness, completeness
 
@@ -33,7 +33,6 @@ __all__ = [
     "QuarantineWarning",
     "RunDatabase",
     "completeness",
-    "provenance",
     "resolve_db_root",
     "run_id",
     "spec_hash",

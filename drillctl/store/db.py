@@ -269,7 +269,7 @@ class RunDatabase(DatabaseReader):
         record : mapping
             Free-form (:mod:`drillctl.store.records`): ``name``, ``spec_text``,
             ``spec_hash``, ``seed``, ``started``, ``finished`` (ISO 8601 strings in UTC are
-            best: they compare and sort), the :func:`~drillctl.store.ids.provenance`
+            best: they compare and sort), the :func:`~drillctl.store.provenance.provenance`
             fields ...  Scalars are stored as they are, ``None`` as a null string; mappings
             and lists (``packages``) as JSON text, decoded again by :meth:`read_study`.
         """

@@ -1,11 +1,11 @@
-"""Identifiers and provenance for the run database.
+"""Identifiers of the run database: content hashes and study ids.
 
 * :func:`run_id` -- content hash of everything that determines a run, so that a run
   that was already simulated is recognised (resume, exactly-once) wherever it is queued.
 * :func:`spec_hash` -- hash of a study's specification text.
 * :func:`study_id_for` -- filesystem- and Hive-safe identifier of a study from its name.
-* :func:`provenance` -- where a result came from: drillctl version, git commit,
-  Python and library versions, host and platform.
+
+Where a result came from (versions, git commit, host) is :mod:`drillctl.store.provenance`.
 """
 
 from __future__ import annotations
@@ -14,38 +14,26 @@ import dataclasses
 import enum
 import hashlib
 import json
-import os
-import platform
 import re
-import socket
-import subprocess
-import sys
 import unicodedata
 from collections.abc import Mapping
 from functools import lru_cache
-from importlib import metadata
-from pathlib import Path, PurePath
+from pathlib import PurePath
 from typing import Any
 
 import numpy as np
 
-from drillctl import __version__
 from drillctl.errors import SpecError, StoreError
 
 __all__ = [
-    "PROVENANCE_PACKAGES",
     "STUDY_ID_MAX_LEN",
     "canonical_json",
     "check_study_id",
     "is_valid_study_id",
-    "provenance",
     "run_id",
     "spec_hash",
     "study_id_for",
 ]
-
-#: Libraries whose versions go into :func:`provenance` (looked up without importing them).
-PROVENANCE_PACKAGES = ("numpy", "scipy", "numba", "pandas", "pyarrow", "joblib")
 
 #: Longest study id; longer names are shortened and made unique with a hash suffix.
 STUDY_ID_MAX_LEN = 64
@@ -243,56 +231,3 @@ def study_id_for(name: str) -> str:
         slug = slug[: STUDY_ID_MAX_LEN - 9].rstrip("-_") + "-" + suffix
     assert is_valid_study_id(slug), slug
     return slug
-
-
-def _git_commit(source_dir: Path) -> tuple[str | None, bool | None]:
-    """``(commit, dirty)`` of the git checkout holding ``source_dir``, or ``(None, None)``."""
-    env = {**os.environ, "GIT_OPTIONAL_LOCKS": "0"}  # never write .git/index.lock
-
-    def git(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(["git", "-C", str(source_dir), *args], capture_output=True,
-                              text=True, timeout=5, check=False, env=env)
-
-    try:
-        top = git("rev-parse", "--show-toplevel", "HEAD")
-        if top.returncode != 0:
-            return None, None
-        lines = top.stdout.split()
-        if len(lines) != 2 or not (source_dir.resolve().is_relative_to(Path(lines[0]).resolve())):
-            return None, None
-        status = git("status", "--porcelain", "--untracked-files=no")
-        dirty = bool(status.stdout.strip()) if status.returncode == 0 else None
-        return lines[1], dirty
-    except (OSError, subprocess.SubprocessError):
-        return None, None
-
-
-def provenance() -> dict[str, Any]:
-    """Where results come from, for the study record.
-
-    Returns
-    -------
-    dict
-        ``drillctl_version``; ``git_commit`` and ``git_dirty`` (tracked files modified) of
-        the source tree if drillctl runs from a git checkout, else ``None``; ``python``;
-        ``packages`` (name -> version, ``None`` if not installed) for
-        :data:`PROVENANCE_PACKAGES`; ``host``; ``platform``.  Never raises for a missing
-        git or package.
-    """
-    commit, dirty = _git_commit(Path(__file__).resolve().parent)
-    packages: dict[str, str | None] = {}
-    for name in PROVENANCE_PACKAGES:
-        try:
-            packages[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            packages[name] = None
-    return {
-        "drillctl_version": __version__,
-        "git_commit": commit,
-        "git_dirty": dirty,
-        "python": platform.python_version(),
-        "python_executable": sys.executable,
-        "packages": packages,
-        "host": socket.gethostname(),
-        "platform": platform.platform(),
-    }

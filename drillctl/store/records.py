@@ -3,7 +3,7 @@
 Free-form fields: ``name``, ``spec_text``, ``spec_hash``, ``spec_effective`` (the study file
 with its ``--set`` overrides, as parsed TOML: what :mod:`drillctl.store.studyspec` compares),
 ``seed``, ``planned_runs``, ``planned_by_controller``, ``started``, ``finished`` and the
-:func:`~drillctl.store.ids.provenance` fields.  Mappings and lists are stored as JSON text
+:func:`~drillctl.store.provenance.provenance` fields.  Mappings and lists are stored as JSON text
 (field metadata ``b"json"``) and decoded again on reading.
 """
 

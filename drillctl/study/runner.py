@@ -30,7 +30,7 @@ from ..kernels.registry import KERNELS, kernel
 from ..simulate import simulate_batch
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
-from ..store.ids import provenance
+from ..store.provenance import provenance
 from ..store.studyspec import check_overrides, check_same_spec
 from .options import SCHEDULER_TIMEOUT_S, check_options
 from .plan import Plan, Study, make_plan
