@@ -346,3 +346,20 @@ class Storage:
         if self.timeseries == "failed":
             return status != "ok"
         return point_index % self.every == 0
+
+
+@dataclass(frozen=True)
+class StabilitySpec:
+    """What a file asks of the stability analysis (``[stability]``).
+
+    Attributes
+    ----------
+    servo_intervals : dict or None
+        Interval ``(low, high)`` of each servo parameter for the Kharitonov analysis, by
+        name (``ta_s``, ``kvp``, ``kvi_per_s``, ``kp_per_s``); None: no servo analysis.
+    include_drop_rate : bool
+        Add the linearised drop-rate pole to the inclination loop.
+    """
+
+    servo_intervals: dict[str, tuple[float, float]] | None = None
+    include_drop_rate: bool = False

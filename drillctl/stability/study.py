@@ -1,15 +1,8 @@
-"""Stability in studies: the ``[stability]`` section, per-run loop margins, per-study table.
+"""Stability in studies: the per-study ``stability/`` table.
 
-A scenario or study file may carry servo parameter intervals for the Kharitonov analysis::
-
-    [stability.servo]
-    ta  = ["0.5 s", "3 s"]
-    kvp = [0.25, 0.7]
-    kvi = ["3 /s", "6 /s"]
-    kp  = ["0.2 /s", "0.42 /s"]
-
-and ``include_drop_rate = true`` to add the linearised drop-rate pole to the inclination loop
-(:func:`drillctl.stability.attitude.attitude_margins`).  In a sweep every run stores the exact
+What a file asks (``[stability]``: servo parameter intervals for the Kharitonov analysis,
+``include_drop_rate``) is read by :func:`drillctl.spec.study.parse_stability` into a
+:class:`~drillctl.scenario.StabilitySpec`.  In a sweep every run stores the exact
 delay margin, phase and gain margin of both attitude loops at its own operating point
 (:mod:`drillctl.stability.run_margins`), and the study's interval verdicts go to the
 ``stability/`` dataset (:func:`study_stability_frame`).
@@ -18,18 +11,14 @@ delay margin, phase and gain margin of both attitude loops at its own operating 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from ..errors import SpecError
-from ..scenario import Scenario
-from ..units import parse_quantity
+from ..scenario import Scenario, StabilitySpec
 from .analysis import analyse, servo_interval_report
 
-__all__ = ["STABILITY_UNITS", "StabilitySpec", "parse_stability", "study_stability_frame"]
+__all__ = ["STABILITY_UNITS", "study_stability_frame"]
 
 #: Units of the ``stability/`` table's columns (``value`` has its own per row, in ``unit``).
 #: The loop-margin columns are filled on the ``delay_margin`` rows, NaN on the others.
@@ -41,69 +30,6 @@ STABILITY_UNITS = {
     "gain_margin": "",
     "crossover_rad_per_min": "rad/min",
 }
-
-#: [stability.servo] key -> (interval name of servo_interval_report, kind, unit)
-SERVO_KEYS = {
-    "ta": ("ta_s", "time", "s"),
-    "kvp": ("kvp", "float", None),
-    "kvi": ("kvi_per_s", "rate", "1/s"),
-    "kp": ("kp_per_s", "rate", "1/s"),
-}
-
-
-@dataclass(frozen=True)
-class StabilitySpec:
-    """What a file asks of the stability analysis."""
-
-    servo_intervals: dict[str, tuple[float, float]] | None = None
-    include_drop_rate: bool = False
-
-
-def parse_stability(raw: Mapping, file: str, line_of=None) -> StabilitySpec:
-    """Validate the ``[stability]`` section of a parsed TOML file."""
-    body = raw.get("stability", {})
-
-    def err(key: str, msg: str) -> SpecError:
-        return SpecError(msg, file=file, key=key, line=line_of(key) if line_of else None)
-
-    for k in body:
-        if k not in ("servo", "include_drop_rate"):
-            raise err(f"stability.{k}", "unknown key (valid: servo, include_drop_rate)")
-    drop = body.get("include_drop_rate", False)
-    if not isinstance(drop, bool):
-        raise err("stability.include_drop_rate", f"expected true or false, got {drop!r}")
-    servo = body.get("servo")
-    if servo is None:
-        return StabilitySpec(None, drop)
-    if not isinstance(servo, dict):
-        raise err("stability.servo", 'expected a table of intervals, e.g. ta = ["0.5 s", "3 s"]')
-    intervals = {}
-    for k, v in servo.items():
-        key = f"stability.servo.{k}"
-        if k not in SERVO_KEYS:
-            raise err(key, f"unknown servo parameter (valid: {', '.join(SERVO_KEYS)})")
-        name, kind, unit = SERVO_KEYS[k]
-        if not isinstance(v, list) or len(v) != 2:
-            raise err(key, "expected an interval [low, high]")
-        vals = []
-        for x in v:
-            if kind == "float":
-                if isinstance(x, bool) or not isinstance(x, (int, float)):
-                    raise err(key, f"expected numbers, got {x!r}")
-                vals.append(float(x))
-            else:
-                try:
-                    vals.append(parse_quantity(x, kind, unit))
-                except SpecError as exc:
-                    raise err(key, exc.message) from None
-        lo, hi = vals
-        if not 0 < lo <= hi:
-            raise err(key, f"expected 0 < low <= high, got [{lo:g}, {hi:g}] ({unit or '-'})")
-        intervals[name] = (lo, hi)
-    missing = [k for k, (n, _, _) in SERVO_KEYS.items() if n not in intervals]
-    if missing:
-        raise err("stability.servo", f"missing interval(s): {', '.join(missing)}")
-    return StabilitySpec(intervals, drop)
 
 
 def study_stability_frame(scenario: Scenario, spec: StabilitySpec) -> pd.DataFrame:

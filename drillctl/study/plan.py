@@ -1,10 +1,8 @@
 """A study file -> :class:`Study` -> :class:`Plan`: the design resolved and validated.
 
 A study file is a scenario file plus ``[sweep]`` / ``[montecarlo]`` (see
-:mod:`drillctl.study.design`) and ``[storage]``::
-
-    [storage]
-    timeseries = "all"        # "all" | "none" | "failed" | { every = N }
+:mod:`drillctl.study.design`), ``[storage]`` and ``[stability]`` (read by
+:mod:`drillctl.spec.study`).
 
 :func:`make_plan` resolves the design without resolving its points one by one:
 
@@ -38,28 +36,19 @@ import numpy as np
 
 from ..errors import SpecError
 from ..kernels.registry import kernel
-from ..scenario import Scenario, Storage
+from ..scenario import Scenario, StabilitySpec, Storage
 from ..simulate import pack
-from ..spec import (
-    SCHEMA,
-    Source,
-    apply_overrides,
-    convert,
-    field_unit,
-    kind_of,
-    read_toml,
-    scenario_from_raw,
-)
-from ..stability.study import StabilitySpec, parse_stability
+from ..spec.fields import SCHEMA, STUDY_SECTIONS, convert, field_unit, kind_of
+from ..spec.scenario import scenario_from_raw
+from ..spec.source import Source, apply_overrides, read_toml
+from ..spec.study import parse_stability, parse_storage
 from ..store.ids import canonical_json, spec_hash, study_id_for
 from .columns import Group, Layout, RunBatch, internal_columns, is_discrete, layout_of
 from .design import build_design
 from .points import Design, DesignRows, Parameter
 
-__all__ = ["KERNEL_VERSION", "MAX_GROUPS", "Plan", "Study", "TIMESERIES_POLICIES",
-           "load_study", "make_plan", "point_scenarios", "run_payload"]
-
-TIMESERIES_POLICIES = ("all", "none", "failed")
+__all__ = ["KERNEL_VERSION", "MAX_GROUPS", "Plan", "Study", "load_study", "make_plan",
+           "point_scenarios", "run_payload"]
 
 
 @dataclass(frozen=True)
@@ -85,32 +74,6 @@ class Study:
 
     def __len__(self) -> int:
         return 1 if self.design is None else len(self.design)
-
-
-def _storage(raw: Mapping, source: Source) -> Storage:
-    body = raw.get("storage", {})
-    for k in body:
-        if k != "timeseries":
-            raise SpecError(
-                "unknown key (valid: timeseries)", file=source.name, key=f"storage.{k}",
-                line=source.line_of(f"storage.{k}"),
-            )
-    ts = body.get("timeseries", "all")
-    where = {"file": source.name, "key": "storage.timeseries",
-             "line": source.line_of("storage.timeseries")}
-    if isinstance(ts, dict):
-        if set(ts) != {"every"} or isinstance(ts["every"], bool) or not isinstance(
-            ts["every"], int
-        ) or ts["every"] < 1:
-            raise SpecError("expected { every = N } with an integer N >= 1", **where)
-        return Storage("every", ts["every"])
-    if ts not in TIMESERIES_POLICIES:
-        raise SpecError(
-            f"expected one of {', '.join(map(repr, TIMESERIES_POLICIES))} or {{ every = N }}, "
-            f"got {ts!r}",
-            **where,
-        )
-    return Storage(ts)
 
 
 def _kind_of(source: Source):
@@ -141,10 +104,9 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
     raw, source = read_toml(path)
     overrides = dict(overrides or {})
     raw = apply_overrides(raw, overrides)
-    base_raw = {k: v for k, v in raw.items() if k not in ("sweep", "montecarlo", "storage",
-                                                          "stability")}
+    base_raw = {k: v for k, v in raw.items() if k not in STUDY_SECTIONS}
     scen = scenario_from_raw(raw, source, overridden=set(overrides))
-    storage = _storage(raw, source)
+    storage = parse_storage(raw, source)
     design = None
     if "sweep" in raw or "montecarlo" in raw:
         try:
@@ -170,7 +132,7 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
         design=design,
         storage=storage,
         overrides=overrides,
-        stability=parse_stability(raw, source.name, source.line_of),
+        stability=parse_stability(raw, source),
     )
 
 

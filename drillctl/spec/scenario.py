@@ -1,0 +1,213 @@
+"""A scenario file -> validated :class:`~drillctl.scenario.Scenario`.
+
+:func:`load_scenario` reads a file, applies ``--set`` overrides and validates it with
+:func:`scenario_from_raw`, which checks the sections and keys against
+:data:`~drillctl.spec.fields.SCHEMA` and hands each section to its reader
+(:mod:`drillctl.spec.sections`).  A study re-resolves its design points through
+:func:`scenario_from_raw` with ``base``/``changed``, validating only the parts a point changes.
+:func:`load_plan` reads a file's ``[plan]`` alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from .. import scenario as sc
+from ..wellpath.plan import WellPlan
+from .fields import SCHEMA, STUDY_SECTIONS
+from .sections import (
+    auto_step,
+    check_inclination,
+    plan_reference,
+    positive,
+    read_controller,
+    read_disturbance,
+    read_plan,
+    read_servo,
+    read_solver,
+    read_survey,
+    read_target,
+    read_tool,
+    start_on_plan,
+)
+from .source import Context, Source, apply_overrides, read_toml, unknown_error
+
+#: The sections each part of a :class:`Scenario` is read from (the solver needs the model,
+#: the disturbance the solver, the target the initial attitude).
+_DEPENDS: dict[str, frozenset[str]] = {
+    "study": frozenset({"study"}),
+    "solver": frozenset({"study", "solver"}),
+    "tool": frozenset({"tool"}),
+    "initial": frozenset({"initial", "plan", "target"}),
+    "target": frozenset({"initial", "target", "plan"}),
+    "disturbance": frozenset({"study", "solver", "disturbance"}),
+    "controller": frozenset({"controller"}),
+    "servo": frozenset({"servo"}),
+    "openloop": frozenset({"openloop"}),
+    "plan": frozenset({"plan", "target"}),
+    "survey": frozenset({"study", "survey", "controller"}),
+}
+
+
+def scenario_from_raw(
+    raw: Mapping[str, Any],
+    source: Source,
+    *,
+    overridden: set[str] | None = None,
+    allow_study_sections: bool = True,
+    base: sc.Scenario | None = None,
+    changed: frozenset[str] = frozenset(),
+    run_seed: int | None = None,
+) -> sc.Scenario:
+    """Validate a raw TOML mapping into a :class:`Scenario`.
+
+    Parameters
+    ----------
+    raw : mapping
+        Parsed TOML (overrides already applied).
+    source : Source
+        For error messages.
+    overridden : set of str, optional
+        Dotted keys that came from ``--set`` (errors name ``--set`` instead of the file).
+    allow_study_sections : bool
+        Accept ``[sweep]``, ``[montecarlo]``, ``[storage]``, ``[stability]`` (checked elsewhere).
+    base : Scenario, optional
+        The scenario this function returned for a ``raw`` that differs from this one only in
+        the sections named in ``changed``.  Only those sections, and the parts that depend on
+        them (:data:`_DEPENDS`), are validated again; the other parts are taken from
+        ``base``.  A study resolves thousands of design points that each change one or two
+        keys of the same file this way.
+    changed : frozenset of str
+        Sections of ``raw`` that differ from the raw ``base`` was built from (with ``base``).
+    run_seed : int, optional
+        The run's seed in place of ``study.seed`` (a design point's own seed).
+    """
+    ctx = Context(source, overridden or set())
+
+    def stale(part: str) -> bool:
+        return base is None or not changed.isdisjoint(_DEPENDS[part])
+
+    valid_sections = (list(SCHEMA) + ["plan"]  # [plan]: checked by wellpath.plan
+                      + (list(STUDY_SECTIONS) if allow_study_sections else []))
+    for section, body in raw.items():
+        if base is not None and section not in changed:
+            continue
+        if section not in valid_sections:
+            raise unknown_error(ctx, section, valid_sections, "section")
+        if not isinstance(body, dict):
+            raise ctx.error(section, "expected a [section] table")
+        if section in SCHEMA:
+            for key in body:
+                if key not in SCHEMA[section]:
+                    raise unknown_error(ctx, f"{section}.{key}", list(SCHEMA[section]), "key")
+
+    def get(section: str, key: str, default: Any = None) -> Any:
+        body = raw.get(section, {})
+        if key not in body:
+            return default
+        return ctx.value(f"{section}.{key}", body[key], SCHEMA[section][key])
+
+    def require(section: str, key: str) -> Any:
+        body = raw.get(section, {})
+        if key not in body:
+            f = SCHEMA[section][key]
+            raise ctx.error(f"{section}.{key}", f"missing; expected {f.help}")
+        return get(section, key)
+
+    if stale("study"):
+        name = get("study", "name", Path(source.name).stem)
+        model = get("study", "model", "lfm")
+        seed = get("study", "seed", 0)
+        if seed < 0:
+            raise ctx.error("study.seed", f"expected a non-negative integer, got {seed}")
+    else:
+        name, model, seed = base.name, base.model, base.seed
+    if run_seed is not None:
+        seed = run_seed
+
+    solver = read_solver(ctx, get, model, raw.get("solver", {})) if stale("solver") else base.solver
+    tool = read_tool(ctx, raw, require, get) if stale("tool") else base.tool
+    if stale("plan"):
+        plan = read_plan(ctx, raw) if "plan" in raw else None
+    else:
+        plan = base.plan
+    if stale("initial") and plan is not None:
+        initial, start = start_on_plan(ctx, get, plan)
+    elif stale("initial"):
+        initial = sc.Attitude(require("initial", "inc"), require("initial", "azi"))
+        check_inclination(ctx, "initial.inc", initial.inc_rad)
+        start = sc.StartPoint(
+            positive(ctx, "initial.md", get("initial", "md", 0.0), allow_zero=True),
+            get("initial", "tvd", 0.0), get("initial", "north", 0.0), get("initial", "east", 0.0))
+    else:
+        initial, start = base.initial, base.start
+    if not stale("target"):
+        target = base.target
+    elif plan is not None:
+        target = plan_reference(plan, start.md_ft)
+    else:
+        target = read_target(ctx, raw, get, initial)
+    disturbance = (read_disturbance(ctx, raw, get, solver) if stale("disturbance")
+                   else base.disturbance)
+    controller = read_controller(ctx, raw, get) if stale("controller") else base.controller
+    if (model == "hfm" and controller.predictor != "none"
+            and (stale("controller") or stale("study"))):
+        raise ctx.error("controller.predictor", "the Smith predictors are implemented in the "
+                        "LFM only; expected predictor = \"none\" with study.model = \"hfm\"")
+    survey = read_survey(ctx, raw, get, model, controller) if stale("survey") else base.survey
+    servo = read_servo(ctx, get) if stale("servo") else base.servo
+    openloop = (sc.OpenLoop(get("openloop", "u_inc", 0.5), get("openloop", "u_azi", 0.5))
+                if stale("openloop") else base.openloop)
+    scen = sc.Scenario(
+        name=name,
+        model=model,
+        seed=seed,
+        solver=solver,
+        tool=tool,
+        initial=initial,
+        target=target,
+        disturbance=disturbance,
+        controller=controller,
+        servo=servo,
+        openloop=openloop,
+        start=start,
+        plan=plan,
+        survey=survey,
+    )
+    return auto_step(ctx, scen) if solver.tolerance_rad is not None else scen
+
+
+def load_plan(path: str | Path, overrides: Mapping[str, Any] | None = None) -> WellPlan:
+    """Read a file's ``[plan]`` (with ``--set`` overrides) into a :class:`WellPlan`.
+
+    Raises
+    ------
+    SpecError
+        A bad plan (named by file, station or CSV line, and key), no ``[plan]``, or a
+        ``[target]`` beside it.
+    """
+    raw, source = read_toml(path)
+    overrides = dict(overrides or {})
+    raw = apply_overrides(raw, overrides)
+    return read_plan(Context(source, set(overrides)), raw)
+
+
+def load_scenario(
+    path: str | Path, overrides: Mapping[str, Any] | None = None
+) -> tuple[sc.Scenario, dict, Source]:
+    """Read, override and validate a scenario file.
+
+    Returns
+    -------
+    scenario : Scenario
+    raw : dict
+        The raw TOML with overrides applied (designs re-resolve points from it).
+    source : Source
+    """
+    raw, source = read_toml(path)
+    overrides = dict(overrides or {})
+    raw = apply_overrides(raw, overrides)
+    scen = scenario_from_raw(raw, source, overridden=set(overrides))
+    return scen, raw, source
