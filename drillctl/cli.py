@@ -129,10 +129,9 @@ def simulate(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Run one scenario and print its metrics."""
-    from . import single as R
-
     with _Guard():
         from .export import timeseries_format
+        from .scenario_result import run_scenario, write_timeseries
         from .spec import load_scenario, parse_set_options
 
         if out_path is not None:
@@ -141,9 +140,9 @@ def simulate(
         if "sweep" in raw or "montecarlo" in raw:
             err.print(f"note: {file} has a design; simulate runs its base scenario "
                       "(`drillctl sweep` runs the design)", highlight=False)
-        result = R.run_scenario(scen)
+        result = run_scenario(scen)
         if out_path is not None:
-            R.write_timeseries(result, out_path)
+            write_timeseries(result, out_path)
     summary = result.summary()
     if as_json:
         _print_json(summary)

@@ -21,7 +21,7 @@ from tiny import tiny_scenario
 from typer.testing import CliRunner
 
 from drillctl.cli import app
-from drillctl.single import run_scenario
+from drillctl.scenario_result import run_scenario
 from drillctl.spec import load_scenario
 from drillctl.store.db import RunDatabase
 

@@ -1,8 +1,9 @@
-"""One scenario, run and summarised: what ``drillctl simulate`` shows.
+"""The ``drillctl simulate`` command's result: one scenario, run, summarised and written.
 
-Wraps :func:`drillctl.simulate.simulate` (LFM/HFM) and
+:func:`run_scenario` wraps :func:`drillctl.simulate.simulate` (LFM/HFM) and
 :func:`drillctl.models.openloop.run_openloop` (the Fig 3 comparison) into a
-:class:`ScenarioResult` with a JSON-ready summary and a time-series frame.
+:class:`ScenarioResult` with a JSON-ready summary and a time-series frame;
+:func:`write_timeseries` writes that frame (``simulate --out``).
 """
 
 from __future__ import annotations
