@@ -17,9 +17,10 @@ import pandas as pd
 import pyarrow as pa
 
 from . import metrics as M
+from .gains import gain_scale
 from .kernels import layout as L
 from .scenario import Scenario
-from .simulate import TIMESERIES_UNITS, BatchResult, gain_scale, simulate
+from .simulate import TIMESERIES_UNITS, BatchResult, simulate
 
 
 @dataclass(frozen=True)

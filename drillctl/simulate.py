@@ -20,6 +20,7 @@ import pandas as pd
 from . import metrics as M
 from .constants import RAD_PER_FT_TO_DEG_PER_100FT
 from .errors import SimulationError
+from .gains import gain_scale
 from .kernels import layout as L
 from .kernels.registry import kernel
 from .scenario import Scenario
@@ -27,22 +28,6 @@ from .schema import TIMESERIES
 
 STATUS_NAMES = {L.STATUS_OK: "ok", L.STATUS_DIVERGED: "diverged"}
 _COMP_CODE = {"none": L.COMP_NONE, "quasi-bilinear": L.COMP_QB, "exact": L.COMP_EXACT}
-
-
-def gain_scale(scen: Scenario) -> float:
-    """Factor on the controller outputs: 1, or for ``gain_basis = "per-a"`` 1/(a_ref * 1 min)
-    (time domain) or 1/(K_dls * 1 ft) (depth domain)."""
-    c = scen.controller
-    return float(gain_scales(c.gain_basis == "per-a", c.domain == "depth",
-                             scen.tool.rop_ft_per_min, scen.tool.kdls_rad_per_ft))
-
-
-def gain_scales(per_a, depth, rop_ft_per_min, kdls_rad_per_ft):
-    """:func:`gain_scale` over arrays: where ``per_a``, 1/(a_ref * 1 min) with the plant gain
-    a_ref = V_rop(0) K_dls [rad/min] (eq 7), or 1/(K_dls * 1 ft) where ``depth``; else 1."""
-    kdls = np.asarray(kdls_rad_per_ft, dtype=float)
-    per_time = 1.0 / (np.multiply(rop_ft_per_min, kdls) * 1.0)
-    return np.where(per_a, np.where(depth, 1.0 / (kdls * 1.0), per_time), 1.0)
 
 
 def formation_schedule(scen: Scenario) -> list[tuple[float, float, float]]:

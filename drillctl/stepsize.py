@@ -174,7 +174,7 @@ def time_scales(scen: Scenario) -> TimeScales:
     p[L.R_INC], p[L.R_AZI] = scen.target.inc_rad, scen.target.azi_rad
     p[L.KDLS], p[L.D_T] = tool.kdls_rad_per_ft, tool.sensor_offset_ft
     p[L.DELAY] = math.nan if tool.delay_min is None else tool.delay_min
-    from .simulate import gain_scale
+    from .gains import gain_scale
 
     p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA] = c.kpi, c.kii_internal, c.kpa, c.kia_internal
     p[L.DEPTH_DOMAIN] = float(c.domain == "depth")

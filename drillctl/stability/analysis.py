@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..gains import gain_scale
 from ..scenario import CONTROLLER_KINDS, Scenario
-from .attitude import AttitudeMargins, attitude_margins, controller_variant, gain_scale
+from .attitude import AttitudeMargins, attitude_margins, controller_variant
 from .kharitonov import (
     LOOPS,
     PAPER_PARAMETER_INTERVALS,
@@ -94,7 +95,7 @@ class EigenReport:
 def eigen_report(scenario: Scenario) -> EigenReport:
     """Eq (71) for the scenario's gains at ``a`` times its gain-basis multiplier."""
     ctl = scenario.controller
-    a = scenario.tool.plant_gain_per_min * gain_scale(scenario)
+    a = scenario.tool.plant_gain_per_min * gain_scale(scenario, domain="time")
     ev = qbpi_eigenvalues(ctl.kpi, ctl.kii_per_min, ctl.kpa, ctl.kia_per_min, a)
     mx = float(ev.real.max())
     return EigenReport(

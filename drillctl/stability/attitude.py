@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..gains import gain_scale
 from ..scenario import DEFAULT_COMPENSATOR, Scenario
 from .margins import LoopMargins, finite_or_none, loop_margins, loop_margins_many
 
@@ -85,13 +86,6 @@ class LoopGains:
         return dict(self.__dict__)
 
 
-def gain_scale(scenario: Scenario) -> float:
-    """Controller output multiplier of the scenario's gain basis (1 or 1/(a * 1 min))."""
-    if scenario.controller.gain_basis == "per-a":
-        return 1.0 / (scenario.tool.plant_gain_per_min * 1.0)
-    return 1.0
-
-
 def loop_gains_per_min(
     scenario: Scenario, compensator: str | None = None, inc_rad: float | None = None
 ) -> LoopGains:
@@ -113,7 +107,7 @@ def loop_gains_per_min(
             "0 < inc < pi (singular at inc = 0)"
         )
     a = scenario.tool.plant_gain_per_min
-    k = gain_scale(scenario)
+    k = gain_scale(scenario, domain="time")  # the loops here are in time (gains per min)
     g = a * k
     g_azi = g / math.sin(inc0) if comp == "none" else g
     c = scenario.tool.rop_ft_per_min * scenario.disturbance.drop_rate_rad_per_ft * math.cos(inc0)

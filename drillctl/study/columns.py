@@ -27,16 +27,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..constants import RAD_PER_FT_TO_DEG_PER_100FT
+from ..gains import gain_scales
 from ..kernels import layout as L
 from ..scenario import Disturbance, FormationStep, Scenario
-from ..simulate import (
-    RAD_PER_FT_TO_DEG_PER_100FT,
-    Packed,
-    formation_of,
-    gain_scales,
-    stack,
-    survey_stations,
-)
+from ..simulate import Packed, formation_of, stack, survey_stations
 from .points import DesignRows, Parameter
 
 #: Continuous key -> the params column it sets (None: handled by name in pack_rows).
