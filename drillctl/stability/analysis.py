@@ -13,13 +13,13 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..gains import gain_scale
+from ..plain import PlainData
 from ..scenario import CONTROLLER_KINDS, Scenario
 from .attitude import AttitudeMargins, attitude_margins, controller_variant
 from .kharitonov import (
@@ -61,7 +61,7 @@ def qbpi_eigenvalues(
 
 
 @dataclass(frozen=True)
-class EigenReport:
+class EigenReport(PlainData):
     """Eigenvalues of eq (71) at the scenario's effective loop gain.
 
     Attributes
@@ -80,16 +80,6 @@ class EigenReport:
     eigenvalues_im: tuple[float, ...]
     max_real_part_per_min: float
     exponentially_stable: bool
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return {
-            "a_per_min": self.a_per_min,
-            "eigenvalues_re": list(self.eigenvalues_re),
-            "eigenvalues_im": list(self.eigenvalues_im),
-            "max_real_part_per_min": self.max_real_part_per_min,
-            "exponentially_stable": self.exponentially_stable,
-        }
 
 
 def eigen_report(scenario: Scenario) -> EigenReport:
@@ -111,7 +101,7 @@ def eigen_report(scenario: Scenario) -> EigenReport:
 # Servo intervals (Section 4)
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class ServoLoopReport:
+class ServoLoopReport(PlainData):
     """One servo loop over parameter intervals.
 
     Attributes
@@ -132,21 +122,9 @@ class ServoLoopReport:
     conservatism: Conservatism | None
     kharitonov_printed: KharitonovResult | None
 
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return {
-            "loop": self.loop,
-            "kharitonov": self.kharitonov.to_dict(),
-            "box": self.box.to_dict(),
-            "conservatism": None if self.conservatism is None else self.conservatism.to_dict(),
-            "kharitonov_printed": (
-                None if self.kharitonov_printed is None else self.kharitonov_printed.to_dict()
-            ),
-        }
-
 
 @dataclass(frozen=True)
-class ServoIntervalReport:
+class ServoIntervalReport(PlainData):
     """Both servo loops over parameter intervals.
 
     Attributes
@@ -156,6 +134,8 @@ class ServoIntervalReport:
     velocity, position : ServoLoopReport
     """
 
+    PLAIN_PROPERTIES = ("robustly_stable",)
+
     intervals: dict[str, tuple[float, float]]
     velocity: ServoLoopReport
     position: ServoLoopReport
@@ -164,15 +144,6 @@ class ServoIntervalReport:
     def robustly_stable(self) -> bool:
         """Both parameter boxes stable (sampled check), whatever Kharitonov says."""
         return self.velocity.box.stable and self.position.box.stable
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return {
-            "intervals": {k: [float(v[0]), float(v[1])] for k, v in self.intervals.items()},
-            "velocity": self.velocity.to_dict(),
-            "position": self.position.to_dict(),
-            "robustly_stable": self.robustly_stable,
-        }
 
 
 def _is_paper_box(intervals: Mapping[str, tuple[float, float]]) -> bool:
@@ -228,7 +199,7 @@ def servo_interval_report(
 # Everything for one scenario
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class StabilityReport:
+class StabilityReport(PlainData):
     """Stability of one scenario.
 
     Attributes
@@ -253,17 +224,6 @@ class StabilityReport:
     margins: dict[str, AttitudeMargins]
     controller_kind: str
     servo: ServoIntervalReport | None
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form (infinities as ``None``)."""
-        return {
-            "scenario": self.scenario,
-            "delay_min": self.delay_min if math.isfinite(self.delay_min) else None,
-            "eigen": self.eigen.to_dict(),
-            "margins": {k: m.to_dict() for k, m in self.margins.items()},
-            "controller_kind": self.controller_kind,
-            "servo": None if self.servo is None else self.servo.to_dict(),
-        }
 
 
 def analyse(

@@ -29,8 +29,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..gains import gain_scale
+from ..plain import PlainData
 from ..scenario import DEFAULT_COMPENSATOR, Scenario
-from .margins import LoopMargins, finite_or_none, loop_margins, loop_margins_many
+from .margins import LoopMargins, loop_margins, loop_margins_many
 
 
 def pi_loop(
@@ -60,7 +61,7 @@ def pi_loop(
 
 
 @dataclass(frozen=True)
-class LoopGains:
+class LoopGains(PlainData):
     """Effective loop gains of one controller setting at one operating point.
 
     Attributes
@@ -80,10 +81,6 @@ class LoopGains:
     g_inc_per_min: float
     g_azi_per_min: float
     drop_pole_per_min: float
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return dict(self.__dict__)
 
 
 def loop_gains_per_min(
@@ -115,7 +112,7 @@ def loop_gains_per_min(
 
 
 @dataclass(frozen=True)
-class AttitudeMargins:
+class AttitudeMargins(PlainData):
     """Margins of both attitude loops of one controller at the scenario's operating point.
 
     Attributes
@@ -144,23 +141,6 @@ class AttitudeMargins:
     rop_ft_per_min: float
     critical_sensor_offset_ft: dict[str, float]
     stable: bool
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return {
-            "kind": self.kind,
-            "compensator": self.compensator,
-            "gain_basis": self.gain_basis,
-            "inc_rad": self.inc_rad,
-            "gains": self.gains.to_dict(),
-            "inclination": self.inclination.to_dict(),
-            "azimuth": self.azimuth.to_dict(),
-            "rop_ft_per_min": self.rop_ft_per_min,
-            "critical_sensor_offset_ft": {
-                k: finite_or_none(v) for k, v in self.critical_sensor_offset_ft.items()
-            },
-            "stable": self.stable,
-        }
 
 
 def critical_sensor_offset_ft(delay_margin_min: float, rop_ft_per_min: float) -> float:
@@ -240,7 +220,7 @@ def attitude_margins_many(
 
 
 @dataclass(frozen=True)
-class DelayMarginCurve:
+class DelayMarginCurve(PlainData):
     """Azimuth-loop delay margin over operating inclinations, PI vs QBPI.
 
     Attributes
@@ -257,15 +237,6 @@ class DelayMarginCurve:
     pi_delay_margin_min: tuple[float, ...]
     qbpi_delay_margin_min: tuple[float, ...]
     delay_min: float
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return {
-            "inc_rad": list(self.inc_rad),
-            "pi_delay_margin_min": [finite_or_none(v) for v in self.pi_delay_margin_min],
-            "qbpi_delay_margin_min": [finite_or_none(v) for v in self.qbpi_delay_margin_min],
-            "delay_min": self.delay_min,
-        }
 
 
 def azimuth_delay_margin(scenario: Scenario, inc_rad: float, compensator: str) -> float:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..plain import PlainData
 from .routh import RouthResult, routh
 
 #: Lower/upper pattern of the four Kharitonov polynomials, ascending powers, period 4.
@@ -63,7 +64,7 @@ PAPER_PRINTED_BOUNDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
 # Kharitonov's theorem
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class KharitonovResult:
+class KharitonovResult(PlainData):
     """The four Kharitonov polynomials of an interval polynomial and their Routh tests.
 
     Attributes
@@ -82,16 +83,6 @@ class KharitonovResult:
     polynomials: dict[str, np.ndarray]
     routh: dict[str, RouthResult]
     robustly_stable: bool
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return {
-            "lower": [float(v) for v in self.lower],
-            "upper": [float(v) for v in self.upper],
-            "polynomials": {k: [float(v) for v in p] for k, p in self.polynomials.items()},
-            "routh": {k: r.to_dict() for k, r in self.routh.items()},
-            "robustly_stable": self.robustly_stable,
-        }
 
 
 def _check_bounds(lower, upper) -> tuple[np.ndarray, np.ndarray]:

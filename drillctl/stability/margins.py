@@ -27,13 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..plain import PlainData
 from .routh import routh
 
 TWO_PI = 2.0 * math.pi
-
-
-def finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 # --------------------------------------------------------------------------------------
@@ -158,7 +155,7 @@ def phase_crossovers(num, den, delay_min: float, *, n_grid: int = PHASE_GRID_POI
 
 
 @dataclass(frozen=True)
-class LoopMargins:
+class LoopMargins(PlainData):
     """Margins of one loop ``L(s) e^{-s tau}``.
 
     Attributes
@@ -190,6 +187,8 @@ class LoopMargins:
         With the delay ``delay_min``: ``stable_without_delay and delay_min < tau*``.
     """
 
+    PLAIN_PROPERTIES = ("verdict",)
+
     num: tuple[float, ...]
     den: tuple[float, ...]
     delay_min: float
@@ -208,27 +207,6 @@ class LoopMargins:
     def verdict(self) -> str:
         """``"stable"`` or ``"unstable"`` with the delay ``delay_min``."""
         return "stable" if self.stable else "unstable"
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form; infinities and NaN become ``None``."""
-        return {
-            "num": list(self.num),
-            "den": list(self.den),
-            "delay_min": self.delay_min,
-            "crossovers_rad_per_min": list(self.crossovers_rad_per_min),
-            "phase_margins_rad": list(self.phase_margins_rad),
-            "delay_margins_min": list(self.delay_margins_min),
-            "phase_margin_rad": finite_or_none(self.phase_margin_rad),
-            "delay_margin_min": finite_or_none(self.delay_margin_min),
-            "critical_crossover_rad_per_min": finite_or_none(
-                self.critical_crossover_rad_per_min
-            ),
-            "gain_margin": finite_or_none(self.gain_margin),
-            "phase_crossover_rad_per_min": finite_or_none(self.phase_crossover_rad_per_min),
-            "stable_without_delay": self.stable_without_delay,
-            "stable": self.stable,
-            "verdict": self.verdict,
-        }
 
 
 def loop_margins(num, den, delay_min: float = 0.0) -> LoopMargins:

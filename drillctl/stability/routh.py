@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..plain import PlainData
+
 #: Relative size below which an array entry counts as zero (entries are O(coefficients)).
 ZERO_RTOL = 1e-10
 #: Relative size of the epsilon that replaces a zero first-column entry.
@@ -39,7 +41,7 @@ VERDICTS = ("stable", "marginal", "unstable")
 
 
 @dataclass(frozen=True, eq=False)
-class RouthResult:
+class RouthResult(PlainData):
     """The Routh array of a polynomial and what it says.
 
     Attributes
@@ -88,21 +90,6 @@ class RouthResult:
     def hurwitz(self) -> bool:
         """True when every root lies in the open left half plane."""
         return self.verdict == "stable"
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form (lists of floats)."""
-        return {
-            "coefficients": [float(c) for c in self.coefficients],
-            "table": [[float(v) for v in row] for row in self.table],
-            "first_column": [float(v) for v in self.first_column],
-            "sign_changes": self.sign_changes,
-            "n_rhp": self.n_rhp,
-            "n_imag": self.n_imag,
-            "epsilon_used": self.epsilon_used,
-            "zero_row": self.zero_row,
-            "auxiliary": None if self.auxiliary is None else [float(c) for c in self.auxiliary],
-            "verdict": self.verdict,
-        }
 
 
 def _count_sign_changes(values: np.ndarray) -> int:

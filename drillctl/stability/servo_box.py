@@ -17,6 +17,7 @@ from itertools import product
 
 import numpy as np
 
+from ..plain import PlainData
 from .kharitonov import POSITION_PARAMS, kharitonov, parameter_interval, servo_loop
 
 
@@ -48,7 +49,7 @@ def max_real_part(polys: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class BoxCheck:
+class BoxCheck(PlainData):
     """Stability of every sampled point of a parameter box.
 
     Attributes
@@ -74,19 +75,6 @@ class BoxCheck:
     max_real_part_per_s: float
     worst_point: dict[str, float]
     stable: bool
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return {
-            "loop": self.loop,
-            "intervals": {k: [float(v[0]), float(v[1])] for k, v in self.intervals.items()},
-            "n_vertices": self.n_vertices,
-            "n_edge_points": self.n_edge_points,
-            "n_interior": self.n_interior,
-            "max_real_part_per_s": self.max_real_part_per_s,
-            "worst_point": dict(self.worst_point),
-            "stable": self.stable,
-        }
 
 
 def _lhs(d: int, seed: int, n: int) -> np.ndarray:
@@ -201,7 +189,7 @@ def scale_box(
 
 
 @dataclass(frozen=True)
-class Conservatism:
+class Conservatism(PlainData):
     """Largest scaling of a parameter box about its centre that each test accepts.
 
     Attributes
@@ -227,10 +215,6 @@ class Conservatism:
     kharitonov_limited_by_positivity: bool
     box_limited_by_positivity: bool
     rtol: float
-
-    def to_dict(self) -> dict:
-        """Plain JSON-serialisable form."""
-        return dict(self.__dict__)
 
 
 def _bisect_largest(accept: Callable[[float], bool], hi: float, rtol: float) -> tuple[float, bool]:

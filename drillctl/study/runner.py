@@ -27,6 +27,7 @@ from .. import __version__, schema
 from ..errors import DrillctlError, SpecError, StoreError
 from ..kernels.lfm_simd import LANES
 from ..kernels.registry import KERNELS, kernel
+from ..plain import PlainData
 from ..simulate import simulate_batch
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
@@ -114,7 +115,7 @@ class Progress:
 
 
 @dataclass(frozen=True)
-class StudySummary:
+class StudySummary(PlainData):
     """What ``drillctl sweep`` reports at the end."""
 
     study_id: str
@@ -132,9 +133,6 @@ class StudySummary:
     @property
     def exit_code(self) -> int:
         return 0 if (self.failed == 0 and not self.stopped_early) else 1
-
-    def to_dict(self) -> dict:
-        return dict(self.__dict__)
 
 
 # ----------------------------------------------------------------------------- parent
