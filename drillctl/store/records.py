@@ -19,11 +19,17 @@ from drillctl.errors import StoreError
 
 from .parquet import PARTITION_KEY
 
-__all__ = ["JSON_KEY", "STUDY_FILE", "decode_record", "record_table"]
+__all__ = ["JSON_KEY", "STUDY_FILE", "decode_record", "override_texts", "record_table"]
 
 JSON_KEY = b"json"  # field metadata of a study-record column holding JSON text
 #: File name of the study record in its partition.
 STUDY_FILE = "study.parquet"
+
+
+def override_texts(overrides: Mapping[str, Any]) -> dict[str, str]:
+    """The ``--set`` overrides as a study record keeps them: dotted key -> the value's text
+    (``str``), which :func:`drillctl.spec.parse_set_value` reads back."""
+    return {k: str(v) for k, v in overrides.items()}
 
 
 def record_table(study_id: str, record: Mapping[str, Any]) -> pa.Table:

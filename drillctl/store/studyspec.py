@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from drillctl.errors import SpecError
+from drillctl.store.records import override_texts
 
 __all__ = ["EXTENSIBLE_METHODS", "Change", "check_overrides", "check_same_spec",
            "effective_spec", "not_extensions", "spec_changes"]
@@ -156,7 +157,7 @@ def check_same_spec(record: Mapping[str, Any], study_id: str, db_root: str,
     if old is None:
         return new
     if not record.get("spec_effective"):  # older record: its overrides were text
-        new_cmp = effective_spec(text, {k: str(v) for k, v in overrides.items()})
+        new_cmp = effective_spec(text, override_texts(overrides))
     else:
         new_cmp = new
     changes = not_extensions(old, new_cmp)

@@ -32,6 +32,7 @@ from ..simulate import simulate_batch
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
 from ..store.provenance import provenance
+from ..store.records import override_texts
 from ..store.studyspec import check_overrides, check_same_spec
 from .options import SCHEDULER_TIMEOUT_S, check_options
 from .plan import Plan, Study, make_plan
@@ -276,7 +277,7 @@ def run_study(
             "spec_hash": study.spec_hash,
             "spec_effective": effective,
             "seed": study.seed,
-            "overrides": {k: str(v) for k, v in study.overrides.items()},
+            "overrides": override_texts(study.overrides),
             "planned_runs": plan.n_unique,
             "planned_by_controller": plan.runs_by_controller(),
             # the study's first start: a resumed or no-op re-sweep keeps it (--fresh resets)
