@@ -41,6 +41,7 @@ from verdicts import print_rows, write_results  # noqa: E402
 from drillctl.kernels import layout as L  # noqa: E402
 from drillctl.kernels.lfm import simulate_lfm_batch  # noqa: E402
 from drillctl.kernels.lfm_simd import LANES  # noqa: E402
+from drillctl.kernels.registry import lfm_steps  # noqa: E402
 from drillctl.simulate import pack, slice_runs  # noqa: E402
 from drillctl.spec import load_scenario  # noqa: E402
 
@@ -53,22 +54,19 @@ REPEATS = 5
 def _kernel_args(scenarios):
     pk = pack(scenarios)
     sv = scenarios[0].solver
-    n_steps = int(round(sv.duration_min / sv.step_min))
-    every = int(round(sv.record_every_min / sv.step_min))
+    n_steps, every = lfm_steps(sv)
     arrays = pk.arrays
     return arrays, sv.step_min, n_steps, every
 
 
 def _plan_kernel_args(plan):
     """The kernel arguments of every run of a plan (one group: one solver)."""
-    from drillctl.kernels.registry import kernel
     from drillctl.study.columns import pack_rows
 
     b, _ = plan.batch(0, len(plan))
     pk, _, _ = pack_rows(plan.layout, list(b.groups), b.group_of, b.values, b.rows.seed)
     sv = plan.groups[0].scenario.solver
-    n_steps = int(round(sv.duration_min / sv.step_min))
-    every = n_steps // (kernel("lfm").n_records(sv) - 1)
+    n_steps, every = lfm_steps(sv)
     return pk.arrays, sv.step_min, n_steps, every
 
 

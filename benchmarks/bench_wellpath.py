@@ -25,6 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from drillctl.kernels.lfm import simulate_lfm_batch  # noqa: E402
 from drillctl.kernels.lfm_simd import LANES  # noqa: E402
+from drillctl.kernels.registry import lfm_steps  # noqa: E402
 from drillctl.simulate import pack, slice_runs  # noqa: E402
 from drillctl.spec import load_scenario  # noqa: E402
 from drillctl.wellpath.plan import WellPlan  # noqa: E402
@@ -50,8 +51,7 @@ def variants() -> dict:
 def ns_per_step(scen, n_runs: int) -> callable:
     pk = pack([scen] * n_runs)
     sv = scen.solver
-    n_steps = int(round(sv.duration_min / sv.step_min))
-    every = int(round(sv.record_every_min / sv.step_min))
+    n_steps, every = lfm_steps(sv)
     arrays = pk.arrays
     simulate_lfm_batch(*slice_runs(arrays, slice(0, LANES)), sv.step_min, 100, every)
 

@@ -402,11 +402,6 @@ def _batch_parallel(*args):
         _run_index(i, *args)
 
 
-def n_records(duration_min, rec_every_min):
-    """Number of records for ``duration_min`` at ``rec_every_min``, t = 0 included."""
-    return int(math.floor(duration_min / rec_every_min + 1e-9)) + 1
-
-
 def simulate_hfm_batch(
     params,
     rop_t_min,
@@ -471,7 +466,7 @@ def simulate_hfm_batch(
     n = params.shape[0]
     if survey is None:
         survey = (np.zeros((n, 1, 4)), np.zeros(n, np.int64))
-    n_rec = n_records(duration_min, rec_every_min)
+    n_rec = L.n_records(duration_min, rec_every_min)
     rec = np.full((n, n_rec, L.N_SIGNALS), np.nan)
     status = np.zeros(n, dtype=np.int64)
     sat = np.zeros(n, dtype=np.int64)

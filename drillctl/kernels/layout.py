@@ -31,6 +31,8 @@ Outputs
     number of steps where the curvature demand was saturated (or would have been).
 """
 
+import math
+
 # --- params columns -------------------------------------------------------------------
 INC0 = 0  # initial inclination [rad]
 AZI0 = 1  # initial azimuth [rad]
@@ -116,3 +118,9 @@ SIGNAL_NAMES = (
 
 STATUS_OK = 0
 STATUS_DIVERGED = 1
+
+
+def n_records(duration_min: float, record_every_min: float) -> int:
+    """Rows of a run's records at a fixed interval: t = 0, dt, 2 dt, ... up to
+    ``duration_min`` inclusive (HFM, open loop; a 1e-9 slack on the ratio absorbs rounding)."""
+    return int(math.floor(duration_min / record_every_min + 1e-9)) + 1

@@ -19,7 +19,6 @@ stride and saturation denominator of each model are computed here and nowhere el
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -27,11 +26,12 @@ import numpy as np
 
 from . import layout as L
 
-__all__ = ["KERNELS", "Kernel", "kernel"]
+__all__ = ["KERNELS", "Kernel", "kernel", "lfm_steps"]
 
 
-def _lfm_steps(solver) -> tuple[int, int]:
-    """(number of RK4 steps, steps between records) of an LFM run."""
+def lfm_steps(solver) -> tuple[int, int]:
+    """(number of RK4 steps, steps between records) of an LFM run (the solver's step divides
+    its duration and record interval: :mod:`drillctl.spec.sections`)."""
     n_steps = int(round(solver.duration_min / solver.step_min))
     every = int(round(solver.record_every_min / solver.step_min))
     return n_steps, every
@@ -40,13 +40,13 @@ def _lfm_steps(solver) -> tuple[int, int]:
 def _lfm_run(arrays, solver):
     from .lfm import simulate_lfm_batch
 
-    n_steps, every = _lfm_steps(solver)
+    n_steps, every = lfm_steps(solver)
     rec, status, sat = simulate_lfm_batch(*arrays, solver.step_min, n_steps, every)
     return rec, status, sat / (n_steps + 1)  # share of the steps (t = 0 included)
 
 
 def _lfm_times(solver) -> np.ndarray:
-    n_steps, every = _lfm_steps(solver)
+    n_steps, every = lfm_steps(solver)
     return np.arange(n_steps // every + 1) * solver.record_every_min
 
 
@@ -59,12 +59,6 @@ def _hfm_run(arrays, solver):
     # share of each run's drilling cycles (its own t_cycle: params column CYCLE_S)
     cycles = np.maximum(1.0, np.ceil(solver.duration_min * 60.0 / arrays[0][:, L.CYCLE_S]))
     return rec, status, sat / cycles
-
-
-def _hfm_n_records(solver) -> int:
-    """Records of an HFM run: every record_every_min, t = 0 included (kernels.hfm.n_records,
-    without importing the compiled module)."""
-    return int(math.floor(solver.duration_min / solver.record_every_min + 1e-9)) + 1
 
 
 @dataclass(frozen=True)
@@ -106,7 +100,8 @@ class Kernel:
 KERNELS: dict[str, Kernel] = {
     "lfm": Kernel("lfm", _lfm_run, _lfm_times, 50.0, lambda sv: sv.step_min * 60.0),
     "hfm": Kernel("hfm", _hfm_run,
-                  lambda sv: np.arange(_hfm_n_records(sv)) * sv.record_every_min,
+                  lambda sv: np.arange(L.n_records(sv.duration_min, sv.record_every_min))
+                  * sv.record_every_min,
                   20.0, lambda sv: sv.servo_step_s),
 }
 

@@ -46,6 +46,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import SimulationError
+from ..kernels.layout import n_records
 from ..scenario import Scenario
 from . import kinematic
 
@@ -114,8 +115,7 @@ class OpenLoopResult:
 
 def record_grid(duration_min: float, record_every_min: float) -> np.ndarray:
     """Record times 0, dt, 2 dt, ... up to ``duration_min`` inclusive [min]."""
-    n = int(np.floor(duration_min / record_every_min + 1e-9)) + 1
-    return np.arange(n) * record_every_min
+    return np.arange(n_records(duration_min, record_every_min)) * record_every_min
 
 
 def _rhs(t, y, rop, kdls, u_inc, u_azi, inc0, saturate):
