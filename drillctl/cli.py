@@ -277,8 +277,8 @@ def sweep(
     db: DbOpt = None,
     jobs: Annotated[
         int, typer.Option("--jobs", "-j", metavar="N",
-                          help="Parallel workers: threads, or processes with --backend loky "
-                               "(-1: one per core).")
+                          help="Parallel workers: threads, processes with --backend loky, local "
+                               "cluster processes with --backend dask (-1: one per core).")
     ] = -1,
     backend: Annotated[
         str, typer.Option(help="threads (default: local, kernels run without the GIL), "

@@ -48,7 +48,10 @@ class RunOptions:
     Attributes
     ----------
     jobs : int
-        Worker processes (-1: all cores).
+        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
+        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
+        scheduler's cluster brings its own workers).  A study too small to gain from them
+        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
     backend : {"threads", "loky", "dask"}
         ``threads``: joblib's threading backend (the kernels run without the GIL);
         ``loky``: worker processes; ``dask``: a dask.distributed cluster.
@@ -416,7 +419,9 @@ def _start_workers(study: Study, options: RunOptions):
 
 
 def _execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
-    """Start running the batches; an iterator of (rows, timeseries) as they finish.
+    """Start running the batches; an iterator of their
+    :class:`~drillctl.study.worker.BatchOutcome` (status counts, kernel time, the encoded
+    parts) as they finish.
 
     With joblib's threads or loky the first batches are dispatched before this returns, so
     the caller's remaining bookkeeping overlaps the simulations.  ``batches`` may be a
