@@ -358,12 +358,6 @@ class BatchResult:
     def __len__(self) -> int:
         return self.rec.shape[0]
 
-    def metrics_frame(self) -> pd.DataFrame:
-        """One row per run, one column per metric, plus status."""
-        df = pd.DataFrame(self.metrics)
-        df.insert(0, "status", self.status)
-        return df
-
     def timeseries_frame(self, i: int) -> pd.DataFrame:
         """Time series of run ``i`` with the documented column names and units."""
         return self.timeseries_long([i]).drop(columns="run")
@@ -435,11 +429,6 @@ def _check_homogeneous(scenarios: Sequence[Scenario]) -> None:
     for s in scenarios:
         if s.model != m or s.solver != solver:
             raise SimulationError("a batch must share model and solver settings")
-
-
-def record_times(scen: Scenario) -> np.ndarray:
-    """Record times [min] of a scenario's time series."""
-    return kernel(scen.model).record_times_min(scen.solver)
 
 
 def simulate_batch(scenarios: Sequence[Scenario]) -> BatchResult:
