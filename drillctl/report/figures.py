@@ -39,6 +39,7 @@ __all__ = [
     "sweep_line_figure",
     "sweep_map_figure",
     "boundary_segments",
+    "cell_edges",
 ]
 
 #: Colour of each controller kind, the same in every figure (colour-blind safe pair).
@@ -162,7 +163,7 @@ def envelope_figure(envelopes: Mapping[str, Envelope], title: str = "") -> Figur
 # ----------------------------------------------------------------------------- sweep maps
 
 
-def _edges(centres: np.ndarray) -> np.ndarray:
+def cell_edges(centres: np.ndarray) -> np.ndarray:
     """Cell edges around sorted centres (midpoints; end cells mirrored)."""
     c = np.asarray(centres, dtype=float)
     if c.size == 1:
@@ -244,12 +245,12 @@ def sweep_map_figure(
             if np.any(data <= floor * 1e-3 * 1.0001):
                 handles["zero"] = Patch(facecolor="#ffffff", edgecolor="0.5",
                                         label="exactly 0")
-        mesh = ax.pcolormesh(_edges(xs), _edges(ys), data, cmap=cmap, norm=norm,
+        mesh = ax.pcolormesh(cell_edges(xs), cell_edges(ys), data, cmap=cmap, norm=norm,
                              vmin=None if norm else vmin, vmax=None if norm else vmax,
                              shading="flat")
         for col, key, ls in (("_conv", "converged", "-"), ("_diverged", "diverged", "--")):
             share = _pivot(sub, x, y, col, "mean").to_numpy(dtype=float)
-            segs = boundary_segments(_edges(xs), _edges(ys), share >= 0.5)
+            segs = boundary_segments(cell_edges(xs), cell_edges(ys), share >= 0.5)
             for (x0, y0), (x1, y1) in segs:
                 ax.plot([x0, x1], [y0, y1], color=BOUNDARY_COLORS[key], lw=2.4, ls=ls,
                         solid_capstyle="butt", zorder=4)

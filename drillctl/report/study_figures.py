@@ -23,8 +23,8 @@ from matplotlib.patches import Patch
 from .figures import (
     BOUNDARY_COLORS,
     CONTROLLER_LABELS,
-    _edges,
     boundary_segments,
+    cell_edges,
     controller_color,
     new_figure,
 )
@@ -88,7 +88,7 @@ def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label
         sub = df[df["controller"] == kind]
         z = sub.pivot_table(index=y, columns=OFFSET_KEY, values="_tau", aggfunc="median")
         xs, ys = np.asarray(z.columns, float), np.asarray(z.index, float)
-        xe, ye = _edges(xs), _edges(ys)
+        xe, ye = cell_edges(xs), cell_edges(ys)
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z.to_numpy(float)), cmap=cmap,
                              vmin=0.0, vmax=vmax, shading="flat")
         div = sub.pivot_table(index=y, columns=OFFSET_KEY, values="_div", aggfunc="mean")
