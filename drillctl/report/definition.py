@@ -122,6 +122,7 @@ def read_definition(record: dict, runs: pd.DataFrame) -> StudyDefinition:
 
 def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
     from ..spec import Source, apply_overrides, kind_of, parse_set_value, scenario_from_raw
+    from ..spec.fields import STUDY_SECTIONS
     from ..study.design import build_design
 
     text = record.get("spec_text")
@@ -132,8 +133,7 @@ def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
     overrides = {k: parse_set_value(str(v)) for k, v in (record.get("overrides") or {}).items()}
     raw = apply_overrides(raw, overrides)
     source = Source(name, text)
-    base_raw = {k: v for k, v in raw.items() if k not in ("sweep", "montecarlo", "storage",
-                                                          "stability")}
+    base_raw = {k: v for k, v in raw.items() if k not in STUDY_SECTIONS}
     base = scenario_from_raw(raw, source, overridden=set(overrides))
     design = None
     if "sweep" in raw or "montecarlo" in raw:
