@@ -117,7 +117,7 @@ def _mc_file(tmp: Path, n_runs: int) -> Path:
 def bench_monte_carlo(tmp: Path, n_runs: int = 4000, repeats: int = 3) -> dict:
     from drillctl.kernels.lfm import simulate_lfm_batch
     from drillctl.kernels.lfm_simd import LANES
-    from drillctl.simulate import slice_runs
+    from drillctl.packing import slice_runs
     from drillctl.store.db import RunDatabase
     from drillctl.study.plan import load_study, make_plan
     from drillctl.study.runner import RunOptions, run_study

@@ -42,7 +42,7 @@ from drillctl.kernels import layout as L  # noqa: E402
 from drillctl.kernels.lfm import simulate_lfm_batch  # noqa: E402
 from drillctl.kernels.lfm_simd import LANES  # noqa: E402
 from drillctl.kernels.registry import lfm_steps  # noqa: E402
-from drillctl.simulate import pack, slice_runs  # noqa: E402
+from drillctl.packing import pack, slice_runs  # noqa: E402
 from drillctl.spec import load_scenario  # noqa: E402
 
 TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"

@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from drillctl.kernels.lfm import simulate_lfm_batch  # noqa: E402
 from drillctl.kernels.lfm_simd import LANES  # noqa: E402
 from drillctl.kernels.registry import lfm_steps  # noqa: E402
-from drillctl.simulate import pack, slice_runs  # noqa: E402
+from drillctl.packing import pack, slice_runs  # noqa: E402
 from drillctl.spec import load_scenario  # noqa: E402
 from drillctl.wellpath.plan import WellPlan  # noqa: E402
 from drillctl.wellpath.survey import Survey  # noqa: E402

@@ -162,7 +162,7 @@ def time_scales(scen: Scenario) -> TimeScales:
     """The time scales of one LFM run that :func:`estimate_error_rad` reads."""
     tool, dist, c = scen.tool, scen.disturbance, scen.controller
     if dist.random is not None:  # the draws: read the run as the kernel gets it
-        from .simulate import pack
+        from .packing import pack
 
         pk = pack([scen])
         return time_scales_row(pk.params[0], pk.rop_t_min[0], pk.rop_ft_per_min[0],
@@ -321,7 +321,7 @@ def steps_for_rows(packed, duration_min: float, record_every_min: float,
 
     Parameters
     ----------
-    packed : drillctl.simulate.Packed
+    packed : drillctl.packing.Packed
         ``params``, ``rop_*``, ``dist_*`` arrays of :mod:`drillctl.kernels.layout`.
     duration_min, record_every_min, tolerance_rad : float
         The (auto) solver's settings, shared by the rows.

@@ -5,7 +5,7 @@ Two checks on shipped study files (shortened with overrides so that they run in 
 
 * the kernel arrays a worker packs straight from the design columns
   (:func:`drillctl.study.columns.pack_rows`) equal bit for bit the arrays
-  :func:`drillctl.simulate.pack` makes of the scenario the whole file resolves to at each
+  :func:`drillctl.packing.pack` makes of the scenario the whole file resolves to at each
   point (:func:`drillctl.study.plan.point_scenarios`, the point's values written as text as
   ``--set`` writes them): parameters, schedules, the plan table each run follows (a batch
   shares its plan tables; a run names its row) and each run's survey stations;
@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 
 from drillctl.kernels import layout as L
-from drillctl.simulate import pack, simulate
+from drillctl.packing import pack
+from drillctl.simulate import simulate
 from drillctl.stability.run_margins import margin_columns
 from drillctl.store.db import RunDatabase
 from drillctl.study.columns import pack_rows

@@ -374,7 +374,7 @@ def test_drift_cycle_mode_keeps_bias_length():
     from pathlib import Path
 
     from drillctl.kernels import layout as L
-    from drillctl.simulate import pack
+    from drillctl.packing import pack
     from drillctl.spec import load_scenario
 
     s = load_scenario(Path(__file__).resolve().parents[1] / "studies" / "paper-table4-hfm.toml")[0]

@@ -182,7 +182,7 @@ def test_depth_based_delay_follows_a_rop_schedule(table3):
     generalised).  Checked on the kernel's own records: inc_meas(t) equals the recorded
     inclination interpolated at t_m (computed independently from the schedule), to the
     interpolation error of a 0.05 min record grid of a slow signal."""
-    from drillctl.simulate import depth_at, time_at_depth
+    from drillctl.packing import depth_at, time_at_depth
 
     fpm = 1.0 / 60.0
     sched = ((0.0, 200 * fpm), (60.0, 50 * fpm), (120.0, 300 * fpm))
@@ -204,8 +204,8 @@ def test_depth_based_delay_follows_a_rop_schedule(table3):
 def test_random_formation_is_seeded_and_drawn_per_depth(table3):
     """disturbance.random: a new normal draw every interval_ft of drilled depth, from the run's
     seed; the same seed gives the same formation, another seed another one."""
+    from drillctl.packing import formation_schedule
     from drillctl.scenario import RandomFormation
-    from drillctl.simulate import formation_schedule
 
     rnd = RandomFormation(interval_ft=10.0, drop_std_rad_per_ft=1e-4, turn_std_rad_per_ft=2e-4)
     s = _with(table3, disturbance__random=rnd, solver__duration_min=3000.0)

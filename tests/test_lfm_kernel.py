@@ -22,7 +22,7 @@ from drillctl import scenario as sc
 from drillctl.kernels import layout as L
 from drillctl.kernels.lfm import simulate_lfm_batch
 from drillctl.kernels.lfm_simd import LANES
-from drillctl.simulate import pack, slice_runs
+from drillctl.packing import pack, slice_runs
 
 DEG = math.pi / 180.0
 TOL = 1e-13

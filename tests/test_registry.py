@@ -17,7 +17,8 @@ from tiny import tiny_scenario
 from drillctl.kernels.hfm import simulate_hfm_batch
 from drillctl.kernels.lfm import simulate_lfm_batch
 from drillctl.kernels.registry import KERNELS, kernel
-from drillctl.simulate import pack, simulate_batch
+from drillctl.packing import pack
+from drillctl.simulate import simulate_batch
 from drillctl.spec import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -106,10 +106,10 @@ disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", std = "0.1 de
 ], ids=["random-formation", "steps-per-a"])
 def test_batch_arrays_are_the_whole_file_scenarios_packed(tmp_path, extra, swept, n_groups):
     """The worker's kernel arrays, packed straight from the design columns, equal bit for
-    bit the arrays drillctl.simulate.pack makes of the scenario the whole file resolves to
+    bit the arrays drillctl.packing.pack makes of the scenario the whole file resolves to
     at each point (initial attitude moving an offset target, ROP replacing the schedule,
     discrete keys per group, the formation from the run's seed and rates)."""
-    from drillctl.simulate import pack
+    from drillctl.packing import pack
     from drillctl.study.columns import pack_rows
     from drillctl.study.plan import point_scenarios
 

@@ -26,6 +26,7 @@ from reference_schedules import reference_lfm_scheduled
 
 from drillctl import stepsize
 from drillctl.kernels import layout as L
+from drillctl.packing import formation_schedule
 from drillctl.scenario import (
     Attitude,
     AutoSolver,
@@ -37,7 +38,7 @@ from drillctl.scenario import (
     Solver,
     Tool,
 )
-from drillctl.simulate import formation_schedule, simulate
+from drillctl.simulate import simulate
 
 KDLS = math.radians(8.0) / 100.0  # Table 3: 8 deg/100 ft [rad/ft]
 DEG100 = math.radians(1.0) / 100.0  # 1 deg/100 ft [rad/ft]
@@ -140,7 +141,7 @@ def test_step_divides_the_record_grid_and_shrinks_with_the_tolerance():
 def test_steps_for_rows_is_the_scenario_rule():
     """The kernel-array path (campaigns packed from design columns) gives every run the step
     the scenario path gives it."""
-    from drillctl.simulate import pack
+    from drillctl.packing import pack
 
     scens = list(CASES.values())
     for s in scens:

@@ -3,7 +3,7 @@
 Black-box through :class:`typer.testing.CliRunner` on the tiny scenario (50 min, a run well
 under a millisecond).  References are independent of the code under test: the stored
 Parquet files read with plain pyarrow/pandas, the scalar depth integral
-:func:`drillctl.simulate.depth_at` for the kernel's ``md_ft``, the scenario's own target
+:func:`drillctl.packing.depth_at` for the kernel's ``md_ft``, the scenario's own target
 for the target and error columns, and the per-run margins of the runs table for the
 stability dataset's margin columns.
 """
@@ -28,7 +28,7 @@ from typer.testing import CliRunner
 from drillctl import __version__
 from drillctl import cli as cli_module
 from drillctl.cli import app
-from drillctl.simulate import depth_at
+from drillctl.packing import depth_at
 from drillctl.spec import load_scenario
 from drillctl.store.db import RunDatabase
 

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from drillctl import scenario as sc
-from drillctl.simulate import depth_at, simulate
+from drillctl.packing import depth_at
+from drillctl.simulate import simulate
 from drillctl.wellpath import mincurve as mc
 
 DEG = math.pi / 180.0

@@ -18,7 +18,8 @@ import pytest
 from drillctl import scenario as sc
 from drillctl.errors import SpecError
 from drillctl.kernels import layout as L
-from drillctl.simulate import simulate, survey_stations
+from drillctl.packing import survey_stations
+from drillctl.simulate import simulate
 from drillctl.spec import Source, scenario_from_raw
 from drillctl.wellpath.survey import Survey, draw
 
@@ -88,7 +89,7 @@ def test_noise_is_the_runs_own_stream():
     assert not np.array_equal(a[:, L.S_INC_M], c[:, L.S_INC_M])
     # the random formation's draws (default_rng(seed)) do not move with the survey stream
     rnd = sc.Disturbance(random=sc.RandomFormation(20.0, 0.5 * DEG / 100, 0.5 * DEG / 100))
-    from drillctl.simulate import formation_schedule
+    from drillctl.packing import formation_schedule
     assert formation_schedule(_scenario(sv, disturbance=rnd)) == \
         formation_schedule(_scenario(None, disturbance=rnd))
 

@@ -13,7 +13,7 @@ record spacing).  Every caller goes through :func:`kernel`::
 
 ``arrays`` is the batch in the layout of :mod:`drillctl.kernels.layout` (params, ROP and
 formation schedules, the plan tables shared by the batch, each run's survey stations), as
-:attr:`drillctl.simulate.Packed.arrays` gives it.  The step count, record
+:attr:`drillctl.packing.Packed.arrays` gives it.  The step count, record
 stride and saturation denominator of each model are computed here and nowhere else.
 """
 

@@ -16,7 +16,7 @@ A study's design keys fall into two kinds:
   kernel arrays of :mod:`drillctl.kernels.layout` (the derived entries too: targets given
   as offsets follow the initial attitude, per-a gain scales follow the ROP and K_dls,
   formation schedules follow the rates, the predictor's model K_dls follows the tool's and
-  its scale).  The values are exactly those :func:`drillctl.simulate.pack` gives the
+  its scale).  The values are exactly those :func:`drillctl.packing.pack` gives the
   scenario the whole file would resolve to at that point (a test checks it bit for bit).
 """
 
@@ -30,8 +30,8 @@ import numpy as np
 from ..constants import RAD_PER_FT_TO_DEG_PER_100FT
 from ..gains import gain_scales
 from ..kernels import layout as L
+from ..packing import Packed, formation_of, stack, survey_stations
 from ..scenario import Disturbance, FormationStep, Scenario
-from ..simulate import Packed, formation_of, stack, survey_stations
 from .points import DesignRows, Parameter
 
 #: Continuous key -> the params column it sets (None: handled by name in pack_rows).
@@ -267,7 +267,7 @@ def pack_rows(layout: Layout, groups: list[Group], group_of: np.ndarray,
 
 def _surveys(pk: Packed, layout: Layout, groups: list[Group], group_of: np.ndarray,
              seeds: np.ndarray, drop: np.ndarray, turn: np.ndarray) -> Packed:
-    """Each surveyed run's stations (:func:`drillctl.simulate.survey_stations`: they follow
+    """Each surveyed run's stations (:func:`drillctl.packing.survey_stations`: they follow
     its ROP, sensor offset, delay and seed) in place of its group's."""
     has = np.array([g.scenario.survey is not None for g in groups], dtype=bool)[group_of]
     if not has.any():

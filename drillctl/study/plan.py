@@ -36,8 +36,8 @@ import numpy as np
 
 from ..errors import SpecError
 from ..kernels.registry import kernel
+from ..packing import pack
 from ..scenario import Scenario, StabilitySpec, Storage
-from ..simulate import pack
 from ..spec.fields import SCHEMA, STUDY_SECTIONS, convert, field_unit, kind_of
 from ..spec.scenario import scenario_from_raw
 from ..spec.source import Source, apply_overrides, read_toml

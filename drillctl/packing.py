@@ -1,0 +1,318 @@
+"""Scenarios -> the kernels' arrays: a batch packed into :mod:`drillctl.kernels.layout`.
+
+:func:`pack` turns scenarios that share model and solver into a :class:`Packed` batch (one
+``params`` row per run, the ROP and formation schedules, the plan tables, the survey
+stations); :func:`stack` joins packed batches and :meth:`Packed.take` / :func:`slice_runs`
+cut them.  The helpers the packing needs are public for the design layer
+(:mod:`drillctl.study.columns` packs design columns straight to these arrays):
+:func:`formation_of` (the formation schedule of a run, random draws by depth),
+:func:`survey_stations`, and the depth/time conversions of a piecewise-constant ROP
+(:func:`depth_at`, :func:`time_at_depth`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .gains import gain_scale
+from .kernels import layout as L
+from .scenario import Scenario
+
+__all__ = ["Packed", "depth_at", "formation_of", "formation_schedule", "pack", "slice_runs",
+           "stack", "survey_stations", "time_at_depth"]
+
+_COMP_CODE = {"none": L.COMP_NONE, "quasi-bilinear": L.COMP_QB, "exact": L.COMP_EXACT}
+
+
+def formation_schedule(scen: Scenario) -> list[tuple[float, float, float]]:
+    """Piecewise-constant (t_min, alpha_rad_per_ft, vtr_rad_per_ft) of one run.
+
+    Deterministic steps of ``disturbance.steps``; with ``disturbance.random`` a new normal
+    draw (run seed) is added every ``interval_ft`` of drilled depth, converted to time through
+    the ROP schedule.
+    """
+    return formation_of(scen.disturbance, scen.seed, scen.tool.rop_schedule,
+                        scen.solver.duration_min)
+
+
+def formation_of(d, seed: int, rop_schedule, duration_min: float
+                 ) -> list[tuple[float, float, float]]:
+    """:func:`formation_schedule` from its parts: the :class:`Disturbance`, the run seed, the
+    ROP schedule ((t_min, ft/min) pairs) and the simulated time [min]."""
+    sched = [(0.0, d.drop_rate_rad_per_ft, d.turn_rate_rad_per_ft)]
+    for st in d.steps:
+        if st.t_min == 0.0:
+            sched[0] = (0.0, st.drop_rate_rad_per_ft, st.turn_rate_rad_per_ft)
+        else:
+            sched.append((st.t_min, st.drop_rate_rad_per_ft, st.turn_rate_rad_per_ft))
+    if d.random is None:
+        return sched
+    rnd = d.random
+    total_ft = _depth_at(rop_schedule, duration_min)
+    n_draw = int(math.floor(total_ft / rnd.interval_ft)) + 1
+    rng = np.random.default_rng(seed)
+    drops = rng.normal(0.0, 1.0, n_draw) * rnd.drop_std_rad_per_ft
+    turns = rng.normal(0.0, 1.0, n_draw) * rnd.turn_std_rad_per_ft
+    draw_t = np.array([_time_at_depth(rop_schedule, k * rnd.interval_ft)
+                       for k in range(n_draw)])
+    base_t = np.array([x[0] for x in sched])
+    out = []
+    for t in sorted(set(draw_t.tolist()) | set(base_t.tolist())):
+        j = int(np.searchsorted(base_t, t, side="right")) - 1  # deterministic value in force
+        k = int(np.searchsorted(draw_t, t, side="right")) - 1  # draw in force
+        out.append((t, sched[j][1] + drops[k], sched[j][2] + turns[k]))
+    return out
+
+
+def depth_at(scen: Scenario, t_min: float) -> float:
+    """Drilled depth [ft] at time ``t_min`` from the piecewise-constant ROP schedule."""
+    return _depth_at(scen.tool.rop_schedule, t_min)
+
+
+def _depth_at(sched, t_min: float) -> float:
+    depth = 0.0
+    for k, (t0, v) in enumerate(sched):
+        t1 = sched[k + 1][0] if k + 1 < len(sched) else math.inf
+        if t_min <= t0:
+            break
+        depth += v * (min(t_min, t1) - t0)
+    return depth
+
+
+def time_at_depth(scen: Scenario, depth_ft: float) -> float:
+    """Inverse of :func:`depth_at` [min]."""
+    return _time_at_depth(scen.tool.rop_schedule, depth_ft)
+
+
+def _time_at_depth(sched, depth_ft: float) -> float:
+    depth = 0.0
+    for k, (t0, v) in enumerate(sched):
+        t1 = sched[k + 1][0] if k + 1 < len(sched) else math.inf
+        seg = v * (t1 - t0)
+        if depth + seg >= depth_ft:
+            return t0 + (depth_ft - depth) / v
+        depth += seg
+    return math.inf
+
+
+@dataclass(frozen=True)
+class Packed:
+    """A batch in kernel layout (see :mod:`drillctl.kernels.layout`)."""
+
+    params: np.ndarray
+    rop_t_min: np.ndarray
+    rop_ft_per_min: np.ndarray
+    rop_n: np.ndarray
+    dist_t_min: np.ndarray
+    dist_alpha_rad_per_ft: np.ndarray
+    dist_vtr_rad_per_ft: np.ndarray
+    dist_n: np.ndarray
+    plan_md_ft: np.ndarray
+    plan_inc_rad: np.ndarray
+    plan_azi_rad: np.ndarray
+    plan_n: np.ndarray
+    survey: np.ndarray
+    survey_n: np.ndarray
+
+    def __len__(self) -> int:
+        return self.params.shape[0]
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The kernel's array arguments, in the order of the kernels' signatures."""
+        return (self.params, self.rop_t_min, self.rop_ft_per_min, self.rop_n, self.dist_t_min,
+                self.dist_alpha_rad_per_ft, self.dist_vtr_rad_per_ft, self.dist_n,
+                self.plan_md_ft, self.plan_inc_rad, self.plan_azi_rad, self.plan_n,
+                self.survey, self.survey_n)
+
+    def take(self, rows) -> Packed:
+        """The runs at ``rows`` (index array), as new arrays; the plan tables (shared by the
+        batch, rows named by each run's params column PLAN) kept whole."""
+        a = self.arrays
+        return Packed(*(x[rows] for x in a[:8]), *(x.copy() for x in a[8:12]),
+                      *(x[rows] for x in a[12:]))
+
+
+def slice_runs(arrays: tuple[np.ndarray, ...], sl) -> tuple[np.ndarray, ...]:
+    """:attr:`Packed.arrays` of the runs ``sl`` (a slice): the per-run arrays sliced, the
+    plan tables (shared by the batch, rows named by params) whole."""
+    return (*(x[sl] for x in arrays[:8]), *arrays[8:12], *(x[sl] for x in arrays[12:]))
+
+
+def survey_stations(scen: Scenario) -> np.ndarray:
+    """A run's survey stations in kernel layout [S, 4] (``layout.SV_*``).
+
+    Stations every ``survey.interval_ft`` of hole from the start depth (the start included)
+    that the sensor (``tool.sensor_offset_ft`` behind the bit) reaches within the run; each
+    measures the attitude the bit had at the station's depth (with a fixed ``tool.delay``:
+    that delay before it is taken) plus its errors, drawn from the run's own survey stream
+    (:func:`drillctl.wellpath.survey.draw`).
+    """
+    from .wellpath import survey as sv  # numpy only
+
+    s = scen.survey
+    d_t = scen.tool.sensor_offset_ft
+    total = depth_at(scen, scen.solver.duration_min)
+    depths = sv.station_depths(0.0, total - d_t, s.interval_ft) if total >= d_t else []
+    n = len(depths)
+    out = np.empty((n, 4))
+    if n == 0:
+        return out
+    d_inc, d_azi = sv.draw(s, scen.seed, n)
+    for j, dep in enumerate(depths):
+        take = time_at_depth(scen, dep + d_t)
+        meas = take - scen.tool.delay_min if scen.tool.delay_min is not None else \
+            time_at_depth(scen, dep)
+        out[j] = (take, meas, d_inc[j], d_azi[j])
+    return out
+
+
+def _survey_arrays(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray]:
+    rows = [survey_stations(s) if s.survey is not None else np.empty((0, 4))
+            for s in scenarios]
+    k = max(1, max(r.shape[0] for r in rows))
+    arr = np.full((len(rows), k, 4), np.inf)
+    cnt = np.zeros(len(rows), dtype=np.int64)
+    for i, r in enumerate(rows):
+        arr[i, : r.shape[0]] = r
+        cnt[i] = r.shape[0]
+    return arr, cnt
+
+
+def _plan_tables(scenarios: Sequence[Scenario], params: np.ndarray):
+    """The distinct plans of a batch tabulated (layout ``plan_*``), each run's PLAN row,
+    LOOK_AHEAD and PLAN_AZI_SHIFT set in ``params``; one dummy row without plans."""
+    params[:, L.PLAN] = -1.0
+    params[:, L.LOOK_AHEAD] = 0.0
+    params[:, L.PLAN_AZI_SHIFT] = 0.0
+    rows: dict = {}
+    for s in scenarios:
+        if s.plan is not None and s.plan not in rows:
+            rows[s.plan] = len(rows)
+    if not rows:
+        return np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1, np.int64)
+    from .wellpath.plan import table  # only with a plan (it reads units: pint)
+
+    tabs = [table(p) for p in rows]
+    q = max(t[0].size for t in tabs)
+    md = np.full((len(tabs), q), np.inf)
+    inc = np.zeros((len(tabs), q))
+    azi = np.zeros((len(tabs), q))
+    cnt = np.zeros(len(tabs), dtype=np.int64)
+    for j, (m, i_, a) in enumerate(tabs):
+        md[j, : m.size], inc[j, : m.size], azi[j, : m.size] = m, i_, a
+        cnt[j] = m.size
+    for i, s in enumerate(scenarios):
+        if s.plan is None:
+            continue
+        j = rows[s.plan]
+        look = s.plan.look_ahead_ft
+        params[i, L.PLAN] = j
+        params[i, L.LOOK_AHEAD] = look
+        # the table's azimuth branch nearest the run's initial azimuth
+        m, _, a = tabs[j]
+        a_ref = np.interp(s.start.md_ft + look, m, a)
+        params[i, L.PLAN_AZI_SHIFT] = 2.0 * math.pi * round((s.initial.azi_rad - a_ref)
+                                                            / (2.0 * math.pi))
+    return md, inc, azi, cnt
+
+
+def stack(packs: Sequence[Packed]) -> Packed:
+    """Batches one after the other, schedules padded to the widest (as :func:`pack` pads)."""
+    def widen(a, k, fill):
+        if a.shape[1] == k:
+            return a
+        out = np.full((a.shape[0], k), fill)
+        out[:, : a.shape[1]] = a
+        return out
+
+    def widen3(a, k):
+        if a.shape[1] == k:
+            return a
+        out = np.full((a.shape[0], k, a.shape[2]), np.inf)
+        out[:, : a.shape[1]] = a
+        return out
+
+    rk = max(p.rop_t_min.shape[1] for p in packs)
+    dk = max(p.dist_t_min.shape[1] for p in packs)
+    qk = max(p.plan_md_ft.shape[1] for p in packs)
+    sk = max(p.survey.shape[1] for p in packs)
+    params = []
+    row0 = 0
+    for p in packs:  # each batch's plan rows renumbered after the plan rows before it
+        q = p.params.copy()
+        follows = q[:, L.PLAN] >= 0.0
+        q[follows, L.PLAN] += row0
+        params.append(q)
+        row0 += p.plan_md_ft.shape[0]
+    return Packed(
+        np.concatenate(params),
+        np.concatenate([widen(p.rop_t_min, rk, np.inf) for p in packs]),
+        np.concatenate([widen(p.rop_ft_per_min, rk, 1.0) for p in packs]),
+        np.concatenate([p.rop_n for p in packs]),
+        np.concatenate([widen(p.dist_t_min, dk, np.inf) for p in packs]),
+        np.concatenate([widen(p.dist_alpha_rad_per_ft, dk, 0.0) for p in packs]),
+        np.concatenate([widen(p.dist_vtr_rad_per_ft, dk, 0.0) for p in packs]),
+        np.concatenate([p.dist_n for p in packs]),
+        np.concatenate([widen(p.plan_md_ft, qk, np.inf) for p in packs]),
+        np.concatenate([widen(p.plan_inc_rad, qk, 0.0) for p in packs]),
+        np.concatenate([widen(p.plan_azi_rad, qk, 0.0) for p in packs]),
+        np.concatenate([p.plan_n for p in packs]),
+        np.concatenate([widen3(p.survey, sk) for p in packs]),
+        np.concatenate([p.survey_n for p in packs]),
+    )
+
+
+def pack(scenarios: Sequence[Scenario]) -> Packed:
+    """Pack scenarios into kernel arrays (internal units)."""
+    n = len(scenarios)
+    params = np.full((n, L.N_PARAMS), np.nan)
+    ropk = max(len(s.tool.rop_schedule) for s in scenarios)
+    forms = [formation_schedule(s) for s in scenarios]
+    distk = max(len(f) for f in forms)
+    rop_t = np.full((n, ropk), np.inf)
+    rop_v = np.ones((n, ropk))
+    rop_n = np.zeros(n, dtype=np.int64)
+    dist_t = np.full((n, distk), np.inf)
+    dist_a = np.zeros((n, distk))
+    dist_v = np.zeros((n, distk))
+    dist_n = np.zeros(n, dtype=np.int64)
+    for i, s in enumerate(scenarios):
+        p = params[i]
+        c, tool, sv = s.controller, s.tool, s.servo
+        p[L.INC0], p[L.AZI0] = s.initial.inc_rad, s.initial.azi_rad
+        p[L.R_INC], p[L.R_AZI] = s.target.inc_rad, s.target.azi_rad
+        p[L.KDLS], p[L.D_T] = tool.kdls_rad_per_ft, tool.sensor_offset_ft
+        p[L.DELAY] = np.nan if tool.delay_min is None else tool.delay_min
+        p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA] = c.kpi, c.kii_internal, c.kpa, c.kia_internal
+        p[L.DEPTH_DOMAIN] = float(c.domain == "depth")
+        p[L.SMITH] = {"none": 0.0, "smith": 1.0, "filtered-smith": 2.0}[c.predictor]
+        p[L.SMITH_KDLS] = tool.kdls_rad_per_ft * c.predictor_kdls_scale
+        p[L.SMITH_DELAY_SCALE] = c.predictor_delay_scale
+        p[L.GAIN_SCALE] = gain_scale(s)
+        p[L.COMP] = _COMP_CODE[c.compensator]
+        p[L.SAT] = float(c.saturate)
+        p[L.AW] = float(c.antiwindup == "conditional")
+        p[L.ERR_BOUND] = s.solver.error_bound_rad
+        p[L.TA_S], p[L.KP_S], p[L.KVP], p[L.KVI_S] = sv.ta_s, sv.kp_per_s, sv.kvp, sv.kvi_per_s
+        p[L.CYCLE_S], p[L.NUTATE_S] = sv.cycle_s, sv.nutate_rate_rad_per_s
+        p[L.U_INC_OL], p[L.U_AZI_OL] = s.openloop.u_inc, s.openloop.u_azi
+        p[L.CYCLE_MODE] = L.CYCLE_DRIFT if sv.cycle_mode == "drift" else L.CYCLE_FIXED
+        st = s.start
+        p[L.MD0], p[L.TVD0], p[L.NORTH0], p[L.EAST0] = st.md_ft, st.tvd_ft, st.north_ft, st.east_ft
+        k = len(tool.rop_schedule)
+        rop_n[i] = k
+        rop_t[i, :k] = [t for t, _ in tool.rop_schedule]
+        rop_v[i, :k] = [v for _, v in tool.rop_schedule]
+        f = forms[i]
+        dist_n[i] = len(f)
+        dist_t[i, : len(f)] = [x[0] for x in f]
+        dist_a[i, : len(f)] = [x[1] for x in f]
+        dist_v[i, : len(f)] = [x[2] for x in f]
+    plans = _plan_tables(scenarios, params)
+    return Packed(params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n, *plans,
+                  *_survey_arrays(scenarios))
