@@ -1,4 +1,6 @@
-"""Array layout shared by the batch kernels and :mod:`drillctl.simulate`.
+"""Array layout shared by the batch kernels, :mod:`drillctl.packing` (which fills it) and
+:mod:`drillctl.simulate` (which reads the records); :func:`n_records` counts a fixed-interval
+record grid.
 
 A batch of ``n`` runs is passed as
 

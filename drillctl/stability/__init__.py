@@ -4,8 +4,10 @@
 Modules: :mod:`.routh`, :mod:`.kharitonov`, :mod:`.servo_box` (the servo parameter box
 beyond Kharitonov), :mod:`.margins` (any delayed loop),
 :mod:`.attitude` (the attitude loops of a scenario), :mod:`.pi_margins` (their closed form,
-vectorised), :mod:`.run_margins` (per-run columns), :mod:`.analysis`
-(the front door: :func:`analyse`, :func:`servo_interval_report`).
+vectorised), :mod:`.depth` (margins in feet, time- and depth-domain loops), :mod:`.smith`
+(loops with a Smith predictor), :mod:`.run_margins` (per-run columns), :mod:`.study` (a
+study's ``stability/`` table), :mod:`.analysis` (the front door: :func:`analyse`,
+:func:`servo_interval_report`).
 """
 
 from .analysis import (
