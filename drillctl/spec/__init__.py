@@ -17,8 +17,8 @@ stations and CSV by :mod:`drillctl.wellpath.plan`; both raise the same errors.)
   (:func:`load_scenario`, :func:`scenario_from_raw`, :func:`load_plan`);
 * :mod:`~drillctl.spec.study` -- the study sections ``[storage]`` and ``[stability]``.
 
-This package face names the commands' entry points; the library imports each name from its
-module.
+The package face re-exports the entry points the commands and users call (loading a file,
+``--set``); the layers below import the rest from the module that defines it.
 """
 
 from .fields import SCHEMA, kind_of

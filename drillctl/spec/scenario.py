@@ -72,7 +72,8 @@ def scenario_from_raw(
     overridden : set of str, optional
         Dotted keys that came from ``--set`` (errors name ``--set`` instead of the file).
     allow_study_sections : bool
-        Accept ``[sweep]``, ``[montecarlo]``, ``[storage]``, ``[stability]`` (checked elsewhere).
+        Accept the study sections (:data:`~drillctl.spec.fields.STUDY_SECTIONS`: the design is
+        read by :mod:`drillctl.study.design`, the others by :mod:`drillctl.spec.study`).
     base : Scenario, optional
         The scenario this function returned for a ``raw`` that differs from this one only in
         the sections named in ``changed``.  Only those sections, and the parts that depend on

@@ -76,7 +76,7 @@ def _plain(obj: Any) -> Any:
 def effective_spec(text: str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The study file ``text`` as parsed TOML with dotted-key ``overrides`` set, as plain
     JSON data (what the study record stores as ``spec_effective``)."""
-    from drillctl.spec import apply_overrides  # the one place that applies --set
+    from drillctl.spec.source import apply_overrides  # the one place that applies --set
 
     raw = tomllib.loads(text)
     return _plain(apply_overrides(raw, dict(overrides or {})))
