@@ -2,8 +2,9 @@
 
 :func:`simulate_batch` takes scenarios that share model and solver settings (the study
 runner groups them so), packs them into the arrays of :mod:`drillctl.kernels.layout`
-(:mod:`drillctl.packing`), calls
-the model's compiled kernel once for the whole batch and returns a :class:`BatchResult`.
+(:func:`drillctl.packing.pack`), calls the model's compiled kernel once for the whole batch
+(:func:`simulate_packed`, which the study workers call with arrays packed from design
+columns) and returns a :class:`BatchResult`.
 A run whose state goes non-finite or whose error exceeds ``solver.error_bound_rad`` is a
 *diverged* result, not an exception.
 """

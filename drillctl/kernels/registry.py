@@ -13,8 +13,9 @@ record spacing).  Every caller goes through :func:`kernel`::
 
 ``arrays`` is the batch in the layout of :mod:`drillctl.kernels.layout` (params, ROP and
 formation schedules, the plan tables shared by the batch, each run's survey stations), as
-:attr:`drillctl.packing.Packed.arrays` gives it.  The step count, record
-stride and saturation denominator of each model are computed here and nowhere else.
+:attr:`drillctl.packing.Packed.arrays` gives it.  The LFM's step count and record stride
+(:func:`lfm_steps`) and each model's saturation denominator are computed here and nowhere
+else; the HFM's record count is :func:`drillctl.kernels.layout.n_records`.
 """
 
 from __future__ import annotations
