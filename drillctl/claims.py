@@ -23,7 +23,6 @@ settling time is at most T.  Thresholds are the paper's own numbers (72 min, 180
 
 from __future__ import annotations
 
-import dataclasses as dc
 import math
 from dataclasses import dataclass, field
 
@@ -31,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from .checks import flags, scalars, select
+from .plain import PlainData
 from .reproduce import READINGS, PaperData
 
 __all__ = ["CLAIMS", "HFM_STUDIES", "INVARIANCE_INCS_RAD", "INVARIANCE_LABELS",
@@ -49,7 +49,7 @@ class Reading:
 
 
 @dataclass(frozen=True)
-class Claim:
+class Claim(PlainData):
     """One claim: the paper's statement and what drillctl measured."""
 
     id: str
@@ -60,15 +60,6 @@ class Claim:
 
     def reading(self, name: str) -> Reading:
         return next(r for r in self.readings if r.reading == name)
-
-    def to_dict(self) -> dict:
-        return {
-            "id": self.id,
-            "statement": self.statement,
-            "criterion": self.criterion,
-            "readings": [dc.asdict(r) for r in self.readings],
-            "notes": list(self.notes),
-        }
 
 
 def _minutes(x: float | None) -> str:
