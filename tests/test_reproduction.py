@@ -21,12 +21,8 @@ from htmlpage import PNG_SIGNATURE, Page
 
 from drillctl import claims as C
 from drillctl.report.html import MISSING
-from drillctl.report.reproduction import (
-    HOLDS,
-    NOT_HOLDS,
-    ReproductionPaths,
-    build_reproduction_report,
-)
+from drillctl.report.reproduction import ReproductionPaths, build_reproduction_report
+from drillctl.report.reproduction_verdicts import HOLDS, NOT_HOLDS
 
 READING_COLUMNS = {"physical": "physical units", "per-a": "per-a reading"}
 _Page = Page

@@ -39,24 +39,9 @@ from matplotlib.figure import Figure
 
 from .html import Plot, Section, Table, render_markdown, render_page, write_figures
 from .reproduction_figures import claim_figures
-from .reproduction_verdicts import (
-    HOLDS,
-    NOT_HOLDS,
-    READING_TITLES,
-    headline,
-    measured_rows,
-    measured_tables,
-    verdict_text,
-)
+from .reproduction_verdicts import READING_TITLES, headline, measured_tables, verdict_text
 
-__all__ = [
-    "HOLDS",
-    "NOT_HOLDS",
-    "ReproductionPaths",
-    "build_reproduction_report",
-    "measured_rows",
-    "verdict_text",
-]
+__all__ = ["ReproductionPaths", "build_reproduction_report"]
 
 
 @dataclass(frozen=True)
