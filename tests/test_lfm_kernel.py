@@ -21,7 +21,7 @@ from lfm_variants import VARIANTS, table3_case
 from drillctl.kernels import layout as L
 from drillctl.kernels.lfm import simulate_lfm_batch
 from drillctl.kernels.lfm_simd import LANES
-from drillctl.simulate import pack, slice_runs
+from drillctl.packing import pack, slice_runs
 
 DEG = math.pi / 180.0
 TOL = 1e-13

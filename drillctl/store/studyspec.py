@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from drillctl.errors import SpecError
+from drillctl.store.records import override_texts
 
 __all__ = ["EXTENSIBLE_METHODS", "Change", "check_overrides", "check_same_spec",
            "effective_spec", "not_extensions", "spec_changes"]
@@ -75,7 +76,7 @@ def _plain(obj: Any) -> Any:
 def effective_spec(text: str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The study file ``text`` as parsed TOML with dotted-key ``overrides`` set, as plain
     JSON data (what the study record stores as ``spec_effective``)."""
-    from drillctl.spec import apply_overrides  # the one place that applies --set
+    from drillctl.spec.source import apply_overrides  # the one place that applies --set
 
     raw = tomllib.loads(text)
     return _plain(apply_overrides(raw, dict(overrides or {})))
@@ -156,7 +157,7 @@ def check_same_spec(record: Mapping[str, Any], study_id: str, db_root: str,
     if old is None:
         return new
     if not record.get("spec_effective"):  # older record: its overrides were text
-        new_cmp = effective_spec(text, {k: str(v) for k, v in overrides.items()})
+        new_cmp = effective_spec(text, override_texts(overrides))
     else:
         new_cmp = new
     changes = not_extensions(old, new_cmp)
