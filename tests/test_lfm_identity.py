@@ -27,7 +27,7 @@ import pytest
 from lfm_variants import ALL_VARIANTS
 
 from drillctl.kernels.lfm import simulate_lfm_batch
-from drillctl.simulate import pack
+from drillctl.packing import pack
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "lfm-kernel-variants.npz"
 
