@@ -3,6 +3,10 @@
 Exit codes: 0 success, 1 failure (a run failed or diverged where that counts, a store
 problem), 2 user error (bad file, key, unit or value).  Data goes to stdout, progress and
 messages to stderr.
+
+One module of about 580 lines: the commands' options and help texts are most of it (typer
+declares them in the signatures), each command body a few lines over one library call;
+tables and JSON are rendered by :mod:`drillctl.terminal`.
 """
 
 from __future__ import annotations
@@ -129,10 +133,9 @@ def simulate(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Run one scenario and print its metrics."""
-    from . import single as R
-
     with _Guard():
         from .export import timeseries_format
+        from .scenario_result import run_scenario, write_timeseries
         from .spec import load_scenario, parse_set_options
 
         if out_path is not None:
@@ -141,9 +144,9 @@ def simulate(
         if "sweep" in raw or "montecarlo" in raw:
             err.print(f"note: {file} has a design; simulate runs its base scenario "
                       "(`drillctl sweep` runs the design)", highlight=False)
-        result = R.run_scenario(scen)
+        result = run_scenario(scen)
         if out_path is not None:
-            R.write_timeseries(result, out_path)
+            write_timeseries(result, out_path)
     summary = result.summary()
     if as_json:
         _print_json(summary)
@@ -282,8 +285,8 @@ def sweep(
     db: DbOpt = None,
     jobs: Annotated[
         int, typer.Option("--jobs", "-j", metavar="N",
-                          help="Parallel workers: threads, or processes with --backend loky "
-                               "(-1: one per core).")
+                          help="Parallel workers: threads, processes with --backend loky, local "
+                               "cluster processes with --backend dask (-1: one per core).")
     ] = -1,
     backend: Annotated[
         str, typer.Option(help="threads (default: local, kernels run without the GIL), "
@@ -548,10 +551,6 @@ def stability(
 MARGIN_CURVE_INC_DEG = (5, 10, 15, 20, 30, 45, 60, 90, 120, 150)
 
 
-#: The paper's studies that `drillctl reproduce` runs into the database.
-PAPER_STUDIES = ("paper-table3-lfm", "paper-fig12-13-invariance", "paper-table4-hfm")
-
-
 @app.command()
 def reproduce(
     db: DbOpt = None,
@@ -565,23 +564,22 @@ def reproduce(
 ) -> None:
     """Run the paper's studies and build the paper reproduction report.
 
-    Sweeps the shipped studies paper-*.toml (package data) into the database, then reports
-    the paper's claims C1-C6: what drillctl measured, whether each holds."""
+    Sweeps the shipped studies paper-*.toml (package data) into the database and stores the
+    analytic checks beside them, then reports the paper's claims C1-C6 from the database:
+    what drillctl measured, whether each holds."""
     with _Guard():
-        from .claims import STUDIES
         from .report.reproduction import build_reproduction_report
+        from .reproduce import run_reproduction
         from .store.db import RunDatabase, resolve_db_root
-        from .study.plan import load_study
-        from .study.runner import RunOptions, run_study
 
-        database = RunDatabase(resolve_db_root(db))
-        for name in PAPER_STUDIES:
-            summary = run_study(load_study(STUDIES / f"{name}.toml"), database,
-                                RunOptions(jobs=jobs))
+        def said(name: str, summary) -> None:
             err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
                       f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
                       highlight=False)
-        paths = build_reproduction_report(out_dir or Path("reports") / "reproduction")
+
+        database = RunDatabase(resolve_db_root(db))
+        run_reproduction(database, jobs, said)
+        paths = build_reproduction_report(out_dir or Path("reports") / "reproduction", database)
     t = Table(title="paper claims: what holds, under which reading")
     for c in ("claim", "physical units", "per-a reading"):
         t.add_column(c)

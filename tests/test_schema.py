@@ -81,7 +81,7 @@ def test_whole_runs_dataset_reads_with_every_parameter_column(db):
 def _keys():
     """Every key a study can sweep or sample (spec.kind_of accepts it)."""
     from drillctl.errors import SpecError
-    from drillctl.spec import _SUB_FIELDS, SCHEMA, kind_of
+    from drillctl.spec.fields import SCHEMA, SUB_FIELDS, kind_of
 
     out = []
     for section, fields in SCHEMA.items():
@@ -91,7 +91,7 @@ def _keys():
             except SpecError:
                 continue
             out.append(f"{section}.{name}")
-    out += [f"disturbance.random.{k}" for k in _SUB_FIELDS["disturbance.random"]]
+    out += [f"disturbance.random.{k}" for k in SUB_FIELDS["disturbance.random"]]
     return out
 
 

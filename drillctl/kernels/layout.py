@@ -1,4 +1,6 @@
-"""Array layout shared by the batch kernels and :mod:`drillctl.simulate`.
+"""Array layout shared by the batch kernels, :mod:`drillctl.packing` (which fills it) and
+:mod:`drillctl.simulate` (which reads the records); :func:`n_records` counts a fixed-interval
+record grid.
 
 A batch of ``n`` runs is passed as
 
@@ -30,6 +32,8 @@ Outputs
 ``sat_steps``  int64 [n]
     number of steps where the curvature demand was saturated (or would have been).
 """
+
+import math
 
 # --- params columns -------------------------------------------------------------------
 INC0 = 0  # initial inclination [rad]
@@ -116,3 +120,9 @@ SIGNAL_NAMES = (
 
 STATUS_OK = 0
 STATUS_DIVERGED = 1
+
+
+def n_records(duration_min: float, record_every_min: float) -> int:
+    """Rows of a run's records at a fixed interval: t = 0, dt, 2 dt, ... up to
+    ``duration_min`` inclusive (HFM, open loop; a 1e-9 slack on the ratio absorbs rounding)."""
+    return int(math.floor(duration_min / record_every_min + 1e-9)) + 1

@@ -137,13 +137,13 @@ def read_definition(record: dict, runs: pd.DataFrame) -> StudyDefinition:
 
 def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
     from ..spec import Source, apply_overrides, scenario_from_raw
+    from ..spec.fields import STUDY_SECTIONS
     from ..study.stored import stored_design, stored_raw
 
     raw = stored_raw(record)
     name = str(record.get("file") or "study.toml")
     source = Source(name, record["spec_text"])
-    base_raw = {k: v for k, v in raw.items() if k not in ("sweep", "montecarlo", "storage",
-                                                          "stability")}
+    base_raw = {k: v for k, v in raw.items() if k not in STUDY_SECTIONS}
     base = scenario_from_raw(raw, source, overridden=set(record.get("overrides") or {}))
     design = stored_design(record, raw)
     params: list[ParameterInfo] = []
