@@ -395,8 +395,9 @@ def test_ctrl_c_at_random_moments(tmp_path):
             time.sleep(0.002)
         return proc, lines, reader
 
-    def stopped(proc, lines, reader) -> str:
-        proc.send_signal(signal.SIGINT)
+    def stopped(proc, lines, reader, interrupt: bool = True) -> str:
+        if interrupt:
+            proc.send_signal(signal.SIGINT)
         try:
             proc.wait(timeout=60)
         except subprocess.TimeoutExpired:
@@ -412,7 +413,7 @@ def test_ctrl_c_at_random_moments(tmp_path):
     while not any(" runs planned, " in x for x in lines) and proc.poll() is None:
         time.sleep(0.002)
     span_s = time.monotonic() - t0  # from the first progress line to the summary
-    assert stopped(proc, lines, reader) and proc.returncode in (0, 130)
+    assert stopped(proc, lines, reader, interrupt=False) and proc.returncode == 0
 
     late, trials, studies, stored = 0, [], 0, 0
     db = tmp_path / "db0"
@@ -442,14 +443,18 @@ def test_ctrl_c_at_random_moments(tmp_path):
 
 def test_db_check_rewrites_files_of_an_older_drillctl(two_studies):
     """Older databases stored study_id inside every file (dictionary-encoded), which
-    pyarrow.dataset cannot merge with the Hive key; --repair rewrites those files."""
+    pyarrow.dataset cannot merge with the Hive key, and each study's design parameters again
+    under their dotted keys (tool.rop); --repair rewrites those files without them."""
     import pyarrow.dataset as ds
 
     db, heal, _ = two_studies
     for p in parts(db, "heal") + parts(db, "heal", "timeseries"):
         table = pq.read_table(p)
         sid = pa.array(["heal"] * table.num_rows).dictionary_encode()
-        pq.write_table(table.add_column(0, "study_id", sid), p)
+        table = table.add_column(0, "study_id", sid)
+        if p.parent.parent.name == "runs":  # the ROP in ft/hr as the study file gives it
+            table = table.add_column(4, "tool.rop", table.column("rop_ft_per_hr"))
+        pq.write_table(table, p)
     with pytest.raises(pa.ArrowTypeError, match="study_id"):
         ds.dataset(db / "runs", partitioning="hive")
     assert len(RunDatabase(db).read_runs("heal")) == N_RUNS  # drillctl reads them still
@@ -458,4 +463,5 @@ def test_db_check_rewrites_files_of_an_older_drillctl(two_studies):
     assert cli("db", "check", "--db", db, "--repair").exit_code == 0
     assert cli("db", "check", "--db", db).exit_code == 0
     assert ds.dataset(db / "runs", partitioning="hive").to_table().num_rows == 2 * N_RUNS
+    assert not [n for p in parts(db, "heal") for n in pq.read_schema(p).names if "." in n]
     assert lost_and_duplicated(db, heal) == (0, 0)

@@ -16,7 +16,9 @@ from the spec text and ``--set`` overrides kept in the study record).  What it f
                     drillctl that let a changed spec into a study)
 ``no-record``       runs without a study record (so without a plan to check against)
 ``old-format``      a file of an older drillctl that stores ``study_id`` inside (pyarrow.dataset
-                    cannot read such a database); repaired by rewriting it without the column
+                    cannot read such a database) or a study's design parameters a second time
+                    under their dotted keys (``tool.rop``: the runs parts of different studies
+                    then differ); repaired by rewriting it without those columns
 
 A study that a sweep is writing right now (its lock is held) is skipped and said so.
 Files already in quarantine are listed, not counted as problems.
@@ -178,11 +180,11 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
                 if repair and entry.exists():
                     db.quarantined += quarantine(db.root, entry, reason)
                 add("unreadable", reason, entry, repair)
-            elif PARTITION_KEY in open_parquet(entry).schema_arrow.names:
+            elif old := _old_columns(open_parquet(entry).schema_arrow.names):
                 if repair:  # atomically replaced: readers see the old file or the new one
                     table = pq.read_table(entry)
-                    atomic_write_table(table.drop_columns([PARTITION_KEY]), entry)
-                add("old-format", f"stores {PARTITION_KEY} inside (an older drillctl)", entry,
+                    atomic_write_table(table.drop_columns(old), entry)
+                add("old-format", f"stores {', '.join(old)} (an older drillctl)", entry,
                     repair)
     for orphan in db.orphan_parts(sid):
         if repair:
@@ -266,3 +268,9 @@ def check_database(
         n_runs += r
     return CheckReport(db.root, len(sids) - len(skipped), n_files, n_runs, tuple(found),
                        tuple(skipped), tuple(quarantined_files(db.root)))
+
+
+def _old_columns(names: list[str]) -> list[str]:
+    """Columns an older drillctl stored that this one does not: the partition key, and the
+    dotted design copies (no declared column has a dot in its name)."""
+    return [n for n in names if n == PARTITION_KEY or "." in n]
