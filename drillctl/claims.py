@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from .checks import flags, scalars, select
+from .errors import StoreError
 from .plain import PlainData
 from .reproduce import READINGS, PaperData
 
@@ -134,10 +135,12 @@ def invariance_runs(data: PaperData, basis: str, kind: str) -> pd.DataFrame:
     :data:`INVARIANCE_INCS_RAD`, in that order."""
     runs = data[INVARIANCE_STUDIES[basis]].runs
     runs = runs[runs["controller"] == kind].sort_values("inc0_deg", ascending=False)
-    if not np.allclose(np.radians(runs["inc0_deg"].to_numpy(float)), INVARIANCE_INCS_RAD,
-                       rtol=1e-12):
-        raise LookupError(f"{INVARIANCE_STUDIES[basis]}: {kind} runs are not at the five "
-                          "inclinations of Figs 12-13")
+    inc_rad = np.radians(runs["inc0_deg"].to_numpy(float))
+    if (len(inc_rad) != len(INVARIANCE_INCS_RAD)
+            or not np.allclose(inc_rad, INVARIANCE_INCS_RAD, rtol=1e-12)):
+        raise StoreError(f"{INVARIANCE_STUDIES[basis]}: its {len(inc_rad)} stored {kind} runs "
+                         "are not one at each of the five inclinations of Figs 12-13; run "
+                         "`drillctl reproduce` again (it sweeps the study into the database)")
     return runs.reset_index(drop=True)
 
 

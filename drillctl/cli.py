@@ -344,6 +344,8 @@ def _print_summary(summary, as_json: bool) -> None:
     if as_json:
         _print_json(summary.to_dict())
         return
+    if summary.healed:
+        err.print(summary.healed, highlight=False)
     err.print(
         f"{summary.study_id}: {summary.planned} runs planned, {summary.skipped} already "
         f"stored, {summary.ran} run: {summary.ok} ok, {summary.diverged} diverged, "
@@ -451,7 +453,8 @@ def _existing_db(db: str | None):
 @db_app.command("check")
 def db_check(
     db: DbOpt = None,
-    repair: Annotated[bool, typer.Option("--repair", help="Quarantine unreadable files, delete "
+    repair: Annotated[bool, typer.Option("--repair", help="Quarantine unreadable, old-format and "
+                                         "unplanned parts, delete "
                                          "leftover temporary files and orphan parts.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the findings as JSON.")] = False,
 ) -> None:
@@ -573,6 +576,8 @@ def reproduce(
         from .store.db import RunDatabase, resolve_db_root
 
         def said(name: str, summary) -> None:
+            if summary.healed:
+                err.print(summary.healed, highlight=False)
             err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
                       f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
                       highlight=False)

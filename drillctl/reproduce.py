@@ -36,6 +36,7 @@ from .resources import studies_dir
 from .scenario import Scenario
 from .spec import load_scenario
 from .store.db import RunDatabase
+from .store.status import require_planned_only
 
 __all__ = ["CHECKS_STUDY", "PAPER_STUDIES", "PaperData", "StudyData", "read_paper_data",
            "run_reproduction", "study_scenario", "variant"]
@@ -117,7 +118,9 @@ class StudyData:
             keep &= self.runs[k] == v
         rows = self.runs[keep]
         if len(rows) != 1:
-            raise LookupError(f"{self.name}: {len(rows)} runs with {params}")
+            raise StoreError(f"{self.name}: {len(rows)} stored runs with {params}, the "
+                             "reproduction needs one; run `drillctl reproduce` again (it "
+                             "sweeps the paper's studies into the database)")
         return rows.iloc[0]
 
     def series(self, run: pd.Series) -> pd.DataFrame:
@@ -145,6 +148,9 @@ def read_paper_data(db: RunDatabase) -> PaperData:
     StoreError
         A paper study is not in the database, or the analytic checks are not stored.
     """
+    for name in PAPER_STUDIES:  # never two kernels' runs of one study mixed
+        if name in db.study_ids():
+            require_planned_only(db, name, "drillctl reproduce")
     studies = {name: StudyData(name, db.read_runs(name), db.read_timeseries(name),
                                db.read_stability(name)) for name in PAPER_STUDIES}
     checks = studies[CHECKS_STUDY].stability

@@ -441,10 +441,11 @@ def test_ctrl_c_at_random_moments(tmp_path):
     assert len(set(trials)) > 1, trials  # the moments fall at different places
 
 
-def test_db_check_rewrites_files_of_an_older_drillctl(two_studies):
+def test_db_check_quarantines_files_of_an_older_drillctl(two_studies):
     """Older databases stored study_id inside every file (dictionary-encoded), which
     pyarrow.dataset cannot merge with the Hive key, and each study's design parameters again
-    under their dotted keys (tool.rop); --repair rewrites those files without them."""
+    under their dotted keys (tool.rop); --repair moves those parts to quarantine (nothing is
+    deleted) and the next sweep recomputes their runs under the one runs schema."""
     import pyarrow.dataset as ds
 
     db, heal, _ = two_studies
@@ -459,8 +460,12 @@ def test_db_check_rewrites_files_of_an_older_drillctl(two_studies):
         ds.dataset(db / "runs", partitioning="hive")
     assert len(RunDatabase(db).read_runs("heal")) == N_RUNS  # drillctl reads them still
     found = cli("db", "check", "--db", db)
-    assert found.exit_code == 1 and found.stdout.count("old-format:") == 12
-    assert cli("db", "check", "--db", db, "--repair").exit_code == 0
+    # one finding per runs part (its batch's timeseries part goes with it)
+    assert found.exit_code == 1 and found.stdout.count("old-format:") == 6
+    repaired = cli("db", "check", "--db", db, "--repair")
+    assert repaired.exit_code == 1 and f"{N_RUNS} of {N_RUNS} planned" in repaired.stdout
+    assert len(quarantined_files(db)) == 12
+    assert sweep(heal, db).exit_code == 0
     assert cli("db", "check", "--db", db).exit_code == 0
     assert ds.dataset(db / "runs", partitioning="hive").to_table().num_rows == 2 * N_RUNS
     assert not [n for p in parts(db, "heal") for n in pq.read_schema(p).names if "." in n]

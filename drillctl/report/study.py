@@ -35,7 +35,7 @@ import pandas as pd
 
 from ..export import to_csv
 from ..store.db import RunDatabase
-from ..store.status import completeness
+from ..store.status import completeness, require_planned_only
 from . import figures as F
 from . import sections as S
 from . import tables as T
@@ -406,6 +406,7 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
     """
     out_dir = Path(out_dir)
     record = db.read_study(study_id)
+    require_planned_only(db, study_id)  # never two kernels' runs mixed in one report
     runs = db.read_runs(study_id)
     defn = read_definition(record, runs)
     runs = with_design_columns(runs, defn)  # design values in the study's units

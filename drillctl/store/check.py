@@ -12,13 +12,15 @@ from the spec text and ``--set`` overrides kept in the study record).  What it f
                     a part holding only duplicates is moved to quarantine
 ``missing``         planned runs that are not stored; ``drillctl sweep`` of the study file
                     computes them (the check does not simulate)
-``unplanned``       stored runs that are not in the study's plan (a database of an older
-                    drillctl that let a changed spec into a study)
+``unplanned``       a runs part holding runs that are not in the study's plan (superseded:
+                    made by an older drillctl, whose run ids differ); repaired by moving it
+                    (and its batch) to quarantine: ``drillctl sweep`` of the study file
+                    recomputes the planned runs it held (:mod:`drillctl.store.heal`)
 ``no-record``       runs without a study record (so without a plan to check against)
-``old-format``      a file of an older drillctl that stores ``study_id`` inside (pyarrow.dataset
-                    cannot read such a database) or a study's design parameters a second time
-                    under their dotted keys (``tool.rop``: the runs parts of different studies
-                    then differ); repaired by rewriting it without those columns
+``old-format``      a runs part whose Arrow schema is not exactly :data:`drillctl.schema.RUNS`
+                    (an older drillctl's: ``study_id`` inside, dotted design copies such as
+                    ``tool.rop``, columns added since missing), which whole-dataset readers
+                    cannot combine; repaired like ``unplanned``
 
 A study that a sweep is writing right now (its lock is held) is skipped and said so.
 Files already in quarantine are listed, not counted as problems.
@@ -33,15 +35,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import pyarrow.parquet as pq
-
 from drillctl.errors import DrillctlError, LockedError
 
 from .db import DATASETS, RunDatabase
+from .heal import heal_study, stale_parts
 from .parquet import (
     PARTITION_KEY,
     UnreadableFile,
-    atomic_write_table,
     is_temp,
     open_parquet,
     part_files,
@@ -180,17 +180,28 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
                 if repair and entry.exists():
                     db.quarantined += quarantine(db.root, entry, reason)
                 add("unreadable", reason, entry, repair)
-            elif old := _old_columns(open_parquet(entry).schema_arrow.names):
-                if repair:  # atomically replaced: readers see the old file or the new one
-                    table = pq.read_table(entry)
-                    atomic_write_table(table.drop_columns(old), entry)
-                add("old-format", f"stores {', '.join(old)} (an older drillctl)", entry,
-                    repair)
     for orphan in db.orphan_parts(sid):
         if repair:
             orphan.unlink(missing_ok=True)
         add("orphan", "timeseries part without its runs part (interrupted batch)", orphan,
             repair)
+    planned, record = _plan_of(db, sid, planner)
+    stale = stale_parts(db.root, sid, planned)
+    for part in stale:
+        if repair:
+            db.quarantined += heal_study(db.root, sid, planned or (), [part]).moved
+        kind = "unplanned" if part.superseded else "old-format"
+        add(kind, f"{part.reason}; moved to quarantine by `drillctl db check --repair` or "
+            f"the next `drillctl sweep {_file(record)}`, which recomputes its planned runs",
+            part.path, repair)
+    moving = {part_id(p.path) for p in stale}  # their timeseries parts go with them
+    for path in part_files(db._dir("timeseries", sid)):
+        if (part_id(path) not in moving and path.exists()
+                and PARTITION_KEY in open_parquet(path).schema_arrow.names):
+            if repair:
+                db.quarantined += quarantine(db.root, path, "an older drillctl's part")
+            add("old-format", f"stores {PARTITION_KEY} inside (an older drillctl)", path,
+                repair)
     seen: dict[str, str] = {}
     dup_parts: Counter = Counter()
     for path in part_files(db._dir("runs", sid)):
@@ -214,22 +225,33 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
         if stored:
             add("no-record", f"{len(stored)} run(s) stored without a study record")
         return n_files, len(stored)
-    try:  # read directly: without --repair the check moves nothing
-        record = decode_record(read_file(db._dir("studies", sid) / STUDY_FILE))
-    except (DrillctlError, OSError):
+    if record is None:
         return n_files, len(stored)
-    planned = planner(record)
     if planned is None:
         add("no-record", "the study record's spec cannot be planned again")
         return n_files, len(stored)
     missing = len(planned - stored)
     if missing:
         add("missing", f"{missing} of {len(planned)} planned run(s) not stored; run "
-            f"`drillctl sweep {record.get('file') or 'STUDY.toml'}` to compute them")
-    extra = len(stored - planned)
-    if extra:
-        add("unplanned", f"{extra} stored run(s) not in the study's plan")
+            f"`drillctl sweep {_file(record)}` to compute them")
     return n_files, len(stored)
+
+
+def _file(record: Mapping[str, Any] | None) -> str:
+    return str((record or {}).get("file") or "STUDY.toml")
+
+
+def _plan_of(db: RunDatabase, sid: str,
+             planner: Callable[[Mapping[str, Any]], frozenset[str] | None]
+             ) -> tuple[frozenset[str] | None, dict[str, Any] | None]:
+    """The run ids of a study's plan and its record (None for what cannot be had)."""
+    if not db.has_study_record(sid):
+        return None, None
+    try:  # read directly: without --repair the check moves nothing
+        record = decode_record(read_file(db._dir("studies", sid) / STUDY_FILE))
+    except (DrillctlError, OSError):
+        return None, None
+    return planner(record), record
 
 
 def check_database(
@@ -269,8 +291,3 @@ def check_database(
     return CheckReport(db.root, len(sids) - len(skipped), n_files, n_runs, tuple(found),
                        tuple(skipped), tuple(quarantined_files(db.root)))
 
-
-def _old_columns(names: list[str]) -> list[str]:
-    """Columns an older drillctl stored that this one does not: the partition key, and the
-    dotted design copies (no declared column has a dot in its name)."""
-    return [n for n in names if n == PARTITION_KEY or "." in n]

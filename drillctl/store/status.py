@@ -20,7 +20,7 @@ from drillctl.errors import StoreError
 if TYPE_CHECKING:  # pragma: no cover
     from .db import RunDatabase
 
-__all__ = ["Completeness", "completeness", "list_studies"]
+__all__ = ["Completeness", "completeness", "list_studies", "require_planned_only"]
 
 _STATUSES = ("ok", "diverged", "failed")
 
@@ -61,9 +61,16 @@ class Completeness:
         return None if self.planned is None else max(self.planned - self.stored, 0)
 
     @property
+    def unplanned(self) -> int:
+        """Stored runs beyond the plan (at least this many are not in it: an older
+        drillctl's, superseded; the next ``drillctl sweep`` moves them to quarantine)."""
+        return 0 if self.planned is None else max(self.stored - self.planned, 0)
+
+    @property
     def complete(self) -> bool:
-        """Every planned run is stored (a study without a known plan is not complete)."""
-        return self.planned is not None and self.stored >= self.planned
+        """Exactly the planned runs are stored (a study without a known plan, or holding
+        runs beyond it, is not complete)."""
+        return self.planned is not None and self.stored == self.planned
 
     def summary(self) -> str:
         """One line: ``incomplete study: 144 of 1000 runs stored (pi 144 of 500, qbpi 0 of
@@ -76,7 +83,29 @@ class Completeness:
             per = ", ".join(f"{c} {n}" for c, n in sorted(self.stored_by_controller.items()))
         head = "complete" if self.complete else "incomplete study"
         return (f"{head}: {self.stored} of {planned} runs stored"
-                + (f" ({per})" if per else "") + f"; {self.failed} failed")
+                + (f" ({per})" if per else "") + f"; {self.failed} failed"
+                + (f"; {self.unplanned} stored run(s) not in the plan" if self.unplanned
+                   else ""))
+
+
+def require_planned_only(db: RunDatabase, study_id: str, command: str | None = None) -> None:
+    """Refuse to read a study that holds runs beyond its plan (an older drillctl's runs
+    beside this one's: a reader would mix two kernels' results); ``command`` is what the
+    message tells the user to run (default ``drillctl sweep`` of the study's file).
+
+    Raises
+    ------
+    StoreError
+        Naming the study, the counts and the sweep that heals it.
+    """
+    c = completeness(db, study_id)
+    if c.unplanned:
+        rec = _record(db, c.study_id)
+        what = command or f"drillctl sweep {rec.get('file') or 'STUDY.toml'}"
+        raise StoreError(
+            f"study {c.study_id!r} holds {c.stored} runs but plans {c.planned}: runs of an "
+            f"older drillctl are stored beside this one's; run `{what}` to "
+            "move them to quarantine/ (and recompute what they held), then try again")
 
 
 def _stored(db: RunDatabase, sid: str) -> pd.DataFrame:

@@ -33,6 +33,8 @@ from ..plain import PlainData
 from ..simulate import simulate_batch
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
+from ..store.heal import heal_study
+from ..store.parquet import part_files
 from ..store.provenance import provenance
 from ..store.records import override_texts
 from ..store.studyspec import check_overrides, check_same_spec
@@ -138,6 +140,8 @@ class StudySummary(PlainData):
     wall_s: float
     kernel_s: float
     stopped_early: bool
+    #: One line when the sweep moved an older drillctl's parts to quarantine, else empty.
+    healed: str = ""
 
     @property
     def exit_code(self) -> int:
@@ -261,6 +265,7 @@ def run_study(
         if options.fresh:
             db.delete_study(sid)
         db.open_for_writing(sid)
+        healed = _heal(db, sid, plan)  # before planning what to compute
         done = db.done_run_ids(sid)
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
         n_jobs = _n_jobs(options.jobs)
@@ -338,7 +343,18 @@ def run_study(
         wall_s=time.perf_counter() - t_start,
         kernel_s=kernel_s,
         stopped_early=stopped,
+        healed=healed,
     )
+
+
+def _heal(db: RunDatabase, sid: str, plan: Plan) -> str:
+    """Move the study's superseded and old-format runs parts to quarantine (the study lock
+    held); one line saying so, or empty (:mod:`drillctl.store.heal`)."""
+    if not part_files(db._dir("runs", sid)):
+        return ""  # a new study: nothing to hash the plan for
+    healed = heal_study(db.root, sid, frozenset(plan.run_ids_all()))
+    db.quarantined += healed.moved
+    return healed.summary() if healed else ""
 
 
 class _Results:

@@ -1,0 +1,168 @@
+"""Healing a study of an older drillctl: superseded and old-format runs parts to quarantine.
+
+A run id hashes the resolved run and the kernel version, so the runs an older drillctl
+stored for a study are not in the plan this drillctl makes of the same spec: left in place,
+a study would hold its runs twice (once per kernel) and every reader would mix them.  The
+previous release also stored parts of another schema (dotted design copies such as
+``tool.rop``, ``study_id`` inside, columns added since missing), which readers of the whole
+dataset (pyarrow.dataset, DuckDB, polars) cannot combine with the others.
+
+:func:`stale_parts` finds, for one study, every runs part that either holds a run not in the
+current plan (*superseded*) or whose Arrow schema is not exactly
+:data:`drillctl.schema.RUNS` (*old-format*; metadata aside).  :func:`heal_study` moves each
+of them, with the timeseries part of its batch, to ``quarantine/``
+(:func:`~drillctl.store.quarantine.quarantine`): nothing is deleted.  The planned runs such
+a part held are then simply not stored, and the sweep that healed the study recomputes
+them, so every part of the study has one schema and holds only planned runs.
+
+A study grown on purpose (grid values or samples added, :mod:`drillctl.store.studyspec`)
+keeps its runs: their ids are in the grown plan.  Only the runs of the current plan count,
+so the caller must hold the study's lock (a sweep does) and pass the plan's run ids.
+
+The stability table of a study is one file rewritten whole by every sweep (one row per
+controller, from the spec): it holds no rows of individual runs, so nothing of it is
+superseded.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Collection
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+
+from drillctl import schema
+
+from .parquet import PARTITION_KEY, UnreadableFile, open_parquet, part_files, read_file
+from .quarantine import Quarantined, QuarantineWarning, quarantine
+
+__all__ = ["Healed", "StalePart", "heal_study", "runs_arrow_schema", "stale_parts"]
+
+
+def runs_arrow_schema() -> pa.Schema:
+    """The Arrow schema of every runs part this drillctl writes (metadata aside)."""
+    return pa.schema([pa.field(c.name, c.arrow_type) for c in schema.RUNS])
+
+
+def _format_problem(found: pa.Schema, expected: pa.Schema) -> str | None:
+    """Why a runs part's schema is not ``expected`` (an older drillctl's), or None."""
+    if found.remove_metadata().equals(expected, check_metadata=False):
+        if all(a.type == b.type for a, b in zip(found, expected, strict=True)):
+            return None
+    names, want = set(found.names), set(expected.names)
+    what = []
+    if dotted := sorted(n for n in names if "." in n):
+        what.append(f"stores dotted design copies ({', '.join(dotted[:3])}"
+                    + (", ..." if len(dotted) > 3 else "") + ")")
+    if PARTITION_KEY in names:
+        what.append(f"stores {PARTITION_KEY} inside")
+    if missing := want - names:
+        what.append(f"lacks {len(missing)} column(s) of this drillctl")
+    if other := names - want - set(dotted) - {PARTITION_KEY}:
+        what.append(f"has {len(other)} column(s) this drillctl does not write")
+    return "; ".join(what) or "columns in another order or of other types"
+
+
+@dataclass(frozen=True)
+class StalePart:
+    """A runs part to move aside: its path, its runs in and out of the plan, and why."""
+
+    path: Path
+    planned: int
+    superseded: int
+    reason: str
+
+
+def stale_parts(root: Path, study_id: str,
+                planned: Collection[str] | None) -> list[StalePart]:
+    """The runs parts of a study that are superseded or old-format (module docstring).
+
+    Parameters
+    ----------
+    root : Path
+        The database directory.
+    study_id : str
+    planned : collection of str or None
+        The run ids of the study's current plan (None: unknown, only the schema is checked).
+
+    Returns
+    -------
+    list of StalePart
+        Unreadable parts are left out (the readers quarantine those as damaged).
+    """
+    expected = runs_arrow_schema()
+    out = []
+    for path in part_files(root / "runs" / f"study_id={study_id}"):
+        try:
+            problem = _format_problem(open_parquet(path).schema_arrow, expected)
+            ids = read_file(path, ["run_id"], strict=True).column("run_id").to_pylist()
+        except (UnreadableFile, FileNotFoundError, OSError):
+            continue
+        n_planned = len(ids) if planned is None else sum(r in planned for r in ids)
+        n_super = len(ids) - n_planned
+        if problem is None and not n_super:
+            continue
+        why = [problem] if problem else []
+        if n_super:
+            why.append(f"{n_super} of its {len(ids)} run(s) are not in the study's plan "
+                       "(superseded: made by an older drillctl)")
+        out.append(StalePart(path, n_planned, n_super, "; ".join(why)))
+    return out
+
+
+@dataclass(frozen=True)
+class Healed:
+    """What :func:`heal_study` moved: the parts, the runs superseded and those to recompute."""
+
+    study_id: str
+    parts: tuple[StalePart, ...] = ()
+    moved: tuple[Quarantined, ...] = ()
+
+    @property
+    def superseded(self) -> int:
+        return sum(p.superseded for p in self.parts)
+
+    @property
+    def recompute(self) -> int:
+        """Planned runs the moved parts held (the sweep computes them again)."""
+        return sum(p.planned for p in self.parts)
+
+    def __bool__(self) -> bool:
+        return bool(self.parts)
+
+    def summary(self, name: str | None = None) -> str:
+        """One line: ``paper-fig12-13-invariance: 2 parts of an older drillctl moved to
+        quarantine/ (10 runs superseded, 10 recomputed)``."""
+        n = len(self.parts)
+        return (f"{name or self.study_id}: {n} part{'s' if n != 1 else ''} of an older "
+                f"drillctl moved to quarantine/ ({self.superseded} runs superseded, "
+                f"{self.recompute} recomputed)")
+
+
+def heal_study(root: Path, study_id: str, planned: Collection[str],
+               parts: list[StalePart] | None = None) -> Healed:
+    """Move a study's superseded and old-format runs parts (and their batches' timeseries
+    parts) to quarantine; the caller holds the study's lock.
+
+    Parameters
+    ----------
+    root : Path
+    study_id : str
+    planned : collection of str
+        The run ids of the study's current plan.
+    parts : list of StalePart, optional
+        Found already by :func:`stale_parts`.
+
+    Returns
+    -------
+    Healed
+    """
+    parts = stale_parts(root, study_id, planned) if parts is None else parts
+    moved: list[Quarantined] = []
+    with warnings.catch_warnings():  # one line per study says it, not one per file
+        warnings.simplefilter("ignore", QuarantineWarning)
+        for p in parts:
+            moved += quarantine(root, p.path, f"an older drillctl's part: {p.reason}")
+    return Healed(study_id, tuple(parts), tuple(moved))

@@ -1,0 +1,192 @@
+"""A database written by an older drillctl heals on the next sweep.
+
+An older drillctl's runs parts are built here the way it wrote them (CI has no older
+drillctl to run): *old-format* parts (``study_id`` stored inside, dictionary-encoded; the
+design parameters again under their dotted keys such as ``tool.rop``; a column added since
+missing) and *superseded* parts (runs of another kernel version: the same design under
+other run ids, which the current plan does not hold).  A sweep then moves every such part
+(with its batch's timeseries part) to ``quarantine/`` and recomputes the planned runs they
+held: the study holds exactly its planned runs under one Arrow schema, every engine reads
+the same columns, and nothing is deleted (every file written before is still there, in the
+database or in quarantine) - runs lost 0, duplicated 0.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from test_selfheal import cli, lost_and_duplicated, make_study, parts, pristine, sweep
+from test_store_engines import ENGINES
+
+from drillctl.errors import StoreError
+from drillctl.store.db import RunDatabase
+from drillctl.store.heal import runs_arrow_schema
+from drillctl.store.quarantine import quarantined_files
+from drillctl.store.status import completeness, list_studies
+from drillctl.study.plan import load_study, make_plan
+
+__all__ = ["pristine"]  # the module-scoped database fixture, shared with test_selfheal
+
+#: A column of the current runs schema that the previous release did not write.
+NEW_COLUMN = "predictor_kdls_scale"
+
+
+def _old_format(table: pa.Table, sid: str, runs: bool) -> pa.Table:
+    """A part as the previous release wrote it: study_id inside (dictionary-encoded) and,
+    for runs, the dotted ROP copy in ft/hr and no column added since."""
+    table = table.add_column(0, "study_id", pa.array([sid] * table.num_rows).dictionary_encode())
+    if runs:
+        table = table.add_column(4, "tool.rop", table.column("rop_ft_per_hr"))
+        table = table.drop_columns([NEW_COLUMN])
+    return table
+
+
+def _superseded(table: pa.Table) -> pa.Table:
+    """The same runs under other run ids (another kernel version hashed them)."""
+    ids = [hashlib.sha256(f"kernel-1:{r}".encode()).hexdigest()[:16]
+           for r in table.column("run_id").to_pylist()]
+    i = table.column_names.index("run_id")
+    return table.set_column(i, "run_id", pa.array(ids, table.schema.field("run_id").type))
+
+
+def _age(db: Path, sid: str) -> tuple[int, int]:
+    """Make the first two batches old-format (planned runs) and add two superseded
+    old-format batches; returns (planned runs in old-format parts, superseded runs)."""
+    runs_parts, ts_parts = parts(db, sid), parts(db, sid, "timeseries")
+    assert [p.name for p in runs_parts] == [p.name for p in ts_parts]
+    planned = 0
+    for rp, tp in list(zip(runs_parts, ts_parts, strict=True))[:2]:
+        runs = pq.read_table(rp)
+        planned += runs.num_rows
+        pq.write_table(_old_format(pq.read_table(tp), sid, False), tp)
+        pq.write_table(_old_format(runs, sid, True), rp)
+    superseded = 0
+    for k, (rp, tp) in enumerate(list(zip(runs_parts, ts_parts, strict=True))[2:4]):
+        name = f"part-0000000000000000000{k}-1-old.parquet"
+        runs = _superseded(pq.read_table(rp))
+        superseded += runs.num_rows
+        pq.write_table(_old_format(runs, sid, True), rp.with_name(name))
+        pq.write_table(_old_format(_superseded(pq.read_table(tp)), sid, False),
+                       tp.with_name(name))
+    return planned, superseded
+
+
+def _digests(paths) -> set[str]:
+    return {hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in paths}
+
+
+@pytest.fixture
+def aged(tmp_path, pristine):
+    """A copy of the pristine database with an older drillctl's parts in study heal."""
+    db = tmp_path / "db"
+    shutil.copytree(pristine, db)
+    counts = _age(db, "heal")
+    return db, make_study(tmp_path), make_study(tmp_path, "other"), counts
+
+
+def test_a_sweep_moves_an_older_drillctls_parts_to_quarantine(aged):
+    db, heal, other, (planned_old, superseded) = aged
+    before = _digests(p for p in db.rglob("part-*.parquet"))  # records are rewritten
+    assert not completeness(RunDatabase(db), "heal").complete  # 12 planned, 16 stored
+
+    result = sweep(heal, db)
+    assert result.exit_code == 0, result.output
+    assert (f"heal: 4 parts of an older drillctl moved to quarantine/ ({superseded} runs "
+            f"superseded, {planned_old} recomputed)") in result.stderr
+    assert f"{planned_old} run:" in result.stderr  # only the planned runs they held
+
+    # nothing deleted: every file written before is in the database or in quarantine
+    after = _digests([*db.rglob("*.parquet")])
+    assert before <= after
+    assert len(quarantined_files(db)) == 8  # 4 runs parts and their 4 timeseries parts
+    # exactly the planned runs, once each, under one schema
+    assert lost_and_duplicated(db, heal) == (0, 0)
+    assert lost_and_duplicated(db, other) == (0, 0)
+    planned = set(make_plan(load_study(heal)).run_ids_all())
+    assert {r for p in parts(db, "heal")
+            for r in pq.read_table(p).column("run_id").to_pylist()} == planned
+    want = runs_arrow_schema()
+    for p in parts(db, "heal") + parts(db, "other"):
+        assert pq.read_schema(p).remove_metadata().equals(want), p
+    c = completeness(RunDatabase(db), "heal")
+    assert c.complete and c.stored == c.planned == len(planned)
+    assert cli("db", "check", "--db", db).exit_code == 0
+    again = sweep(heal, db)  # healed: the next sweep has nothing to move
+    assert "quarantine" not in again.stderr and "0 run:" in again.stderr
+
+
+@pytest.mark.parametrize("engine", list(ENGINES))
+def test_after_healing_every_engine_reads_the_same_columns(aged, engine):
+    db, heal, _, _ = aged
+    assert sweep(heal, db).exit_code == 0
+    database = RunDatabase(db)
+    ref = database.read_runs("heal")
+    got = ENGINES[engine](database, "heal")
+    assert sorted(got.columns) == sorted(ENGINES["pandas"](database, "heal").columns)
+    assert sorted(got["run_id"].astype(str)) == sorted(ref["run_id"].astype(str))
+    assert len(ENGINES[engine](database)) == len(ref) + len(database.read_runs("other"))
+
+
+def test_db_check_exits_1_and_repair_quarantines_without_simulating(aged):
+    db, heal, _, (planned_old, superseded) = aged
+    found = cli("db", "check", "--db", db)
+    assert found.exit_code == 1
+    assert found.stdout.count("unplanned:") == 2 and found.stdout.count("old-format:") == 2
+    assert "not in the study's plan" in found.stdout and "tool.rop" in found.stdout
+    assert not quarantined_files(db)  # checking alone moves nothing
+
+    fixed = cli("db", "check", "--db", db, "--repair")
+    assert fixed.exit_code == 1  # the planned runs of the old-format parts are missing now
+    # (the study file the pristine database was swept from)
+    assert re.search(f"missing: heal: {planned_old} of 12 planned run[(]s[)] not stored; run "
+                     "`drillctl sweep [^`]*heal.toml`", fixed.stdout), fixed.stdout
+    assert len(quarantined_files(db)) == 8
+    assert completeness(RunDatabase(db), "heal").stored == 12 - planned_old  # no simulation
+    assert sweep(heal, db).exit_code == 0
+    assert cli("db", "check", "--db", db).exit_code == 0
+    assert lost_and_duplicated(db, heal) == (0, 0)
+    assert superseded == 4
+
+
+def test_readers_of_a_mixed_study_are_honest(aged):
+    """A study holding runs beyond its plan is not complete, and its report refuses to mix
+    them, saying which sweep heals it (exit 1, no traceback)."""
+    db, heal, _, _ = aged
+    listed = list_studies(RunDatabase(db)).set_index("study_id")
+    assert listed.loc["heal", "planned"] == 12 and listed.loc["heal", "n_runs"] == 16
+    assert not listed.loc["heal", "complete"] and listed.loc["other", "complete"]
+    report = cli("report", "heal", "--db", db, "--out", db.parent / "rep")
+    assert report.exit_code == 1, report.output
+    assert "holds 16 runs but plans 12" in report.stderr
+    assert re.search("run `drillctl sweep [^`]*heal.toml`", report.stderr), report.stderr
+    assert "Traceback" not in report.output
+
+
+def test_reproduce_heals_the_paper_studies(tmp_path, paper_db):
+    """The paper's invariance study with a superseded copy of its runs (the older kernel's):
+    reading it is refused with what to run, and `drillctl reproduce` heals it."""
+    from drillctl.claims import claim_c2
+    from drillctl.reproduce import read_paper_data, run_reproduction
+
+    db = tmp_path / "db"
+    shutil.copytree(paper_db, db)
+    sid = "paper-fig12-13-invariance"
+    for rp, tp in zip(parts(db, sid), parts(db, sid, "timeseries"), strict=True):
+        name = rp.name.replace("part-", "part-0")
+        pq.write_table(_superseded(pq.read_table(rp)), rp.with_name(name))
+        pq.write_table(_superseded(pq.read_table(tp)), tp.with_name(name))
+    with pytest.raises(StoreError, match="drillctl reproduce"):
+        read_paper_data(RunDatabase(db))
+    said = []
+    run_reproduction(RunDatabase(db), jobs=1, report=lambda n, s: said.append(s.healed))
+    assert any(s.startswith(f"{sid}: ") and "10 runs superseded, 0 recomputed" in s
+               for s in said), said
+    data = read_paper_data(RunDatabase(db))
+    assert len(data[sid].runs) == 10
+    assert claim_c2(data) == claim_c2(read_paper_data(RunDatabase(paper_db)))
