@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -474,9 +474,9 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> BatchResult:
     return simulate_packed(s0.model, s0.solver, pack(scenarios), [s.plan for s in scenarios])
 
 
-def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None = None
-                    ) -> BatchResult:
-    """Simulate a packed batch (one kernel call) and reduce it to metrics.
+def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None = None,
+                    steps_min: np.ndarray | None = None) -> BatchResult:
+    """Simulate a packed batch (one kernel call per step) and reduce it to metrics.
 
     Parameters
     ----------
@@ -489,15 +489,22 @@ def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None =
     plans : sequence of WellPlan or None [n], optional
         The plan each run follows (None: none), for the plan metrics; the plan tables in
         ``packed`` are what the kernel follows.
+    steps_min : float64 ndarray [n], optional
+        Each run's step [min] in place of ``solver.step_min`` (the automatic steps of a
+        study's runs): one kernel call per distinct step, the records put back in run
+        order.  The steps must give the runs the same record times.
     """
     try:
         k = kernel(model)
     except KeyError as exc:
         raise SimulationError(exc.args[0]) from None
     t0 = time.perf_counter()
-    rec, status, sat_share = k.run(packed.arrays, solver)
+    if steps_min is None:
+        rec, status, sat_share = k.run(packed.arrays, solver)
+        t_min = k.record_times_min(solver)
+    else:
+        rec, status, sat_share, t_min = _run_per_step(k, solver, packed, steps_min)
     kernel_s = time.perf_counter() - t0
-    t_min = k.record_times_min(solver)
     p = packed.params
     met = M.batch_metrics(t_min, rec, p[:, [L.R_INC, L.R_AZI]], p[:, [L.INC0, L.AZI0]])
     met["saturated_share"] = sat_share
@@ -506,6 +513,32 @@ def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None =
     names = np.array([STATUS_NAMES[int(x)] for x in status], dtype=object)
     return BatchResult(t_min, rec, names, sat_share, met, kernel_s,
                        target_rad=_references(p, rec, plans), plan_distance_ft=plan_dist)
+
+
+def _run_per_step(k, solver, packed: Packed, steps_min: np.ndarray):
+    """The kernel on the runs of each distinct step, results in run order."""
+    steps, call_of = np.unique(steps_min, return_inverse=True)
+    if len(steps) == 1:
+        sv = solver if steps[0] == solver.step_min else replace(solver, step_min=steps[0])
+        return (*k.run(packed.arrays, sv), k.record_times_min(sv))
+    t_min = None
+    out = None
+    for j, h in enumerate(steps.tolist()):
+        rows = np.flatnonzero(call_of == j)
+        sv = replace(solver, step_min=h)
+        times = k.record_times_min(sv)
+        if t_min is None:
+            t_min = times
+        elif not np.array_equal(times, t_min):
+            raise SimulationError("the runs' steps give them different record times")
+        part = k.run(packed.take(rows).arrays, sv)
+        if out is None:
+            n = len(packed)
+            out = [np.empty((n, *a.shape[1:]), dtype=a.dtype) for a in part]
+        for full, a in zip(out, part, strict=True):
+            full[rows] = a
+    rec, status, sat_share = out
+    return rec, status, sat_share, t_min
 
 
 def _references(p: np.ndarray, rec: np.ndarray, plans: Sequence) -> np.ndarray:

@@ -3,10 +3,12 @@
 :func:`resolve` turns a scenario whose solver asks for ``"auto"`` into one whose solver
 holds the chosen fixed step (``Solver.step_min``) and the tolerance it was chosen for
 (``Solver.tolerance_rad``); the kernels are unchanged, they still integrate at a fixed
-step.  The rule is worked out once per run, in the spec layer, from the run's time
-scales, so that the *global* attitude error (the largest difference, over the run and
-both channels, between the kernel's attitude and the exact solution of the delayed
-closed loop) stays below the tolerance.
+step.  The rule is worked out for every run from the run's time scales, so that the
+*global* attitude error (the largest difference, over the run and both channels, between
+the kernel's attitude and the exact solution of the delayed closed loop) stays below the
+tolerance: in the spec layer for one scenario (:func:`resolve`), and by a study's workers
+for a whole batch at once, from its kernel arrays (:func:`steps_for_rows`, numpy over the
+runs: the same steps as run by run).
 
 The rule
 --------
@@ -106,193 +108,169 @@ MAX_HALVINGS = 40
 
 @dataclass(frozen=True)
 class TimeScales:
-    """What the rule reads of a run (internal units: min, rad, ft).
+    """What the rule reads of a batch of runs (internal units: min, rad, ft), one entry per run.
 
     Attributes
     ----------
-    bandwidth_per_min : tuple of float
+    bandwidth_per_min : float64 [n, 2]
         ``w`` of the inclination and azimuth loops [1/min].
-    amplitude_rad : tuple of float
+    amplitude_rad : float64 [n, 2]
         ``A`` of the two loops [rad].
-    kink_rad_per_min2 : tuple of float
+    kink_rad_per_min2 : float64 [n, 2]
         Jump ``J`` of the slope of the right-hand side at t = tau [rad/min^2].
-    delay_min : float
+    delay_min : float64 [n]
         Smallest delay over the run [min] (0: none).
-    delay_fixed : bool
+    delay_fixed : bool [n]
         The delay is the same at every step (then it can fall on the step grid).
-    breaks : tuple of (float, float)
-        Schedule changes ``(t_min, |Delta f| [rad/min])`` (a random formation's draws
-        included).
+    break_max_rad_per_min : float64 [n]
+        Largest jump ``|Delta f|`` of the right-hand side at a schedule change [rad/min]
+        (0: no change; a random formation's draws included).
+    break_sumsq : float64 [n]
+        Sum of the squared jumps, summed in schedule order (ROP changes, then formation
+        changes) [rad^2/min^2].
     duration_min : float
-    saturation_rate_rad_per_min : float
-        ``C_SAT V K_dls`` of a run whose duty can reach 1 [rad/min] (0: it cannot).
+    saturation_rate_rad_per_min : float64 [n]
+        ``C_SAT V K_dls / sin(inc)`` of a run whose duty can reach 1 [rad/min] (0: it
+        cannot).
     """
 
-    bandwidth_per_min: tuple[float, float]
-    amplitude_rad: tuple[float, float]
-    kink_rad_per_min2: tuple[float, float]
-    delay_min: float
-    delay_fixed: bool
-    breaks: tuple[tuple[float, float], ...]
+    bandwidth_per_min: np.ndarray
+    amplitude_rad: np.ndarray
+    kink_rad_per_min2: np.ndarray
+    delay_min: np.ndarray
+    delay_fixed: np.ndarray
+    break_max_rad_per_min: np.ndarray
+    break_sumsq: np.ndarray
     duration_min: float
-    saturation_rate_rad_per_min: float
+    saturation_rate_rad_per_min: np.ndarray
+
+    def __len__(self) -> int:
+        return self.delay_min.shape[0]
 
 
-def _bandwidth(gain_per_min: float, kp: float, ki_per_min: float) -> float:
+def _bandwidth(gain_per_min, kp, ki_per_min):
     """Largest |pole| of s^2 + K k_p s + K k_i [1/min] (eqs 63-71, delay left out)."""
     b, c = gain_per_min * kp, gain_per_min * ki_per_min
     disc = b * b - 4.0 * c
-    if disc >= 0.0:
-        return 0.5 * (b + math.sqrt(disc))
-    return math.sqrt(c)  # complex pair: |lambda|^2 = c
+    real = 0.5 * (b + np.sqrt(np.maximum(disc, 0.0)))
+    return np.where(disc >= 0.0, real, np.sqrt(c))  # complex pair: |lambda|^2 = c
 
 
-def _comp_factor(compensator: str, inc: float, inc0: float) -> float:
-    """Azimuth loop-gain factor c(inc) of the compensator (eq 3 with eq 60)."""
-    s = math.sin(inc)
-    if compensator == "none":
-        return 1.0 / s
-    if compensator == "exact":
-        return 1.0
-    x3 = 1.0 / math.sin(inc0) - 0.5 * math.pi * (s - math.sin(inc0))
-    return 1.0 / abs(x3 * s)
+def _comp_factor(comp, inc, inc0):
+    """Azimuth loop-gain factor c(inc) of the compensator code ``comp`` (eq 3 with eq 60)."""
+    s, s0 = np.sin(inc), np.sin(inc0)
+    x3 = 1.0 / s0 - 0.5 * math.pi * (s - s0)
+    return np.where(comp == L.COMP_NONE, 1.0 / s,
+                    np.where(comp == L.COMP_EXACT, 1.0, 1.0 / np.abs(x3 * s)))
 
 
 def time_scales(scen: Scenario) -> TimeScales:
-    """The time scales of one LFM run that :func:`estimate_error_rad` reads."""
-    tool, dist, c = scen.tool, scen.disturbance, scen.controller
-    if dist.random is not None:  # the draws: read the run as the kernel gets it
-        from .simulate import pack
+    """The time scales of one LFM run (a batch of one) that :func:`estimate_error_rad`
+    reads: the scenario as the kernel gets it (:func:`drillctl.simulate.pack`)."""
+    from .simulate import pack
 
-        pk = pack([scen])
-        return time_scales_row(pk.params[0], pk.rop_t_min[0], pk.rop_ft_per_min[0],
-                               int(pk.rop_n[0]), pk.dist_t_min[0],
-                               pk.dist_alpha_rad_per_ft[0], pk.dist_vtr_rad_per_ft[0],
-                               int(pk.dist_n[0]), scen.solver.duration_min)
-    p = [math.nan] * L.N_PARAMS
-    p[L.INC0], p[L.AZI0] = scen.initial.inc_rad, scen.initial.azi_rad
-    p[L.R_INC], p[L.R_AZI] = scen.target.inc_rad, scen.target.azi_rad
-    p[L.KDLS], p[L.D_T] = tool.kdls_rad_per_ft, tool.sensor_offset_ft
-    p[L.DELAY] = math.nan if tool.delay_min is None else tool.delay_min
-    from .simulate import gain_scale
-
-    p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA] = c.kpi, c.kii_internal, c.kpa, c.kia_internal
-    p[L.DEPTH_DOMAIN] = float(c.domain == "depth")
-    # layout.GAIN_SCALE: 1, or per-a: 1/(a_ref * 1 min) (time), 1/(K_dls * 1 ft) (depth)
-    p[L.GAIN_SCALE] = gain_scale(scen)
-    p[L.SAT], p[L.AW] = float(c.saturate), float(c.antiwindup == "conditional")
-    form = [(0.0, dist.drop_rate_rad_per_ft, dist.turn_rate_rad_per_ft)]
-    for st in dist.steps:  # each step holds the values from its time on
-        row = (st.t_min, st.drop_rate_rad_per_ft, st.turn_rate_rad_per_ft)
-        if st.t_min == 0.0:
-            form[0] = row
-        else:
-            form.append(row)
-    return _scales(p, c.compensator, [t for t, _ in tool.rop_schedule],
-                   [v for _, v in tool.rop_schedule], [f[0] for f in form],
-                   [f[1] for f in form], [f[2] for f in form], scen.solver.duration_min)
+    return time_scales_rows(pack([scen]), scen.solver.duration_min)
 
 
-_COMPENSATORS = {L.COMP_NONE: "none", L.COMP_QB: "quasi-bilinear", L.COMP_EXACT: "exact"}
-
-
-def time_scales_row(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
-                    dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n,
-                    duration_min) -> TimeScales:
-    """:func:`time_scales` of one run given as a row of the kernel arrays.
+def time_scales_rows(packed, duration_min: float) -> TimeScales:
+    """The time scales of every run of a batch given in kernel arrays.
 
     Parameters
     ----------
-    params : float64 [layout.N_PARAMS]
-    rop_t_min, rop_ft_per_min : float64 [K]; rop_n : int
-    dist_t_min, dist_alpha_rad_per_ft, dist_vtr_rad_per_ft : float64 [M]; dist_n : int
-        One row of the arrays of :mod:`drillctl.kernels.layout` (a random formation's
-        draws are in the formation schedule).
+    packed : drillctl.simulate.Packed
+        ``params``, ``rop_*``, ``dist_*`` arrays of :mod:`drillctl.kernels.layout` (a random
+        formation's draws are in the formation schedule; schedules ascending in time).
     duration_min : float
+        Simulated time, shared by the runs [min].
     """
-    p = np.asarray(params, dtype=float).tolist()
-    return _scales(p, _COMPENSATORS[int(p[L.COMP])], np.asarray(rop_t_min[:rop_n]).tolist(),
-                   np.asarray(rop_ft_per_min[:rop_n]).tolist(),
-                   np.asarray(dist_t_min[:dist_n]).tolist(),
-                   np.asarray(dist_alpha_rad_per_ft[:dist_n]).tolist(),
-                   np.asarray(dist_vtr_rad_per_ft[:dist_n]).tolist(), float(duration_min))
+    with np.errstate(divide="ignore", invalid="ignore"):  # in the branches np.where drops
+        return _scales_rows(packed, duration_min)
 
 
-def _scales(p, comp, rop_times, rops, dist_t, dist_a, dist_v, duration_min) -> TimeScales:
-    """The rule's reading of a run from plain floats (``p`` indexed by layout columns)."""
-    v0, vmax = rops[0], max(rops)
-    kd = p[L.KDLS]
-    g = p[L.GAIN_SCALE]
-    kpi, kii, kpa, kia = p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA]
-    if p[L.DEPTH_DOMAIN] == 1.0:  # integral gains per ft: over time they act as k_i V
-        kii, kia = kii * vmax, kia * vmax
-    inc0, r_inc = p[L.INC0], p[L.R_INC]
-    incs = (inc0, r_inc)
-    sin_lo = min(math.sin(x) for x in incs)
-    sin_hi = max(math.sin(x) for x in incs)
+def _scales_rows(packed, duration_min: float) -> TimeScales:
+    p = packed.params
+    rops, rop_n = packed.rop_ft_per_min, packed.rop_n
+    used = np.arange(rops.shape[1]) < rop_n[:, None]
+    v0, vmax = rops[:, 0], np.where(used, rops, -np.inf).max(axis=1)
+    kd, g = p[:, L.KDLS], p[:, L.GAIN_SCALE]
+    kpi, kii, kpa, kia = p[:, L.KPI], p[:, L.KII], p[:, L.KPA], p[:, L.KIA]
+    depth = p[:, L.DEPTH_DOMAIN] == 1.0  # integral gains per ft: over time they act as k_i V
+    kii, kia = np.where(depth, kii * vmax, kii), np.where(depth, kia * vmax, kia)
+    comp = p[:, L.COMP]
+    inc0, r_inc = p[:, L.INC0], p[:, L.R_INC]
+    s0 = np.sin(inc0)
+    sin_lo, sin_hi = np.minimum(s0, np.sin(r_inc)), np.maximum(s0, np.sin(r_inc))
     k_inc = g * vmax * kd
-    k_azi = k_inc * max(_comp_factor(comp, x, inc0) for x in incs)
+    k_azi = k_inc * np.maximum(_comp_factor(comp, inc0, inc0), _comp_factor(comp, r_inc, inc0))
     w = (_bandwidth(k_inc, kpi, kii), _bandwidth(k_azi, kpa, kia))
 
-    # the formation over the run (a random formation's draws included)
-    m = [k for k in range(len(dist_t)) if k == 0 or dist_t[k] < duration_min]
-    alphas = [dist_a[k] for k in m]
-    vtrs = [dist_v[k] for k in m]
-    a_max, v_max = max(abs(a) for a in alphas), max(abs(v) for v in vtrs)
+    # the formation over the run (a random formation's draws included): the entries from
+    # t = 0 up to the end of the run
+    dist_t, dist_a, dist_v = (packed.dist_t_min, packed.dist_alpha_rad_per_ft,
+                              packed.dist_vtr_rad_per_ft)
+    k = np.arange(dist_t.shape[1])
+    form = (k < packed.dist_n[:, None]) & ((k == 0) | (dist_t < duration_min))
+    a_max = np.where(form, np.abs(dist_a), 0.0).max(axis=1)
+    v_max = np.where(form, np.abs(dist_v), 0.0).max(axis=1)
     d = (vmax * a_max * sin_hi, vmax * v_max / sin_lo)  # disturbance rates [rad/min]
-    e0 = (abs(r_inc - inc0), abs(p[L.R_AZI] - p[L.AZI0]))
-    amp = tuple(e + (dd / ww if ww > 0.0 else dd * duration_min)
+    e0 = (np.abs(r_inc - inc0), np.abs(p[:, L.R_AZI] - p[:, L.AZI0]))
+    amp = tuple(e + np.where(ww > 0.0, dd / ww, dd * duration_min)
                 for e, dd, ww in zip(e0, d, w, strict=True))
 
     # the right-hand side at t = 0 (measurement = initial attitude, integrals 0)
     u_inc = g * kpi * e0[0]
-    u_azi = g * kpa * e0[1] * _comp_factor(comp, inc0, inc0) * math.sin(inc0)
-    duty = math.hypot(u_inc, u_azi)
-    saturate = p[L.SAT] > 0.5
-    sat_rate = 0.0
-    if saturate and 2.0 * (duty + (a_max + v_max) / kd) >= 1.0:
-        sat_rate = (C_SAT_AW if p[L.AW] > 0.5 else C_SAT) * (
-            vmax * kd / sin_lo)  # the azimuth's rate is V K_dls / sin(inc)
-    if saturate and duty > 1.0:
-        u_inc, u_azi = u_inc / duty, u_azi / duty
-    rate_per_ft = (abs(kd * u_inc) + abs(alphas[0]) * math.sin(inc0),
-                   (abs(kd * u_azi) + abs(vtrs[0])) / math.sin(inc0))
+    u_azi = g * kpa * e0[1] * _comp_factor(comp, inc0, inc0) * s0
+    duty = np.hypot(u_inc, u_azi)
+    saturate = p[:, L.SAT] > 0.5
+    can_saturate = saturate & (2.0 * (duty + (a_max + v_max) / kd) >= 1.0)
+    sat_rate = np.where(can_saturate, np.where(p[:, L.AW] > 0.5, C_SAT_AW, C_SAT) * (
+        vmax * kd / sin_lo), 0.0)  # the azimuth's rate is V K_dls / sin(inc)
+    clip = saturate & (duty > 1.0)
+    u_inc, u_azi = np.where(clip, u_inc / duty, u_inc), np.where(clip, u_azi / duty, u_azi)
+    rate_per_ft = (np.abs(kd * u_inc) + np.abs(dist_a[:, 0]) * s0,
+                   (np.abs(kd * u_azi) + np.abs(dist_v[:, 0])) / s0)
     f0 = tuple(v0 * r for r in rate_per_ft)
     kink = (k_inc * kpi * f0[0], k_azi * kpa * f0[1])
 
-    if math.isfinite(p[L.DELAY]):
-        tau, fixed = p[L.DELAY], True
-    else:
-        tau, fixed = p[L.D_T] / vmax, len(rops) == 1
+    fixed = np.isfinite(p[:, L.DELAY])
+    tau = np.where(fixed, p[:, L.DELAY], p[:, L.D_T] / vmax)
+    fixed = fixed | (rop_n == 1)
 
-    breaks = []
-    for k in range(1, len(rops)):
-        jump = abs(rops[k] - rops[k - 1]) * max(
-            r + dd / vmax for r, dd in zip(rate_per_ft, d, strict=True))
-        breaks.append((rop_times[k], jump))
-    for k in m[1:]:
-        jump = max(vmax * abs(alphas[k] - alphas[k - 1]) * sin_hi,
-                   vmax * abs(vtrs[k] - vtrs[k - 1]) / sin_lo)
-        breaks.append((dist_t[k], jump))
-    return TimeScales(w, amp, kink, tau, fixed, tuple(breaks), duration_min, sat_rate)
+    # schedule changes, in order (ROP changes, then formation changes)
+    jump_max, sumsq = np.zeros(len(p)), np.zeros(len(p))
+    rate_rop = np.maximum(rate_per_ft[0] + d[0] / vmax, rate_per_ft[1] + d[1] / vmax)
+    jumps = [np.where(used[:, j], np.abs(rops[:, j] - rops[:, j - 1]) * rate_rop, 0.0)
+             for j in range(1, rops.shape[1])]
+    jumps += [np.where(form[:, j], np.maximum(
+        vmax * np.abs(dist_a[:, j] - dist_a[:, j - 1]) * sin_hi,
+        vmax * np.abs(dist_v[:, j] - dist_v[:, j - 1]) / sin_lo), 0.0)
+        for j in range(1, dist_t.shape[1])]
+    for jump in jumps:
+        jump_max = np.maximum(jump_max, jump)
+        sumsq = sumsq + jump * jump
+    return TimeScales(np.stack(w, axis=1), np.stack(amp, axis=1), np.stack(kink, axis=1),
+                      tau, fixed, jump_max, sumsq, float(duration_min), sat_rate)
 
 
-def _on_grid(t_min: float, h: float) -> bool:
+def _on_grid(t_min, h: float):
     """Whether a time (the delay) falls on the step grid as the kernel computes it."""
-    i = round(t_min / h)
-    return i * h >= t_min and abs(i * h - t_min) <= 1e-9 * max(t_min, h)
+    i = np.rint(t_min / h)  # half to even, as Python's round
+    return (i * h >= t_min) & (np.abs(i * h - t_min) <= 1e-9 * np.maximum(t_min, h))
 
 
-def estimate_error_rad(ts: TimeScales, h: float) -> float:
-    """The rule's estimate E(h) of the global attitude error at step ``h`` [rad]."""
-    e_rk = max(C_RK4 * a * w * ts.duration_min * (h * w) ** 4
-               for a, w in zip(ts.amplitude_rad, ts.bandwidth_per_min, strict=True))
-    e_kink = 0.0
-    if ts.delay_min > 0.0 and not (ts.delay_fixed and _on_grid(ts.delay_min, h)):
-        e_kink = C_KINK * max(ts.kink_rad_per_min2) * h * h
-    jumps = [jump for _, jump in ts.breaks]
-    e_break = C_BREAK * h * (max(jumps) + math.sqrt(sum(j * j for j in jumps))) if jumps \
-        else 0.0
+def estimate_error_rad(ts: TimeScales, h: float) -> np.ndarray:
+    """The rule's estimate E(h) of the global attitude error of each run at step ``h`` [rad].
+
+    ``(h w)^4`` is squared twice (no ``pow``: its SIMD versions round differently from one
+    machine to another), so the estimate agrees with the same rule in plain floats to a
+    few units in the last place.
+    """
+    w, a = ts.bandwidth_per_min, ts.amplitude_rad
+    hw2 = np.square(h * w)
+    e_rk = (C_RK4 * a * w * ts.duration_min * np.square(hw2)).max(axis=1)
+    kinked = (ts.delay_min > 0.0) & ~(ts.delay_fixed & _on_grid(ts.delay_min, h))
+    e_kink = np.where(kinked, C_KINK * ts.kink_rad_per_min2.max(axis=1) * h * h, 0.0)
+    e_break = C_BREAK * h * (ts.break_max_rad_per_min + np.sqrt(ts.break_sumsq))
     return e_rk + e_kink + e_break + ts.saturation_rate_rad_per_min * h
 
 
@@ -309,15 +287,17 @@ def choose_step_min(scen: Scenario, tolerance_rad: float) -> float:
     ValueError
         If no step down to ``record_every / 2**MAX_HALVINGS`` meets the tolerance.
     """
-    return _ladder(time_scales(scen), scen.solver.record_every_min, tolerance_rad)
+    sv = scen.solver
+    return float(_ladder(time_scales(scen), sv.record_every_min, tolerance_rad)[0])
 
 
 def steps_for_rows(packed, duration_min: float, record_every_min: float,
                    tolerance_rad: float) -> np.ndarray:
-    """The auto step of every run of a batch given in kernel arrays [min].
+    """The auto step of every run of a batch given in kernel arrays [min], vectorised over
+    the batch.
 
     For a campaign that packs its runs straight from design columns (no scenarios): the
-    runs of one batch must share a step, so split the rows by the returned steps.
+    runs of one kernel call must share a step, so split the rows by the returned steps.
 
     Parameters
     ----------
@@ -330,27 +310,30 @@ def steps_for_rows(packed, duration_min: float, record_every_min: float,
     -------
     float64 [n]
         Each row's step, equal to ``choose_step_min`` of the scenario it was packed from.
+
+    Raises
+    ------
+    ValueError
+        If no step down to ``record_every / 2**MAX_HALVINGS`` meets the tolerance for a row.
     """
-    n = packed.params.shape[0]
-    out = np.empty(n)
-    for i in range(n):
-        ts = time_scales_row(packed.params[i], packed.rop_t_min[i], packed.rop_ft_per_min[i],
-                             int(packed.rop_n[i]), packed.dist_t_min[i],
-                             packed.dist_alpha_rad_per_ft[i], packed.dist_vtr_rad_per_ft[i],
-                             int(packed.dist_n[i]), duration_min)
-        out[i] = _ladder(ts, record_every_min, tolerance_rad)
-    return out
+    return _ladder(time_scales_rows(packed, duration_min), record_every_min, tolerance_rad)
 
 
-def _ladder(ts: TimeScales, record_every_min: float, tolerance_rad: float) -> float:
+def _ladder(ts: TimeScales, record_every_min: float, tolerance_rad: float) -> np.ndarray:
+    """Each run's largest ``record_every / 2**k`` that meets the constraints and the
+    tolerance (k = 0, 1, ... tried in turn over the runs still without a step)."""
+    out = np.full(len(ts), np.nan)
+    todo = np.ones(len(ts), dtype=bool)
     for k in range(MAX_HALVINGS + 1):
         h = record_every_min / 2.0**k
         if h > ts.duration_min:
             continue
-        if ts.delay_min > 0.0 and h > ts.delay_min * (1.0 + 1e-12):
-            continue
-        if estimate_error_rad(ts, h) <= tolerance_rad:
-            return h
+        ok = todo & ~((ts.delay_min > 0.0) & (h > ts.delay_min * (1.0 + 1e-12)))
+        ok &= estimate_error_rad(ts, h) <= tolerance_rad
+        out[ok] = h
+        todo &= ~ok
+        if not todo.any():
+            return out
     raise ValueError(
         f"no step down to record_every / 2**{MAX_HALVINGS} meets the tolerance "
         f"{tolerance_rad:g} rad"

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 import pytest
+import stepsize_scalar
 from reference import reference_lfm
 from reference_schedules import reference_lfm_scheduled
 
@@ -110,8 +111,8 @@ def test_auto_step_keeps_the_global_error_below_the_tolerance(name):
     ts = stepsize.time_scales(scen)
     rec = scen.solver.record_every_min
     if 2 * h <= min(rec, scen.solver.duration_min) and not (
-            ts.delay_min > 0.0 and 2 * h > ts.delay_min):
-        assert stepsize.estimate_error_rad(ts, 2 * h) > tol
+            ts.delay_min[0] > 0.0 and 2 * h > ts.delay_min[0]):
+        assert stepsize.estimate_error_rad(ts, 2 * h)[0] > tol
 
 
 def test_scheduled_reference_matches_the_constant_one():
@@ -139,15 +140,88 @@ def test_step_divides_the_record_grid_and_shrinks_with_the_tolerance():
 
 def test_steps_for_rows_is_the_scenario_rule():
     """The kernel-array path (campaigns packed from design columns) gives every run the step
-    the scenario path gives it."""
+    the scenario path gives it, and the step the rule gave it run by run in plain floats
+    (tests/stepsize_scalar.py: the scenario path of that rule reads the scenario without
+    packing it)."""
     from drillctl.simulate import pack
 
-    scens = list(CASES.values())
-    for s in scens:
+    for s in CASES.values():
         pk = pack([s])
         got = stepsize.steps_for_rows(pk, s.solver.duration_min, s.solver.record_every_min,
                                       s.solver.tolerance_rad)
         assert got[0] == stepsize.choose_step_min(s, s.solver.tolerance_rad)
+        assert got[0] == stepsize_scalar.choose_step_min(s, s.solver.tolerance_rad)
+
+
+def _same_steps_as_the_scalar_rule(pk, duration_min, record_every_min, tolerances):
+    """The batch rule on the rows of ``pk`` against the scalar rule row by row, at each
+    tolerance: the same steps, bit for bit (or both find none); the estimates at the chosen
+    step agree to rounding (the batch squares ``(h w)^2`` where the scalar rule calls pow,
+    and numpy's hypot is not math.hypot: a few units in the last place).  Returns the
+    number of rows compared."""
+    n = 0
+    for tol in tolerances:
+        try:
+            got = stepsize.steps_for_rows(pk, duration_min, record_every_min, tol)
+        except ValueError:
+            got = None
+        want = []
+        for i in range(len(pk)):
+            try:
+                want.append(stepsize_scalar.steps_for_rows(pk.take(np.array([i])), duration_min,
+                                                           record_every_min, tol)[0])
+            except ValueError:
+                want.append(math.nan)
+        if got is None:  # some row has no step: the scalar rule finds none for one too
+            assert np.isnan(want).any()
+            continue
+        np.testing.assert_array_equal(got, np.array(want))
+        ts = stepsize.time_scales_rows(pk, duration_min)
+        for i in range(len(pk)):
+            row = pk.take(np.array([i]))
+            one = stepsize_scalar.time_scales_row(
+                row.params[0], row.rop_t_min[0], row.rop_ft_per_min[0], int(row.rop_n[0]),
+                row.dist_t_min[0], row.dist_alpha_rad_per_ft[0], row.dist_vtr_rad_per_ft[0],
+                int(row.dist_n[0]), duration_min)
+            want_e = stepsize_scalar.estimate_error_rad(one, float(got[i]))
+            got_e = stepsize.estimate_error_rad(ts, float(got[i]))[i]
+            assert got_e == pytest.approx(want_e, rel=1e-13, abs=1e-300)
+        n += len(pk)
+    return n
+
+
+SHIPPED_LFM = ["delay-margin-map", "delay-rop-grid", "formation-montecarlo",
+               "paper-fig12-13-invariance", "paper-table3-lfm", "plan-following",
+               "robustness-campaign", "rop-invariance", "rop-schedule", "smith-predictor",
+               "sobol-sensitivity"]
+
+
+@pytest.mark.parametrize("name", SHIPPED_LFM, ids=SHIPPED_LFM)
+def test_batch_rule_is_the_scalar_rule_on_the_shipped_studies(name):
+    """Every shipped LFM study made ``step = "auto"``: its runs (up to 512 design points,
+    spread over the design) packed as a sweep's workers pack them get the scalar rule's
+    steps at three tolerances."""
+    from pathlib import Path
+
+    from drillctl.study.columns import pack_rows
+    from drillctl.study.plan import load_study, make_plan
+
+    path = Path(__file__).resolve().parent.parent / "studies" / f"{name}.toml"
+    study = load_study(path, {"solver.step": "auto", "solver.tolerance": "1e-6 rad"})
+    plan = make_plan(study)
+    starts = np.unique(np.linspace(0, len(plan) - 1, 8).round().astype(int))
+    n = 0
+    for start in starts.tolist():
+        b, _ = plan.batch(start, min(start + 64, len(plan)))
+        if b is None:
+            continue
+        pk, _, _ = pack_rows(plan.layout, list(b.groups), b.group_of, b.values, b.rows.seed)
+        for g in range(len(b.groups)):  # the rows of one solver (duration, record grid)
+            sv = b.groups[g].scenario.solver
+            sel = np.flatnonzero(b.group_of == g)
+            n += _same_steps_as_the_scalar_rule(pk.take(sel), sv.duration_min,
+                                                sv.record_every_min, (1e-4, 1e-6, 1e-8))
+    assert n > 0
 
 
 def test_fixed_step_is_left_alone():
@@ -242,3 +316,31 @@ def test_depth_domain_run_gets_the_step_and_accuracy_of_its_time_domain_twin():
     err = max(np.max(np.abs(rec[:, L.S_INC] - ref["inc_rad"])),
               np.max(np.abs(rec[:, L.S_AZI] - ref["azi_rad"])))
     assert str(res.status[0]) == "ok" and err < tol
+
+
+@pytest.mark.parametrize("dur", [150.0, 300.0], ids=["150min", "300min"])
+def test_batch_rule_is_the_scalar_rule_on_random_scenarios(dur):
+    """400 draws of the random spread (saturation with and without anti-windup and random
+    formations added: no simulation here, so nothing is too slow to check), packed as one
+    batch: each row gets the scalar rule's step, at four tolerances."""
+    from drillctl.simulate import pack
+
+    rng = np.random.default_rng(77)
+    scens = []
+    while len(scens) < 400:
+        s = random_case(rng)
+        if s.solver.duration_min != dur:
+            continue
+        c, d = s.controller, s.disturbance
+        if rng.random() < 0.3:
+            c = dataclasses.replace(c, saturate=True,
+                                    antiwindup=str(rng.choice(["none", "conditional"])))
+        if rng.random() < 0.2:
+            d = dataclasses.replace(d, random=RandomFormation(
+                rng.uniform(20.0, 90.0), rng.uniform(0.0, 0.5) * DEG100,
+                rng.uniform(0.0, 0.5) * DEG100))
+        scens.append(dataclasses.replace(s, controller=c, disturbance=d,
+                                         seed=int(rng.integers(2**31))))
+    pk = pack(scens)
+    n = _same_steps_as_the_scalar_rule(pk, dur, 1.0, (1e-4, 1e-6, 1e-8, 1e-10))
+    assert n == 4 * len(scens)

@@ -18,12 +18,13 @@ import time
 import traceback
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pyarrow as pa
 
 from .. import schema
+from ..kernels.registry import kernel
 from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
 from ..stability.run_margins import attitude_margin_columns, margin_columns
@@ -87,23 +88,27 @@ def _timeseries(ctx: BatchContext, b: RunBatch, res: BatchResult, status) -> pa.
     return pa.table({"run_id": run_id.cast(pa.string()), **cols})
 
 
-def _simulate_part(ctx: BatchContext, b: RunBatch, solver) -> tuple[pa.Table, pa.Table | None]:
-    """Simulate runs that share model and solver (one kernel call).  A call that raises is
-    retried run by run; a run that still raises is a ``failed`` row."""
+def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
+                   ) -> tuple[pa.Table, pa.Table | None]:
+    """Simulate runs that share model and solver but for their steps ``steps`` [min] (one
+    kernel call per step).  A batch that raises is retried run by run; a run that still
+    raises is a ``failed`` row."""
     t0 = time.perf_counter()
     try:
         pk, drop, turn = pack_rows(ctx.layout, list(b.groups), b.group_of, b.values,
                                    b.rows.seed)
         first = b.groups[b.group_of[0]].scenario
         plans = [g.scenario.plan for g in b.groups]
-        res = simulate_packed(first.model, solver, pk, [plans[g] for g in b.group_of.tolist()])
+        res = simulate_packed(first.model, solver, pk, [plans[g] for g in b.group_of.tolist()],
+                              steps_min=steps)
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
             cols = {"status": ["failed"], "message": [msg],
                     "wall_time_s": [time.perf_counter() - t0]}
             return _table(ctx, b, cols), None
-        parts = [_simulate_part(ctx, b.take(np.array([i])), solver) for i in range(len(b))]
+        parts = [_simulate_part(ctx, b.take(np.array([i])), solver, steps[i:i + 1])
+                 for i in range(len(b))]
         ts = [p[1] for p in parts if p[1] is not None]
         return pa.concat_tables([p[0] for p in parts]), (pa.concat_tables(ts) if ts else None)
     groups = list(b.groups)
@@ -112,7 +117,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver) -> tuple[pa.Table, pa
     status = [str(s) for s in res.status]
     cols = {
         **parameter_columns(pk, groups, b.group_of, drop, turn),
-        "step_min": np.full(len(b), solver.step_min),
+        "step_min": steps,
         "status": status,
         "message": ["" if s == "ok" else _DIVERGED for s in status],
         "wall_time_s": np.full(len(b), wall / len(b)),
@@ -142,34 +147,45 @@ def _margins(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
     return cols
 
 
-def _solvers(ctx: BatchContext, b: RunBatch) -> list:
-    """Each run's solver: its group's, or with ``step = "auto"`` the step chosen for the
-    run's own values (:func:`drillctl.stepsize.resolve`: loop bandwidth, delay, ...)."""
-    groups = list(b.groups)
-    out = [groups[g].scenario.solver for g in b.group_of.tolist()]
-    auto = [i for i, sv in enumerate(out) if sv.tolerance_rad is not None]
+def _steps(ctx: BatchContext, b: RunBatch) -> np.ndarray:
+    """Each run's step [min]: its group's, or with ``step = "auto"`` the step chosen for the
+    run's own values (:func:`drillctl.stepsize.steps_for_rows` over the batch's kernel
+    arrays: loop bandwidth, delay, ...)."""
+    solvers = [g.scenario.solver for g in b.groups]
+    steps = np.array([sv.step_min for sv in solvers])[b.group_of]
+    auto = dict.fromkeys(sv for sv in solvers if sv.tolerance_rad is not None)
     if auto:
-        from ..stepsize import resolve
+        from ..stepsize import steps_for_rows
 
-        pk, drop, turn = pack_rows(ctx.layout, groups, b.group_of, b.values, b.rows.seed)
-        for i in auto:
-            s = run_scenario(groups[b.group_of[i]].scenario, ctx.layout, pk, i,
-                             float(drop[i]), float(turn[i]), int(b.rows.seed[i]))
-            out[i] = resolve(s).solver
-    return out
+        pk, _, _ = pack_rows(ctx.layout, list(b.groups), b.group_of, b.values, b.rows.seed)
+        for sv in auto:
+            rows = np.flatnonzero(np.array([s == sv for s in solvers])[b.group_of])
+            steps[rows] = steps_for_rows(pk if len(rows) == len(b) else pk.take(rows),
+                                         sv.duration_min, sv.record_every_min, sv.tolerance_rad)
+    return steps
 
 
 def _simulate_rows(ctx: BatchContext, b: RunBatch) -> tuple[pa.Table, pa.Table | None]:
-    """The batch's rows and time series: one kernel call per model and solver."""
-    solvers = _solvers(ctx, b)
-    keys = [(b.groups[g].scenario.model, sv) for g, sv in zip(b.group_of.tolist(), solvers,
-                                                             strict=True)]
+    """The batch's rows and time series: one part per model, solver settings but for the
+    step, and record count (one kernel call per step in a part)."""
+    steps = _steps(ctx, b)
+    groups = [(int(g), h) for g, h in zip(b.group_of.tolist(), steps.tolist(), strict=True)]
+    part_of = {}
+    for g, h in dict.fromkeys(groups):  # the distinct (group, step) pairs
+        sc = b.groups[g].scenario
+        part_of[g, h] = (sc.model, replace(sc.solver, step_min=0.0),
+                         kernel(sc.model).n_records(replace(sc.solver, step_min=h)))
+    keys = [part_of[gh] for gh in groups]
     distinct = list(dict.fromkeys(keys))
     if len(distinct) == 1:
-        return _simulate_part(ctx, b, solvers[0])
+        return _simulate_part(ctx, b, b.groups[0].scenario.solver, steps)
     kid = np.array([distinct.index(k) for k in keys], dtype=np.int64)
-    parts = [_simulate_part(ctx, b.take(np.flatnonzero(kid == k)), distinct[k][1])
-             for k in range(len(distinct))]
+    parts = []
+    for k in range(len(distinct)):
+        sel = np.flatnonzero(kid == k)
+        sub = b.take(sel)
+        parts.append(_simulate_part(ctx, sub, sub.groups[sub.group_of[0]].scenario.solver,
+                                    steps[sel]))
     ts = [p[1] for p in parts if p[1] is not None]
     return pa.concat_tables([p[0] for p in parts]), (pa.concat_tables(ts) if ts else None)
 
