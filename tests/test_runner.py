@@ -149,7 +149,9 @@ def test_a_point_invalid_through_a_dependent_section_is_caught(tmp_path):
 
 def test_batches_shrink_towards_the_end_and_hold_every_run_once(tmp_path):
     """Guided self-scheduling: full batches first, then smaller ones (multiples of the
-    kernel's 8 lanes), so the workers finish together; every run is in exactly one batch."""
+    kernel's 8 lanes), so the workers finish together; every run is in exactly one batch.
+    With two workers the first batch is half a batch, so the workers' batches end half a
+    batch apart (their Python parts do not wait for each other's GIL)."""
     from drillctl.study.runner import Progress, _todo_batches
 
     design = ('[montecarlo]\nsamples = 1000\nmethod = "random"\n[montecarlo.params]\n'
@@ -165,8 +167,8 @@ def test_batches_shrink_towards_the_end_and_hold_every_run_once(tmp_path):
         sizes[n_jobs] = [len(b) for b in batches]
     assert set(sizes[1][:-1]) == {48}  # one worker: nothing to balance
     two = sizes[2]
-    assert two[0] == 48 and all(k % 8 == 0 for k in two[:-1])
-    assert all(a >= b for a, b in zip(two, two[1:], strict=False))  # never grows again
+    assert two[0] == 24 and two[1] == 48 and all(k % 8 == 0 for k in two[:-1])
+    assert all(a >= b for a, b in zip(two[1:], two[2:], strict=False))  # never grows again
     assert two[-1] <= 8  # the last batch is one kernel call of 8 lanes at most
 
 

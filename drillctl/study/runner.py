@@ -1,10 +1,11 @@
-"""Run a study: slices of the design -> joblib/dask workers -> kernels -> the database.
+"""Run a study: slices of the design -> threads, processes or dask -> kernels -> the database.
 
 The parent validates the whole design first (:func:`drillctl.study.plan.make_plan`), then
 cuts it into slices of design points as the workers ask for them (each slice's run ids
 hashed in bulk on the way; runs already committed in the database are skipped; the last
-batches shrink so that the workers finish together) and hands them to joblib
-(``return_as="generator_unordered"``).  Nothing in the parent holds the design whole: its
+batches shrink so that the workers finish together) and hands them to the workers: a
+thread pool (``threads``), joblib's loky processes or dask (``return_as="generator_unordered"``),
+results taken as they finish.  Nothing in the parent holds the design whole: its
 memory does not grow with the number of runs.  A worker simulates its batch and encodes it for the
 database (:func:`drillctl.store.batch.encode_batch`); the encoded batches stream back as
 they finish and the parent only writes their bytes, one Parquet part each, so memory stays
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
+import itertools
 import os
 import time
 import warnings
@@ -36,7 +38,7 @@ from .options import SCHEDULER_TIMEOUT_S, check_options
 from .plan import Plan, Study, make_plan
 from .worker import BatchContext, run_batch
 
-_JOBLIB_BACKEND = {"threads": "threading", "loky": "loky"}
+_IN_PROCESS_BACKENDS = ("threads", "loky")
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,7 @@ def _batch_size(n_runs: int, n_jobs: int, cost_per_run_s: float = 0.01) -> int:
 def _tail_size(size: int, remaining: int, n_jobs: int) -> int:
     """Size of the next batch when ``remaining`` runs are left (guided self-scheduling).
 
-    ``size`` until fewer than two batches per worker are left (joblib keeps two per worker
+    ``size`` until fewer than two batches per worker are left (two per worker are kept
     queued); then an equal share of what is left over those ``2 * n_jobs`` batches, a
     multiple of the kernel's lanes.  The last batches are small, so no worker idles long
     at the end while another one finishes a full batch.  One worker: always ``size``.
@@ -188,17 +190,36 @@ def _tail_size(size: int, remaining: int, n_jobs: int) -> int:
     return max(min(size, LANES), min(size, -(-guided // LANES) * LANES))
 
 
+def _head_size(size: int, k: int, n_jobs: int) -> int:
+    """Size of batch ``k`` of the first ``n_jobs - 1``: ``(k + 1) / n_jobs`` of ``size``
+    (a multiple of the kernel's lanes), so the workers start out of step.
+
+    Batches of equal cost started together end together, and the workers then do their
+    Python part of a batch (packing, metrics, rows) at the same time and wait for each
+    other's GIL; that contention keeps them in step.  Started ``1 / n_jobs`` of a batch
+    apart, one worker's Python part falls in the others' kernel calls (which release the
+    GIL).
+    """
+    return max(LANES, -(-(size * (k + 1) // n_jobs) // LANES) * LANES)
+
+
 def _todo_batches(plan: Plan, done: frozenset, size: int, prog: Progress, n_jobs: int = 1):
     """Batches of the runs still to do, hashed on the fly as the workers ask (generator).
 
     Runs already stored (``done``) are counted in ``prog.skipped`` as they are met; repeated
     grid points are not runs of their own (``prog.total`` counts them out up front).
-    Batches shrink towards the end of the study (:func:`_tail_size`).
+    The first batches are staggered (:func:`_head_size`); batches shrink towards the end of
+    the study (:func:`_tail_size`).
     """
     n = len(plan)
     start = 0
+    k = 0
     while start < n:
-        stop = start + _tail_size(size, n - start, n_jobs)
+        step = _tail_size(size, n - start, n_jobs)
+        if k < n_jobs - 1:
+            step = min(step, _head_size(size, k, n_jobs))
+        k += 1
+        stop = start + step
         batch, n_done = plan.batch(start, stop, done)
         prog.skipped += n_done
         start = stop
@@ -419,19 +440,68 @@ def _start_workers(study: Study, options: RunOptions):
 def _execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
     """Start running the batches; an iterator of (rows, timeseries) as they finish.
 
-    With joblib's threads or loky the first batches are dispatched before this returns, so
-    the caller's remaining bookkeeping overlaps the simulations.  ``batches`` may be a
-    generator.
+    With threads or loky the first batches are dispatched before this returns, so the
+    caller's remaining bookkeeping overlaps the simulations.  ``batches`` may be a
+    generator.  One job (threads or loky): the batches run in this thread.
     """
-    if n_jobs == 1 and options.backend in _JOBLIB_BACKEND:
+    if n_jobs == 1 and options.backend in _IN_PROCESS_BACKENDS:
         return (run_batch(ctx, b) for b in batches)
+    if options.backend == "threads":
+        return _execute_threads(ctx, batches, n_jobs)
     if options.backend == "dask":
         return _execute_dask(ctx, batches, n_jobs, options)
     from joblib import Parallel, delayed, parallel_config
 
-    with parallel_config(backend=_JOBLIB_BACKEND[options.backend], n_jobs=n_jobs):
+    with parallel_config(backend="loky", n_jobs=n_jobs):
         par = Parallel(return_as="generator_unordered")
         return par(delayed(run_batch)(ctx, b) for b in batches)
+
+
+#: Batches in flight per worker thread: one running, one queued (as joblib's pre-dispatch),
+#: so a worker never waits for the parent to hand it the next batch.
+IN_FLIGHT_PER_WORKER = 2
+
+
+def _execute_threads(ctx: BatchContext, batches, n_jobs: int):
+    """The ``threads`` backend: ``n_jobs`` threads (the kernels release the GIL), the first
+    batches submitted before this returns, results yielded as they finish (unordered).
+
+    The parent blocks on the batches' completion instead of polling for it (joblib's
+    threading backend wakes the parent every 10 ms: CPU taken from the two workers of a
+    two-core machine), and refills the queue as each batch finishes, before it writes the
+    batch.  Closing the iterator (Ctrl-C, disk full, --fail-fast) cancels the queued
+    batches; the running ones finish unseen (nothing of them is stored).
+    """
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    pool = ThreadPoolExecutor(n_jobs, thread_name_prefix="drillctl-worker")
+    todo = iter(batches)
+    pending = set()
+
+    def submit(k: int) -> None:
+        for b in itertools.islice(todo, k):
+            pending.add(pool.submit(run_batch, ctx, b))
+
+    try:
+        submit(IN_FLIGHT_PER_WORKER * n_jobs)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+
+    def results():
+        nonlocal pending
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                submit(len(done))
+                for f in done:
+                    yield f.result()
+        finally:
+            for f in pending:
+                f.cancel()
+            pool.shutdown(wait=False, cancel_futures=True)
+
+    return results()
 
 
 def _execute_dask(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
