@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -190,10 +192,10 @@ def _same_steps_as_the_scalar_rule(pk, duration_min, record_every_min, tolerance
     return n
 
 
-SHIPPED_LFM = ["delay-margin-map", "delay-rop-grid", "formation-montecarlo",
-               "paper-fig12-13-invariance", "paper-table3-lfm", "plan-following",
-               "robustness-campaign", "rop-invariance", "rop-schedule", "smith-predictor",
-               "sobol-sensitivity"]
+STUDIES = Path(__file__).resolve().parent.parent / "studies"
+#: The shipped studies of the LFM (the only model with ``step = "auto"``).
+SHIPPED_LFM = sorted(p.stem for p in STUDIES.glob("*.toml")
+                     if tomllib.loads(p.read_text()).get("study", {}).get("model") == "lfm")
 
 
 @pytest.mark.parametrize("name", SHIPPED_LFM, ids=SHIPPED_LFM)
@@ -201,12 +203,10 @@ def test_batch_rule_is_the_scalar_rule_on_the_shipped_studies(name):
     """Every shipped LFM study made ``step = "auto"``: its runs (up to 512 design points,
     spread over the design) packed as a sweep's workers pack them get the scalar rule's
     steps at three tolerances."""
-    from pathlib import Path
-
     from drillctl.study.columns import pack_rows
     from drillctl.study.plan import load_study, make_plan
 
-    path = Path(__file__).resolve().parent.parent / "studies" / f"{name}.toml"
+    path = STUDIES / f"{name}.toml"
     study = load_study(path, {"solver.step": "auto", "solver.tolerance": "1e-6 rad"})
     plan = make_plan(study)
     starts = np.unique(np.linspace(0, len(plan) - 1, 8).round().astype(int))
