@@ -3,6 +3,10 @@
 Exit codes: 0 success, 1 failure (a run failed or diverged where that counts, a store
 problem), 2 user error (bad file, key, unit or value).  Data goes to stdout, progress and
 messages to stderr.
+
+One module of about 580 lines: the commands' options and help texts are most of it (typer
+declares them in the signatures), each command body a few lines over one library call;
+tables and JSON are rendered by :mod:`drillctl.terminal`.
 """
 
 from __future__ import annotations
@@ -129,10 +133,9 @@ def simulate(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Run one scenario and print its metrics."""
-    from . import single as R
-
     with _Guard():
         from .export import timeseries_format
+        from .scenario_result import run_scenario, write_timeseries
         from .spec import load_scenario, parse_set_options
 
         if out_path is not None:
@@ -141,9 +144,9 @@ def simulate(
         if "sweep" in raw or "montecarlo" in raw:
             err.print(f"note: {file} has a design; simulate runs its base scenario "
                       "(`drillctl sweep` runs the design)", highlight=False)
-        result = R.run_scenario(scen)
+        result = run_scenario(scen)
         if out_path is not None:
-            R.write_timeseries(result, out_path)
+            write_timeseries(result, out_path)
     summary = result.summary()
     if as_json:
         _print_json(summary)
@@ -278,8 +281,8 @@ def sweep(
     db: DbOpt = None,
     jobs: Annotated[
         int, typer.Option("--jobs", "-j", metavar="N",
-                          help="Parallel workers: threads, or processes with --backend loky "
-                               "(-1: one per core).")
+                          help="Parallel workers: threads, processes with --backend loky, local "
+                               "cluster processes with --backend dask (-1: one per core).")
     ] = -1,
     backend: Annotated[
         str, typer.Option(help="threads (default: local, kernels run without the GIL), "

@@ -166,8 +166,8 @@ def _comp_factor(comp, inc, inc0):
 
 def time_scales(scen: Scenario) -> TimeScales:
     """The time scales of one LFM run (a batch of one) that :func:`estimate_error_rad`
-    reads: the scenario as the kernel gets it (:func:`drillctl.simulate.pack`)."""
-    from .simulate import pack
+    reads: the scenario as the kernel gets it (:func:`drillctl.packing.pack`)."""
+    from .packing import pack
 
     return time_scales_rows(pack([scen]), scen.solver.duration_min)
 
@@ -177,7 +177,7 @@ def time_scales_rows(packed, duration_min: float) -> TimeScales:
 
     Parameters
     ----------
-    packed : drillctl.simulate.Packed
+    packed : drillctl.packing.Packed
         ``params``, ``rop_*``, ``dist_*`` arrays of :mod:`drillctl.kernels.layout` (a random
         formation's draws are in the formation schedule; schedules ascending in time).
     duration_min : float
@@ -301,7 +301,7 @@ def steps_for_rows(packed, duration_min: float, record_every_min: float,
 
     Parameters
     ----------
-    packed : drillctl.simulate.Packed
+    packed : drillctl.packing.Packed
         ``params``, ``rop_*``, ``dist_*`` arrays of :mod:`drillctl.kernels.layout`.
     duration_min, record_every_min, tolerance_rad : float
         The (auto) solver's settings, shared by the rows.

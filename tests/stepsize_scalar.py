@@ -74,7 +74,7 @@ def time_scales(scen: Scenario) -> TimeScales:
     """The time scales of one LFM run that :func:`estimate_error_rad` reads."""
     tool, dist, c = scen.tool, scen.disturbance, scen.controller
     if dist.random is not None:  # the draws: read the run as the kernel gets it
-        from drillctl.simulate import pack
+        from drillctl.packing import pack
 
         pk = pack([scen])
         return time_scales_row(pk.params[0], pk.rop_t_min[0], pk.rop_ft_per_min[0],
@@ -86,7 +86,7 @@ def time_scales(scen: Scenario) -> TimeScales:
     p[L.R_INC], p[L.R_AZI] = scen.target.inc_rad, scen.target.azi_rad
     p[L.KDLS], p[L.D_T] = tool.kdls_rad_per_ft, tool.sensor_offset_ft
     p[L.DELAY] = math.nan if tool.delay_min is None else tool.delay_min
-    from drillctl.simulate import gain_scale
+    from drillctl.gains import gain_scale
 
     p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA] = c.kpi, c.kii_internal, c.kpa, c.kia_internal
     p[L.DEPTH_DOMAIN] = float(c.domain == "depth")

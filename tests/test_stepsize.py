@@ -29,6 +29,7 @@ from reference_schedules import reference_lfm_scheduled
 
 from drillctl import stepsize
 from drillctl.kernels import layout as L
+from drillctl.packing import formation_schedule
 from drillctl.scenario import (
     Attitude,
     AutoSolver,
@@ -40,7 +41,7 @@ from drillctl.scenario import (
     Solver,
     Tool,
 )
-from drillctl.simulate import formation_schedule, simulate
+from drillctl.simulate import simulate
 
 KDLS = math.radians(8.0) / 100.0  # Table 3: 8 deg/100 ft [rad/ft]
 DEG100 = math.radians(1.0) / 100.0  # 1 deg/100 ft [rad/ft]
@@ -145,7 +146,7 @@ def test_steps_for_rows_is_the_scenario_rule():
     the scenario path gives it, and the step the rule gave it run by run in plain floats
     (tests/stepsize_scalar.py: the scenario path of that rule reads the scenario without
     packing it)."""
-    from drillctl.simulate import pack
+    from drillctl.packing import pack
 
     for s in CASES.values():
         pk = pack([s])
@@ -323,7 +324,7 @@ def test_batch_rule_is_the_scalar_rule_on_random_scenarios(dur):
     """400 draws of the random spread (saturation with and without anti-windup and random
     formations added: no simulation here, so nothing is too slow to check), packed as one
     batch: each row gets the scalar rule's step, at four tolerances."""
-    from drillctl.simulate import pack
+    from drillctl.packing import pack
 
     rng = np.random.default_rng(77)
     scens = []

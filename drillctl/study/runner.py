@@ -29,10 +29,12 @@ from .. import __version__, schema
 from ..errors import DrillctlError, SpecError, StoreError
 from ..kernels.lfm_simd import LANES
 from ..kernels.registry import KERNELS, kernel
+from ..plain import PlainData
 from ..simulate import simulate_batch
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
-from ..store.ids import provenance
+from ..store.provenance import provenance
+from ..store.records import override_texts
 from ..store.studyspec import check_overrides, check_same_spec
 from .options import SCHEDULER_TIMEOUT_S, check_options
 from .plan import Plan, Study, make_plan
@@ -48,7 +50,10 @@ class RunOptions:
     Attributes
     ----------
     jobs : int
-        Worker processes (-1: all cores).
+        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
+        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
+        scheduler's cluster brings its own workers).  A study too small to gain from them
+        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
     backend : {"threads", "loky", "dask"}
         ``threads``: joblib's threading backend (the kernels run without the GIL);
         ``loky``: worker processes; ``dask``: a dask.distributed cluster.
@@ -116,7 +121,7 @@ class Progress:
 
 
 @dataclass(frozen=True)
-class StudySummary:
+class StudySummary(PlainData):
     """What ``drillctl sweep`` reports at the end."""
 
     study_id: str
@@ -134,9 +139,6 @@ class StudySummary:
     @property
     def exit_code(self) -> int:
         return 0 if (self.failed == 0 and not self.stopped_early) else 1
-
-    def to_dict(self) -> dict:
-        return dict(self.__dict__)
 
 
 # ----------------------------------------------------------------------------- parent
@@ -302,7 +304,7 @@ def run_study(
             "spec_hash": study.spec_hash,
             "spec_effective": effective,
             "seed": study.seed,
-            "overrides": {k: str(v) for k, v in study.overrides.items()},
+            "overrides": override_texts(study.overrides),
             "planned_runs": plan.n_unique,
             "planned_by_controller": plan.runs_by_controller(),
             # the study's first start: a resumed or no-op re-sweep keeps it (--fresh resets)
@@ -441,7 +443,9 @@ def _start_workers(study: Study, options: RunOptions):
 
 
 def _execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
-    """Start running the batches; an iterator of (rows, timeseries) as they finish.
+    """Start running the batches; an iterator of their
+    :class:`~drillctl.study.worker.BatchOutcome` (status counts, kernel time, the encoded
+    parts) as they finish.
 
     With threads or loky the first batches are dispatched before this returns, so the
     caller's remaining bookkeeping overlaps the simulations.  ``batches`` may be a

@@ -1,8 +1,9 @@
-"""One scenario, run and summarised: what ``drillctl simulate`` shows.
+"""The ``drillctl simulate`` command's result: one scenario, run, summarised and written.
 
-Wraps :func:`drillctl.simulate.simulate` (LFM/HFM) and
+:func:`run_scenario` wraps :func:`drillctl.simulate.simulate` (LFM/HFM) and
 :func:`drillctl.models.openloop.run_openloop` (the Fig 3 comparison) into a
-:class:`ScenarioResult` with a JSON-ready summary and a time-series frame.
+:class:`ScenarioResult` with a JSON-ready summary and a time-series frame;
+:func:`write_timeseries` writes that frame (``simulate --out``).
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ import pandas as pd
 import pyarrow as pa
 
 from . import metrics as M
+from .gains import gain_scale
 from .kernels import layout as L
 from .scenario import Scenario
-from .simulate import TIMESERIES_UNITS, BatchResult, gain_scale, simulate
+from .simulate import TIMESERIES_UNITS, BatchResult, simulate
 
 
 @dataclass(frozen=True)
