@@ -4,9 +4,8 @@ piecewise-constant ROP and formation schedules, the measured depth, records and 
 These are the parts of :func:`.lfm.simulate_lfm_batch` that do not vectorise (per-lane
 segment pointers, gathers, stores into the outputs); they run in small loops over the lanes
 between the vector parts of :mod:`.lfm_simd`.  ``load_chunk`` and ``record_lanes`` are
-inlined into the driver (they run once per chunk and once per record); the per-step scalar
-parts stay in the driver's loop because every array argument of an inlined helper costs a
-reference-count pair per call (measured: three times slower with them split out).
+inlined into the driver (they run once per chunk and once per record); the pieces of each
+step are in :mod:`.lfm_steps`.
 """
 
 from __future__ import annotations
@@ -234,7 +233,7 @@ def load_chunk(z, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, p
 
 @njit(inline="always", **JIT)
 def record_lanes(rec, j, z, run, live, kr, depth, t, rop_t, rop_v):
-    """Scalar part B2: record j (time t) of every live lane."""
+    """Record j (time t) of every live lane (every ``rec_every`` steps)."""
     W = LANES
     for o in range(W):
         if live[o]:
