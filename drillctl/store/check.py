@@ -199,7 +199,8 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
         if (part_id(path) not in moving and path.exists()
                 and PARTITION_KEY in open_parquet(path).schema_arrow.names):
             if repair:
-                db.quarantined += quarantine(db.root, path, "an older drillctl's part")
+                db.quarantined += quarantine(db.root, path, "an older drillctl's part",
+                                             damaged=False)
             add("old-format", f"stores {PARTITION_KEY} inside (an older drillctl)", path,
                 repair)
     seen: dict[str, str] = {}

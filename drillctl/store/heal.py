@@ -26,7 +26,6 @@ superseded.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,7 @@ import pyarrow as pa
 from drillctl import schema
 
 from .parquet import PARTITION_KEY, UnreadableFile, open_parquet, part_files, read_file
-from .quarantine import Quarantined, QuarantineWarning, quarantine
+from .quarantine import Quarantined, quarantine
 
 __all__ = ["Healed", "StalePart", "heal_study", "runs_arrow_schema", "stale_parts"]
 
@@ -161,8 +160,7 @@ def heal_study(root: Path, study_id: str, planned: Collection[str],
     """
     parts = stale_parts(root, study_id, planned) if parts is None else parts
     moved: list[Quarantined] = []
-    with warnings.catch_warnings():  # one line per study says it, not one per file
-        warnings.simplefilter("ignore", QuarantineWarning)
-        for p in parts:
-            moved += quarantine(root, p.path, f"an older drillctl's part: {p.reason}")
+    for p in parts:  # readable: not warned per file (the sweep says it in one line)
+        moved += quarantine(root, p.path, f"an older drillctl's part: {p.reason}",
+                            damaged=False)
     return Healed(study_id, tuple(parts), tuple(moved))

@@ -58,7 +58,8 @@ def batch_files(root: Path, path: Path) -> list[Path]:
     return [root / ds / partition / name for ds in _BATCH_DATASETS]
 
 
-def quarantine(root: Path, path: Path, reason: str) -> list[Quarantined]:
+def quarantine(root: Path, path: Path, reason: str, *, damaged: bool = True
+               ) -> list[Quarantined]:
     """Move ``path`` (and the other part of its batch) to ``<root>/quarantine/`` and warn.
 
     Parameters
@@ -69,6 +70,9 @@ def quarantine(root: Path, path: Path, reason: str) -> list[Quarantined]:
         The unreadable file, inside ``root``.
     reason : str
         Why it cannot be read (written beside it and into the warning).
+    damaged : bool
+        False for a readable part moved aside on purpose (an older drillctl's,
+        :mod:`drillctl.store.heal`): the caller says so, no warning per file.
 
     Returns
     -------
@@ -82,7 +86,9 @@ def quarantine(root: Path, path: Path, reason: str) -> list[Quarantined]:
         except ValueError:
             rel = Path(src.name)
         target = root / QUARANTINE_DIR / rel
-        why = reason if src == path else f"its batch's part {path} is unreadable: {reason}"
+        why = reason if src == path else (
+            f"its batch's part {path} is {'unreadable' if damaged else 'moved aside'}: "
+            f"{reason}")
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
             if target.exists():  # quarantined before under the same name: keep both
@@ -101,7 +107,7 @@ def quarantine(root: Path, path: Path, reason: str) -> list[Quarantined]:
         fsync_dir(src.parent)
         fsync_dir(target.parent)
         moved.append(Quarantined(src, target, why))
-    for q in moved:
+    for q in moved if damaged else ():
         warnings.warn(f"moved unreadable {q.source} to {q.target} ({q.reason}); "
                       "the next `drillctl sweep` of the study recomputes its runs",
                       QuarantineWarning, stacklevel=3)
