@@ -190,3 +190,22 @@ def test_reproduce_heals_the_paper_studies(tmp_path, paper_db):
     data = read_paper_data(RunDatabase(db))
     assert len(data[sid].runs) == 10
     assert claim_c2(data) == claim_c2(read_paper_data(RunDatabase(paper_db)))
+
+
+def test_report_of_a_study_in_an_older_format_says_how_to_upgrade(tmp_path, pristine):
+    """A study whose runs are all planned but stored by the previous release (columns
+    missing, dotted copies) is not reported with nulls in place of its parameters: the
+    report names the part and the sweep that upgrades it (exit 1, no traceback), and after
+    that sweep it builds."""
+    db = tmp_path / "db"
+    shutil.copytree(pristine, db)
+    rp = parts(db, "heal")[0]
+    pq.write_table(_old_format(pq.read_table(rp), "heal", True), rp)
+    heal = make_study(tmp_path)
+    report = cli("report", "heal", "--db", db, "--out", tmp_path / "rep")
+    assert report.exit_code == 1, report.output
+    assert f"{rp.name}: stores dotted design copies (tool.rop)" in report.stderr
+    assert re.search("run `drillctl sweep [^`]*heal.toml`", report.stderr), report.stderr
+    assert "Traceback" not in report.output
+    assert sweep(heal, db).exit_code == 0
+    assert cli("report", "heal", "--db", db, "--out", tmp_path / "rep").exit_code == 0

@@ -90,22 +90,32 @@ class Completeness:
 
 def require_planned_only(db: RunDatabase, study_id: str, command: str | None = None) -> None:
     """Refuse to read a study that holds runs beyond its plan (an older drillctl's runs
-    beside this one's: a reader would mix two kernels' results); ``command`` is what the
-    message tells the user to run (default ``drillctl sweep`` of the study's file).
+    beside this one's: a reader would mix two kernels' results) or runs parts in an older
+    drillctl's format (columns missing or stored twice: a reader would see nulls where this
+    drillctl stores values); ``command`` is what the message tells the user to run (default
+    ``drillctl sweep`` of the study's file).
 
     Raises
     ------
     StoreError
-        Naming the study, the counts and the sweep that heals it.
+        Naming the study, the counts (or the part and what is wrong with it) and the sweep
+        that heals it.
     """
+    from .heal import stale_parts
+
     c = completeness(db, study_id)
+    what = command or f"drillctl sweep {_record(db, c.study_id).get('file') or 'STUDY.toml'}"
     if c.unplanned:
-        rec = _record(db, c.study_id)
-        what = command or f"drillctl sweep {rec.get('file') or 'STUDY.toml'}"
         raise StoreError(
             f"study {c.study_id!r} holds {c.stored} runs but plans {c.planned}: runs of an "
             f"older drillctl are stored beside this one's; run `{what}` to "
             "move them to quarantine/ (and recompute what they held), then try again")
+    old = stale_parts(db.root, c.study_id, None)
+    if old:
+        raise StoreError(
+            f"study {c.study_id!r} has {len(old)} runs part(s) of an older drillctl "
+            f"({old[0].path.name}: {old[0].reason}); run `{what}` to move them to "
+            "quarantine/ and recompute their runs in this drillctl's format, then try again")
 
 
 def _stored(db: RunDatabase, sid: str) -> pd.DataFrame:
