@@ -17,22 +17,16 @@ reported through a callback.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import datetime as dt
-import itertools
-import os
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from .. import __version__, schema
-from ..errors import DrillctlError, SpecError, StoreError
-from ..interrupt import ignore_in_worker
+from ..errors import SpecError, StoreError
 from ..kernels.lfm_simd import LANES
-from ..kernels.registry import KERNELS, kernel
+from ..kernels.registry import KERNELS
 from ..plain import PlainData
-from ..simulate import simulate_batch
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
 from ..store.heal import heal_study
@@ -40,14 +34,10 @@ from ..store.parquet import part_files
 from ..store.provenance import provenance
 from ..store.records import override_texts
 from ..store.studyspec import check_overrides, check_same_spec
-from .options import SCHEDULER_TIMEOUT_S, check_options
+from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
+from .options import check_options
 from .plan import Plan, Study, make_plan
-from .worker import BatchContext, run_batch
-
-#: Worker processes ignore SIGINT: the parent's Ctrl-C stops them (the same parameters for
-#: the warm-up and the sweep, so that loky reuses the warmed workers).
-_BACKEND_PARAMS = {"loky": {"initializer": ignore_in_worker}}
-_IN_PROCESS_BACKENDS = ("threads", "loky")
+from .worker import BatchContext
 
 
 @dataclass(frozen=True)
@@ -233,16 +223,6 @@ def _todo_batches(plan: Plan, done: frozenset, size: int, prog: Progress, n_jobs
             yield batch
 
 
-#: Below this much estimated kernel work a study runs in the parent process: starting
-#: worker processes (and loading the compiled kernels there) costs seconds.
-IN_PROCESS_BELOW_S = 2.0
-
-
-def _n_jobs(jobs: int) -> int:
-    n = os.cpu_count() or 1
-    return n if jobs in (-1, 0) else max(1, min(jobs, 4 * n))
-
-
 def run_study(
     study: Study,
     db: RunDatabase,
@@ -275,7 +255,7 @@ def run_study(
             file=study.file, key="study.model",
         )
     t_start = time.perf_counter()
-    warm = _start_workers(study, options)  # workers start while the parent plans
+    warm = start_workers(study, options)  # workers start while the parent plans
     try:
         plan = make_plan(study)  # validates the whole design before anything runs
     finally:
@@ -292,7 +272,7 @@ def run_study(
         healed = _heal(db, sid, plan)  # before planning what to compute
         done = db.done_run_ids(sid)
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
-        n_jobs = _n_jobs(options.jobs)
+        n_jobs = n_workers(options.jobs)
         cost = plan.cost_per_run_s
         if (options.backend == "loky" and options.jobs in (-1, 0)
                 and cost * len(plan) < IN_PROCESS_BELOW_S):
@@ -319,7 +299,7 @@ def run_study(
             "drillctl_version": __version__,
         }
         results = cleanup.enter_context(contextlib.closing(
-            _Results(_execute(batch_context(plan), batches, n_jobs, options))))
+            Results(execute(batch_context(plan), batches, n_jobs, options))))
         # written while the first batches run (before any run is stored)
         record.update(provenance())
         db.write_study(sid, record)
@@ -381,28 +361,6 @@ def _heal(db: RunDatabase, sid: str, plan: Plan) -> str:
     return healed.summary() if healed else ""
 
 
-class _Results:
-    """The workers' results as they finish (the batches start running when it is made);
-    :meth:`close` aborts the batches still queued without joblib's warning about batches it
-    ran but nobody used (they are simply not stored: the next sweep runs them)."""
-
-    def __init__(self, results):
-        self._it = iter(results)
-
-    def __iter__(self):
-        return self
-
-    def __next__(self):
-        return next(self._it)
-
-    def close(self) -> None:
-        close = getattr(self._it, "close", None)
-        if close is not None:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                close()
-
-
 def _same_spec(study: Study, db: RunDatabase, fresh: bool) -> dict:
     """The study's effective spec; raises SpecError if the database holds the study under
     another spec that this one does not extend (:mod:`drillctl.store.studyspec`)."""
@@ -422,138 +380,3 @@ def _first_started(db: RunDatabase, study_id: str) -> str | None:
         return db.read_study(study_id).get("started") or None
     except StoreError:
         return None
-
-
-def _warm_worker(scenario) -> None:
-    """Import the library and load the compiled kernel in a worker (one tiny run)."""
-    sv = scenario.solver
-    tiny = dataclasses.replace(
-        scenario, solver=dataclasses.replace(sv, duration_min=sv.record_every_min),
-        disturbance=dataclasses.replace(scenario.disturbance, random=None),
-    )
-    simulate_batch([tiny])
-
-
-def _start_workers(study: Study, options: RunOptions):
-    """Start and warm the loky workers in a background thread (None when the study will run
-    in-process): process start-up, imports and kernel loading then overlap the planning."""
-    import threading
-
-    n_jobs = _n_jobs(options.jobs)
-    if options.backend != "loky" or n_jobs == 1 or study.scenario.model not in KERNELS:
-        return None
-    sc = study.scenario
-    if (options.jobs in (-1, 0)
-            and kernel(sc.model).cost_s(sc.solver) * len(study) < IN_PROCESS_BELOW_S):
-        return None
-
-    def warm() -> None:
-        from joblib import Parallel, delayed, parallel_config
-
-        with parallel_config(backend="loky", n_jobs=n_jobs, **_BACKEND_PARAMS["loky"]):
-            Parallel()(delayed(_warm_worker)(study.scenario) for _ in range(n_jobs))
-
-    t = threading.Thread(target=warm, name="drillctl-warm-workers", daemon=True)
-    t.start()
-    return t
-
-
-def _execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
-    """Start running the batches; an iterator of their
-    :class:`~drillctl.study.worker.BatchOutcome` (status counts, kernel time, the encoded
-    parts) as they finish.
-
-    With threads or loky the first batches are dispatched before this returns, so the
-    caller's remaining bookkeeping overlaps the simulations.  ``batches`` may be a
-    generator.  One job (threads or loky): the batches run in this thread.
-    """
-    if n_jobs == 1 and options.backend in _IN_PROCESS_BACKENDS:
-        return (run_batch(ctx, b) for b in batches)
-    if options.backend == "threads":
-        return _execute_threads(ctx, batches, n_jobs)
-    if options.backend == "dask":
-        return _execute_dask(ctx, batches, n_jobs, options)
-    from joblib import Parallel, delayed, parallel_config
-
-    with parallel_config(backend="loky", n_jobs=n_jobs, **_BACKEND_PARAMS["loky"]):
-        par = Parallel(return_as="generator_unordered")
-        return par(delayed(run_batch)(ctx, b) for b in batches)
-
-
-#: Batches in flight per worker thread: one running, one queued (as joblib's pre-dispatch),
-#: so a worker never waits for the parent to hand it the next batch.
-IN_FLIGHT_PER_WORKER = 2
-
-
-def _execute_threads(ctx: BatchContext, batches, n_jobs: int):
-    """The ``threads`` backend: ``n_jobs`` threads (the kernels release the GIL), the first
-    batches submitted before this returns, results yielded as they finish (unordered).
-
-    The parent blocks on the batches' completion instead of polling for it (joblib's
-    threading backend wakes the parent every 10 ms: CPU taken from the two workers of a
-    two-core machine), and refills the queue as each batch finishes, before it writes the
-    batch.  Closing the iterator (Ctrl-C, disk full, --fail-fast) cancels the queued
-    batches; the running ones finish unseen (nothing of them is stored).
-    """
-    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
-
-    pool = ThreadPoolExecutor(n_jobs, thread_name_prefix="drillctl-worker")
-    todo = iter(batches)
-    pending = set()
-
-    def submit(k: int) -> None:
-        for b in itertools.islice(todo, k):
-            pending.add(pool.submit(run_batch, ctx, b))
-
-    try:
-        submit(IN_FLIGHT_PER_WORKER * n_jobs)
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-
-    def results():
-        nonlocal pending
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                submit(len(done))
-                for f in done:
-                    yield f.result()
-        finally:
-            for f in pending:
-                f.cancel()
-            pool.shutdown(wait=False, cancel_futures=True)
-
-    return results()
-
-
-def _execute_dask(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - depends on the extra
-        raise DrillctlError(
-            "the dask backend needs the optional extra: pip install 'drillctl[dask]'"
-        ) from exc
-    from joblib import Parallel, delayed, parallel_config
-
-    cluster = None
-    if options.scheduler:
-        try:
-            client = Client(options.scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise DrillctlError(
-                f"cannot reach the dask scheduler at {options.scheduler} within "
-                f"{SCHEDULER_TIMEOUT_S} s ({type(exc).__name__}: {exc}); is it running? "
-                "Nothing was run.") from None
-    else:
-        cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, host="127.0.0.1",
-                               dashboard_address=None, processes=True)
-        client = Client(cluster)
-    try:
-        with parallel_config(backend="dask", wait_for_workers_timeout=30):
-            par = Parallel(return_as="generator_unordered")
-            yield from par(delayed(run_batch)(ctx, b) for b in batches)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
