@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from cases import DROP_RATE_UNIFORM, ROP_LOGNORMAL, montecarlo_section, table3_case  # noqa: E402
 from verdicts import print_rows, write_results  # noqa: E402
 
 from drillctl.kernels import layout as L  # noqa: E402
@@ -40,26 +41,17 @@ from drillctl.store.db import RunDatabase  # noqa: E402
 from drillctl.study.plan import load_study, point_scenarios  # noqa: E402
 from drillctl.study.runner import RunOptions, run_study  # noqa: E402
 
-TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
 RESULTS = Path(__file__).resolve().parent / "results_autostep.json"
 TOLERANCE = "1e-6 rad"
 
 
 def study_file(tmp: Path, n_runs: int, auto: bool) -> Path:
-    text = TABLE3.read_text().split("\n[sweep]")[0]  # the Table 3 case alone
+    text = table3_case()
     text = text.replace('step = "0.01 min"',
                         f'step = "auto"\ntolerance = "{TOLERANCE}"' if auto else
                         'step = "0.01 min"')
     text = text.replace('record_every = "0.5 min"', 'record_every = "4 min"')
-    text += (
-        "\n[montecarlo]\n"
-        f"samples = {n_runs}\n"
-        'method = "random"\n'
-        "[montecarlo.params]\n"
-        'tool.rop = { dist = "lognormal", median = "200 ft/hr", sigma = 0.3 }\n'
-        'disturbance.drop_rate = { dist = "uniform", low = "0 deg/100ft", '
-        'high = "2 deg/100ft" }\n'
-    )
+    text += montecarlo_section(n_runs, ROP_LOGNORMAL, DROP_RATE_UNIFORM)
     path = tmp / f"bench-autostep-{'auto' if auto else 'fixed'}.toml"
     path.write_text(text)
     return path

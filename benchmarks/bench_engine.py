@@ -33,16 +33,15 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_lfm import _kernel_walls, _plan_kernel_args  # noqa: E402
+from cases import DROP_RATE_UNIFORM, montecarlo_section, table3_case  # noqa: E402
 from verdicts import print_rows, write_results  # noqa: E402
 
-TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
 RESULTS = Path(__file__).resolve().parent / "results_engine.json"
 DRILLCTL = [sys.executable, "-c", "from drillctl.cli import app; app()"]
 
 
 def _base(name: str, solver: str | None = None) -> str:
-    text = TABLE3.read_text().split("\n[sweep]")[0].replace(
-        'name = "paper-table3-lfm"', f'name = "{name}"')
+    text = table3_case().replace('name = "paper-table3-lfm"', f'name = "{name}"')
     if solver is not None:
         head, rest = text.split("[solver]\n", 1)
         text = head + "[solver]\n" + solver + "\n" + rest.split("\n\n", 1)[1]
@@ -81,9 +80,8 @@ def bench_planning(tmp: Path, n_runs: int = 200_000) -> dict:
 
 def bench_validate(tmp: Path, n_runs: int = 50_000_000) -> dict:
     path = tmp / "validate.toml"
-    path.write_text(_base("bench-validate") + f"\n[montecarlo]\nsamples = {n_runs}\n"
-                    'method = "random"\n[montecarlo.params]\n'
-                    'tool.rop = { dist = "normal", mean = "200 ft/hr", std = "20 ft/hr" }\n')
+    path.write_text(_base("bench-validate") + montecarlo_section(
+        n_runs, 'tool.rop = { dist = "normal", mean = "200 ft/hr", std = "20 ft/hr" }'))
     wall, mb, code = _run_measured([*DRILLCTL, "validate", str(path)])
     return {"runs": n_runs, "wall_s": wall, "max_rss_mb": mb, "exit_code": code}
 
@@ -106,11 +104,9 @@ def _mc_file(tmp: Path, n_runs: int) -> Path:
     path = tmp / "mc.toml"
     path.write_text(_base("bench-mc", 'duration = "400 min"\nstep = "0.01 min"\n'
                           'record_every = "4 min"\n') +
-                    f'\n[montecarlo]\nsamples = {n_runs}\nmethod = "random"\n'
-                    '[montecarlo.params]\n'
-                    'tool.rop = { dist = "uniform", low = "100 ft/hr", high = "300 ft/hr" }\n'
-                    'disturbance.drop_rate = { dist = "uniform", low = "0 deg/100ft", '
-                    'high = "2 deg/100ft" }\n')
+                    montecarlo_section(
+                        n_runs, 'tool.rop = { dist = "uniform", low = "100 ft/hr", '
+                        'high = "300 ft/hr" }', DROP_RATE_UNIFORM))
     return path
 
 

@@ -36,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from baseline_loop import simulate_loop  # noqa: E402
+from cases import TABLE3, montecarlo_section, table3_case  # noqa: E402
 from verdicts import print_rows, write_results  # noqa: E402
 
 from drillctl.kernels import layout as L  # noqa: E402
@@ -45,7 +46,6 @@ from drillctl.kernels.registry import lfm_steps  # noqa: E402
 from drillctl.packing import pack, slice_runs  # noqa: E402
 from drillctl.spec import load_scenario  # noqa: E402
 
-TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
 RESULTS = Path(__file__).resolve().parent / "results.json"
 MC_RUNS = 2000
 REPEATS = 5
@@ -126,15 +126,9 @@ def bench_baseline(n_steps_loop: int) -> dict:
 
 
 def _mc_study_file(tmp: Path, n_runs: int = MC_RUNS) -> Path:
-    text = TABLE3.read_text().split("\n[sweep]")[0]  # the Table 3 case alone
-    text += (
-        "\n[montecarlo]\n"
-        f"samples = {n_runs}\n"
-        'method = "random"\n'
-        "[montecarlo.params]\n"
-        'disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", '
-        'std = "0.1 deg/100ft" }\n'
-    )
+    text = table3_case() + montecarlo_section(
+        n_runs, 'disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", '
+        'std = "0.1 deg/100ft" }')
     path = tmp / "bench-table3-mc.toml"
     path.write_text(text)
     return path

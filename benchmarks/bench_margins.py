@@ -36,29 +36,21 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from cases import DROP_RATE_UNIFORM, ROP_LOGNORMAL, montecarlo_section, table3_case  # noqa: E402
+
 from drillctl.simulate import simulate_batch  # noqa: E402
 from drillctl.stability.attitude import attitude_margins_many  # noqa: E402
 from drillctl.stability.run_margins import attitude_margin_columns, margin_columns  # noqa: E402
 from drillctl.study.plan import load_study, point_scenarios  # noqa: E402
 
-TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
 RESULTS = Path(__file__).resolve().parent / "results_margins.json"
 TARGET_SHARE = 0.05
 
 
 def _study_file(tmp: Path, n_runs: int) -> Path:
-    text = TABLE3.read_text().split("\n[sweep]")[0].replace(
-        'record_every = "0.5 min"', 'record_every = "4 min"')
-    text += (
-        "\n[montecarlo]\n"
-        f"samples = {n_runs}\n"
-        'method = "random"\n'
-        "[montecarlo.params]\n"
-        'tool.rop = { dist = "lognormal", median = "200 ft/hr", sigma = 0.3 }\n'
-        'disturbance.drop_rate = { dist = "uniform", low = "0 deg/100ft", '
-        'high = "2 deg/100ft" }\n'
-        "\n[stability]\ninclude_drop_rate = true\n"
-    )
+    text = table3_case().replace('record_every = "0.5 min"', 'record_every = "4 min"')
+    text += (montecarlo_section(n_runs, ROP_LOGNORMAL, DROP_RATE_UNIFORM)
+             + "\n[stability]\ninclude_drop_rate = true\n")
     path = tmp / "bench-margins-mc.toml"
     path.write_text(text)
     return path

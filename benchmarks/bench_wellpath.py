@@ -23,6 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from cases import TABLE3  # noqa: E402
+
 from drillctl.kernels.lfm import simulate_lfm_batch  # noqa: E402
 from drillctl.kernels.lfm_simd import LANES  # noqa: E402
 from drillctl.kernels.registry import lfm_steps  # noqa: E402
@@ -31,7 +33,6 @@ from drillctl.spec import load_scenario  # noqa: E402
 from drillctl.wellpath.plan import WellPlan  # noqa: E402
 from drillctl.wellpath.survey import Survey  # noqa: E402
 
-TABLE3 = ROOT / "studies" / "paper-table3-lfm.toml"
 REPEATS = 5
 DEG = math.pi / 180.0
 
