@@ -95,17 +95,22 @@ def stale_parts(root: Path, study_id: str,
     out = []
     for path in part_files(root / "runs" / f"study_id={study_id}"):
         try:
-            problem = _format_problem(open_parquet(path).schema_arrow, expected)
-            ids = read_file(path, ["run_id"], strict=True).column("run_id").to_pylist()
+            pf = open_parquet(path)
+            problem = _format_problem(pf.schema_arrow, expected)
+            if planned is None:  # the schema alone: the footer says how many runs
+                ids, n_runs = None, pf.metadata.num_rows
+            else:
+                ids = read_file(path, ["run_id"], strict=True).column("run_id").to_pylist()
+                n_runs = len(ids)
         except (UnreadableFile, FileNotFoundError, OSError):
             continue
-        n_planned = len(ids) if planned is None else sum(r in planned for r in ids)
-        n_super = len(ids) - n_planned
+        n_planned = n_runs if ids is None else sum(r in planned for r in ids)
+        n_super = n_runs - n_planned
         if problem is None and not n_super:
             continue
         why = [problem] if problem else []
         if n_super:
-            why.append(f"{n_super} of its {len(ids)} run(s) are not in the study's plan "
+            why.append(f"{n_super} of its {n_runs} run(s) are not in the study's plan "
                        "(superseded: made by an older drillctl)")
         out.append(StalePart(path, n_planned, n_super, "; ".join(why)))
     return out
