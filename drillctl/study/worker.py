@@ -114,7 +114,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
     status = [str(s) for s in res.status]
     cols = {
         **parameter_columns(pk, groups, b.group_of, drop, turn,
-                            dict(zip(ctx.layout.keys, b.values.T, strict=True))),
+                            _design_values(ctx, b)),
         "step_min": steps,
         "status": status,
         "message": ["" if s == "ok" else _DIVERGED for s in status],
@@ -126,6 +126,11 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
 
 
+def _design_values(ctx: BatchContext, b: RunBatch) -> dict[str, np.ndarray]:
+    """The batch's continuous design columns by key, as drawn (for the parameter columns)."""
+    return dict(zip(ctx.layout.keys, b.values.T, strict=True))
+
+
 def _parameters(ctx: BatchContext, b: RunBatch) -> dict:
     """The parameter columns of a failed run (none when even its arrays cannot be packed):
     the row says which design point failed."""
@@ -133,7 +138,7 @@ def _parameters(ctx: BatchContext, b: RunBatch) -> dict:
         pk, drop, turn = pack_rows(ctx.layout, list(b.groups), b.group_of, b.values,
                                    b.rows.seed)
         return parameter_columns(pk, list(b.groups), b.group_of, drop, turn,
-                                 dict(zip(ctx.layout.keys, b.values.T, strict=True)))
+                                 _design_values(ctx, b))
     except Exception:  # noqa: BLE001 - the run is recorded as failed either way
         return {}
 
