@@ -373,6 +373,88 @@ def _interrupted(study, database, view) -> None:
               highlight=False)
 
 
+@app.command()
+def tune(
+    file: Annotated[Path, typer.Argument(help="Study TOML file with a [tune] section.")],
+    set_: SetOpt = None,
+    db: DbOpt = None,
+    jobs: Annotated[
+        int, typer.Option("--jobs", "-j", metavar="N",
+                          help="Worker threads for the Monte Carlo runs (-1: one per core).")
+    ] = -1,
+    out_path: Annotated[
+        Path | None, typer.Option("--out", metavar="TUNED.toml",
+                                  help="Write the study with the chosen values (full "
+                                       "precision), renamed NAME-tuned.")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Choose [tune.params] that meet [tune.require] at every design point and minimise
+    the [tune] objective over the design's runs; store the candidates in the database.
+
+    Exit 1 when no values within the bounds meet the requirements (the closest is said)."""
+    with _Guard():
+        from .spec import parse_set_options
+        from .store.db import RunDatabase, resolve_db_root
+        from .study.options import check_options
+        from .study.runner import RunOptions
+        from .tune import load_tuning, run_tuning
+        from .tune.record import store_tuning
+        from .tune.tuned import tuned_text, write_tuned
+
+        check_options(RunOptions(jobs=jobs))
+        if out_path is not None and (out_path.suffix != ".toml"
+                                     or out_path.resolve() == file.resolve()):
+            raise SpecError("expected a new .toml file for the tuned study (not the study "
+                            f"file itself), got {out_path}", key="--out")
+        tuning = load_tuning(file, parse_set_options(set_))
+        database = RunDatabase(resolve_db_root(db))
+        result = run_tuning(tuning, jobs, progress=_TuneProgress(tuning.study.study_id))
+        stored = store_tuning(database, result)
+        info = result.to_dict()
+        if result.feasible and out_path is not None:
+            obj = info["objective"]
+            write_tuned(out_path, tuned_text(
+                tuning.study, result.params(result.search.chosen),
+                f"Tuned by `drillctl tune {file}`: {obj['statistic']}({obj['metric']}) = "
+                f"{obj['value']!r} {obj['unit']} over the design's runs (the study's own "
+                f"values: {obj['baseline']!r}).\nThe tuned keys are marked '# tuned'."))
+    if as_json:
+        _print_json(info)
+    else:
+        from .terminal_tune import render_tuning
+        from .tune.record import params_rows
+
+        render_tuning(out, info, params_rows(result))
+    err.print(f"candidates stored in {stored}", highlight=False)
+    if result.feasible and out_path is not None:
+        err.print(f"tuned study written to {out_path}", highlight=False)
+    if not result.feasible:
+        err.print(f"[bold red]error:[/] {escape(info['message'])}", highlight=False)
+    raise typer.Exit(result.exit_code)
+
+
+class _TuneProgress:
+    """A tuning's progress on stderr: one line per phase, then every few seconds."""
+
+    def __init__(self, label: str):
+        import time
+
+        self.label = label
+        self.phase = None
+        self.last = time.monotonic()
+
+    def __call__(self, phase: str, evaluations: int, best: float | None) -> None:
+        import time
+
+        now = time.monotonic()
+        if phase != self.phase or now - self.last > 5.0:
+            self.phase, self.last = phase, now
+            shown = "none feasible yet" if best is None else f"best {best:.6g}"
+            err.print(f"{self.label}: {phase}, {evaluations} Monte Carlo evaluations, "
+                      f"{shown}", highlight=False)
+
+
 @runs_app.command("list")
 def runs_list(
     db: DbOpt = None,

@@ -6,7 +6,8 @@ columns are a study's own design parameters).  Three datasets:
 
 * :data:`RUNS`: one row per run (``runs/``);
 * :data:`TIMESERIES`: long format, one row per recorded time of a kept run (``timeseries/``);
-* :data:`STABILITY`: one row per analysis and verdict of a study (``stability/``).
+* :data:`STABILITY`: one row per analysis and verdict of a study (``stability/``);
+* :data:`TUNING`: one row per candidate of a study's tuning (``tunings/``).
 
 Roles (:data:`ROLES`)
 ---------------------
@@ -30,6 +31,8 @@ Roles (:data:`ROLES`)
     Time-series signals.
 ``stability``
     The columns of the stability table.
+``tuning``
+    The columns of the tunings table (``drillctl tune``).
 """
 
 from __future__ import annotations
@@ -40,11 +43,11 @@ import pyarrow as pa
 
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 
-__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "TIMESERIES",
+__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "TIMESERIES", "TUNING",
            "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
 
 ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
-         "stability")
+         "stability", "tuning")
 _TYPES = {
     "string": pa.string(),
     "large_string": pa.large_string(),
@@ -292,6 +295,52 @@ STABILITY: tuple[Column, ...] = (
        "(value: the real part)"),
     _c("t_min", _F, "min", "stability", "open-loop response rows: the record time"),
     _c("inc0_deg", _F, "deg", "stability", "open-loop rows: the case's initial inclination"),
+)
+
+#: The candidates of a tuning (``drillctl tune``), one row each, in the order it made them:
+#: the values of the tunable keys in fixed units (null: not tuned), the margins over the
+#: whole design and, for the candidates it simulated, the objective.  The objective's unit
+#: and the tuning's record (spec, result, requirements) are in the file's metadata
+#: (:mod:`drillctl.store.tunings`).
+TUNING: tuple[Column, ...] = (
+    _c("candidate", _I, "", "tuning", "order in which the tuning made the candidate"),
+    _c("phase", _S, "", "tuning", "start (the study's own values) | map | closest | global | "
+       "refine | tradeoff | slice (the report's feasible-region grid)"),
+    _c("kpi", _F, "", "tuning", "inclination proportional gain (null: not tuned)"),
+    _c("kii_per_min", _F, "1/min", "tuning", "inclination integral gain, time domain"),
+    _c("kii_per_ft", _F, "1/ft", "tuning", "inclination integral gain, depth domain"),
+    _c("kpa", _F, "", "tuning", "azimuth proportional gain"),
+    _c("kia_per_min", _F, "1/min", "tuning", "azimuth integral gain, time domain"),
+    _c("kia_per_ft", _F, "1/ft", "tuning", "azimuth integral gain, depth domain"),
+    _c("predictor_kdls_scale", _F, "", "tuning", "predictor's model K_dls / true K_dls"),
+    _c("predictor_delay_scale", _F, "", "tuning", "predictor's model delay / true delay"),
+    _c("look_ahead_ft", _F, "ft", "tuning", "plan look-ahead"),
+    _c("delay_margin_ft", _F, "ft", "tuning", "smallest delay margin tau* V_rop over both "
+       "loops of every design point"),
+    _c("delay_margin_min", _F, "min", "tuning", "smallest delay margin tau* over both loops "
+       "of every design point"),
+    _c("phase_margin_deg", _F, "deg", "tuning", "smallest phase margin over both loops of "
+       "every design point"),
+    _c("gain_margin", _F, "", "tuning", "smallest gain margin over both loops of every "
+       "design point"),
+    _c("stability", _F, "", "tuning", "smallest 1 - tau/tau* over the loops (-1: a loop "
+       "unstable with its delay)"),
+    _c("margins_ok", _B, "", "tuning", "every margin requirement holds at every design point"),
+    _c("binding", _S, "", "tuning", "the margin requirement (or stability) with the least "
+       "slack"),
+    _c("worst_point_index", _I, "", "tuning", "the design point where it is tightest"),
+    _c("worst_loop", _S, "", "tuning", "inc | azi: the loop where it is tightest"),
+    _c("objective", _F, "", "tuning", "the objective's statistic over the design's runs "
+       "(null: not simulated; unit in the field metadata)"),
+    _c("runs_not_ok", _I, "", "tuning", "runs of the design that diverged or failed (null: "
+       "not simulated)"),
+    _c("violation", _F, "", "tuning", "how far from feasible (0: every requirement holds and "
+       "every run ok; null: not simulated)"),
+    _c("feasible", _B, "", "tuning", "violation == 0 (null: not simulated)"),
+    _c("level_delay_margin_ft", _F, "ft", "tuning", "trade-off rows: the required delay "
+       "margin of the search that made it"),
+    _c("level_delay_margin_min", _F, "min", "tuning", "trade-off rows: the required delay "
+       "margin of the search that made it"),
 )
 
 _BY_NAME = {c.name: c for c in RUNS}

@@ -120,7 +120,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
 
 #: Sections that belong to a study (design, storage, stability): the design is checked by
 #: :mod:`drillctl.study.design`, ``[storage]`` and ``[stability]`` by :mod:`drillctl.spec.study`.
-STUDY_SECTIONS = ("sweep", "montecarlo", "storage", "stability")
+STUDY_SECTIONS = ("sweep", "montecarlo", "storage", "stability", "tune")
 
 #: The keys of the tables inside a key: ROP schedule segments, formation steps, random formation.
 SUB_FIELDS = {

@@ -227,6 +227,13 @@ class BatchOutcome:
         return len(self.encoded)
 
 
+def batch_rows(ctx: BatchContext, batch: RunBatch) -> pa.Table:
+    """Worker side, in memory: the runs rows of a batch as :func:`run_batch` stores them (its
+    time series as ``ctx.storage`` keeps them, not returned); what ``drillctl tune``
+    evaluates a candidate with."""
+    return _simulate_rows(ctx, batch)[0]
+
+
 def run_batch(ctx: BatchContext, batch: RunBatch) -> BatchOutcome:
     """Worker side: simulate a batch and encode it for the database (the expensive part of
     storing it: Arrow conversion and compression), so the parent only writes files."""
