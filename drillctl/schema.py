@@ -23,6 +23,8 @@ Roles (:data:`ROLES`)
     their fixed units, never stored a second time under their dotted key.
 ``metric``, ``margin``
     Simulation metrics (:mod:`drillctl.metrics`) and per-run loop margins.
+``acceptance``
+    Whether a run meets the study's ``[criteria]`` (:mod:`drillctl.acceptance`).
 ``status``
     ``status`` (ok, diverged, failed) and its ``message``.
 ``provenance``
@@ -46,8 +48,8 @@ from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 __all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "TIMESERIES", "TUNING",
            "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
 
-ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
-         "stability", "tuning")
+ROLES = ("index", "parameter", "metric", "margin", "acceptance", "status", "provenance",
+         "signal", "stability", "tuning")
 _TYPES = {
     "string": pa.string(),
     "large_string": pa.large_string(),
@@ -235,10 +237,17 @@ MARGINS: tuple[Column, ...] = tuple(
     _c("sensor_offset_ft", _F, "ft", "margin", "the loops' delay as drilled length (tau V_rop)"),
 )
 
+ACCEPTANCE: tuple[Column, ...] = (
+    _c("accepted", _B, "", "acceptance", "status ok and every [criteria] met (null: the "
+       "study has no [criteria])"),
+    _c("failed_criteria", _S, "", "acceptance", "the criteria the run fails, comma-separated "
+       "(status: not ok; empty: accepted; null: no [criteria])"),
+)
+
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
-#: metrics, margins.  Every runs part of every study has exactly these columns.
+#: metrics, margins, acceptance.  Every runs part of every study has exactly these columns.
 RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
-                            + _PROVENANCE[1:] + METRICS + MARGINS)
+                            + _PROVENANCE[1:] + METRICS + MARGINS + ACCEPTANCE)
 
 TIMESERIES: tuple[Column, ...] = (
     _c("run_id", "string", "", "index", "the run (runs.run_id)"),

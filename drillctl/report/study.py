@@ -39,6 +39,7 @@ from ..store.status import completeness, require_planned_only
 from . import figures as F
 from . import sections as S
 from . import tables as T
+from .acceptance import acceptance_section
 from .definition import StudyDefinition, read_definition, with_design_columns
 from .domains import domain_section
 from .html import Plot, Section, Table, render_markdown, render_page, write_figures
@@ -381,6 +382,17 @@ def _convergence_section(runs: pd.DataFrame, defn: StudyDefinition) -> Section:
                    anchor="convergence")
 
 
+def _criteria_text(record: dict) -> str:
+    """The study's [criteria] as written (empty when its spec cannot be read)."""
+    import tomllib
+
+    try:
+        body = tomllib.loads(record.get("spec_text") or "").get("criteria", {})
+    except tomllib.TOMLDecodeError:
+        return ""
+    return ", ".join(f"{k} = {v}" for k, v in body.items())
+
+
 # ----------------------------------------------------------------------------- entry point
 
 
@@ -424,7 +436,8 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
         mruns = runs.drop(columns=T.step_metric_columns(runs)) if plan else runs
         sections.append(_percentile_section(mruns, units, plan))
         sections.append(_responses_section(db, study_id, runs, defn))
-        for s in (wellpath_section(db, study_id, runs, defn),
+        for s in (acceptance_section(runs, _criteria_text(record)),
+                  wellpath_section(db, study_id, runs, defn),
                   domain_section(db, study_id, runs, defn),
                   _sweep_section(mruns, defn, units),
                   None if plan else _convergence_section(runs, defn),

@@ -118,9 +118,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
 }
 
-#: Sections that belong to a study (design, storage, stability): the design is checked by
-#: :mod:`drillctl.study.design`, ``[storage]`` and ``[stability]`` by :mod:`drillctl.spec.study`.
-STUDY_SECTIONS = ("sweep", "montecarlo", "storage", "stability", "tune")
+#: Sections that belong to a study (design, storage, stability, criteria, tuning): the design
+#: is checked by :mod:`drillctl.study.design`, ``[storage]`` and ``[stability]`` by
+#: :mod:`drillctl.spec.study`, ``[criteria]`` by :mod:`drillctl.spec.criteria`, ``[tune]`` by
+#: :mod:`drillctl.tune.problem`.
+STUDY_SECTIONS = ("sweep", "montecarlo", "storage", "stability", "criteria", "tune")
 
 #: The keys of the tables inside a key: ROP schedule segments, formation steps, random formation.
 SUB_FIELDS = {

@@ -34,10 +34,12 @@ from typing import Any
 
 import numpy as np
 
+from ..acceptance import Criterion
 from ..errors import SpecError
 from ..kernels.registry import kernel
 from ..packing import pack
 from ..scenario import Scenario, StabilitySpec, Storage
+from ..spec.criteria import parse_criteria
 from ..spec.fields import SCHEMA, STUDY_SECTIONS, convert, field_unit, kind_of
 from ..spec.scenario import scenario_from_raw
 from ..spec.source import Source, apply_overrides, read_toml
@@ -67,6 +69,8 @@ class Study:
     storage: Storage
     overrides: Mapping[str, Any]
     stability: StabilitySpec = StabilitySpec()
+    #: ``[criteria]``: what every run is accepted by (:mod:`drillctl.acceptance`).
+    criteria: tuple[Criterion, ...] = ()
 
     @property
     def seed(self) -> int:
@@ -133,6 +137,7 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
         storage=storage,
         overrides=overrides,
         stability=parse_stability(raw, source),
+        criteria=parse_criteria(raw, source),
     )
 
 

@@ -147,7 +147,7 @@ def batch_context(plan: Plan) -> BatchContext:
     """What the workers need of a study (sent with every batch instead of the study)."""
     study = plan.study
     return BatchContext(study.study_id, plan.layout, study.storage,
-                        study.stability.include_drop_rate, schema.runs_units())
+                        study.stability.include_drop_rate, schema.runs_units(), study.criteria)
 
 
 #: Full-size batches per worker: few, so that per-batch costs (packing, the metrics' and

@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow as pa
 
 from .. import schema
+from ..acceptance import Criterion, acceptance_columns
 from ..kernels.registry import kernel
 from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
@@ -49,6 +50,8 @@ class BatchContext:
         Linearised drop-rate pole in the inclination-loop margins.
     units : mapping
         Column -> unit, for the parts' field metadata.
+    criteria : tuple of Criterion
+        ``[criteria]``: every run's ``accepted`` and ``failed_criteria``.
     """
 
     study_id: str
@@ -56,6 +59,7 @@ class BatchContext:
     storage: Storage
     include_drop_rate: bool
     units: Mapping[str, str]
+    criteria: tuple[Criterion, ...] = ()
 
 
 def _table(ctx: BatchContext, b: RunBatch, cols: Mapping[str, object]) -> pa.Table:
@@ -102,7 +106,8 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
             cols = {**_parameters(ctx, b), "status": ["failed"], "message": [msg],
-                    "wall_time_s": [time.perf_counter() - t0]}
+                    "wall_time_s": [time.perf_counter() - t0],
+                    **acceptance_columns(ctx.criteria, {}, ["failed"])}
             return _table(ctx, b, cols), None
         parts = [_simulate_part(ctx, b.take(np.array([i])), solver, steps[i:i + 1])
                  for i in range(len(b))]
@@ -123,6 +128,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         **res.metrics,
         **margins,
     }
+    cols.update(acceptance_columns(ctx.criteria, cols, status))
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
 
 

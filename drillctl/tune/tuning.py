@@ -186,6 +186,13 @@ class TuneResult:
         if ev is not None and ev.not_ok:
             return (f"no candidate ran every run ok; the closest ({values}) has {ev.not_ok} "
                     f"of {ev.runs} runs not ok, first {ev.message}")
+        for r, stat in zip(self.problem.stats, () if ev is None else ev.requirements,
+                           strict=False):
+            if f"{r.statistic.name}({r.metric})" == name:
+                sign = "<=" if r.sense == "max" else ">="
+                return (f"no values of {', '.join(self.problem.keys)} within the bounds give "
+                        f"{name} {sign} {r.text} over the design's runs; the best found is "
+                        f"{stat:.4g}, with {values}")
         return (f"no values of {', '.join(self.problem.keys)} within the bounds meet "
                 f"{name}; the closest: {values}")
 
