@@ -586,12 +586,15 @@ def report(
         Path | None, typer.Option("--out", help="Output directory (default reports/STUDY).")
     ] = None,
 ) -> None:
-    """Build the HTML + Markdown + CSV report of a stored study (from the database alone)."""
+    """Build the HTML + Markdown + CSV report of a stored study (from the database alone),
+    with its tuning when `drillctl tune` stored one (a tuning alone: its own report)."""
     with _Guard():
         from .report import build_report
+        from .store.tunings import has_tuning
 
         database = _existing_db(db)
-        _require_study(database, study)
+        if not has_tuning(database.root, study):
+            _require_study(database, study)
         paths = build_report(database, study, out_dir or Path("reports") / study)
     err.print(f"report: {paths.html}  ({paths.n_figures} figures; also {paths.markdown}, "
               f"{paths.csv})", highlight=False)

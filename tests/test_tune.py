@@ -287,3 +287,27 @@ def test_tunable_keys_agree_with_the_spec():
             assert SCHEMA[section][name].kind in kinds
         columns = {e.column for e in (entry.values() if isinstance(entry, dict) else [entry])}
         assert columns <= {c.name for c in TUNING}
+
+
+def test_report_of_a_tuning(tmp_path):
+    text = CASE.replace("budget = 24\ntradeoff = 0", "budget = 12\ntradeoff = 3").replace(
+        'controller.kpi = { tie = "controller.kpa" }',
+        'controller.kpi = { tie = "controller.kpa" }\n'
+        'controller.kia = { low = "0.0001 /min", high = "0.01 /min", scale = "log" }\n'
+        'controller.kii = { tie = "controller.kia" }')
+    p, db = tmp_path / "case.toml", tmp_path / "db"
+    p.write_text(text)
+    res = invoke("tune", p, "--db", db, "--json")
+    assert res.exit_code == 0, res.output
+    info = json.loads(res.stdout)
+    res = invoke("report", "known-answer", "--db", db, "--out", tmp_path / "rep")
+    assert res.exit_code == 0, res.output
+    md = (tmp_path / "rep" / "summary.md").read_text()
+    assert "## Tuning" in md and "Trade-off" in md
+    assert len(list((tmp_path / "rep").glob("fig-*.png"))) == 3  # convergence, region, curve
+    df, record = read_tuning(db, "known-answer")
+    assert (df["phase"] == "slice").sum() == 48 * 48  # the region's grid of margins
+    levels = [r["delay_margin_ft"] for r in info["tradeoff"]]
+    assert levels == sorted(levels) and len(levels) == 3
+    best = [r["objective"] for r in info["tradeoff"]]
+    assert best == sorted(best)  # more margin costs objective here (IAE rises)

@@ -36,6 +36,7 @@ import pandas as pd
 from ..export import to_csv
 from ..store.db import RunDatabase
 from ..store.status import completeness, require_planned_only
+from ..store.tunings import has_tuning
 from . import figures as F
 from . import sections as S
 from . import tables as T
@@ -46,6 +47,7 @@ from .html import Plot, Section, Table, render_markdown, render_page, write_figu
 from .labels import display_unit, header, key_words, metric_words, value_text
 from .responses import SMALL_GRID_RUNS, read_responses, response_figure
 from .study_figures import MARGIN_COLUMNS, OFFSET_KEY, delay_margin_map_figure
+from .tuning import build_tuning_report, tuning_section
 from .wellpath import wellpath_section
 
 __all__ = ["MIN_RUNS_FOR_PROBABILITY", "ReportPaths", "build_report"]
@@ -414,9 +416,12 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
     Raises
     ------
     StoreError
-        Unknown study, or a study without a record.
+        Unknown study, or a study without a record (and without a tuning: a study that was
+        tuned but never swept gets the tuning's report, :mod:`drillctl.report.tuning`).
     """
     out_dir = Path(out_dir)
+    if not db.has_study_record(study_id) and has_tuning(db.root, study_id):
+        return build_tuning_report(db.root, study_id, out_dir)  # tuned, never swept
     record = db.read_study(study_id)
     require_planned_only(db, study_id)  # never two kernels' runs mixed in one report
     runs = db.read_runs(study_id)
@@ -445,6 +450,8 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
             if s is not None:
                 sections.append(s)
     sections.append(S.stability_section(db, study_id))
+    if has_tuning(db.root, study_id):
+        sections.append(tuning_section(db.root, study_id))
     done = completeness(db, study_id, record)
     if not done.complete:  # said on top: the figures show only the runs stored
         sections.insert(0, Section("Incomplete study", anchor="incomplete", paragraphs=(

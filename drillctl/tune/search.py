@@ -16,12 +16,13 @@ not (the whole design through the kernels, :mod:`drillctl.tune.objective`).  So:
    feasible points in Sobol' order (space filling), half spread along the boundary (the
    lowest slacks, chosen farthest apart), all evaluated at once over the worker threads.
 3. **Refine.**  Nelder-Mead (:func:`scipy.optimize.minimize`) from the best one or two of
-   them, on the *repaired* objective: a point outside the feasible region is replaced by
-   the last feasible point on the segment from the local search's start to it (found on
-   the margins alone, 4 rounds of 16 points), so every simulated candidate meets the
-   margin requirements, and an optimum on the boundary (where better tracking meets the
-   margin) is reached along it.  A candidate whose runs are not all ok, or that misses a
-   statistic requirement, has an infinite objective.
+   them (until its tolerances are met, its share of the budget is spent, or a few
+   evaluations bring no improvement), on the *repaired* objective: a point outside the
+   feasible region is replaced by the last feasible point on the segment from the local
+   search's start to it (found on the margins alone, 4 rounds of 16 points), so every
+   simulated candidate meets the margin requirements, and an optimum on the boundary
+   (where better tracking meets the margin) is reached along it.  A candidate whose runs
+   are not all ok, or that misses a statistic requirement, has an infinite objective.
 4. **Trade-off.**  The same refinement with the delay-margin requirement at about ten
    levels around the chosen candidate's (half to one and a half times it), each from the
    best candidate already known to meet that level: the best objective as a function of
@@ -61,6 +62,9 @@ GLOBAL_SHARE = 0.4
 SIMPLEX_EDGE = 0.08
 X_TOL = 2e-3
 F_RTOL = 1e-4
+#: A refinement stops after this many evaluations per parameter (plus STALL_BASE) without
+#: improving its best objective by F_RTOL (Nelder-Mead creeping along a flat boundary).
+STALL_BASE, STALL_PER_PARAM = 4, 3
 #: A second refinement starts from a global point at least this far from the first's.
 SECOND_START_DISTANCE = 0.15
 #: Boundary search on a segment: rounds of points.
@@ -378,10 +382,17 @@ class Search:
         anchor = np.clip(start.u, 0.0, 1.0)
         f0 = start.evaluation.objective
         self._limit = self.evaluations + evaluations
+        best = [f0, self.evaluations]  # best objective, evaluation count when reached
+        stall = STALL_BASE + STALL_PER_PARAM * self.d
 
         def f(v: np.ndarray) -> float:
             c = self.simulate(self.project(anchor, v, level)[None], phase, level)[0]
-            return c.evaluation.objective if self.feasible(c, level) else math.inf
+            value = c.evaluation.objective if self.feasible(c, level) else math.inf
+            if value < best[0] - F_RTOL * abs(best[0]):
+                best[:] = [value, self.evaluations]
+            elif self.evaluations - best[1] >= stall:
+                raise _Budget
+            return value
 
         try:
             minimize(f, anchor, method="Nelder-Mead", bounds=[(0.0, 1.0)] * self.d,
