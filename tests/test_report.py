@@ -200,7 +200,9 @@ def test_metrics_csv_is_the_runs_table(built, kind):
     db, sid, paths = built[kind]
     runs = db.read_runs(sid)  # with its design values in the study's units, as reported
     runs = with_design_columns(runs, read_definition(db.read_study(sid), runs))
-    got = pd.read_csv(paths.csv, dtype={"run_id": str, "message": str, "study_id": str})
+    # text columns that may be empty throughout (no [criteria]: accepted, failed_criteria)
+    got = pd.read_csv(paths.csv, dtype={"run_id": str, "message": str, "study_id": str,
+                                        "accepted": str, "failed_criteria": str})
     # CSV headers carry units: dotted design keys as "key [unit]" (drillctl.export)
     units = runs.attrs.get("units", {})
     assert list(got.columns) == [csv_column_name(c, units.get(c)) for c in runs.columns]
