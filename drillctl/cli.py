@@ -173,6 +173,10 @@ def validate(
         if study.design is not None:
             check_overrides(study.overrides, {p.key for p in study.design.parameters})
         make_plan(study)  # the whole design must be valid (columns checked, not points)
+        if _has_tune(file):
+            from .tune import load_tuning
+
+            load_tuning(file, parse_set_options(set_))  # [tune] too, at its box corners
     resolved = asdict(study.scenario)
     info = {"file": str(file), "scenario": resolved}
     if study.design is not None:
@@ -204,6 +208,12 @@ def validate(
         )
         for row in d.head(5):
             out.print(f"  {row}", markup=False, highlight=False)
+
+
+def _has_tune(file: Path) -> bool:
+    from .spec import read_toml
+
+    return "tune" in read_toml(file)[0]
 
 
 DbOpt = Annotated[
