@@ -3,6 +3,7 @@ and a Monte Carlo objective.
 
 * :mod:`~drillctl.tune.problem` -- ``[tune]`` -> :class:`~drillctl.tune.problem.TuneProblem`;
 * :mod:`~drillctl.tune.keys` -- the tunable keys (the seam to the keys' declaration);
+* :mod:`~drillctl.tune.requirements` -- ``[tune.require]`` read, and evaluated on candidates;
 * :mod:`~drillctl.tune.envelope` -- the design's loop margins for many candidates at once
   (the seam to the margin analysis);
 * :mod:`~drillctl.tune.objective` -- a candidate's design through the sweep's engine;

@@ -39,21 +39,26 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .. import schema
-from ..analysis.statistics import Statistic, parse_statistic
+from ..analysis.statistics import Statistic
 from ..errors import SpecError
 from ..scenario import Scenario
 from ..spec.source import Source
-from ..units import KINDS, parse_quantity, unit_factor
+from ..units import KINDS, parse_quantity
 from .keys import TunableKey, scenario_value, tunable_key
+from .requirements import (
+    MarginRequirement,
+    StatRequirement,
+    metric_column,
+    parse_requirements,
+    statistic,
+)
 
 __all__ = ["MarginRequirement", "Objective", "StatRequirement", "Tie", "TuneProblem",
-           "TunedParam", "parse_tuning"]
+           "TunedParam", "parse_tuning"]  # the requirements: drillctl.tune.requirements
 
 TUNE_KEYS = ("objective", "params", "require", "budget", "tradeoff")
 PARAM_FIELDS = ("low", "high", "scale", "tie")
 SCALES = ("linear", "log")
-MARGIN_REQUIREMENTS = ("delay_margin", "phase_margin", "gain_margin")
 #: Default budget: Monte Carlo evaluations per free parameter, plus a base.
 BUDGET_BASE, BUDGET_PER_PARAM = 40, 30
 MIN_BUDGET, MAX_TRADEOFF = 10, 50
@@ -134,45 +139,6 @@ class Objective:
     metric: str
     statistic: Statistic
     unit: str
-
-
-@dataclass(frozen=True)
-class MarginRequirement:
-    """A lower bound on a loop margin at every loop of every design point.
-
-    Attributes
-    ----------
-    name : {"delay_margin", "phase_margin", "gain_margin"}
-    value : float
-        In ``unit``: ft or min (delay margin), deg (phase margin), a factor (gain margin).
-    unit : str
-        ``"ft"``, ``"min"``, ``"deg"`` or ``""``.
-    text : str
-        As written.
-    """
-
-    name: str
-    value: float
-    unit: str
-    text: str
-
-    @property
-    def column(self) -> str:
-        """The runs column suffix the requirement reads (``delay_margin_ft``)."""
-        return {"delay_margin": f"delay_margin_{self.unit}", "phase_margin": "phase_margin_deg",
-                "gain_margin": "gain_margin"}[self.name]
-
-
-@dataclass(frozen=True)
-class StatRequirement:
-    """``statistic(metric) <= bound`` (``sense = "max"``) or ``>=`` (``"min"``), the bound
-    in the metric's stored unit."""
-
-    metric: str
-    statistic: Statistic
-    sense: str
-    bound: float
-    text: str
 
 
 @dataclass(frozen=True)
@@ -342,103 +308,13 @@ def _ties(raw_ties: list[tuple], params: tuple[TunedParam, ...], scenario: Scena
     return tuple(out)
 
 
-def _metric_column(name: object, full: str, err) -> schema.Column:
-    """A numeric runs metric (or margin, or ``accepted``) by name."""
-    numeric = [c for c in schema.RUNS if c.role in ("metric", "margin", "acceptance")
-               and c.dtype in ("float64", "int64", "bool")]
-    names = [c.name for c in numeric]
-    if not isinstance(name, str) or name not in names:
-        import difflib
-
-        hint = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)
-        did = f"; did you mean {hint[0]!r}?" if hint else ""
-        raise err(full, f"unknown metric {name!r}{did}; expected a numeric metric or margin "
-                        "column of the runs table (drillctl.schema.RUNS)")
-    return schema.column(name)
-
-
-def _statistic(text: object, full: str, err) -> Statistic:
-    try:
-        return parse_statistic(text)
-    except ValueError as exc:
-        raise err(full, str(exc)) from None
-
-
 def _objective(body: object, err) -> Objective:
     full = "tune.objective"
     if not isinstance(body, Mapping) or set(body) != {"metric", "statistic"}:
         raise err(full, "expected { metric = \"<runs metric>\", statistic = \"mean\" | "
                         f"\"median\" | \"max\" | \"min\" | \"pNN\" }}, got {body!r}")
-    col = _metric_column(body["metric"], full, err)
-    return Objective(col.name, _statistic(body["statistic"], full, err), col.unit)
-
-
-def _in_column_unit(value: object, col: schema.Column, full: str, err) -> float:
-    """A bound on a metric in the metric's stored unit (a number for a dimensionless one)."""
-    if not col.unit or col.dtype == "bool":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise err(full, f"expected a number ({col.name} is dimensionless), got {value!r}")
-        return float(value)
-    m = _NUMBER_UNIT.match(value) if isinstance(value, str) else None
-    if not (m and m[2]):
-        raise err(full, f"expected a value with its unit, e.g. \"10 {col.unit}\" "
-                        f"({col.name} is in {col.unit}), got {value!r}")
-    import pint
-
-    try:
-        return float(m[1]) * unit_factor(m[2], col.unit)
-    except pint.DimensionalityError:
-        raise err(full, f"{value!r} is not of the dimension of {col.name} "
-                        f"({col.unit})") from None
-    except Exception as exc:  # noqa: BLE001 - pint raises many kinds for a bad unit
-        raise err(full, f"cannot read {value!r} as a quantity ({exc})") from None
-
-
-def _margin_requirement(name: str, value: object, full: str, err) -> MarginRequirement:
-    if name == "gain_margin":
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 1:
-            raise err(full, f"expected a factor >= 1 (e.g. 2.0), got {value!r}")
-        return MarginRequirement(name, float(value), "", repr(value))
-    kinds = ("length", "time") if name == "delay_margin" else ("angle",)
-    what = ("a length or a time with its unit, e.g. \"30 ft\" or \"5 min\""
-            if name == "delay_margin" else "an angle with its unit, e.g. \"30 deg\"")
-    if isinstance(value, bool) or not isinstance(value, str):
-        raise err(full, f"expected {what}; got {value!r} (a bare number has no unit)")
-    for kind in kinds:
-        try:
-            internal = parse_quantity(value, kind)
-        except SpecError:
-            continue
-        if not internal >= 0:
-            raise err(full, f"expected a margin >= 0, got {value!r}")
-        unit = {"length": "ft", "time": "min", "angle": "deg"}[kind]
-        mag = math.degrees(internal) if kind == "angle" else internal
-        return MarginRequirement(name, mag, unit, value)
-    raise err(full, f"expected {what}, got {value!r}")
-
-
-def _requirements(body: object, err) -> tuple[tuple, tuple]:
-    if body is None:
-        return (), ()
-    if not isinstance(body, Mapping):
-        raise err("tune.require", "expected a [tune.require] table")
-    margins, stats = [], []
-    for name, value in body.items():
-        full = f"tune.require.{name}"
-        if name in MARGIN_REQUIREMENTS:
-            margins.append(_margin_requirement(name, value, full, err))
-            continue
-        col = _metric_column(name, full, err)
-        if not isinstance(value, Mapping) or "statistic" not in value or len(
-                set(value) & {"max", "min"}) != 1 or set(value) - {"statistic", "max", "min"}:
-            raise err(full, "expected { statistic = \"p95\", max = <bound> } (or min = ...): a "
-                            "statistic of the metric over the design's runs and one bound "
-                            f"(the margins: {', '.join(MARGIN_REQUIREMENTS)}), got {value!r}")
-        sense = "max" if "max" in value else "min"
-        stat = _statistic(value["statistic"], full, err)
-        bound = _in_column_unit(value[sense], col, full, err)
-        stats.append(StatRequirement(col.name, stat, sense, bound, str(value[sense])))
-    return tuple(margins), tuple(stats)
+    col = metric_column(body["metric"], full, err)
+    return Objective(col.name, statistic(body["statistic"], full, err), col.unit)
 
 
 def _count(body: Mapping, key: str, default: int, low: int, high: int | None, err) -> int:
@@ -497,7 +373,7 @@ def parse_tuning(raw: Mapping, source: Source, scenario: Scenario,
         raise err("tune.params", "every key is tied: give at least one key low and high")
     params = tuple(params)
     ties = _ties(raw_ties, params, scenario, err)
-    margins, stats = _requirements(body.get("require"), err)
+    margins, stats = parse_requirements(body.get("require"), err)
     default_budget = BUDGET_BASE + BUDGET_PER_PARAM * len(params)
     budget = _count(body, "budget", default_budget, MIN_BUDGET, None, err)
     tradeoff = _count(body, "tradeoff", DEFAULT_TRADEOFF, 0, MAX_TRADEOFF, err)

@@ -19,7 +19,7 @@ from ..store.db import RunDatabase
 from ..store.provenance import provenance
 from ..store.tunings import write_tuning
 from .envelope import LOOPS, Margins
-from .search import slacks, smallest, violation
+from .requirements import slacks, smallest, violation
 from .tuning import TuneResult
 
 __all__ = ["candidate_columns", "params_rows", "store_tuning", "tuning_record"]

@@ -48,8 +48,9 @@ from ..study.sampling import uniforms
 from .envelope import Envelope, Margins
 from .objective import Evaluation, MonteCarlo
 from .problem import TuneProblem
+from .requirements import slacks, smallest, violation
 
-__all__ = ["Candidate", "Search", "SearchResult", "slacks", "smallest", "violation"]
+__all__ = ["Candidate", "Search", "SearchResult"]
 
 #: Second word of the tuner's seed (the study seed is the first): "tune" in ASCII.
 SEED_WORD = 0x74756E65
@@ -109,52 +110,6 @@ class Candidate:
     overrides: dict
     evaluation: Evaluation | None = None
     level: float | None = None
-
-
-def slacks(problem: TuneProblem, m: Margins, level: float | None = None,
-           level_unit: str = "ft") -> dict[str, np.ndarray]:
-    """Each requirement's slack (>= 0: met) for the candidates of ``m``: stability
-    (``m.stability``) and each margin requirement ``value / required - 1`` capped at 1
-    (1 for a requirement of 0).  ``level`` replaces (or adds) the delay-margin requirement
-    (in ``level_unit``)."""
-    out = {"stability": m.stability}
-    reqs = [(r.name, r.column, r.value) for r in problem.margins
-            if not (level is not None and r.name == "delay_margin")]
-    if level is not None:
-        reqs.append(("delay_margin", f"delay_margin_{level_unit}", level))
-    for name, column, required in reqs:
-        value = m.field(column)
-        if required > 0:
-            with np.errstate(invalid="ignore"):
-                s = np.minimum(1.0, (value - required) / required)
-            out[name] = np.where(np.isnan(s), -1.0, s)
-        else:
-            out[name] = np.ones(len(m))
-    return out
-
-
-def smallest(s: dict[str, np.ndarray]) -> np.ndarray:
-    """The smallest slack of each candidate (>= 0: the margin requirements hold)."""
-    return np.min(np.stack(list(s.values())), axis=0)
-
-
-def violation(problem: TuneProblem, c: Candidate, level: float | None = None,
-              level_unit: str = "ft") -> float:
-    """How far a candidate is from feasible (0: feasible): the margin slacks below 0, the
-    share of its runs not ok, the statistic requirements' relative excess (1 for a
-    non-finite statistic or objective); 1 more when it was not simulated."""
-    s = slacks(problem, c.margins, level, level_unit)
-    v = float(sum(max(0.0, -float(x[0])) for x in s.values()))
-    ev = c.evaluation
-    if ev is None:
-        return v + 1.0
-    v += ev.not_ok / max(ev.runs, 1)
-    for r, stat in zip(problem.stats, ev.requirements, strict=True):
-        over = (stat - r.bound) if r.sense == "max" else (r.bound - stat)
-        v += max(0.0, over / max(abs(r.bound), 1e-12)) if math.isfinite(over) else 1.0
-    if not math.isfinite(ev.objective):
-        v += 1.0
-    return v
 
 
 class _Budget(Exception):

@@ -29,7 +29,8 @@ from ..study.plan import Plan, Study, load_study, make_plan
 from .envelope import LOOPS, Envelope, build_envelope
 from .objective import MonteCarlo, candidate_study
 from .problem import TuneProblem, parse_tuning
-from .search import Candidate, Search, SearchResult, slacks, violation
+from .requirements import slacks, violation
+from .search import Candidate, Search, SearchResult
 
 __all__ = ["TuneResult", "Tuning", "load_tuning", "run_tuning"]
 
