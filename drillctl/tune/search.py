@@ -192,18 +192,13 @@ class Search:
         """Margins of candidates with magnitudes ``x`` [K, d] (their tied keys too)."""
         x = np.atleast_2d(x)
         self.margin_evaluations += len(x)
-        fields: dict[str, np.ndarray] = {}
-        for j, p in enumerate(self.problem.params):
-            f = p.spec.controller_field
-            if f is not None:
-                fields[f] = np.array([p.internal(v) for v in x[:, j]])
-        for t in self.problem.ties:
-            j = self.problem.keys.index(t.same_as)
-            if t.spec.controller_field is not None:
-                fields[t.spec.controller_field] = fields.get(
-                    self.problem.params[j].spec.controller_field,
-                    np.array([self.problem.params[j].internal(v) for v in x[:, j]]))
-        return self.envelope.margins(fields)
+        p = self.problem
+        internal = {q.key: np.array([q.internal(v) for v in x[:, j]])
+                    for j, q in enumerate(p.params)}
+        internal.update({t.key: internal[t.same_as] for t in p.ties})  # the same text
+        specs = [q.spec for q in p.params] + [t.spec for t in p.ties]
+        return self.envelope.margins({s.controller_field: internal[s.key] for s in specs
+                                      if s.controller_field is not None})
 
     def slack(self, u: np.ndarray, level: float | None = None) -> np.ndarray:
         """The smallest slack of box points ``u`` [K, d]."""
