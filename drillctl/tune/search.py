@@ -23,10 +23,11 @@ not (the whole design through the kernels, :mod:`drillctl.tune.objective`).  So:
    simulated candidate meets the margin requirements, and an optimum on the boundary
    (where better tracking meets the margin) is reached along it.  A candidate whose runs
    are not all ok, or that misses a statistic requirement, has an infinite objective.
-4. **Trade-off.**  The same refinement with the delay-margin requirement at about ten
-   levels around the chosen candidate's (half to one and a half times it), each from the
-   best candidate already known to meet that level: the best objective as a function of
-   the required delay margin.
+4. **Trade-off.**  The same refinement (6 evaluations) with the delay-margin requirement
+   at about ten levels around the chosen candidate's (half to one and a half times it),
+   from the most margin down, each from the best candidate known to meet that level (the
+   level above's optimum at worst): the best objective found as a function of the
+   required delay margin.
 
 The search is deterministic (Sobol' points from the study seed, Nelder-Mead) and every
 evaluation is cached, so a tuning is reproducible from the file alone.  It guarantees the
@@ -73,7 +74,7 @@ PROJECT_ROUNDS, PROJECT_POINTS = 4, 16
 #: Trade-off levels span these multiples of the chosen candidate's delay margin.
 TRADEOFF_SPAN = (0.5, 1.5)
 #: Monte Carlo evaluations per trade-off level.
-TRADEOFF_BUDGET = 8
+TRADEOFF_BUDGET = 6
 #: Points per side of the two-parameter slice kept for the report's feasible-region figure.
 SLICE_POINTS = 48
 
@@ -368,13 +369,14 @@ class Search:
             TRADEOFF_SPAN[1] * centre
         levels = np.linspace(TRADEOFF_SPAN[0] * centre, max(top, centre),
                              self.problem.tradeoff)
-        out = []
-        for level in levels.tolist():
+        # from the most margin down: each level starts from the best candidate known to meet
+        # it, the level above's optimum at worst (more margin meets less)
+        for level in levels[::-1].tolist():
             start = self.best(level)
+            spent = self.evaluations
             if start is None:  # no known candidate meets it: the boundary towards most margin
                 ok = smallest(slacks(self.problem, m, level, unit)) >= 0.0
                 if not ok.any():
-                    out.append((level, None))
                     continue
                 anchor = u_map[int(np.argmax(np.where(ok, m.field(f"delay_margin_{unit}"),
                                                       -np.inf)))]
@@ -387,11 +389,10 @@ class Search:
                 finally:
                     self._limit = math.inf
                 if start is None or not self.feasible(start, level):
-                    out.append((level, self.best(level)))
                     continue
-            self._refine(start, TRADEOFF_BUDGET, "tradeoff", level)
-            out.append((level, self.best(level)))
-        return out
+            self._refine(start, TRADEOFF_BUDGET - (self.evaluations - spent), "tradeoff", level)
+        # every level's best over all the candidates simulated
+        return [(level, self.best(level)) for level in levels.tolist()]
 
     def _slice(self, chosen: Candidate) -> None:
         """Margins on a grid of the first two free parameters, the others at ``chosen``:
