@@ -31,6 +31,8 @@ KINDS: dict[str, tuple[str, str]] = {
     "rate": ("1/min", "0.01 /min"),
     "per_length": ("1/ft", "0.07 /ft"),
     "angular_rate": ("rad/min", "2 pi rad/s"),
+    "magnetic_field": ("nT", "50000 nT"),
+    "acceleration": ("m/s^2", "9.80665 m/s^2"),
 }
 
 _DIM = {
@@ -42,6 +44,8 @@ _DIM = {
     "rate": UREG.Quantity(1, "1/min").dimensionality,
     "per_length": UREG.Quantity(1, "1/ft").dimensionality,
     "angular_rate": UREG.Quantity(1, "rad/min").dimensionality,
+    "magnetic_field": UREG.Quantity(1, "nT").dimensionality,
+    "acceleration": UREG.Quantity(1, "m/s^2").dimensionality,
 }
 
 
