@@ -136,14 +136,19 @@ class Stations:
         return cls(md * M_PER_FT, inc, azi, np.asarray(tvd_ft, dtype=float) * M_PER_FT)
 
 
-def term_vectors(em: ErrorModel, st: Stations) -> tuple[np.ndarray, np.ndarray]:
+def term_vectors(em: ErrorModel, st: Stations, terms=None) -> tuple[np.ndarray, np.ndarray]:
     """Position error vectors of every term at every station [m], north-east-vertical.
+
+    Parameters
+    ----------
+    terms : sequence of Term, optional
+        The terms to take (default: all of ``em.terms``).
 
     Returns
     -------
     e_full, e_star : ndarray [T, n, 3]
         ``e_k`` (station k above the last one surveyed) and ``e*_k`` (station k the last
-        one) of each term of ``em.terms`` at its 1-sigma magnitude; zero at station 0.
+        one) of each term at its 1-sigma magnitude; zero at station 0.
     """
     n = st.md_m.size
     md, inc = st.md_m, st.inc_rad
@@ -165,7 +170,7 @@ def term_vectors(em: ErrorModel, st: Stations) -> tuple[np.ndarray, np.ndarray]:
     ia_in = half_in.copy()
     if em.surface_allowance and n > 1 and md[0] == 0.0:
         ia_in[1] *= 2.0  # the slot allowance on a surface-rooted well (module docstring)
-    terms = em.terms
+    terms = em.terms if terms is None else tuple(terms)
     e_full = np.zeros((len(terms), n, 3))
     e_star = np.zeros((len(terms), n, 3))
     for j, term in enumerate(terms):
@@ -228,7 +233,7 @@ def accumulate(terms, e_full: np.ndarray, e_star: np.ndarray) -> np.ndarray:
 
 
 def station_covariance(em: ErrorModel, md_ft, inc_rad, azi_rad, tvd_ft=None,
-                       tie_in_cov_nev_ft2=None) -> np.ndarray:
+                       tie_in_cov_nev_ft2=None, terms=None) -> np.ndarray:
     """North-east-vertical position covariance [ft^2] at every survey station.
 
     Parameters
@@ -241,6 +246,8 @@ def station_covariance(em: ErrorModel, md_ft, inc_rad, azi_rad, tvd_ft=None,
         from 0 at the first station.
     tie_in_cov_nev_ft2 : array_like [3, 3], optional
         Covariance of the tie-in's position (default zero), added at every station.
+    terms : sequence of Term, optional
+        A subset of ``em.terms`` (default all).
 
     Returns
     -------
@@ -248,8 +255,9 @@ def station_covariance(em: ErrorModel, md_ft, inc_rad, azi_rad, tvd_ft=None,
         ``cov[k]`` in (north, east, vertical), vertical positive down.
     """
     st = Stations.from_ft(md_ft, inc_rad, azi_rad, tvd_ft)
-    e_full, e_star = term_vectors(em, st)
-    cov = accumulate(em.terms, e_full, e_star) / (M_PER_FT * M_PER_FT)
+    terms = em.terms if terms is None else tuple(terms)
+    e_full, e_star = term_vectors(em, st, terms)
+    cov = accumulate(terms, e_full, e_star) / (M_PER_FT * M_PER_FT)
     if tie_in_cov_nev_ft2 is not None:
         cov = cov + np.asarray(tie_in_cov_nev_ft2, dtype=float)
     return cov
