@@ -603,24 +603,30 @@ def plan_command(
                                       "\"30 m\".")] = "100 ft",
     as_json: Annotated[bool, typer.Option("--json", help="Print {\"stations\": [...]}.")] = False,
 ) -> None:
-    """List a well plan resampled every step (minimum curvature between its stations)."""
+    """List a well plan resampled every step (minimum curvature between its stations).
+
+    With [survey.error_model] every listed depth is a survey station of the ISCWSA error
+    model: each gains its 1-sigma north, east and TVD uncertainty (--json: also the
+    covariance, the ellipsoid's semi-axes and the borehole-frame sigmas)."""
     with _Guard():
-        from .spec import load_plan
-        from .wellpath.plan import RESAMPLE_COLUMNS, resample, step_option_ft
+        from .spec import load_plan_and_error_model
+        from .wellpath.plan import RESAMPLE_COLUMNS, step_option_ft
+        from .wellpath.uncertainty.columns import SIGMA_COLUMNS, plan_listing
 
         step_ft = step_option_ft(step)
-        cols = resample(load_plan(file), step_ft)
-    rows = [dict(zip(RESAMPLE_COLUMNS, map(float, vals), strict=True))
-            for vals in zip(*(cols[c] for c in RESAMPLE_COLUMNS), strict=True)]
+        plan, em = load_plan_and_error_model(file)
+        cols = plan_listing(plan, step_ft, em)
+    rows = [{c: v[k].tolist() for c, v in cols.items()} for k in range(cols["md_ft"].size)]
     if as_json:
         _print_json({"stations": rows})
         return
-    t = Table(title=f"{file}: plan every {step}")
-    for c in RESAMPLE_COLUMNS:
+    shown = list(RESAMPLE_COLUMNS) + ([] if em is None else list(SIGMA_COLUMNS[:3]))
+    t = Table(title=f"{file}: plan every {step}"
+              + ("" if em is None else f", 1-sigma uncertainty of {em.model}"))
+    for c in shown:
         t.add_column(c, justify="right")
     for r in rows:
-        t.add_row(*(f"{r[c]:.4f}" if c.endswith("deg") else f"{r[c]:.2f}"
-                    for c in RESAMPLE_COLUMNS))
+        t.add_row(*(f"{r[c]:.4f}" if c.endswith("deg") else f"{r[c]:.2f}" for c in shown))
     out.print(t)
 
 

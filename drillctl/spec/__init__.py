@@ -22,7 +22,7 @@ The package face re-exports the entry points the commands and users call (loadin
 """
 
 from .fields import SCHEMA, kind_of
-from .scenario import load_plan, load_scenario, scenario_from_raw
+from .scenario import load_plan, load_plan_and_error_model, load_scenario, scenario_from_raw
 from .source import Source, apply_overrides, parse_set_options, parse_set_value, read_toml
 
 __all__ = [
@@ -31,6 +31,7 @@ __all__ = [
     "apply_overrides",
     "kind_of",
     "load_plan",
+    "load_plan_and_error_model",
     "load_scenario",
     "parse_set_options",
     "parse_set_value",

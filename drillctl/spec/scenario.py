@@ -5,7 +5,8 @@
 :data:`~drillctl.spec.fields.SCHEMA` and hands each section to its reader
 (:mod:`drillctl.spec.sections`).  A study re-resolves its design points through
 :func:`scenario_from_raw` with ``base``/``changed``, validating only the parts a point changes.
-:func:`load_plan` reads a file's ``[plan]`` alone.
+:func:`load_plan` reads a file's ``[plan]`` alone, :func:`load_plan_and_error_model` with its
+``[survey.error_model]``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 from .. import scenario as sc
 from ..wellpath.plan import WellPlan
+from ..wellpath.uncertainty.propagation import ErrorModel
 from .fields import SCHEMA, STUDY_SECTIONS
 from .sections import (
     auto_step,
@@ -24,6 +26,7 @@ from .sections import (
     positive,
     read_controller,
     read_disturbance,
+    read_error_model,
     read_plan,
     read_servo,
     read_solver,
@@ -101,6 +104,8 @@ def scenario_from_raw(
             raise ctx.error(section, "expected a [section] table")
         if section in SCHEMA:
             for key in body:
+                if section == "survey" and key == "error_model":
+                    continue  # a table of its own (sections.read_error_model)
                 if key not in SCHEMA[section]:
                     raise unknown_error(ctx, f"{section}.{key}", list(SCHEMA[section]), "key")
 
@@ -193,6 +198,22 @@ def load_plan(path: str | Path, overrides: Mapping[str, Any] | None = None) -> W
     overrides = dict(overrides or {})
     raw = apply_overrides(raw, overrides)
     return read_plan(Context(source, set(overrides)), raw)
+
+
+def load_plan_and_error_model(path: str | Path, overrides: Mapping[str, Any] | None = None
+                              ) -> tuple[WellPlan, ErrorModel | None]:
+    """:func:`load_plan` and the file's ``[survey.error_model]`` (None without one).
+
+    Raises
+    ------
+    SpecError
+        As :func:`load_plan`, and a bad error model (named by file, line and key).
+    """
+    raw, source = read_toml(path)
+    overrides = dict(overrides or {})
+    raw = apply_overrides(raw, overrides)
+    ctx = Context(source, set(overrides))
+    return read_plan(ctx, raw), read_error_model(ctx, raw)
 
 
 def load_scenario(

@@ -18,6 +18,8 @@ from .. import stepsize
 from ..errors import SpecError
 from ..wellpath.plan import WellPlan, plan_at, plan_from_raw, reference_attitude
 from ..wellpath.survey import Survey
+from ..wellpath.uncertainty.header import error_model_from_raw
+from ..wellpath.uncertainty.propagation import ErrorModel
 from .fields import MIN_INC_DEG, SUB_FIELDS, Field, convert
 from .source import Context, unknown_error
 
@@ -28,6 +30,10 @@ def read_survey(ctx: Context, raw: Mapping, get: Callable, model: str,
     body = raw.get("survey")
     if body is None:
         return None
+    read_error_model(ctx, raw)  # validated; the kernels do not draw it yet
+    body = {k: v for k, v in body.items() if k != "error_model"}
+    if not body:
+        return None  # only [survey.error_model]: the measurement stays continuous
     for key in body:  # units and kinds first (a bare number names its unit)
         get("survey", key)
     if "interval" not in body:
@@ -46,6 +52,15 @@ def read_survey(ctx: Context, raw: Mapping, get: Callable, model: str,
                                   "implemented; expected controller.predictor = \"none\"")
     return Survey(interval, vals["inc_noise"], vals["azi_noise"],
                   get("survey", "inc_bias", 0.0), get("survey", "azi_bias", 0.0))
+
+
+def read_error_model(ctx: Context, raw: Mapping) -> ErrorModel | None:
+    """``[survey.error_model]`` (:mod:`drillctl.wellpath.uncertainty.header`); None without
+    one."""
+    body = raw.get("survey", {})
+    if not isinstance(body, Mapping) or "error_model" not in body:
+        return None
+    return error_model_from_raw(body["error_model"], ctx.error)
 
 
 def positive(ctx: Context, key: str, value: float, *, allow_zero: bool = False) -> float:
