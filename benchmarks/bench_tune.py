@@ -18,7 +18,8 @@ Figures (one process, kernels loaded from numba's cache first):
   statistic), its best; target: the tuning no worse than it;
 * the load average before and after, and the process's CPU time over all its threads (the
   machine is shared: on a loaded one the wall time says little, the CPU time over the
-  cores is what an idle machine would take at best).
+  cores is what an idle machine would take at best), and the runs per CPU second of one
+  evaluation alone (the kernel's speed as this machine gives it now).
 
 Run: ``.venv/bin/python benchmarks/bench_tune.py [--jobs 2] [--grid 40]``; figures are
 written to ``benchmarks/results_tune.json``.
@@ -89,8 +90,11 @@ def bench(samples: int, jobs: int, grid: int) -> dict:
         path = Path(tmpd) / "bench-tune.toml"
         path.write_text(study_text(samples))
         warm = load_tuning(path)
-        with MonteCarlo(warm.study, warm.problem, jobs) as mc:  # load the kernels
+        with MonteCarlo(warm.study, warm.problem, 1) as mc:  # load the kernels, calibrate
             mc.run([{}])
+            c0 = time.process_time()
+            mc.run([{}])
+            runs_per_cpu_s = samples / (time.process_time() - c0)
         t0, c0 = time.perf_counter(), time.process_time()
         tuning = load_tuning(path)
         result = run_tuning(tuning, jobs)
@@ -102,6 +106,7 @@ def bench(samples: int, jobs: int, grid: int) -> dict:
     search = [c for c in result.search.candidates
               if c.evaluation is not None and c.phase != "tradeoff"]
     return {"samples": samples, "jobs": jobs, "wall_s": wall, "cpu_s": cpu,
+            "runs_per_cpu_s": runs_per_cpu_s,
             "objective": info["objective"],
             "params": info["params"], "margins": info["margins"],
             "evaluations": info["evaluations"], "search_evaluations": len(search),
@@ -129,6 +134,8 @@ def main(argv: list[str] | None = None) -> dict:
         ("tuning wall time (search + trade-off) [s]", f"{out['wall_s']:.1f}",
          f"<= {TARGET_S:.0f}", out["wall_s"] <= TARGET_S),
         ("its CPU time, all threads [s]", f"{out['cpu_s']:.1f}", "info", None),
+        ("one evaluation alone, runs per CPU second", f"{out['runs_per_cpu_s']:.0f}", "info",
+         None),
         ("Monte Carlo evaluations (search / all)",
          f"{out['search_evaluations']}/{out['evaluations']}", "info", None),
         ("margin evaluations (candidates)", f"{out['margin_evaluations']}", "info", None),
