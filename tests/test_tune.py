@@ -28,6 +28,7 @@ from drillctl.cli import app
 from drillctl.schema import TUNING
 from drillctl.store.db import RunDatabase
 from drillctl.store.tunings import read_tuning
+from drillctl.study.plan import load_study, make_plan
 from drillctl.tune import load_tuning, run_tuning
 from drillctl.tune.objective import MonteCarlo, design_statistic
 
@@ -311,3 +312,33 @@ def test_report_of_a_tuning(tmp_path):
     assert levels == sorted(levels) and len(levels) == 3
     best = [r["objective"] for r in info["tradeoff"]]
     assert best == sorted(best)  # more margin costs objective here (IAE rises)
+
+
+@pytest.mark.parametrize("domain", ["time", "depth"])
+def test_envelope_margins_are_the_stored_ones(tmp_path, domain):
+    """The envelope's smallest margins of a candidate over the design (closed form, Smith
+    predictor and depth-domain loops through their own analysis) are the smallest the runs
+    of that candidate store when swept."""
+    from drillctl.tune.envelope import build_envelope
+
+    text = CASE.split("[tune]")[0].replace(
+        'tool.rop = ["100 ft/hr", "150 ft/hr", "250 ft/hr"]',
+        'tool.rop = ["100 ft/hr", "250 ft/hr"]\ncontroller.predictor = ["none", "smith"]') + \
+        "\n[stability]\ninclude_drop_rate = true\n[disturbance]\ndrop_rate = \"1 deg/100ft\"\n"
+    if domain == "depth":
+        text = text.replace('"0.0005 /min"', '"0.0001 /ft"').replace(
+            'gain_basis = "per-a"', 'gain_basis = "per-a"\ndomain = "depth"')
+    p = tmp_path / "env.toml"
+    p.write_text(text)
+    study = load_study(p)
+    envelope = build_envelope(make_plan(study))
+    m = envelope.margins({"kpa": np.array([0.07, 0.05])})
+    res = invoke("sweep", p, "--db", tmp_path / "db", "--set", "controller.kpa=0.07")
+    assert res.exit_code in (0, 1), res.output
+    runs = RunDatabase(tmp_path / "db").read_runs("known-answer")
+    for field, value in (("delay_margin_ft", m.delay_margin_ft[0]),
+                         ("delay_margin_min", m.delay_margin_min[0]),
+                         ("phase_margin_deg", m.phase_margin_deg[0]),
+                         ("gain_margin", m.gain_margin[0])):
+        assert min(runs[f"inc_{field}"].min(), runs[f"azi_{field}"].min()) == value, field
+    assert len(envelope.scenarios) == (4 if domain == "depth" else 2)
