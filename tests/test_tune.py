@@ -134,6 +134,14 @@ def test_known_answer_no_worse_than_a_dense_grid(known):
     assert result.search.evaluations <= tuning.problem.budget
 
 
+def test_reproducible_whatever_the_jobs(known):
+    tuning, result = known
+    again = run_tuning(tuning, jobs=1)
+    assert [(c.phase, c.x) for c in again.search.candidates] == \
+        [(c.phase, c.x) for c in result.search.candidates]
+    assert again.to_dict()["objective"] == result.to_dict()["objective"]
+
+
 def test_candidates_stored_as_a_dataset(known, tmp_path):
     from drillctl.tune.record import store_tuning
 
