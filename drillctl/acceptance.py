@@ -9,10 +9,11 @@
 
 A run is *accepted* when its status is ok and it meets every criterion: a metric at most
 its bound, a margin at least its bound (over both attitude loops).  A metric that is not a
-number (a settling time of a run that never settles) fails its criterion.  Every run of a
-study with ``[criteria]`` stores ``accepted`` and ``failed_criteria`` (the names of the
-criteria it fails, comma-separated, in the file's order; ``status`` for a run that
-diverged or failed); without ``[criteria]`` both are null.  :data:`CRITERIA` lists the
+number (a settling time of a run that never settles) fails its criterion.  Every run stores
+``accepted`` and ``failed_criteria`` (the names of the criteria it fails, comma-separated,
+in the file's order; ``status`` for a run that diverged or failed; empty when accepted);
+without ``[criteria]`` a run is accepted when its status is ok (no value is ever null, so
+every engine reads the same values).  :data:`CRITERIA` lists the
 criteria, the runs columns they read and the kinds of quantity their bounds take;
 :func:`acceptance_columns` evaluates them over a batch's columns (numpy only: the study
 workers import this module).
@@ -108,7 +109,7 @@ class Criterion:
 
 def acceptance_columns(criteria: tuple[Criterion, ...], cols: Mapping[str, np.ndarray],
                        status) -> dict[str, np.ndarray]:
-    """``accepted`` and ``failed_criteria`` of a batch's runs (none without criteria).
+    """``accepted`` and ``failed_criteria`` of a batch's runs (without criteria: status ok).
 
     Parameters
     ----------
@@ -117,8 +118,6 @@ def acceptance_columns(criteria: tuple[Criterion, ...], cols: Mapping[str, np.nd
         The batch's metric and margin columns.
     status : sequence of str [n]
     """
-    if not criteria:
-        return {}
     ok = np.array([s == "ok" for s in status], dtype=bool)
     passes = [c.passes(cols) if ok.any() else np.zeros(len(ok), dtype=bool) for c in criteria]
     accepted = ok & np.logical_and.reduce(passes)

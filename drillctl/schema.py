@@ -238,10 +238,10 @@ MARGINS: tuple[Column, ...] = tuple(
 )
 
 ACCEPTANCE: tuple[Column, ...] = (
-    _c("accepted", _B, "", "acceptance", "status ok and every [criteria] met (null: the "
-       "study has no [criteria])"),
+    _c("accepted", _B, "", "acceptance", "status ok and every [criteria] met (without "
+       "[criteria]: status ok)"),
     _c("failed_criteria", _S, "", "acceptance", "the criteria the run fails, comma-separated "
-       "(status: not ok; empty: accepted; null: no [criteria])"),
+       "(status: not ok; empty: accepted)"),
 )
 
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,

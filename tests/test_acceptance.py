@@ -65,7 +65,7 @@ def test_every_run_stores_accepted_and_its_failures(swept):
         assert r["failed_criteria"] == expected
 
 
-def test_no_criteria_stores_null_and_keeps_run_ids(tmp_path):
+def test_no_criteria_accepts_the_ok_runs_and_keeps_run_ids(tmp_path):
     with_c, without = tmp_path / "a.toml", tmp_path / "b.toml"
     with_c.write_text(STUDY)
     without.write_text(STUDY.split("[criteria]")[0])
@@ -74,7 +74,9 @@ def test_no_criteria_stores_null_and_keeps_run_ids(tmp_path):
     res = invoke("sweep", without, "--db", tmp_path / "db", "--jobs", "1")
     assert res.exit_code in (0, 1), res.output
     runs = RunDatabase(tmp_path / "db").read_runs("crit")
-    assert runs["accepted"].isna().all() and runs["failed_criteria"].isna().all()
+    ok = runs["status"] == "ok"
+    assert (runs["accepted"] == ok).all()
+    assert (runs["failed_criteria"] == np.where(ok, "", "status")).all()
 
 
 def test_report_shows_the_accepted_share_per_controller(swept):

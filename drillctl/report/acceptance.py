@@ -2,7 +2,8 @@
 ``[criteria]`` per controller, and which criteria the others fail.
 
 Read from the runs' stored ``accepted`` and ``failed_criteria`` (:mod:`drillctl.acceptance`);
-a study without ``[criteria]`` has no such section.  Shares carry a 95 % Wilson score
+a study without ``[criteria]`` has no such section (its runs are accepted when ok: the
+status table says it).  Shares carry a 95 % Wilson score
 interval (:func:`drillctl.report.tables.wilson_interval`).
 """
 
@@ -18,8 +19,9 @@ __all__ = ["acceptance_section"]
 
 
 def acceptance_section(runs: pd.DataFrame, criteria_text: str = "") -> Section | None:
-    """Accepted share per controller and failures per criterion (None without criteria)."""
-    if "accepted" not in runs or runs["accepted"].isna().all():
+    """Accepted share per controller and failures per criterion (None without criteria:
+    ``criteria_text`` empty)."""
+    if not criteria_text or "accepted" not in runs:
         return None
     rows, fails = [], []
     for kind in T.group_keys(runs):
@@ -46,6 +48,5 @@ def acceptance_section(runs: pd.DataFrame, criteria_text: str = "") -> Section |
              "study's [criteria]: a metric at most its bound, a margin (the smaller of the "
              "two attitude loops') at least its bound; a metric that is not a number (never "
              "settled) fails."]
-    if criteria_text:
-        paras.append(f"Criteria: {criteria_text}.")
+    paras.append(f"Criteria: {criteria_text}.")
     return Section("Acceptance", paragraphs=paras, tables=tables, anchor="acceptance")
