@@ -18,14 +18,43 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gains import gain_scale
+from .gains import gain_scales
 from .kernels import layout as L
+from .parameters import PARAMS, attr_of
 from .scenario import Scenario
 
-__all__ = ["Packed", "depth_at", "formation_of", "formation_schedule", "pack", "slice_runs",
-           "stack", "survey_stations", "time_at_depth"]
+__all__ = ["SLOTTED", "Packed", "delay0_min", "depth_at", "derive_slots", "formation_of",
+           "formation_schedule", "pack", "slice_runs", "stack", "survey_stations",
+           "time_at_depth"]
 
-_COMP_CODE = {"none": L.COMP_NONE, "quasi-bilinear": L.COMP_QB, "exact": L.COMP_EXACT}
+#: The declarations that fill a kernel slot from the scenario (:mod:`drillctl.parameters`).
+SLOTTED = tuple(p for p in PARAMS.values() if p.slot is not None)
+
+
+def _slot_value(p, v) -> float:
+    """A scenario value as its slot holds it: its code, NaN for an absent value, a float."""
+    if p.codes is not None:
+        return p.codes[v]
+    return math.nan if v is None else float(v)
+
+
+def derive_slots(params: np.ndarray, rop0_ft_per_min: np.ndarray, kdls_scale: np.ndarray,
+                 per_a: np.ndarray, depth: np.ndarray) -> None:
+    """Fill the slots derived from others (:data:`drillctl.parameters.DERIVED_SLOTS`) in
+    place, for rows ``params`` [n, N_PARAMS] whose direct slots are set: the predictor's
+    model K_dls (the tool's times ``kdls_scale``) and the gain scale of ``per_a`` rows
+    (:func:`drillctl.gains.gain_scales` of the ROP at t = 0, K_dls and the ``depth``
+    domain)."""
+    params[:, L.SMITH_KDLS] = params[:, L.KDLS] * kdls_scale
+    params[:, L.GAIN_SCALE] = gain_scales(per_a, depth, rop0_ft_per_min, params[:, L.KDLS])
+
+
+def delay0_min(params: np.ndarray, rop0_ft_per_min: np.ndarray) -> np.ndarray:
+    """The measurement delay at t = 0 [min] of packed runs: the fixed delay (``DELAY``), or
+    where there is none (NaN) eq (72) ``d_t / V_rop`` at the ROP at t = 0
+    (:attr:`drillctl.scenario.Tool.delay0_min` of each run)."""
+    fixed = params[:, L.DELAY]
+    return np.where(np.isnan(fixed), params[:, L.D_T] / rop0_ft_per_min, fixed)
 
 
 def formation_schedule(scen: Scenario) -> list[tuple[float, float, float]]:
@@ -282,28 +311,9 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
     dist_v = np.zeros((n, distk))
     dist_n = np.zeros(n, dtype=np.int64)
     for i, s in enumerate(scenarios):
-        p = params[i]
-        c, tool, sv = s.controller, s.tool, s.servo
-        p[L.INC0], p[L.AZI0] = s.initial.inc_rad, s.initial.azi_rad
-        p[L.R_INC], p[L.R_AZI] = s.target.inc_rad, s.target.azi_rad
-        p[L.KDLS], p[L.D_T] = tool.kdls_rad_per_ft, tool.sensor_offset_ft
-        p[L.DELAY] = np.nan if tool.delay_min is None else tool.delay_min
-        p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA] = c.kpi, c.kii_internal, c.kpa, c.kia_internal
-        p[L.DEPTH_DOMAIN] = float(c.domain == "depth")
-        p[L.SMITH] = {"none": 0.0, "smith": 1.0, "filtered-smith": 2.0}[c.predictor]
-        p[L.SMITH_KDLS] = tool.kdls_rad_per_ft * c.predictor_kdls_scale
-        p[L.SMITH_DELAY_SCALE] = c.predictor_delay_scale
-        p[L.GAIN_SCALE] = gain_scale(s)
-        p[L.COMP] = _COMP_CODE[c.compensator]
-        p[L.SAT] = float(c.saturate)
-        p[L.AW] = float(c.antiwindup == "conditional")
-        p[L.ERR_BOUND] = s.solver.error_bound_rad
-        p[L.TA_S], p[L.KP_S], p[L.KVP], p[L.KVI_S] = sv.ta_s, sv.kp_per_s, sv.kvp, sv.kvi_per_s
-        p[L.CYCLE_S], p[L.NUTATE_S] = sv.cycle_s, sv.nutate_rate_rad_per_s
-        p[L.U_INC_OL], p[L.U_AZI_OL] = s.openloop.u_inc, s.openloop.u_azi
-        p[L.CYCLE_MODE] = L.CYCLE_DRIFT if sv.cycle_mode == "drift" else L.CYCLE_FIXED
-        st = s.start
-        p[L.MD0], p[L.TVD0], p[L.NORTH0], p[L.EAST0] = st.md_ft, st.tvd_ft, st.north_ft, st.east_ft
+        for p in SLOTTED:
+            params[i, p.slot] = _slot_value(p, attr_of(s, p.attr))
+        tool = s.tool
         k = len(tool.rop_schedule)
         rop_n[i] = k
         rop_t[i, :k] = [t for t, _ in tool.rop_schedule]
@@ -313,6 +323,10 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
         dist_t[i, : len(f)] = [x[0] for x in f]
         dist_a[i, : len(f)] = [x[1] for x in f]
         dist_v[i, : len(f)] = [x[2] for x in f]
+    ctl = [s.controller for s in scenarios]
+    derive_slots(params, rop_v[:, 0], np.array([c.predictor_kdls_scale for c in ctl]),
+                 np.array([c.gain_basis == "per-a" for c in ctl]),
+                 np.array([c.domain == "depth" for c in ctl]))
     plans = _plan_tables(scenarios, params)
     return Packed(params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n, *plans,
                   *_survey_arrays(scenarios))

@@ -3,6 +3,8 @@
 Everything here is already validated and in drillctl's internal units (minutes,
 radians, feet; servo parameters in seconds as the paper gives them).  Change a value
 with :func:`dataclasses.replace`.  :mod:`drillctl.spec` is the only producer from TOML.
+The defaults and the names of the choices are those declared in :mod:`drillctl.parameters`
+(each attribute's key there: ``attr``).
 """
 
 from __future__ import annotations
@@ -14,16 +16,18 @@ if TYPE_CHECKING:  # not at run time: drillctl.wellpath.plan reads units (pint)
     from .wellpath.plan import WellPlan
     from .wellpath.survey import Survey
 
-MODELS = ("lfm", "hfm", "openloop")
-CONTROLLER_KINDS = ("pi", "qbpi")
-COMPENSATORS = ("none", "quasi-bilinear", "exact")
-ANTIWINDUP = ("none", "conditional")
-GAIN_BASES = ("physical", "per-a")
-DOMAINS = ("time", "depth")
-PREDICTORS = ("none", "smith", "filtered-smith")
-CYCLE_MODES = ("fixed", "drift")
-#: Default compensator of each controller kind (paper: PI has none, QBPI eq (60)).
-DEFAULT_COMPENSATOR = {"pi": "none", "qbpi": "quasi-bilinear"}
+from .parameters import (  # noqa: F401 - the choices, re-exported for the readers of a scenario
+    ANTIWINDUP,
+    COMPENSATORS,
+    CONTROLLER_KINDS,
+    CYCLE_MODES,
+    DEFAULT_COMPENSATOR,
+    DOMAINS,
+    GAIN_BASES,
+    MODELS,
+    PREDICTORS,
+)
+from .parameters import default as _d
 
 
 @dataclass(frozen=True)
@@ -47,11 +51,11 @@ class Solver:
         A fixed step has no tolerance (:class:`AutoSolver` has one).
     """
 
-    duration_min: float = 400.0
-    step_min: float = 0.01
-    record_every_min: float = 0.5
-    error_bound_rad: float = 1.0
-    servo_step_s: float = 1e-3
+    duration_min: float = _d("solver.duration")
+    step_min: float = _d("solver.step")
+    record_every_min: float = _d("solver.record_every")
+    error_bound_rad: float = _d("solver.error_bound")
+    servo_step_s: float = _d("solver.servo_step")
 
     @property
     def tolerance_rad(self) -> float | None:
@@ -71,7 +75,9 @@ class AutoSolver(Solver):
     ----------
     tolerance_rad : float
         The global attitude error [rad] the chosen ``step_min`` keeps below
-        (:mod:`drillctl.stepsize`).  Other attributes as :class:`Solver`.
+        (:mod:`drillctl.stepsize`).  Other attributes as :class:`Solver`.  (Its default is
+        for code that builds one: a file gives ``step = "auto"`` its tolerance, which has
+        none; a field with a value, to stand over :attr:`Solver.tolerance_rad`.)
     """
 
     tolerance_rad: float = 1e-6
@@ -99,8 +105,8 @@ class Tool:
 
     kdls_rad_per_ft: float
     rop_schedule: tuple[tuple[float, float], ...]
-    sensor_offset_ft: float = 0.0
-    delay_min: float | None = None
+    sensor_offset_ft: float = _d("tool.sensor_offset")
+    delay_min: float | None = _d("tool.delay")
 
     @property
     def rop_ft_per_min(self) -> float:
@@ -136,10 +142,10 @@ class StartPoint:
     dE/dMD = sin(inc) sin(azi) from here (TVD positive down).
     """
 
-    md_ft: float = 0.0
-    tvd_ft: float = 0.0
-    north_ft: float = 0.0
-    east_ft: float = 0.0
+    md_ft: float = _d("initial.md")
+    tvd_ft: float = _d("initial.tvd")
+    north_ft: float = _d("initial.north")
+    east_ft: float = _d("initial.east")
 
 
 @dataclass(frozen=True)
@@ -181,10 +187,10 @@ class Disturbance:
     random : RandomFormation or None
     """
 
-    drop_rate_rad_per_ft: float = 0.0
-    turn_rate_rad_per_ft: float = 0.0
-    steps: tuple[FormationStep, ...] = ()
-    random: RandomFormation | None = None
+    drop_rate_rad_per_ft: float = _d("disturbance.drop_rate")
+    turn_rate_rad_per_ft: float = _d("disturbance.turn_rate")
+    steps: tuple[FormationStep, ...] = _d("disturbance.steps")
+    random: RandomFormation | None = _d("disturbance.random")
 
 
 @dataclass(frozen=True)
@@ -229,21 +235,21 @@ class Controller:
         The model's K_dls and delay as multiples of the true ones (1: nominal model).
     """
 
-    kind: str = "qbpi"
-    compensator: str = "quasi-bilinear"
-    kpi: float = 0.15
-    kii_per_min: float = 0.01
-    kpa: float = 0.13
-    kia_per_min: float = 0.01
-    saturate: bool = False
-    antiwindup: str = "none"
-    gain_basis: str = "physical"
-    domain: str = "time"
-    kii_per_ft: float = 0.0
+    kind: str = _d("controller.kind")
+    compensator: str = _d("controller.compensator")
+    kpi: float = _d("controller.kpi")
+    kii_per_min: float = _d("controller.kii")
+    kpa: float = _d("controller.kpa")
+    kia_per_min: float = _d("controller.kia")
+    saturate: bool = _d("controller.saturate")
+    antiwindup: str = _d("controller.antiwindup")
+    gain_basis: str = _d("controller.gain_basis")
+    domain: str = _d("controller.domain")
+    kii_per_ft: float = 0.0  # the time domain's (the depth domain's: kii_per_min = 0)
     kia_per_ft: float = 0.0
-    predictor: str = "none"
-    predictor_kdls_scale: float = 1.0
-    predictor_delay_scale: float = 1.0
+    predictor: str = _d("controller.predictor")
+    predictor_kdls_scale: float = _d("controller.predictor_kdls_scale")
+    predictor_delay_scale: float = _d("controller.predictor_delay_scale")
 
     @property
     def kii_internal(self) -> float:
@@ -283,21 +289,21 @@ class Servo:
         drift by Delta t_neutral.
     """
 
-    ta_s: float = 0.05
-    kp_per_s: float = 1.0
-    kvp: float = 0.5
-    kvi_per_s: float = 6.0
-    cycle_s: float = 10.0
-    nutate_rate_rad_per_s: float = 6.283185307179586
-    cycle_mode: str = "fixed"
+    ta_s: float = _d("servo.ta")
+    kp_per_s: float = _d("servo.kp")
+    kvp: float = _d("servo.kvp")
+    kvi_per_s: float = _d("servo.kvi")
+    cycle_s: float = _d("servo.cycle")
+    nutate_rate_rad_per_s: float = _d("servo.nutate_rate")
+    cycle_mode: str = _d("servo.cycle_mode")
 
 
 @dataclass(frozen=True)
 class OpenLoop:
     """Open-loop model comparison input (paper Fig 3): constant virtual controls."""
 
-    u_inc: float = 0.5
-    u_azi: float = 0.5
+    u_inc: float = _d("openloop.u_inc")
+    u_azi: float = _d("openloop.u_azi")
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import pyarrow as pa
 
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
+from .parameters import STORED
 
 __all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "TIMESERIES",
            "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
@@ -74,6 +75,9 @@ class Column:
         What the column holds.
     key : str
         For a parameter: the dotted scenario key it resolves (``"tool.rop"``), else ``""``.
+    nullable : bool
+        Whether a stored value may be null (a parameter the run has not: no survey; a metric
+        without a plan; a margin of a loop without crossover is not null but inf).
     """
 
     name: str
@@ -82,6 +86,7 @@ class Column:
     role: str
     help: str = ""
     key: str = ""
+    nullable: bool = False
 
     @property
     def arrow_type(self) -> pa.DataType:
@@ -106,95 +111,11 @@ _INDEX = (
     _c("sample_index", _I, "", "index", "Monte Carlo sample (0 without [montecarlo])"),
 )
 
-#: The resolved scenario of every run (fixed names, types and units in every study).
-PARAMETERS: tuple[Column, ...] = (
-    _c("model", _S, "", "parameter", "lfm | hfm", "study.model"),
-    _c("controller", _S, "", "parameter", "pi | qbpi", "controller.kind"),
-    _c("compensator", _S, "", "parameter", "none | quasi-bilinear | exact",
-       "controller.compensator"),
-    _c("gain_basis", _S, "", "parameter", "physical | per-a", "controller.gain_basis"),
-    _c("delay_min", _F, "min", "parameter", "measurement delay at t = 0 (eq 72)", "tool.delay"),
-    _c("rop_ft_per_hr", _F, "ft/hr", "parameter", "rate of penetration at t = 0", "tool.rop"),
-    _c("inc0_deg", _F, "deg", "parameter", "initial inclination", "initial.inc"),
-    _c("azi0_deg", _F, "deg", "parameter", "initial azimuth", "initial.azi"),
-    _c("inc_target_deg", _F, "deg", "parameter", "inclination target", "target.inc"),
-    _c("azi_target_deg", _F, "deg", "parameter", "azimuth target", "target.azi"),
-    _c("md0_ft", _F, "ft", "parameter", "measured depth of the bit at t = 0", "initial.md"),
-    _c("tvd0_ft", _F, "ft", "parameter", "true vertical depth at t = 0", "initial.tvd"),
-    _c("north0_ft", _F, "ft", "parameter", "north at t = 0", "initial.north"),
-    _c("east0_ft", _F, "ft", "parameter", "east at t = 0", "initial.east"),
-    _c("kdls_deg_per_100ft", _F, "deg/100ft", "parameter", "curvature capability K_dls",
-       "tool.kdls"),
-    _c("tool_sensor_offset_ft", _F, "ft", "parameter", "sensor distance behind the bit d_t",
-       "tool.sensor_offset"),
-    _c("drop_rate_deg_per_100ft", _F, "deg/100ft", "parameter",
-       "drop-rate constant alpha at t = 0", "disturbance.drop_rate"),
-    _c("turn_rate_deg_per_100ft", _F, "deg/100ft", "parameter", "turn-rate bias at t = 0",
-       "disturbance.turn_rate"),
-    _c("inc_target_offset_deg", _F, "deg", "parameter",
-       "inclination target minus initial inclination", "target.inc_offset"),
-    _c("azi_target_offset_deg", _F, "deg", "parameter", "azimuth target minus initial azimuth",
-       "target.azi_offset"),
-    _c("random_interval_ft", _F, "ft", "parameter",
-       "random formation: depth between draws (null: none)", "disturbance.random.interval"),
-    _c("random_drop_std_deg_per_100ft", _F, "deg/100ft", "parameter",
-       "random formation: std of the drop-rate draws (null: none)",
-       "disturbance.random.drop_std"),
-    _c("random_turn_std_deg_per_100ft", _F, "deg/100ft", "parameter",
-       "random formation: std of the turn-rate draws (null: none)",
-       "disturbance.random.turn_std"),
-    _c("kpi", _F, "", "parameter", "inclination proportional gain", "controller.kpi"),
-    _c("kii_per_min", _F, "1/min", "parameter",
-       "inclination integral gain, time domain (null: depth domain)", "controller.kii"),
-    _c("kii_per_ft", _F, "1/ft", "parameter",
-       "inclination integral gain, depth domain (null: time domain)", "controller.kii"),
-    _c("kpa", _F, "", "parameter", "azimuth proportional gain", "controller.kpa"),
-    _c("kia_per_min", _F, "1/min", "parameter",
-       "azimuth integral gain, time domain (null: depth domain)", "controller.kia"),
-    _c("kia_per_ft", _F, "1/ft", "parameter",
-       "azimuth integral gain, depth domain (null: time domain)", "controller.kia"),
-    _c("saturate", _B, "", "parameter", "U_dls clipped at K_dls", "controller.saturate"),
-    _c("antiwindup", _S, "", "parameter", "none | conditional", "controller.antiwindup"),
-    _c("domain", _S, "", "parameter", "time | depth: what the integrators integrate over",
-       "controller.domain"),
-    _c("predictor", _S, "", "parameter", "none | smith | filtered-smith",
-       "controller.predictor"),
-    _c("predictor_kdls_scale", _F, "", "parameter", "predictor's model K_dls / true K_dls",
-       "controller.predictor_kdls_scale"),
-    _c("predictor_delay_scale", _F, "", "parameter", "predictor's model delay / true delay",
-       "controller.predictor_delay_scale"),
-    _c("servo_ta_s", _F, "s", "parameter", "servo actuator lag T_a", "servo.ta"),
-    _c("servo_kp_per_s", _F, "1/s", "parameter", "servo position gain k_p", "servo.kp"),
-    _c("servo_kvp", _F, "", "parameter", "servo velocity gain k_vp", "servo.kvp"),
-    _c("servo_kvi_per_s", _F, "1/s", "parameter", "servo velocity integral gain k_vi",
-       "servo.kvi"),
-    _c("servo_cycle_s", _F, "s", "parameter", "drilling cycle t_cycle", "servo.cycle"),
-    _c("servo_nutate_rate_rad_per_s", _F, "rad/s", "parameter",
-       "neutral-phase toolface rate", "servo.nutate_rate"),
-    _c("servo_cycle_mode", _S, "", "parameter", "fixed | drift (eqs 11-13)",
-       "servo.cycle_mode"),
-    _c("survey_interval_ft", _F, "ft", "parameter",
-       "hole between MWD survey stations (null: continuous measurement)", "survey.interval"),
-    _c("survey_inc_noise_deg", _F, "deg", "parameter",
-       "1-sigma inclination error of a station (null: no survey)", "survey.inc_noise"),
-    _c("survey_azi_noise_deg", _F, "deg", "parameter",
-       "1-sigma azimuth error of a station (null: no survey)", "survey.azi_noise"),
-    _c("survey_inc_bias_deg", _F, "deg", "parameter",
-       "inclination bias of every station (null: no survey)", "survey.inc_bias"),
-    _c("survey_azi_bias_deg", _F, "deg", "parameter",
-       "azimuth bias of every station (null: no survey)", "survey.azi_bias"),
-    _c("openloop_u_inc", _F, "", "parameter", "open-loop U_inc (Fig 3)", "openloop.u_inc"),
-    _c("openloop_u_azi", _F, "", "parameter", "open-loop U_azi (Fig 3)", "openloop.u_azi"),
-    _c("duration_min", _F, "min", "parameter", "simulated time", "solver.duration"),
-    _c("step_min", _F, "min", "parameter", "integration step", "solver.step"),
-    _c("record_every_min", _F, "min", "parameter", "time-series spacing",
-       "solver.record_every"),
-    _c("tolerance_rad", _F, "rad", "parameter",
-       "attitude tolerance of step = \"auto\" (null: a fixed step)", "solver.tolerance"),
-    _c("error_bound_rad", _F, "rad", "parameter", "attitude error beyond which a run diverged",
-       "solver.error_bound"),
-    _c("servo_step_s", _F, "s", "parameter", "HFM toolface-servo step", "solver.servo_step"),
-)
+#: The resolved scenario of every run (fixed names, types and units in every study): the
+#: stored columns of the parameters declared in :mod:`drillctl.parameters`, in their order.
+PARAMETERS: tuple[Column, ...] = tuple(
+    Column(c.name, c.dtype, c.unit, "parameter", c.help, p.key, c.nullable)
+    for p, c in STORED)
 
 _STATUS = (
     _c("status", _S, "", "status", "ok | diverged | failed"),
@@ -229,7 +150,6 @@ MARGINS: tuple[Column, ...] = tuple(
     _c("loops_stable", _B, "", "margin", "both loops stable with their delay"),
     _c("inc_delay_margin_ft", _F, "ft", "margin", "inclination delay margin as drilled length"),
     _c("azi_delay_margin_ft", _F, "ft", "margin", "azimuth delay margin as drilled length"),
-    _c("sensor_offset_ft", _F, "ft", "margin", "the loops' delay as drilled length (tau V_rop)"),
 )
 
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,

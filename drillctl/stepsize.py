@@ -80,12 +80,6 @@ import numpy as np
 from .kernels import layout as L
 from .scenario import Scenario
 
-#: Smallest and largest tolerance accepted [rad].  Below 1e-10 rad the rounding error of
-#: 10^5-10^7 RK4 steps and the reference solver's own accuracy (2e-10 rad) make the
-#: promise unverifiable; above 0.1 rad the "error" is as large as the attitude changes
-#: the controller is asked to make.
-TOL_MIN_RAD = 1e-10
-TOL_MAX_RAD = 0.1
 #: Calibrated constant of the RK4 truncation estimate (1/120 from the local error of a
 #: mode, times a safety factor; see the module docstring and docs/solver.md).
 C_RK4 = 1.0 / 120.0

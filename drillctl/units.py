@@ -58,6 +58,13 @@ def _parse(text: str) -> pint.Quantity:
 _NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
+def split_quantity(text: str) -> tuple[float, str] | None:
+    """``"<number> <unit>"`` -> (the number, the unit text), None for any other text (no
+    leading number, or no unit)."""
+    m = _NUMBER_UNIT.match(text)
+    return (float(m.group(1)), m.group(2)) if m and m.group(2) else None
+
+
 @lru_cache(maxsize=1024)
 def _unit_factor(unit_text: str, kind: str, unit: str) -> tuple[str, float]:
     """(problem, factor): what is wrong with a unit for ``kind`` ("" if nothing), and the

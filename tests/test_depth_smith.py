@@ -90,7 +90,6 @@ def test_time_domain_margin_in_feet_is_minutes_times_rop():
     c = margin_columns([s])
     assert c["inc_delay_margin_ft"][0] == pytest.approx(
         c["inc_delay_margin_min"][0] * 200.0 / 60.0, rel=1e-15)
-    assert c["sensor_offset_ft"][0] == pytest.approx(14.997, rel=1e-14)
 
 
 # ------------------------------------------------------------------------ Smith predictor

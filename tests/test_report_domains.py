@@ -92,9 +92,11 @@ def _check_margin_points(fig, runs, x, keys):
                 np.testing.assert_array_equal(xs, sub[x].to_numpy(float))
                 np.testing.assert_array_equal(ys, sub[col].to_numpy(float))
                 n_lines += 1
-            own = "delay_min" if col.endswith("_min") else "sensor_offset_ft"
-            xs, ys = (np.asarray(a, float) for a in lines[f"own-{own}"].get_data())
-            ref = runs.groupby(x)[own].median()
+            unit = col.rsplit("_", 1)[-1]
+            xs, ys = (np.asarray(a, float) for a in lines[f"own-delay-{unit}"].get_data())
+            # the delay in minutes, or as a length of hole: tau V_rop (ft/hr over 60)
+            own = runs["delay_min"] * (1.0 if unit == "min" else runs["rop_ft_per_hr"] / 60.0)
+            ref = own.groupby(runs[x]).median()
             np.testing.assert_allclose(ys, ref.to_numpy(float), rtol=1e-12)
     return n_lines
 

@@ -61,16 +61,18 @@ def test_whole_runs_dataset_reads_with_every_parameter_column(db):
     declared column: every study stores every parameter, varied or not."""
     runs = pd.read_parquet(db / "runs")
     assert len(runs) == 2 + 6
-    optional = {c.name for c in schema.by_role("parameter") if "(null" in c.help}
+    optional = {c.name for c in schema.by_role("parameter") if c.nullable}
     for c in schema.by_role("parameter"):
         assert c.name in runs.columns, c.name
         assert c.name in optional or runs[c.name].notna().all(), c.name
     a = runs[runs["study_id"] == "a-rop"]
     np.testing.assert_allclose(sorted(a["rop_ft_per_hr"]), [100.0, 250.0], rtol=1e-15)
     np.testing.assert_allclose(runs["kdls_deg_per_100ft"], 8.0, rtol=1e-14)
-    np.testing.assert_allclose(runs["tool_sensor_offset_ft"], 14.997, rtol=1e-15)
-    # the margins' delay as a length: tau V_rop = d_t for the eq (72) delay
-    np.testing.assert_allclose(runs["sensor_offset_ft"], 14.997, rtol=1e-12)
+    np.testing.assert_array_equal(runs["tool_sensor_offset_ft"], 14.997)  # as written
+    # the delay of eq (72) stored, as a length tau V_rop the sensor offset again
+    np.testing.assert_allclose(runs["delay_min"] * runs["rop_ft_per_hr"] / 60.0, 14.997,
+                               rtol=1e-12)
+    assert "sensor_offset_ft" not in runs  # one column per fact: the offset is a parameter
     np.testing.assert_allclose(runs["inc_target_deg"] - runs["inc0_deg"],
                                math.degrees(0.015), rtol=1e-12)
     b = runs[runs["study_id"] == "b-turn"]

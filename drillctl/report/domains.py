@@ -55,8 +55,15 @@ ATTITUDE_MAX_RUNS = 48
 _STYLES = ("-", "--", "-.", ":")
 #: Colours of the domain/predictor lines when the study has a single controller.
 _COMBO_COLORS = ("#0072B2", "#009E73", "#CC79A7", "#E69F00")
-#: The run's own delay beside its margins (same unit): minutes and feet.
-OWN_DELAY = {"min": "delay_min", "ft": "sensor_offset_ft"}
+def own_delay(runs: pd.DataFrame, unit: str) -> pd.Series | None:
+    """The runs' own delay at t = 0 beside their margins, in the margin's ``unit``: minutes
+    (``delay_min``) or feet (``delay_min`` times the ROP at t = 0, tau V_rop: the sensor
+    offset for the eq (72) delay); None without the columns."""
+    if "delay_min" not in runs or (unit == "ft" and "rop_ft_per_hr" not in runs):
+        return None
+    tau = pd.to_numeric(runs["delay_min"], errors="coerce")
+    return tau if unit == "min" else tau * pd.to_numeric(runs["rop_ft_per_hr"],
+                                                         errors="coerce") / 60.0
 
 
 def domain_keys(runs: pd.DataFrame) -> list[str]:
@@ -155,13 +162,14 @@ def margin_figure(runs: pd.DataFrame, x: str, x_label: str, keys: list[str],
                                      sub["p95"].to_numpy(float) - med])
                     ax.errorbar(xs, med, yerr=np.clip(err, 0, None), fmt="none", capsize=2,
                                 ecolor=color, lw=0.8, alpha=0.7)
-            own = OWN_DELAY[col.rsplit("_", 1)[-1]]
-            if own in runs:
-                d = pd.to_numeric(runs[own], errors="coerce").groupby(runs[x]).median()
+            unit = col.rsplit("_", 1)[-1]
+            delay = own_delay(runs, unit)
+            if delay is not None:
+                d = delay.groupby(runs[x]).median()
                 ax.plot(d.index.to_numpy(float) * x_factor, d.to_numpy(float), color="0.25",
                         ls=":", lw=1.4, label="the runs' own delay (a loop is stable while "
                                               "it lies below its margin)",
-                        gid=f"own-{own}")
+                        gid=f"own-delay-{unit}")
             ax.set_title(f"{name}: delay margin in {ylab.split('[')[1][:-1]}",
                          fontsize="medium")
             ax.set_ylabel(ylab)
@@ -263,10 +271,10 @@ def domain_section(db, study_id: str, runs: pd.DataFrame,
         paras.append(
             f"Delay margins of every run (the exact delay margin τ* of each loop, in minutes "
             f"and as a length of hole in feet) over {name}, one line per {what} and "
-            "controller, with the runs' own delay (delay_min, sensor_offset_ft; dotted): a "
-            "loop is stable while its delay lies below its margin. A loop whose margin in "
-            "feet stays flat over the ROP tolerates the same sensor offset at every ROP: it "
-            "is invariant to the ROP. "
+            "controller, with the runs' own delay (delay_min, times the ROP in feet; "
+            "dotted): a loop is stable while its delay lies below its margin. A loop whose "
+            "margin in feet stays flat over the ROP tolerates the same sensor offset at every "
+            "ROP: it is invariant to the ROP. "
             + (f"{n_inf} loop margin(s) without a finite value are not drawn."
                if n_inf else ""))
     sel = _attitude_runs(runs)

@@ -37,7 +37,6 @@ METRIC_WORDS = {
     "delay_margin_ft": "delay margin as hole length",
 }
 _OTHER_WORDS = {"saturated_share": "saturated share", "loops_stable": "both loops stable",
-                "sensor_offset_ft": "sensor offset (the delay as hole length)",
                 "max_plan_distance_ft": "max distance to plan",
                 "final_plan_distance_ft": "final distance to plan",
                 "max_dls_deg_per_100ft": "max DLS over 100 ft",

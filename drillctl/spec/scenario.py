@@ -19,11 +19,10 @@ from ..wellpath.plan import WellPlan
 from .fields import SCHEMA, STUDY_SECTIONS
 from .sections import (
     auto_step,
-    check_inclination,
     plan_reference,
-    positive,
     read_controller,
     read_disturbance,
+    read_part,
     read_plan,
     read_servo,
     read_solver,
@@ -31,6 +30,7 @@ from .sections import (
     read_target,
     read_tool,
     start_on_plan,
+    value,
 )
 from .source import Context, Source, apply_overrides, read_toml, unknown_error
 
@@ -110,26 +110,17 @@ def scenario_from_raw(
             return default
         return ctx.value(f"{section}.{key}", body[key], SCHEMA[section][key])
 
-    def require(section: str, key: str) -> Any:
-        body = raw.get(section, {})
-        if key not in body:
-            f = SCHEMA[section][key]
-            raise ctx.error(f"{section}.{key}", f"missing; expected {f.help}")
-        return get(section, key)
-
     if stale("study"):
-        name = get("study", "name", Path(source.name).stem)
-        model = get("study", "model", "lfm")
-        seed = get("study", "seed", 0)
-        if seed < 0:
-            raise ctx.error("study.seed", f"expected a non-negative integer, got {seed}")
+        name = value(ctx, get, "study.name", Path(source.name).stem)
+        model = value(ctx, get, "study.model")
+        seed = value(ctx, get, "study.seed")
     else:
         name, model, seed = base.name, base.model, base.seed
     if run_seed is not None:
         seed = run_seed
 
     solver = read_solver(ctx, get, model, raw.get("solver", {})) if stale("solver") else base.solver
-    tool = read_tool(ctx, raw, require, get) if stale("tool") else base.tool
+    tool = read_tool(ctx, raw, get) if stale("tool") else base.tool
     if stale("plan"):
         plan = read_plan(ctx, raw) if "plan" in raw else None
     else:
@@ -137,11 +128,8 @@ def scenario_from_raw(
     if stale("initial") and plan is not None:
         initial, start = start_on_plan(ctx, get, plan)
     elif stale("initial"):
-        initial = sc.Attitude(require("initial", "inc"), require("initial", "azi"))
-        check_inclination(ctx, "initial.inc", initial.inc_rad)
-        start = sc.StartPoint(
-            positive(ctx, "initial.md", get("initial", "md", 0.0), allow_zero=True),
-            get("initial", "tvd", 0.0), get("initial", "north", 0.0), get("initial", "east", 0.0))
+        initial = sc.Attitude(**read_part(ctx, get, "initial"))
+        start = sc.StartPoint(**read_part(ctx, get, "start"))
     else:
         initial, start = base.initial, base.start
     if not stale("target"):
@@ -159,8 +147,8 @@ def scenario_from_raw(
                         "LFM only; expected predictor = \"none\" with study.model = \"hfm\"")
     survey = read_survey(ctx, raw, get, model, controller) if stale("survey") else base.survey
     servo = read_servo(ctx, get) if stale("servo") else base.servo
-    openloop = (sc.OpenLoop(get("openloop", "u_inc", 0.5), get("openloop", "u_azi", 0.5))
-                if stale("openloop") else base.openloop)
+    openloop = (sc.OpenLoop(**read_part(ctx, get, "openloop")) if stale("openloop")
+                else base.openloop)
     scen = sc.Scenario(
         name=name,
         model=model,

@@ -2,24 +2,67 @@
 ``[disturbance]``, ``[controller]``, ``[servo]``, ``[survey]``, ``[plan]`` and the start on a plan.
 
 Each reader takes the :class:`~drillctl.spec.source.Context` (for errors naming file, line and
-key) and the ``get``/``require`` accessors of :func:`drillctl.spec.scenario.scenario_from_raw`,
-checks ranges and combinations, and returns the typed part of the
-:class:`~drillctl.scenario.Scenario`.
+key) and the ``get`` accessor of :func:`drillctl.spec.scenario.scenario_from_raw`, and returns
+the typed part of the :class:`~drillctl.scenario.Scenario`.  What a key is, its default and
+its bounds are its declaration's (:mod:`drillctl.parameters`): :func:`value` reads one key so,
+:func:`read_part` every key of a part of the scenario; the readers add what spans keys (the
+ROP schedule, targets as offsets, the automatic step, gains per controller domain, a start
+on a plan).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from .. import parameters as P
 from .. import scenario as sc
 from .. import stepsize
 from ..errors import SpecError
+from ..parameters import MIN_INC_DEG, REQUIRED, Field
 from ..wellpath.plan import WellPlan, plan_at, plan_from_raw, reference_attitude
 from ..wellpath.survey import Survey
-from .fields import MIN_INC_DEG, SUB_FIELDS, Field, convert
+from .fields import SUB_FIELDS, convert
 from .source import Context, unknown_error
+
+_DECLARED: Any = object()
+
+
+def checked(ctx: Context, key: str, v: Any) -> Any:
+    """``v`` when it lies within the key's declared bounds (None passes: absent)."""
+    b = P.PARAMS[key].bounds
+    if v is not None and b is not None:
+        problem = b.violation(v)
+        if problem is not None:
+            raise ctx.error(key, problem)
+    return v
+
+
+def value(ctx: Context, get: Callable, key: str, default: Any = _DECLARED) -> Any:
+    """A key's value: the file's, converted, or its declared default (``default`` instead
+    when given); a required key that is missing and a value out of bounds are errors."""
+    p = P.PARAMS[key]
+    fallback = p.default if default is _DECLARED else default
+    v = get(p.section, p.name, fallback)
+    if v is REQUIRED:
+        raise ctx.error(key, f"missing; expected {p.help}")
+    return checked(ctx, key, v)
+
+
+def read_part(ctx: Context, get: Callable, part: str, section: str | None = None,
+              skip: frozenset[str] = frozenset()) -> dict[str, Any]:
+    """The values of every key declared on a part of the scenario (``attr`` ``part.<field>``)
+    by field name: the keyword arguments of the part's dataclass.  ``section``: only the
+    keys of that section; ``skip``: keys the caller reads itself."""
+    out = {}
+    for p in P.PARAMS.values():
+        head, _, name = p.attr.partition(".")
+        if (head == part and name and "." not in name and p.key not in skip
+                and (section is None or p.section == section)):
+            out[name] = value(ctx, get, p.key)
+    return out
 
 
 def read_survey(ctx: Context, raw: Mapping, get: Callable, model: str,
@@ -35,54 +78,44 @@ def read_survey(ctx: Context, raw: Mapping, get: Callable, model: str,
         raise ctx.error("survey.interval", f"missing; {given} needs survey stations, e.g. "
                                            "interval = \"90 ft\" (without [survey] the "
                                            "measurement is continuous)")
-    interval = positive(ctx, "survey.interval", get("survey", "interval"))
-    vals = {k: positive(ctx, f"survey.{k}", get("survey", k, 0.0), allow_zero=True)
-            for k in ("inc_noise", "azi_noise")}
+    vals = read_part(ctx, get, "survey")
     if model not in ("lfm", "hfm"):
         raise ctx.error("survey", f"survey stations need a closed-loop model (lfm or hfm); "
                                   f"study.model = {model!r}")
     if controller.predictor != "none":
         raise ctx.error("survey", "survey stations with a Smith predictor are not "
                                   "implemented; expected controller.predictor = \"none\"")
-    return Survey(interval, vals["inc_noise"], vals["azi_noise"],
-                  get("survey", "inc_bias", 0.0), get("survey", "azi_bias", 0.0))
+    return Survey(**vals)
 
 
 def positive(ctx: Context, key: str, value: float, *, allow_zero: bool = False) -> float:
+    """``value`` when positive (``allow_zero``: non-negative): the bound of an entry of a
+    list key (an ROP of the schedule)."""
     if value < 0 or (value == 0 and not allow_zero):
         raise ctx.error(key, f"expected a {'non-negative' if allow_zero else 'positive'} value")
     return value
 
 
 def read_solver(ctx: Context, get: Callable, model: str, body: Mapping) -> sc.Solver:
-    d = sc.Solver()
-    duration = positive(ctx, "solver.duration", get("solver", "duration", d.duration_min))
+    vals = read_part(ctx, get, "solver", skip=frozenset({"solver.step", "solver.tolerance"}))
+    duration, rec = vals["duration_min"], vals["record_every_min"]
     tolerance = _tolerance(ctx, get, model, body)
     if tolerance is not None:
-        rec = positive(ctx, "solver.record_every",
-                       get("solver", "record_every", d.record_every_min))
         if rec > duration:
             raise ctx.error("solver.record_every",
                             f"record_every ({rec:g} min) exceeds duration ({duration:g} min)")
-        bound = positive(ctx, "solver.error_bound",
-                         get("solver", "error_bound", d.error_bound_rad))
-        servo_step = positive(ctx, "solver.servo_step",
-                              get("solver", "servo_step", d.servo_step_s))
         # step_min is chosen once the whole scenario is known (auto_step)
-        return sc.AutoSolver(duration, rec, rec, bound, servo_step, tolerance)
-    step = positive(ctx, "solver.step", get("solver", "step", d.step_min))
+        return sc.AutoSolver(**{**vals, "step_min": rec}, tolerance_rad=tolerance)
+    step = value(ctx, get, "solver.step")
     if step > duration:
         raise ctx.error("solver.step", f"step ({step} min) exceeds duration ({duration} min)")
-    rec = positive(ctx, "solver.record_every", get("solver", "record_every", d.record_every_min))
     ratio = rec / step
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
         raise ctx.error(
             "solver.record_every",
             f"expected a whole multiple of solver.step ({step:g} min), got {rec:g} min",
         )
-    bound = positive(ctx, "solver.error_bound", get("solver", "error_bound", d.error_bound_rad))
-    servo_step = positive(ctx, "solver.servo_step", get("solver", "servo_step", d.servo_step_s))
-    return sc.Solver(duration, step, rec, bound, servo_step)
+    return sc.Solver(**vals, step_min=step)
 
 
 def _tolerance(ctx: Context, get: Callable, model: str, body: Mapping) -> float | None:
@@ -102,12 +135,7 @@ def _tolerance(ctx: Context, get: Callable, model: str, body: Mapping) -> float 
     if "tolerance" not in body:
         raise ctx.error("solver.step", 'step = "auto" needs solver.tolerance, the global '
                         'attitude error to stay below, e.g. tolerance = "1e-6 rad"')
-    tol = get("solver", "tolerance")
-    if not stepsize.TOL_MIN_RAD <= tol <= stepsize.TOL_MAX_RAD:
-        raise ctx.error("solver.tolerance", f"expected an angle between "
-                        f"{stepsize.TOL_MIN_RAD:g} rad and {stepsize.TOL_MAX_RAD:g} rad, got "
-                        f"{tol:g} rad")
-    return tol
+    return value(ctx, get, "solver.tolerance")
 
 
 def auto_step(ctx: Context, scen: sc.Scenario) -> sc.Scenario:
@@ -118,8 +146,8 @@ def auto_step(ctx: Context, scen: sc.Scenario) -> sc.Scenario:
         raise ctx.error("solver.tolerance", f"{exc}; expected a looser tolerance") from None
 
 
-def read_tool(ctx: Context, raw: Mapping, require: Callable, get: Callable) -> sc.Tool:
-    kdls = positive(ctx, "tool.kdls", require("tool", "kdls"))
+def read_tool(ctx: Context, raw: Mapping, get: Callable) -> sc.Tool:
+    kdls = value(ctx, get, "tool.kdls")
     rop_raw = raw.get("tool", {}).get("rop")
     if rop_raw is None:
         raise ctx.error("tool.rop", "missing; expected a speed, e.g. \"200 ft/hr\"")
@@ -138,15 +166,9 @@ def read_tool(ctx: Context, raw: Mapping, require: Callable, get: Callable) -> s
             raise ctx.error("tool.rop", "schedule times must increase strictly")
         rop_schedule = tuple(schedule)
     else:
-        rop = positive(ctx, "tool.rop", get("tool", "rop"))
-        rop_schedule = ((0.0, rop),)
-    offset = positive(
-        ctx, "tool.sensor_offset", get("tool", "sensor_offset", 0.0), allow_zero=True
-    )
-    delay = get("tool", "delay", None)
-    if delay is not None:
-        positive(ctx, "tool.delay", delay, allow_zero=True)
-    return sc.Tool(kdls, rop_schedule, offset, delay)
+        rop_schedule = ((0.0, value(ctx, get, "tool.rop")),)
+    return sc.Tool(kdls, rop_schedule, value(ctx, get, "tool.sensor_offset"),
+                   value(ctx, get, "tool.delay"))
 
 
 def _sub_table(
@@ -165,14 +187,21 @@ def _sub_table(
     return out
 
 
+def _table(ctx: Context, key: str, body: Any) -> dict:
+    """A table key's declared entries (``disturbance.random``: interval, drop_std,
+    turn_std) by name, with their defaults and bounds."""
+    fields = SUB_FIELDS[key]
+    required = tuple(k for k, f in fields.items() if f.default is REQUIRED)
+    vals = _sub_table(ctx, key, body, fields, required)
+    return {k: checked(ctx, f"{key}.{k}", vals.get(k, f.default)) for k, f in fields.items()}
+
+
 def check_inclination(ctx: Context, key: str, inc_rad: float) -> None:
-    lo, hi = math.radians(MIN_INC_DEG), math.radians(180.0 - MIN_INC_DEG)
-    if not lo <= inc_rad <= hi:
-        raise ctx.error(
-            key,
-            f"inclination {math.degrees(inc_rad):.4g} deg is outside [{MIN_INC_DEG:g}, "
-            f"{180 - MIN_INC_DEG:g}] deg: eq (3) has 1/sin(inc), singular at 0 and 180 deg",
-        )
+    """An inclination within the bounds of ``initial.inc`` (eq (3) is singular at 0 and
+    180 deg), the error naming ``key``."""
+    problem = P.param("initial.inc").bounds.violation(inc_rad)
+    if problem is not None:
+        raise ctx.error(key, problem)
 
 
 def read_target(ctx: Context, raw: Mapping, get: Callable, initial: sc.Attitude) -> sc.Attitude:
@@ -184,7 +213,7 @@ def read_target(ctx: Context, raw: Mapping, get: Callable, initial: sc.Attitude)
         base = getattr(initial, f"{ch}_rad")
         out[ch] = get("target", ch, None)
         if out[ch] is None:
-            out[ch] = base + get("target", f"{ch}_offset", 0.0)
+            out[ch] = base + value(ctx, get, f"target.{ch}_offset")
     key = "target.inc" if "inc" in body else "target.inc_offset"
     check_inclination(ctx, key, out["inc"])
     return sc.Attitude(out["inc"], out["azi"])
@@ -193,8 +222,8 @@ def read_target(ctx: Context, raw: Mapping, get: Callable, initial: sc.Attitude)
 def read_disturbance(ctx: Context, raw: Mapping, get: Callable,
                      solver: sc.Solver) -> sc.Disturbance:
     body = raw.get("disturbance", {})
-    drop = get("disturbance", "drop_rate", 0.0)
-    turn = get("disturbance", "turn_rate", 0.0)
+    drop = value(ctx, get, "disturbance.drop_rate")
+    turn = value(ctx, get, "disturbance.turn_rate")
     steps = []
     steps_raw = body.get("steps", [])
     if not isinstance(steps_raw, list):
@@ -211,16 +240,8 @@ def read_disturbance(ctx: Context, raw: Mapping, get: Callable,
         steps.append(sc.FormationStep(prev_t, prev_drop, prev_turn))
     random = None
     if "random" in body:
-        vals = _sub_table(
-            ctx, "disturbance.random", body["random"], SUB_FIELDS["disturbance.random"],
-            required=("interval",),
-        )
-        positive(ctx, "disturbance.random.interval", vals["interval"])
-        for k in ("drop_std", "turn_std"):
-            positive(ctx, f"disturbance.random.{k}", vals.get(k, 0.0), allow_zero=True)
-        random = sc.RandomFormation(
-            vals["interval"], vals.get("drop_std", 0.0), vals.get("turn_std", 0.0)
-        )
+        vals = _table(ctx, "disturbance.random", body["random"])
+        random = sc.RandomFormation(vals["interval"], vals["drop_std"], vals["turn_std"])
     return sc.Disturbance(drop, turn, tuple(steps), random)
 
 
@@ -253,59 +274,32 @@ def _integral_gain(ctx: Context, raw: Mapping, key: str, domain: str, default: f
             f"(a gain for domain = {other!r})") from None
 
 
+#: The factor from a time-domain integral-gain default [1/min] to the depth domain's
+#: [1/ft]: the time default over a drilled length of 1 min at 200 ft/hr (the paper's ROP),
+#: i.e. 0.01 /min -> 0.003 /ft.
+_DEPTH_DEFAULT_PER_FT = 0.3
+
+
 def read_controller(ctx: Context, raw: Mapping, get: Callable) -> sc.Controller:
-    d = sc.Controller()
-    kind = get("controller", "kind", d.kind)
-    comp = get("controller", "compensator", sc.DEFAULT_COMPENSATOR[kind])
-    domain = get("controller", "domain", d.domain)
-    gains = {}
-    for key, default in (("kpi", d.kpi), ("kii", d.kii_per_min), ("kpa", d.kpa),
-                         ("kia", d.kia_per_min)):
-        if key in ("kii", "kia"):
-            # depth-domain defaults: the time defaults over a drilled length of 1 min at
-            # 200 ft/hr (the paper's ROP), i.e. 0.01 /min -> 0.003 /ft
-            gains[key] = _integral_gain(ctx, raw, key, domain,
-                                        default if domain == "time" else default * 0.3)
-        else:
-            gains[key] = get("controller", key, default)
-        if gains[key] < 0:
-            raise ctx.error(f"controller.{key}", "expected a non-negative gain")
-    scales = {}
-    for key in ("predictor_kdls_scale", "predictor_delay_scale"):
-        scales[key] = get("controller", key, 1.0)
-        if not scales[key] > 0.0:
-            raise ctx.error(f"controller.{key}",
-                            f"expected a positive scale (1: nominal model), got {scales[key]!r}")
+    kind = value(ctx, get, "controller.kind")
+    vals = read_part(ctx, get, "controller", skip=frozenset(
+        {"controller.compensator", "controller.kii", "controller.kia"}))
+    vals["compensator"] = value(ctx, get, "controller.compensator",
+                                sc.DEFAULT_COMPENSATOR[kind])
+    domain = vals["domain"]
     depth = domain == "depth"
-    return sc.Controller(
-        kind=kind,
-        compensator=comp,
-        kpi=gains["kpi"],
-        kii_per_min=0.0 if depth else gains["kii"],
-        kpa=gains["kpa"],
-        kia_per_min=0.0 if depth else gains["kia"],
-        saturate=get("controller", "saturate", d.saturate),
-        antiwindup=get("controller", "antiwindup", d.antiwindup),
-        gain_basis=get("controller", "gain_basis", d.gain_basis),
-        domain=domain,
-        kii_per_ft=gains["kii"] if depth else 0.0,
-        kia_per_ft=gains["kia"] if depth else 0.0,
-        predictor=get("controller", "predictor", d.predictor),
-        predictor_kdls_scale=scales["predictor_kdls_scale"],
-        predictor_delay_scale=scales["predictor_delay_scale"],
-    )
+    for ch in ("i", "a"):
+        key = f"controller.ki{ch}"
+        d = P.default(key)
+        gain = checked(ctx, key, _integral_gain(
+            ctx, raw, key.split(".")[1], domain, d * _DEPTH_DEFAULT_PER_FT if depth else d))
+        vals[f"ki{ch}_per_min"] = 0.0 if depth else gain
+        vals[f"ki{ch}_per_ft"] = gain if depth else 0.0
+    return sc.Controller(**vals)
 
 
 def read_servo(ctx: Context, get: Callable) -> sc.Servo:
-    d = sc.Servo()
-    vals = {}
-    for key, default in (("ta", d.ta_s), ("kp", d.kp_per_s), ("kvp", d.kvp), ("kvi", d.kvi_per_s),
-                         ("cycle", d.cycle_s), ("nutate_rate", d.nutate_rate_rad_per_s)):
-        vals[key] = positive(ctx, f"servo.{key}", get("servo", key, default))
-    return sc.Servo(
-        vals["ta"], vals["kp"], vals["kvp"], vals["kvi"], vals["cycle"], vals["nutate_rate"],
-        get("servo", "cycle_mode", d.cycle_mode),
-    )
+    return sc.Servo(**read_part(ctx, get, "servo"))
 
 
 def read_plan(ctx: Context, raw: Mapping[str, Any]) -> WellPlan:
@@ -316,7 +310,16 @@ def read_plan(ctx: Context, raw: Mapping[str, Any]) -> WellPlan:
     if "target" in raw:
         raise ctx.error("target", "a file with [plan] takes its attitude reference from the "
                                   "plan: remove [target] (one reference)")
-    return plan_from_raw(body, ctx.error, ctx.source.name, ctx.source.text)
+    declared = P.section("plan")  # the plan's settings; its stations are wellpath.plan's
+    plan = plan_from_raw({k: v for k, v in body.items() if k not in declared}, ctx.error,
+                         ctx.source.name, ctx.source.text)
+
+    def get(section: str, key: str, default: Any = None) -> Any:
+        if key not in body:
+            return default
+        return ctx.value(f"plan.{key}", body[key], declared[key])
+
+    return dataclasses.replace(plan, **read_part(ctx, get, "plan", section="plan"))
 
 
 def start_on_plan(ctx: Context, get: Callable, plan: WellPlan
@@ -326,7 +329,7 @@ def start_on_plan(ctx: Context, get: Callable, plan: WellPlan
     the plan, the others are the plan's at that depth."""
     md0, md1 = plan.start_md_ft, plan.end_md_ft
     tie = md0 if math.isnan(plan.tie_md_ft) else plan.tie_md_ft
-    md = positive(ctx, "initial.md", get("initial", "md", tie), allow_zero=True)
+    md = value(ctx, get, "initial.md", tie)
     if not md0 <= md <= md1:
         raise ctx.error("initial.md", f"the plan does not reach the run's start depth "
                                       f"{md:.6g} ft (its stations span [{md0:.6g}, "
@@ -346,7 +349,8 @@ def start_on_plan(ctx: Context, get: Callable, plan: WellPlan
         check_inclination(ctx, "initial.inc", inc)
     azi = get("initial", "azi", None)
     azi = float(azi_p[0]) if azi is None else azi
-    pos = [get("initial", k, float(pos_p[0, j])) for j, k in enumerate(("tvd", "north", "east"))]
+    pos = [value(ctx, get, f"initial.{k}", float(pos_p[0, j]))
+           for j, k in enumerate(("tvd", "north", "east"))]
     return sc.Attitude(inc, azi), sc.StartPoint(md, *pos)
 
 

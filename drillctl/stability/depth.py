@@ -26,7 +26,9 @@ Smith predictor
     times the true one.  Gain margin: the plant-gain factor, model fixed.
 
 :func:`scenario_margin_columns` gives every run's columns of
-:data:`drillctl.stability.run_margins.MARGIN_COLUMNS`, the feet included.
+:data:`drillctl.stability.run_margins.MARGIN_COLUMNS`, the feet included
+(:func:`loop_margin_row` adds the loop's delay as a length, ``sensor_offset_ft``, which
+``drillctl stability`` shows).
 """
 
 from __future__ import annotations
@@ -124,8 +126,9 @@ def scenario_margin_columns(
     special = [i for i, s in enumerate(scenarios)
                if s.controller.domain == "depth" or s.controller.predictor != "none"]
     for i in special:
-        for key, value in loop_margin_row(scenarios[i], include_drop_rate).items():
-            time_columns[key][i] = value
+        row = loop_margin_row(scenarios[i], include_drop_rate)
+        for key in time_columns:
+            time_columns[key][i] = row[key]
     return time_columns
 
 

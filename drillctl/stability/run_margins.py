@@ -2,8 +2,8 @@
 
 Time-domain runs without predictor use the closed form below; depth-domain and
 Smith-predictor runs their own loops (:mod:`drillctl.stability.depth`).  Every run also
-stores its delay margins as lengths of hole (``*_delay_margin_ft``) and its delay as a
-length (``sensor_offset_ft``).
+stores its delay margins as lengths of hole (``*_delay_margin_ft``); its delay is the
+``delay_min`` parameter column (as a length: ``delay_min`` times the ROP).
 
 Every run of a sweep stores the exact delay margin, phase margin, gain margin and gain
 crossover of both attitude loops at its own operating point, and the verdict with its
@@ -22,22 +22,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..scenario import Scenario
+from ..schema import MARGINS
 from .pi_margins import pi_loop_margins
 
-MARGIN_COLUMNS = {
-    "inc_delay_margin_min": "min",
-    "azi_delay_margin_min": "min",
-    "inc_phase_margin_deg": "deg",
-    "azi_phase_margin_deg": "deg",
-    "inc_gain_margin": "",
-    "azi_gain_margin": "",
-    "inc_crossover_rad_per_min": "rad/min",
-    "azi_crossover_rad_per_min": "rad/min",
-    "loops_stable": "",
-    "inc_delay_margin_ft": "ft",
-    "azi_delay_margin_ft": "ft",
-    "sensor_offset_ft": "ft",
-}
+#: The margin columns of the runs table and their units (:data:`drillctl.schema.MARGINS`).
+MARGIN_COLUMNS = {c.name: c.unit for c in MARGINS}
 
 
 def attitude_margin_columns(
@@ -121,7 +110,6 @@ def attitude_margin_columns(
         # the delay as a length of hole (time-domain loops: minutes times V_rop)
         "inc_delay_margin_ft": inc_m["delay_margin_min"] * rop,
         "azi_delay_margin_ft": azi_m["delay_margin_min"] * rop,
-        "sensor_offset_ft": tau * rop,
     }
 
 

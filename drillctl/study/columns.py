@@ -10,61 +10,47 @@ A study's design keys fall into two kinds:
   many values (a grid axis or ``dist = "choice"``); each combination is one :class:`Group`,
   resolved once through :func:`drillctl.spec.scenario_from_raw` into a validated base
   scenario and its packed kernel row.
-* **continuous** keys (:data:`APPLY`): the tool, attitudes, formation rates, gains, the
-  predictor's model scales, servo and open-loop values.  A batch's values of such a key are
-  one float64 array in internal units that :func:`pack_rows` writes straight into the
-  kernel arrays of :mod:`drillctl.kernels.layout` (the derived entries too: targets given
-  as offsets follow the initial attitude, per-a gain scales follow the ROP and K_dls,
-  formation schedules follow the rates, the predictor's model K_dls follows the tool's and
-  its scale).  The values are exactly those :func:`drillctl.packing.pack` gives the
-  scenario the whole file would resolve to at that point (a test checks it bit for bit).
+* **continuous** keys (:data:`APPLY`, the keys :mod:`drillctl.parameters` declares
+  ``design = "continuous"``): the tool, attitudes, formation rates, gains, the predictor's
+  model scales, servo and open-loop values.  A batch's values of such a key are one float64
+  array in internal units that :func:`pack_rows` writes straight into the key's slot of the
+  kernel arrays of :mod:`drillctl.kernels.layout`, and the entries derived from it too
+  (targets given as offsets follow the initial attitude, formation schedules follow the
+  rates, the ROP schedule follows the ROP; the slots of
+  :data:`drillctl.parameters.DERIVED_SLOTS` by :func:`drillctl.packing.derive_slots`).  The
+  values are exactly those :func:`drillctl.packing.pack` gives the scenario the whole file
+  would resolve to at that point (a test checks it bit for bit).
+
+The stored parameter columns (:func:`parameter_columns`) are read from the same
+declarations: a value as written (a design value, or a quantity the file or a discrete
+design value writes: :func:`written_values`) converted from its own unit to the column's,
+else the key's slot or scenario attribute converted from the scenario's unit, or for the
+columns declared ``derived`` their rule in :data:`DERIVED_COLUMNS`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 
 import numpy as np
 
-from ..constants import RAD_PER_FT_TO_DEG_PER_100FT
-from ..gains import gain_scales
+from ..constants import factor
 from ..kernels import layout as L
-from ..packing import Packed, formation_of, stack, survey_stations
+from ..packing import Packed, delay0_min, derive_slots, formation_of, stack, survey_stations
+from ..parameters import PARAMS, STORED, Param, Stored, attr_of
 from ..scenario import Disturbance, FormationStep, Scenario
 from .points import DesignRows, Parameter
 
-#: Continuous key -> the params column it sets (None: handled by name in pack_rows).
-APPLY: dict[str, int | None] = {
-    "tool.kdls": L.KDLS,
-    "tool.rop": None,
-    "tool.sensor_offset": L.D_T,
-    "tool.delay": L.DELAY,
-    "initial.inc": L.INC0,
-    "initial.azi": L.AZI0,
-    "initial.md": L.MD0,
-    "initial.tvd": L.TVD0,
-    "initial.north": L.NORTH0,
-    "initial.east": L.EAST0,
-    "target.inc": None,
-    "target.azi": None,
-    "target.inc_offset": None,
-    "target.azi_offset": None,
-    "disturbance.drop_rate": None,
-    "disturbance.turn_rate": None,
-    "controller.kpi": L.KPI,
-    "controller.kpa": L.KPA,
-    "controller.predictor_kdls_scale": None,
-    "controller.predictor_delay_scale": L.SMITH_DELAY_SCALE,
-    "servo.ta": L.TA_S,
-    "servo.kp": L.KP_S,
-    "servo.kvp": L.KVP,
-    "servo.kvi": L.KVI_S,
-    "servo.cycle": L.CYCLE_S,
-    "servo.nutate_rate": L.NUTATE_S,
-    "openloop.u_inc": L.U_INC_OL,
-    "openloop.u_azi": L.U_AZI_OL,
-}
+#: Continuous key -> the params column it sets (None: its physics in :func:`pack_rows`:
+#: the ROP schedule, targets as offsets, the formation rates, the predictor's model K_dls).
+APPLY: dict[str, int | None] = {k: p.slot for k, p in PARAMS.items()
+                                if p.design == "continuous"}
+#: The continuous keys :func:`run_scenario` reads back from their slot.
+_READ_BACK: tuple[Param, ...] = tuple(p for p in PARAMS.values()
+                                      if p.design == "continuous" and p.slot is not None)
 
 
 #: Keys resolved per value in a file with a ``[plan]``: the start depth places the run on
@@ -101,11 +87,15 @@ class Group:
     digest : bytes
         Hash of the scenario's canonical text (name and seed left out): the run ids of the
         group's runs are hashed from it, the continuous values and the seed.
+    written : mapping of str to float
+        Stored column -> the value the group's file (and discrete design values) write for
+        it, in the column's unit (:func:`written_values`).
     """
 
     scenario: Scenario
     packed: Packed
     digest: bytes
+    written: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def batch_key(self) -> tuple:
@@ -126,6 +116,9 @@ class Layout:
     steps_set_drop, steps_set_turn : tuple of bool
         Per ``disturbance.steps`` entry: whether a drop (turn) rate is written at or before
         it (else it carries the run's base rate, as :mod:`drillctl.spec` resolves it).
+    stored_factors : tuple of float
+        Per continuous parameter: the factor from its design unit to its stored column's
+        unit (1 for the same unit: a value is stored as written).
     """
 
     continuous: tuple[Parameter, ...]
@@ -133,6 +126,7 @@ class Layout:
     azi: Target
     steps_set_drop: tuple[bool, ...] = ()
     steps_set_turn: tuple[bool, ...] = ()
+    stored_factors: tuple[float, ...] = ()
 
     @property
     def keys(self) -> tuple[str, ...]:
@@ -193,7 +187,51 @@ def layout_of(continuous: tuple[Parameter, ...], raw: Mapping, convert_offset) -
     steps = raw.get("disturbance", {}).get("steps", [])
     drop = tuple(any("drop_rate" in s for s in steps[: i + 1]) for i in range(len(steps)))
     turn = tuple(any("turn_rate" in s for s in steps[: i + 1]) for i in range(len(steps)))
-    return Layout(continuous, channel("inc"), channel("azi"), drop, turn)
+    return Layout(continuous, channel("inc"), channel("azi"), drop, turn,
+                  tuple(_unit_factor(p.unit, PARAMS[p.key].columns[0].unit)
+                        for p in continuous))
+
+
+def _unit_factor(unit: str | None, column_unit: str) -> float:
+    """The factor from a value's unit as written to its column's: 1 for the same text (or a
+    plain number), pint's otherwise (None: another dimension)."""
+    if unit is None or unit.replace(" ", "") == column_unit.replace(" ", ""):
+        return 1.0
+    import pint
+
+    from ..units import unit_factor  # the parent only: the design is built there
+
+    try:
+        return unit_factor(unit, column_unit)
+    except pint.DimensionalityError:
+        return math.nan
+
+
+def written_values(raw: Mapping) -> dict[str, float]:
+    """Stored column -> its value as a file writes it: every quantity ``"<number> <unit>"``
+    of a key with a stored column, converted from the unit written to the column's
+    (``"15 deg"`` -> 15.0 in ``inc0_deg``, exactly); of a key stored in a column per unit
+    (the integral gains) the column of its dimension.  A column holds the written value of
+    its own key only (``inc_target_offset_deg`` that of ``target.inc_offset``), so a value
+    the file writes is the run's value of that column."""
+    from ..units import split_quantity  # the parent only
+
+    out: dict[str, float] = {}
+    for p in PARAMS.values():
+        if not p.columns or p.unit is None:
+            continue
+        node = raw
+        for part in p.key.split("."):
+            node = node.get(part) if isinstance(node, Mapping) else None
+        parts = split_quantity(node) if isinstance(node, str) else None
+        if parts is None:
+            continue
+        number, unit = parts
+        for c in p.columns:
+            f = _unit_factor(unit, c.unit)
+            if not math.isnan(f):
+                out[c.name] = number * f
+    return out
 
 
 def internal_columns(rows: DesignRows, continuous: tuple[Parameter, ...]) -> np.ndarray:
@@ -241,21 +279,16 @@ def pack_rows(layout: Layout, groups: list[Group], group_of: np.ndarray,
         pk.rop_n[:] = 1
     for ch, t, r, x0 in (("inc", layout.inc, L.R_INC, L.INC0), ("azi", layout.azi, L.R_AZI,
                                                                  L.AZI0)):
-        if f"target.{ch}" in col:
-            p[:, r] = col[f"target.{ch}"]
-        elif t.offset is not None:  # eq: target = initial + offset, as the spec adds them
+        if f"target.{ch}" not in col and t.offset is not None:
+            # eq: target = initial + offset, as the spec adds them
             p[:, r] = p[:, x0] + col.get(f"target.{ch}_offset", t.offset)
-    if "tool.kdls" in col or "controller.predictor_kdls_scale" in col:
-        # the predictor's model K_dls: the tool's times the model's scale
-        scale = col.get("controller.predictor_kdls_scale")
-        if scale is None:
-            scale = np.array([g.scenario.controller.predictor_kdls_scale
-                              for g in groups])[group_of]
-        p[:, L.SMITH_KDLS] = p[:, L.KDLS] * scale
-    per_a = np.array([g.scenario.controller.gain_basis == "per-a" for g in groups])[group_of]
-    if per_a.any():
-        depth = np.array([g.scenario.controller.domain == "depth" for g in groups])[group_of]
-        p[:, L.GAIN_SCALE] = gain_scales(per_a, depth, pk.rop_ft_per_min[:, 0], p[:, L.KDLS])
+    ctl = [g.scenario.controller for g in groups]
+    scale = col.get("controller.predictor_kdls_scale")
+    if scale is None:
+        scale = np.array([c.predictor_kdls_scale for c in ctl])[group_of]
+    derive_slots(p, pk.rop_ft_per_min[:, 0], scale,
+                 np.array([c.gain_basis == "per-a" for c in ctl])[group_of],
+                 np.array([c.domain == "depth" for c in ctl])[group_of])
     _formations(pk, layout, groups, group_of, col, seeds)
     rates = np.array([(g.scenario.disturbance.drop_rate_rad_per_ft,
                        g.scenario.disturbance.turn_rate_rad_per_ft) for g in groups])[group_of]
@@ -337,28 +370,16 @@ def run_scenario(s: Scenario, layout: Layout, pk: Packed, i: int, drop: float,
     scenario per run: the automatic step, the depth-domain and Smith-predictor margins)."""
     p = pk.params[i]
     keys = set(layout.keys)
-    kdls_scale = s.controller.predictor_kdls_scale
+    values: dict[str, object] = {}
+    for q in _READ_BACK:  # every continuous key with a slot, from it
+        v = float(p[q.slot])
+        values[q.attr] = None if q.default is None and math.isnan(v) else v
     if "controller.predictor_kdls_scale" in keys:  # the model's K_dls over the tool's
-        kdls_scale = float(p[L.SMITH_KDLS] / p[L.KDLS])
+        values["controller.predictor_kdls_scale"] = float(p[L.SMITH_KDLS] / p[L.KDLS])
     k = int(pk.rop_n[i])
-    tool = replace(s.tool, kdls_rad_per_ft=float(p[L.KDLS]), sensor_offset_ft=float(p[L.D_T]),
-                   rop_schedule=tuple((float(t), float(v)) for t, v in zip(
-                       pk.rop_t_min[i, :k], pk.rop_ft_per_min[i, :k], strict=True)),
-                   delay_min=None if np.isnan(p[L.DELAY]) else float(p[L.DELAY]))
-    out = replace(s, seed=seed, tool=tool,
-                  initial=replace(s.initial, inc_rad=float(p[L.INC0]), azi_rad=float(p[L.AZI0])),
-                  target=replace(s.target, inc_rad=float(p[L.R_INC]), azi_rad=float(p[L.R_AZI])),
-                  controller=replace(s.controller, kpi=float(p[L.KPI]), kpa=float(p[L.KPA]),
-                                     predictor_delay_scale=float(p[L.SMITH_DELAY_SCALE]),
-                                     predictor_kdls_scale=kdls_scale),
-                  servo=replace(s.servo, ta_s=float(p[L.TA_S]), kp_per_s=float(p[L.KP_S]),
-                                kvp=float(p[L.KVP]), kvi_per_s=float(p[L.KVI_S]),
-                                cycle_s=float(p[L.CYCLE_S]),
-                                nutate_rate_rad_per_s=float(p[L.NUTATE_S])),
-                  openloop=replace(s.openloop, u_inc=float(p[L.U_INC_OL]),
-                                   u_azi=float(p[L.U_AZI_OL])),
-                  start=replace(s.start, md_ft=float(p[L.MD0]), tvd_ft=float(p[L.TVD0]),
-                                north_ft=float(p[L.NORTH0]), east_ft=float(p[L.EAST0])))
+    values["tool.rop_schedule"] = tuple((float(t), float(v)) for t, v in zip(
+        pk.rop_t_min[i, :k], pk.rop_ft_per_min[i, :k], strict=True))
+    out = _with_attrs(replace(s, seed=seed), values)
     if keys & {"disturbance.drop_rate", "disturbance.turn_rate"}:
         out = replace(out, disturbance=_disturbance(s.disturbance, layout, drop, turn))
     return out
@@ -379,103 +400,99 @@ def _disturbance(d: Disturbance, layout: Layout, drop: float | None,
     return replace(d, drop_rate_rad_per_ft=drop, turn_rate_rad_per_ft=turn, steps=steps)
 
 
+def _with_attrs(obj, values: Mapping[str, object]):
+    """``obj`` with the values at dotted attribute paths replaced (frozen dataclasses)."""
+    here: dict[str, object] = {}
+    below: dict[str, dict[str, object]] = {}
+    for path, v in values.items():
+        head, _, rest = path.partition(".")
+        if rest:
+            below.setdefault(head, {})[rest] = v
+        else:
+            here[head] = v
+    for head, sub in below.items():
+        here[head] = _with_attrs(getattr(obj, head), sub)
+    return replace(obj, **here)
+
+
 # ----------------------------------------------------------------------- runs columns
 
 
+#: The rule of each stored column declared ``derived``: values in the column's unit from
+#: a batch's view (``p``: params [n, N_PARAMS], ``rop0``: ROP at t = 0 [ft/min], ``drop``,
+#: ``turn``: base formation rates [rad/ft], ``depth``: depth-domain runs).
+DERIVED_COLUMNS: dict[str, Callable[[SimpleNamespace], np.ndarray]] = {
+    "rop_ft_per_hr": lambda v: v.rop0 * factor("ft/min", "ft/hr"),
+    "delay_min": lambda v: delay0_min(v.p, v.rop0),
+    "inc_target_offset_deg": lambda v: (v.p[:, L.R_INC] - v.p[:, L.INC0]) * factor("rad", "deg"),
+    "azi_target_offset_deg": lambda v: (v.p[:, L.R_AZI] - v.p[:, L.AZI0]) * factor("rad", "deg"),
+    "drop_rate_deg_per_100ft": lambda v: v.drop * factor("rad/ft", "deg/100ft"),
+    "turn_rate_deg_per_100ft": lambda v: v.turn * factor("rad/ft", "deg/100ft"),
+    # an integral gain: the slot's value in its domain's column, null in the other
+    "kii_per_min": lambda v: np.where(v.depth, np.nan, v.p[:, L.KII]),
+    "kii_per_ft": lambda v: np.where(v.depth, v.p[:, L.KII], np.nan),
+    "kia_per_min": lambda v: np.where(v.depth, np.nan, v.p[:, L.KIA]),
+    "kia_per_ft": lambda v: np.where(v.depth, v.p[:, L.KIA], np.nan),
+}
 def parameter_columns(pk: Packed, groups: list[Group], group_of: np.ndarray,
                       drop_rad_per_ft: np.ndarray, turn_rad_per_ft: np.ndarray,
-                      continuous: Mapping[str, np.ndarray] | None = None) -> dict:
-    """The ``parameter`` columns of :data:`drillctl.schema.RUNS` from a batch's kernel
-    arrays (numbers), base formation rates and groups (names), in the schema's units.
+                      design: Mapping[str, np.ndarray] | None = None) -> dict:
+    """The ``parameter`` columns of :data:`drillctl.schema.RUNS` of a batch, in the schema's
+    units, from the declarations of :mod:`drillctl.parameters` (module docstring).
 
-    ``continuous`` (key -> the batch's design values of a continuous key, internal units)
-    gives the values the kernel arrays hold only combined with others (the predictor's
-    K_dls scale, target offsets), so that a design value is stored as it was drawn.
+    Parameters
+    ----------
+    pk : Packed
+        The batch's kernel arrays (:func:`pack_rows`).
+    groups, group_of
+        The batch's groups (their scenarios give the names, flags and the values no slot
+        holds; their :attr:`Group.written` values) and each run's group.
+    drop_rad_per_ft, turn_rad_per_ft : float64 ndarray [n]
+        Each run's base formation rates.
+    design : mapping of str to ndarray [n], optional
+        The batch's continuous design values by key, in the key's column unit (as drawn
+        or written: a design value is stored as it is).
     """
     p = pk.params
-    rop0 = pk.rop_ft_per_min[:, 0]
-    col = continuous or {}
+    design = design or {}
 
-    def text(get):
-        return np.array([get(g.scenario) for g in groups], dtype=object)[group_of]
+    def per_group(values, dtype):
+        return np.array(list(values), dtype=dtype)[group_of]
 
-    def number(get):
-        return np.array([get(g.scenario) for g in groups], dtype=np.float64)[group_of]
+    view = SimpleNamespace(p=p, rop0=pk.rop_ft_per_min[:, 0], drop=drop_rad_per_ft,
+                           turn=turn_rad_per_ft,
+                           depth=per_group((g.scenario.controller.domain == "depth"
+                                            for g in groups), bool))
+    out = {}
+    for q, c in STORED:
+        if c.dtype != "float64":
+            out[c.name] = _named(q, c, p, groups, group_of)
+            continue
+        if q.key in design:
+            out[c.name] = np.array(design[q.key], dtype=np.float64, copy=True)
+            continue
+        if c.derived:
+            v = np.asarray(DERIVED_COLUMNS[c.name](view), dtype=np.float64)
+        elif q.slot is not None:
+            v = p[:, q.slot] * factor(q.unit, c.unit)
+        else:  # NaN (stored as null) where the scenario has no such part
+            v = per_group((_number(attr_of(g.scenario, q.attr)) for g in groups),
+                          np.float64) * factor(q.unit, c.unit)
+        written = per_group((g.written.get(c.name, np.nan) for g in groups), np.float64)
+        out[c.name] = np.where(np.isnan(written), v, written)
+    return out
 
-    def optional(part, get):  # NaN (stored as null) where the scenario has no such part
-        return number(lambda s: np.nan if getattr(s, part) is None else get(getattr(s, part)))
 
-    fixed = p[:, L.DELAY]
-    offset_over_rop = p[:, L.D_T] / rop0  # eq (72) at t = 0 (Tool.delay0_min)
-    depth = text(lambda s: s.controller.domain) == "depth"
-    curvature = RAD_PER_FT_TO_DEG_PER_100FT
-    offsets = {ch: np.degrees(col[f"target.{ch}_offset"]) if f"target.{ch}_offset" in col
-               else np.degrees(p[:, r] - p[:, x0])
-               for ch, r, x0 in (("inc", L.R_INC, L.INC0), ("azi", L.R_AZI, L.AZI0))}
-    kdls_scale = col.get("controller.predictor_kdls_scale")
-    return {
-        "model": text(lambda s: s.model),
-        "controller": text(lambda s: s.controller.kind),
-        "compensator": text(lambda s: s.controller.compensator),
-        "gain_basis": text(lambda s: s.controller.gain_basis),
-        "delay_min": np.where(np.isnan(fixed), offset_over_rop, fixed),
-        "rop_ft_per_hr": rop0 * 60.0,
-        "inc0_deg": np.degrees(p[:, L.INC0]),
-        "azi0_deg": np.degrees(p[:, L.AZI0]),
-        "inc_target_deg": np.degrees(p[:, L.R_INC]),
-        "azi_target_deg": np.degrees(p[:, L.R_AZI]),
-        "md0_ft": p[:, L.MD0].copy(),
-        "tvd0_ft": p[:, L.TVD0].copy(),
-        "north0_ft": p[:, L.NORTH0].copy(),
-        "east0_ft": p[:, L.EAST0].copy(),
-        "kdls_deg_per_100ft": p[:, L.KDLS] * curvature,
-        "tool_sensor_offset_ft": p[:, L.D_T].copy(),
-        "drop_rate_deg_per_100ft": drop_rad_per_ft * curvature,
-        "turn_rate_deg_per_100ft": turn_rad_per_ft * curvature,
-        "inc_target_offset_deg": offsets["inc"],
-        "azi_target_offset_deg": offsets["azi"],
-        "random_interval_ft": number(lambda s: np.nan if s.disturbance.random is None
-                                     else s.disturbance.random.interval_ft),
-        "random_drop_std_deg_per_100ft": number(
-            lambda s: np.nan if s.disturbance.random is None
-            else s.disturbance.random.drop_std_rad_per_ft * curvature),
-        "random_turn_std_deg_per_100ft": number(
-            lambda s: np.nan if s.disturbance.random is None
-            else s.disturbance.random.turn_std_rad_per_ft * curvature),
-        "kpi": p[:, L.KPI].copy(),
-        "kii_per_min": np.where(depth, np.nan, p[:, L.KII]),
-        "kii_per_ft": np.where(depth, p[:, L.KII], np.nan),
-        "kpa": p[:, L.KPA].copy(),
-        "kia_per_min": np.where(depth, np.nan, p[:, L.KIA]),
-        "kia_per_ft": np.where(depth, p[:, L.KIA], np.nan),
-        "saturate": p[:, L.SAT] != 0.0,
-        "antiwindup": text(lambda s: s.controller.antiwindup),
-        "domain": text(lambda s: s.controller.domain),
-        "predictor": text(lambda s: s.controller.predictor),
-        "predictor_kdls_scale": (number(lambda s: s.controller.predictor_kdls_scale)
-                                 if kdls_scale is None else np.array(kdls_scale, copy=True)),
-        "predictor_delay_scale": p[:, L.SMITH_DELAY_SCALE].copy(),
-        "servo_ta_s": p[:, L.TA_S].copy(),
-        "servo_kp_per_s": p[:, L.KP_S].copy(),
-        "servo_kvp": p[:, L.KVP].copy(),
-        "servo_kvi_per_s": p[:, L.KVI_S].copy(),
-        "servo_cycle_s": p[:, L.CYCLE_S].copy(),
-        "servo_nutate_rate_rad_per_s": p[:, L.NUTATE_S].copy(),
-        "servo_cycle_mode": text(lambda s: s.servo.cycle_mode),
-        "survey_interval_ft": optional("survey", lambda v: v.interval_ft),
-        "survey_inc_noise_deg": optional("survey", lambda v: np.degrees(v.inc_noise_rad)),
-        "survey_azi_noise_deg": optional("survey", lambda v: np.degrees(v.azi_noise_rad)),
-        "survey_inc_bias_deg": optional("survey", lambda v: np.degrees(v.inc_bias_rad)),
-        "survey_azi_bias_deg": optional("survey", lambda v: np.degrees(v.azi_bias_rad)),
-        "openloop_u_inc": p[:, L.U_INC_OL].copy(),
-        "openloop_u_azi": p[:, L.U_AZI_OL].copy(),
-        "duration_min": number(lambda s: s.solver.duration_min),
-        "step_min": number(lambda s: s.solver.step_min),
-        "record_every_min": number(lambda s: s.solver.record_every_min),
-        "tolerance_rad": number(lambda s: getattr(s.solver, "tolerance_rad", np.nan)),
-        "error_bound_rad": number(lambda s: s.solver.error_bound_rad),
-        "servo_step_s": number(lambda s: s.solver.servo_step_s),
-    }
+def _number(v) -> float:
+    return np.nan if v is None else float(v)
+
+
+def _named(q: Param, c: Stored, p: np.ndarray, groups: list[Group], group_of: np.ndarray):
+    """A text or flag column: the group scenario's value (a flag with a slot: the slot's)."""
+    if c.dtype == "bool" and q.slot is not None:
+        return p[:, q.slot] != 0.0
+    return np.array([attr_of(g.scenario, q.attr) for g in groups],
+                    dtype=bool if c.dtype == "bool" else object)[group_of]
 
 
 def margin_inputs(pk: Packed, groups: list[Group], group_of: np.ndarray,
@@ -486,7 +503,6 @@ def margin_inputs(pk: Packed, groups: list[Group], group_of: np.ndarray,
     rate ``drop_rad_per_ft``."""
     p = pk.params
     rop0 = pk.rop_ft_per_min[:, 0]
-    fixed = p[:, L.DELAY]
 
     def flag(get):
         return np.array([get(g.scenario.controller) for g in groups], dtype=bool)[group_of]
@@ -498,6 +514,6 @@ def margin_inputs(pk: Packed, groups: list[Group], group_of: np.ndarray,
         "azimuth_compensated": flag(lambda c: c.compensator != "none"),
         "kdls_rad_per_ft": p[:, L.KDLS], "rop_ft_per_min": rop0,
         "inc_rad": p[:, L.INC0],
-        "delay_min": np.where(np.isnan(fixed), p[:, L.D_T] / rop0, fixed),
+        "delay_min": delay0_min(p, rop0),
         "drop_rate_rad_per_ft": drop_rad_per_ft,
     }

@@ -43,7 +43,15 @@ from ..spec.scenario import scenario_from_raw
 from ..spec.source import Source, apply_overrides, read_toml
 from ..spec.study import parse_stability, parse_storage
 from ..store.ids import canonical_json, spec_hash, study_id_for
-from .columns import Group, Layout, RunBatch, internal_columns, is_discrete, layout_of
+from .columns import (
+    Group,
+    Layout,
+    RunBatch,
+    internal_columns,
+    is_discrete,
+    layout_of,
+    written_values,
+)
 from .design import build_design
 from .points import Design, DesignRows, Parameter
 
@@ -353,7 +361,8 @@ def make_plan(study: Study) -> Plan:
         for low, corner in corners:
             _check_corner(study, scen, ov, low, corner, design, continuous, discrete, combo)
         digest = hashlib.sha256(canonical_json(run_payload(scen)).encode()).digest()
-        groups.append(Group(scen, pack([scen]), digest))
+        groups.append(Group(scen, pack([scen]), digest,
+                            written_values(apply_overrides(study.raw, ov))))
     unique = {}
     for p, axis in zip(design.grid_parameters, design.axes, strict=True):
         vals = [float(v) * p.factor if p.unit is not None else v for v in axis]

@@ -32,6 +32,7 @@ from ..store.batch import EncodedBatch, encode_batch
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
 
 _DIVERGED = "state non-finite or error beyond solver.error_bound"
+_RUNS_NAMES = frozenset(c.name for c in schema.RUNS)
 
 
 @dataclass(frozen=True)
@@ -60,10 +61,22 @@ class BatchContext:
 
 def _table(ctx: BatchContext, b: RunBatch, cols: Mapping[str, object]) -> pa.Table:
     """The runs rows of a batch by the schema (the same columns in every study); a
-    declared column the batch has no values for is null.  NaN is stored as null."""
+    declared column the batch has no values for is null (a failed run has no metrics).
+    NaN is stored as null.
+
+    Raises
+    ------
+    ValueError
+        For a column the schema does not declare (a misspelt name would otherwise store
+        nulls under the declared one).
+    """
     n = len(b)
     data = {"run_id": b.run_id, "point_index": b.rows.index, "grid_index": b.rows.grid_index,
             "sample_index": b.rows.sample_index, "seed": b.rows.seed, **cols}
+    unknown = sorted(set(data) - _RUNS_NAMES)
+    if unknown:
+        raise ValueError(f"runs columns not declared in drillctl.schema.RUNS: "
+                         f"{', '.join(unknown)}")
     fields, arrays = [], []
     for c in schema.RUNS:
         v = data.get(c.name)
@@ -108,13 +121,11 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
                  for i in range(len(b))]
         ts = [p[1] for p in parts if p[1] is not None]
         return pa.concat_tables([p[0] for p in parts]), (pa.concat_tables(ts) if ts else None)
-    groups = list(b.groups)
     margins = _margins(ctx, b, pk, drop, turn)
     wall = time.perf_counter() - t0
     status = [str(s) for s in res.status]
     cols = {
-        **parameter_columns(pk, groups, b.group_of, drop, turn,
-                            _design_values(ctx, b)),
+        **stored_parameters(ctx, b, pk, drop, turn),
         "step_min": steps,
         "status": status,
         "message": ["" if s == "ok" else _DIVERGED for s in status],
@@ -126,9 +137,15 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
 
 
-def _design_values(ctx: BatchContext, b: RunBatch) -> dict[str, np.ndarray]:
-    """The batch's continuous design columns by key, as drawn (for the parameter columns)."""
-    return dict(zip(ctx.layout.keys, b.values.T, strict=True))
+def stored_parameters(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
+    """The parameter columns a batch stores (:func:`~drillctl.study.columns.
+    parameter_columns` of its kernel arrays ``pk`` and base formation rates), the design
+    values in their columns' units from the values as drawn or written (a value in its
+    column's own unit is stored exactly)."""
+    lay = ctx.layout
+    design = {p.key: np.asarray(b.rows.values[p.key], dtype=np.float64) * f
+              for p, f in zip(lay.continuous, lay.stored_factors, strict=True)}
+    return parameter_columns(pk, list(b.groups), b.group_of, drop, turn, design)
 
 
 def _parameters(ctx: BatchContext, b: RunBatch) -> dict:
@@ -137,8 +154,7 @@ def _parameters(ctx: BatchContext, b: RunBatch) -> dict:
     try:
         pk, drop, turn = pack_rows(ctx.layout, list(b.groups), b.group_of, b.values,
                                    b.rows.seed)
-        return parameter_columns(pk, list(b.groups), b.group_of, drop, turn,
-                                 _design_values(ctx, b))
+        return stored_parameters(ctx, b, pk, drop, turn)
     except Exception:  # noqa: BLE001 - the run is recorded as failed either way
         return {}
 
