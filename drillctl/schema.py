@@ -38,10 +38,11 @@ from dataclasses import dataclass
 
 import pyarrow as pa
 
+from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import STORED
 
-__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "TIMESERIES",
+__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "STUDY_STABILITY", "TIMESERIES",
            "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
 
 ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
@@ -76,8 +77,13 @@ class Column:
     key : str
         For a parameter: the dotted scenario key it resolves (``"tool.rop"``), else ``""``.
     nullable : bool
-        Whether a stored value may be null (a parameter the run has not: no survey; a metric
-        without a plan; a margin of a loop without crossover is not null but inf).
+        Whether a run that was simulated (ok or diverged) may store null here: a parameter
+        the run has not (no survey), a metric without a value (no settling, no plan), a
+        crossover without crossover.  (A failed run stores null in every column it has no
+        value for: its metrics and margins.)
+    signal : (int, str) or None
+        A time-series column recorded by the kernels: its column of the records
+        (:mod:`drillctl.kernels.layout` ``S_*``) and the unit it is recorded in.
     """
 
     name: str
@@ -87,6 +93,7 @@ class Column:
     help: str = ""
     key: str = ""
     nullable: bool = False
+    signal: tuple[int, str] | None = None
 
     @property
     def arrow_type(self) -> pa.DataType:
@@ -98,8 +105,12 @@ def arrow_type(dtype: str) -> pa.DataType:
     return _TYPES[dtype]
 
 
-def _c(name, dtype, unit, role, help="", key=""):  # noqa: A002 - numpydoc name
-    return Column(name, dtype, unit, role, help, key)
+def _c(name, dtype, unit, role, help="", key="", **kw):  # noqa: A002 - numpydoc name
+    return Column(name, dtype, unit, role, help, key, **kw)
+
+
+def _null(name, dtype, unit, role, help=""):  # noqa: A002 - numpydoc name
+    return Column(name, dtype, unit, role, help, nullable=True)
 
 
 _S, _F, _I, _B = "large_string", "float64", "int64", "bool"
@@ -127,13 +138,17 @@ _PROVENANCE = (
     _c("kernel_time_s", _F, "s", "provenance", "kernel time of the run's batch, per run"),
 )
 _METRIC_DTYPES = {"converged": _B, "oscillations": _I}
+#: Metrics without a value for some runs (drillctl.metrics: never settles, a zero step, 90 %
+#: never reached).
+_METRIC_NULLABLE = frozenset({"settling_time_min", "overshoot_pct", "rise_time_min"})
 METRICS: tuple[Column, ...] = tuple(
     _c(f"{ch}_{name}", _METRIC_DTYPES.get(name, _F), unit, "metric",
-       f"{'inclination' if ch == 'inc' else 'azimuth'} channel: {name.replace('_', ' ')}")
+       f"{'inclination' if ch == 'inc' else 'azimuth'} channel: {name.replace('_', ' ')}",
+       nullable=name in _METRIC_NULLABLE)
     for ch in ("inc", "azi") for name, unit in METRIC_UNITS.items()
 ) + (_c("saturated_share", _F, "", "metric",
         "share of steps (LFM) or cycles (HFM) with a saturated curvature demand"),
-     ) + tuple(_c(name, _F, unit, "metric", help) for (name, unit), help in zip(
+     ) + tuple(_null(name, _F, unit, "metric", help) for (name, unit), help in zip(
          PLAN_METRIC_UNITS.items(), (
              "largest 3-D distance from the bit to the plan over the records (null: no plan)",
              "3-D distance from the bit to the plan at the last record (null: no plan)",
@@ -142,7 +157,8 @@ METRICS: tuple[Column, ...] = tuple(
              "unwanted curvature as a percentage of the plan's own curvature over the "
              "drilled depths (null: no plan)"), strict=True))
 MARGINS: tuple[Column, ...] = tuple(
-    _c(f"{ch}_{name}", _F, unit, "margin", f"{loop} loop at the run's operating point")
+    _c(f"{ch}_{name}", _F, unit, "margin", f"{loop} loop at the run's operating point",
+       nullable=name == "crossover_rad_per_min")  # NaN: no gain crossover
     for name, unit in (("delay_margin_min", "min"), ("phase_margin_deg", "deg"),
                        ("gain_margin", ""), ("crossover_rad_per_min", "rad/min"))
     for ch, loop in (("inc", "inclination"), ("azi", "azimuth"))
@@ -157,44 +173,60 @@ MARGINS: tuple[Column, ...] = tuple(
 RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
                             + _PROVENANCE[1:] + METRICS + MARGINS)
 
+def _sig(name, unit, slot, recorded, help, dtype=_F):  # noqa: A002 - numpydoc name
+    return Column(name, dtype, unit, "signal", help, signal=(slot, recorded))
+
+
+#: The time series of a kept run, one row per record.  ``run_id`` has the runs table's type
+#: (``large_string``, as every text column: 64-bit offsets, no 2 GiB limit on one array of
+#: a long part).  The columns with a ``signal`` are the kernels' records
+#: (:meth:`drillctl.simulate.BatchResult.timeseries_arrays` converts them from the unit
+#: recorded); the references, errors and the plan distance are computed beside them.
 TIMESERIES: tuple[Column, ...] = (
-    _c("run_id", "string", "", "index", "the run (runs.run_id)"),
-    _c("t_min", _F, "min", "signal", "time"),
-    _c("inc_rad", _F, "rad", "signal", "inclination"),
-    _c("azi_rad", _F, "rad", "signal", "azimuth"),
-    _c("inc_meas_rad", _F, "rad", "signal", "measured (delayed) inclination"),
-    _c("azi_meas_rad", _F, "rad", "signal", "measured (delayed) azimuth"),
-    _c("u_inc", _F, "", "signal", "virtual control U_inc (after saturation)"),
-    _c("u_azi", _F, "", "signal", "virtual control U_azi (after compensation, saturation)"),
-    _c("toolface_rad", _F, "rad", "signal", "toolface angle (HFM: the servo's)"),
-    _c("dls_deg_per_100ft", _F, "deg/100ft", "signal", "curvature demand U_dls"),
-    _c("phase", "int8", "0 neutral, 1 bias", "signal", "HFM drilling-cycle phase; LFM: 1"),
-    _c("md_ft", _F, "ft", "signal", "measured depth (the ROP schedule's integral)"),
-    _c("tvd_ft", _F, "ft", "signal", "true vertical depth"),
-    _c("north_ft", _F, "ft", "signal", "north displacement"),
-    _c("east_ft", _F, "ft", "signal", "east displacement"),
+    _c("run_id", _S, "", "index", "the run (runs.run_id)"),
+    _sig("t_min", "min", L.S_T, "min", "time"),
+    _sig("inc_rad", "rad", L.S_INC, "rad", "inclination"),
+    _sig("azi_rad", "rad", L.S_AZI, "rad", "azimuth"),
+    _sig("inc_meas_rad", "rad", L.S_INC_M, "rad", "measured (delayed) inclination"),
+    _sig("azi_meas_rad", "rad", L.S_AZI_M, "rad", "measured (delayed) azimuth"),
+    _sig("u_inc", "", L.S_U_INC, "", "virtual control U_inc (after saturation)"),
+    _sig("u_azi", "", L.S_U_AZI, "", "virtual control U_azi (after compensation, saturation)"),
+    _sig("toolface_rad", "rad", L.S_TF, "rad", "toolface angle (HFM: the servo's)"),
+    _sig("dls_deg_per_100ft", "deg/100ft", L.S_DLS, "rad/ft", "curvature demand U_dls"),
+    _sig("phase", "0 neutral, 1 bias", L.S_PHASE, "0 neutral, 1 bias",
+         "HFM drilling-cycle phase; LFM: 1", "int8"),
+    _sig("md_ft", "ft", L.S_MD, "ft", "measured depth (the ROP schedule's integral)"),
+    _sig("tvd_ft", "ft", L.S_TVD, "ft", "true vertical depth"),
+    _sig("north_ft", "ft", L.S_NORTH, "ft", "north displacement"),
+    _sig("east_ft", "ft", L.S_EAST, "ft", "east displacement"),
     _c("inc_target_rad", _F, "rad", "signal", "inclination target (reference)"),
-    _c("azi_target_rad", _F, "rad", "signal", "azimuth target (reference)"),
     _c("inc_error_rad", _F, "rad", "signal", "inclination target minus inclination"),
+    _c("azi_target_rad", _F, "rad", "signal", "azimuth target (reference)"),
     _c("azi_error_rad", _F, "rad", "signal", "azimuth target minus azimuth"),
-    _c("plan_distance_ft", _F, "ft", "signal", "3-D distance from the bit to the plan (NaN: "
-       "no plan)"),
+    _null("plan_distance_ft", _F, "ft", "signal", "3-D distance from the bit to the plan "
+          "(NaN: no plan)"),
 )
 
-STABILITY: tuple[Column, ...] = (
+#: The columns of a study's own stability table (:func:`drillctl.stability.study.
+#: study_stability_frame`, written by every sweep); the loop columns are null but on the
+#: delay_margin rows.
+STUDY_STABILITY: tuple[Column, ...] = (
     _c("analysis", _S, "", "stability", "qbpi_eigenvalues_eq71, delay_margin, kharitonov_..."),
     _c("loop", _S, "", "stability", "attitude, inclination, azimuth, velocity, position"),
     _c("controller", _S, "", "stability", "pi | qbpi | servo"),
     _c("verdict", _S, "", "stability", "stable | unstable | ..."),
     _c("value", _F, "see unit column", "stability", "the analysis' figure"),
     _c("unit", _S, "", "stability", "unit of value"),
-    _c("delay_min", _F, "min", "stability", "delay_margin rows: the loop's delay"),
-    _c("delay_margin_min", _F, "min", "stability", "delay_margin rows: the delay margin"),
-    _c("phase_margin_deg", _F, "deg", "stability", "delay_margin rows: the phase margin"),
-    _c("gain_margin", _F, "", "stability", "delay_margin rows: the gain margin"),
-    _c("crossover_rad_per_min", _F, "rad/min", "stability",
-       "delay_margin rows: the critical crossover frequency"),
+    _null("delay_min", _F, "min", "stability", "delay_margin rows: the loop's delay"),
+    _null("delay_margin_min", _F, "min", "stability", "delay_margin rows: the delay margin"),
+    _null("phase_margin_deg", _F, "deg", "stability", "delay_margin rows: the phase margin"),
+    _null("gain_margin", _F, "", "stability", "delay_margin rows: the gain margin"),
+    _null("crossover_rad_per_min", _F, "rad/min", "stability",
+          "delay_margin rows: the critical crossover frequency"),
     _c("detail", _S, "", "stability", "how the verdict was reached"),
+)
+
+STABILITY: tuple[Column, ...] = STUDY_STABILITY + (
     # the rows `drillctl reproduce` adds (drillctl.checks): one row per element of a check
     _c("reading", _S, "", "stability", "physical | per-a: the attitude-gain reading of the "
        "row's analysis (empty: none)"),
@@ -204,14 +236,15 @@ STABILITY: tuple[Column, ...] = (
        "servo parameter, Kharitonov polynomial or box vertex"),
     _c("position", _I, "", "stability", "the row's place in its element's vector (a record, "
        "a coefficient, highest power first, an eigenvalue); -1: a scalar"),
-    _c("lower", _F, "see unit column", "stability", "interval and coefficient-bound rows: "
-       "the lower bound"),
-    _c("upper", _F, "see unit column", "stability", "interval and coefficient-bound rows: "
-       "the upper bound"),
-    _c("value_im", _F, "see unit column", "stability", "eigenvalue rows: the imaginary part "
-       "(value: the real part)"),
-    _c("t_min", _F, "min", "stability", "open-loop response rows: the record time"),
-    _c("inc0_deg", _F, "deg", "stability", "open-loop rows: the case's initial inclination"),
+    _null("lower", _F, "see unit column", "stability", "interval and coefficient-bound rows: "
+          "the lower bound"),
+    _null("upper", _F, "see unit column", "stability", "interval and coefficient-bound rows: "
+          "the upper bound"),
+    _null("value_im", _F, "see unit column", "stability", "eigenvalue rows: the imaginary "
+          "part (value: the real part)"),
+    _null("t_min", _F, "min", "stability", "open-loop response rows: the record time"),
+    _null("inc0_deg", _F, "deg", "stability", "open-loop rows: the case's initial "
+          "inclination"),
 )
 
 _BY_NAME = {c.name: c for c in RUNS}

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from . import metrics as M
-from .constants import RAD_PER_FT_TO_DEG_PER_100FT
+from .constants import factor
 from .errors import SimulationError
 from .kernels import layout as L
 from .kernels.registry import kernel
@@ -78,7 +78,8 @@ class BatchResult:
         return pd.DataFrame({"run": run, **cols})
 
     def timeseries_arrays(self, runs) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """As :meth:`timeseries_long`, as plain arrays: (run index per row, columns)."""
+        """As :meth:`timeseries_long`, as plain arrays: (run index per row, columns in the
+        order of :data:`drillctl.schema.TIMESERIES`)."""
         idx = np.asarray(runs, dtype=np.int64)
         every = len(idx) == len(self) and np.array_equal(idx, np.arange(len(self)))
         m = self.rec.shape[1]
@@ -89,22 +90,7 @@ class BatchResult:
         if not kept:
             r, run = r[keep], run[keep]
         c = np.ascontiguousarray(r.T)  # one copy; each signal a contiguous row
-        cols = {
-            "t_min": c[L.S_T],
-            "inc_rad": c[L.S_INC],
-            "azi_rad": c[L.S_AZI],
-            "inc_meas_rad": c[L.S_INC_M],
-            "azi_meas_rad": c[L.S_AZI_M],
-            "u_inc": c[L.S_U_INC],
-            "u_azi": c[L.S_U_AZI],
-            "toolface_rad": c[L.S_TF],
-            "dls_deg_per_100ft": c[L.S_DLS] * RAD_PER_FT_TO_DEG_PER_100FT,
-            "phase": np.nan_to_num(c[L.S_PHASE], nan=-1.0).astype(np.int8),
-            "md_ft": c[L.S_MD],
-            "tvd_ft": c[L.S_TVD],
-            "north_ft": c[L.S_NORTH],
-            "east_ft": c[L.S_EAST],
-        }
+        cols = {col.name: _recorded(col, c[col.signal[0]]) for col in _RECORDED}
 
         def per_row(per_run_grid: np.ndarray) -> np.ndarray:
             """[runs, m] values on the record grid -> one value per kept row."""
@@ -124,11 +110,22 @@ class BatchResult:
             d = np.full(self.rec.shape[:2], np.nan)
         d = (d if every else d[idx]).reshape(-1)
         cols["plan_distance_ft"] = d[keep] if not keep.all() else d
-        return run, cols
+        return run, {c.name: cols[c.name] for c in TIMESERIES if c.name in cols}
 
 
 #: Units of the time-series columns (Parquet field metadata), from :mod:`drillctl.schema`.
 TIMESERIES_UNITS = {c.name: c.unit for c in TIMESERIES if c.name != "run_id"}
+#: The time-series columns the kernels record (:attr:`drillctl.schema.Column.signal`).
+_RECORDED = tuple(c for c in TIMESERIES if c.signal is not None)
+
+
+def _recorded(col, values: np.ndarray) -> np.ndarray:
+    """A recorded signal as its column stores it: converted from the unit recorded
+    (:func:`drillctl.constants.factor`), an int8 column with -1 for a missing record."""
+    if col.dtype == "int8":
+        return np.nan_to_num(values, nan=-1.0).astype(np.int8)
+    f = factor(col.signal[1], col.unit)
+    return values if f == 1.0 else values * f
 
 
 def _check_homogeneous(scenarios: Sequence[Scenario]) -> None:

@@ -8,6 +8,7 @@ pyarrow/pandas, as a user would, not with drillctl's reader.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -116,15 +117,49 @@ def test_schema_matches_what_metrics_and_margins_compute():
     assert metrics == {**{f"{ch}_{k}": u for ch in ("inc", "azi")
                           for k, u in METRIC_UNITS.items()}, "saturated_share": "",
                        **PLAN_METRIC_UNITS}
-    assert {c.name: c.unit for c in schema.by_role("margin")} == MARGIN_COLUMNS
+    from drillctl.spec import load_scenario
+    from drillctl.stability.run_margins import margin_columns
+
+    scen = load_scenario(Path(__file__).resolve().parents[1] / "studies"
+                         / "paper-table3-lfm.toml")[0]
+    computed = margin_columns([scen])  # what a run stores: exactly the declared margins
+    assert list(computed) == [c.name for c in schema.by_role("margin")] == list(MARGIN_COLUMNS)
     names = [c.name for c in schema.RUNS]
     assert len(names) == len(set(names))
     from drillctl.cli import DEFAULT_SHOW
-    from drillctl.stability.study import STABILITY_UNITS
+    from drillctl.scenario import StabilitySpec
+    from drillctl.stability.study import STABILITY_UNITS, study_stability_frame
 
     assert set(DEFAULT_SHOW) <= set(names)
-    assert {c.name: c.unit for c in schema.STABILITY if c.name in STABILITY_UNITS} == \
-        STABILITY_UNITS
-    assert set(STABILITY_UNITS) <= {c.name for c in schema.STABILITY}
+    frame = study_stability_frame(scen, StabilitySpec())
+    assert list(frame.columns) == [c.name for c in schema.STUDY_STABILITY]
+    assert set(STABILITY_UNITS) == set(frame.select_dtypes("number").columns)
     with pytest.raises(ValueError, match="unknown role"):
         schema.by_role("metrics")
+
+
+def test_stored_time_series_are_the_declared_columns(db):
+    """A kept run's time series: the declared columns, types and units (run_id the runs
+    table's type), the recorded signals in their stored units."""
+    parts = sorted((db / "timeseries").rglob("part-*.parquet"))
+    assert parts
+    s = pq.read_schema(parts[0])
+    assert s.names == [c.name for c in schema.TIMESERIES]
+    for c in schema.TIMESERIES:
+        assert s.field(c.name).type == c.arrow_type, c.name
+    assert s.field("run_id").type == schema.column("run_id").arrow_type
+    ts = pd.read_parquet(parts[0])
+    runs = pd.read_parquet(db / "runs")
+    assert set(ts["run_id"]) <= set(runs["run_id"])
+    # dls recorded in rad/ft, stored in deg/100ft: |U_dls| never above K_dls (8 deg/100ft)
+    assert ts["dls_deg_per_100ft"].abs().max() <= 8.0 * (1 + 1e-12)
+    assert set(ts["phase"]) == {1}  # the LFM
+
+
+def test_a_simulated_run_stores_null_only_where_declared_nullable(db):
+    runs = pd.read_parquet(db / "runs")
+    ok = runs[runs["status"] != "failed"]
+    assert len(ok) == len(runs)
+    for c in schema.RUNS:
+        if not c.nullable:
+            assert ok[c.name].notna().all(), c.name

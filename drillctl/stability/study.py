@@ -16,20 +16,15 @@ import numpy as np
 import pandas as pd
 
 from ..scenario import Scenario, StabilitySpec
+from ..schema import STUDY_STABILITY
 from .analysis import analyse, servo_interval_report
 
 __all__ = ["STABILITY_UNITS", "study_stability_frame"]
 
-#: Units of the ``stability/`` table's columns (``value`` has its own per row, in ``unit``).
+#: Units of the numeric columns of a study's ``stability/`` table
+#: (:data:`drillctl.schema.STUDY_STABILITY`; ``value`` has its own per row, in ``unit``).
 #: The loop-margin columns are filled on the ``delay_margin`` rows, NaN on the others.
-STABILITY_UNITS = {
-    "value": "see unit column",
-    "delay_min": "min",
-    "delay_margin_min": "min",
-    "phase_margin_deg": "deg",
-    "gain_margin": "",
-    "crossover_rad_per_min": "rad/min",
-}
+STABILITY_UNITS = {c.name: c.unit for c in STUDY_STABILITY if c.dtype == "float64"}
 
 
 def study_stability_frame(scenario: Scenario, spec: StabilitySpec) -> pd.DataFrame:
@@ -88,9 +83,7 @@ def study_stability_frame(scenario: Scenario, spec: StabilitySpec) -> pd.DataFra
                              "value": float(c.kharitonov_scale), "unit": "",
                              "detail": f"largest box scaling accepted: Kharitonov "
                                        f"{c.kharitonov_scale:.3g}, true box {c.box_scale:.3g}"})
-    cols = ["analysis", "loop", "controller", "verdict", "value", "unit", *[
-        c for c in STABILITY_UNITS if c != "value"], "detail"]
-    return pd.DataFrame(rows, columns=cols)
+    return pd.DataFrame(rows, columns=[c.name for c in STUDY_STABILITY])
 
 
 def _kh_detail(k) -> str:

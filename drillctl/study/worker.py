@@ -33,6 +33,7 @@ from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_colum
 
 _DIVERGED = "state non-finite or error beyond solver.error_bound"
 _RUNS_NAMES = frozenset(c.name for c in schema.RUNS)
+_RUN_ID = schema.TIMESERIES[0].arrow_type  # the runs table's run_id type
 
 
 @dataclass(frozen=True)
@@ -93,9 +94,9 @@ def _timeseries(ctx: BatchContext, b: RunBatch, res: BatchResult, status) -> pa.
     if not keep:
         return None
     run, cols = res.timeseries_arrays(keep)
-    ids = pa.array(b.run_id.tolist(), pa.string())
+    ids = pa.array(b.run_id.tolist(), _RUN_ID)
     run_id = pa.DictionaryArray.from_arrays(pa.array(run.astype(np.int32)), ids)
-    return pa.table({"run_id": run_id.cast(pa.string()), **cols})
+    return pa.table({"run_id": run_id.cast(_RUN_ID), **cols})
 
 
 def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
