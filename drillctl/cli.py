@@ -166,12 +166,9 @@ def validate(
     """Parse and check a file; print the resolved scenario (and the design of a study)."""
     with _Guard():
         from .spec import parse_set_options
-        from .store.studyspec import check_overrides
         from .study.plan import load_study, make_plan
 
-        study = load_study(file, parse_set_options(set_))
-        if study.design is not None:
-            check_overrides(study.overrides, {p.key for p in study.design.parameters})
+        study = load_study(file, parse_set_options(set_))  # --set on a design key refused
         make_plan(study)  # the whole design must be valid (columns checked, not points)
     resolved = asdict(study.scenario)
     info = {"file": str(file), "scenario": resolved}

@@ -38,6 +38,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..gains import gain_scale
 from ..scenario import Scenario
 from .pi_margins import pi_loop_margins
 from .smith import smith_margins
@@ -63,15 +64,14 @@ def loop_parameters(scen: Scenario, include_drop_rate: bool = False) -> dict:
     inc0 = scen.initial.inc_rad
     alpha = scen.disturbance.drop_rate_rad_per_ft if include_drop_rate else 0.0
     depth = ctl.domain == "depth"
+    k = gain_scale(scen)  # 1, or per-a: 1/(K_dls 1 ft) in depth, 1/(a 1 min) in time
     if depth:
-        k = 1.0 / (tool.kdls_rad_per_ft * 1.0) if ctl.gain_basis == "per-a" else 1.0
         g = tool.kdls_rad_per_ft * k
         c = alpha * math.cos(inc0)
         tau = tool.delay0_min * rop  # the sensor offset (or a fixed delay as a length)
         to_min = 1.0 / rop
     else:
-        a = tool.plant_gain_per_min
-        g = a * (1.0 / (a * 1.0) if ctl.gain_basis == "per-a" else 1.0)
+        g = tool.plant_gain_per_min * k
         c = rop * alpha * math.cos(inc0)
         tau = tool.delay0_min
         to_min = 1.0

@@ -21,6 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..gains import gain_scales
 from ..scenario import Scenario
 from ..schema import MARGINS
 from .pi_margins import pi_loop_margins
@@ -88,7 +89,7 @@ def attitude_margin_columns(
         raise ValueError("operating inclination outside (0, pi) rad: the azimuth loop "
                          "(eqs 3, 58) is singular at inc = 0")
     a = rop * kdls
-    g = a * np.where(per_a.astype(bool), 1.0 / (a * 1.0), 1.0)
+    g = a * gain_scales(per_a.astype(bool), False, rop, kdls)  # time-domain loops
     g_azi = np.where(comp.astype(bool), g, g / np.sin(inc))
     c = rop * alpha * np.cos(inc) if include_drop_rate else np.zeros_like(g)
     two = pi_loop_margins(np.concatenate([g, g_azi]), np.concatenate([kpi, kpa]),

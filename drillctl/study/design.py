@@ -85,13 +85,12 @@ rest one reader of them sharing its value converter and size checks.)
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from ..errors import SpecError
-from ..units import KINDS, parse_quantity
+from ..units import KINDS, parse_quantity, split_quantity
 from .points import Design, Parameter
 from .sampling import DISTRIBUTIONS, METHODS, Distribution
 
@@ -116,7 +115,6 @@ _MONTECARLO_FIELDS = ("samples", "method", "params")
 _SPEC_FIELDS = frozenset(GRID_FIELDS) | {"dist"} | {
     f for req, opt in DISTRIBUTIONS.values() for f in req + opt
 }
-_NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
 # --------------------------------------------------------------------------- validation
@@ -152,8 +150,8 @@ class _Converter:
             internal = parse_quantity(value, self.kind)
         except SpecError as exc:
             raise self.fail(f"{what}: {exc.message}") from None
-        match = _NUMBER.match(value)  # parse_quantity accepted it, so it is a str
-        number, unit = (float(match[1]), match[2]) if match and match[2] else (1.0, value.strip())
+        # parse_quantity accepted it, so it is a str: "<number> <unit>", or a unit alone
+        number, unit = split_quantity(value) or (1.0, value.strip())
         if self.unit is None:
             self.unit = unit
             self._factor = parse_quantity("1 " + unit, self.kind)

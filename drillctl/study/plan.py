@@ -43,6 +43,7 @@ from ..spec.scenario import scenario_from_raw
 from ..spec.source import Source, apply_overrides, read_toml
 from ..spec.study import parse_stability, parse_storage
 from ..store.ids import canonical_json, spec_hash, study_id_for
+from ..store.studyspec import check_overrides
 from .columns import (
     Group,
     Layout,
@@ -107,7 +108,8 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
     Raises
     ------
     SpecError
-        For anything wrong in the file, before any run.
+        For anything wrong in the file, before any run; for a ``--set`` on a key the design
+        varies (:func:`drillctl.store.studyspec.check_overrides`).
     """
     raw, source = read_toml(path)
     overrides = dict(overrides or {})
@@ -128,6 +130,7 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
             )
         except SpecError as exc:
             raise _with_line(exc, source) from None
+        check_overrides(overrides, {p.key for p in design.parameters})
     return Study(
         name=scen.name,
         study_id=study_id_for(scen.name),

@@ -33,7 +33,7 @@ from ..store.heal import heal_study
 from ..store.parquet import part_files
 from ..store.provenance import provenance
 from ..store.records import override_texts
-from ..store.studyspec import check_overrides, check_same_spec
+from ..store.studyspec import check_same_spec
 from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
 from .options import check_options
 from .plan import Plan, Study, make_plan
@@ -247,8 +247,6 @@ def run_study(
         If another process writes the same study.
     """
     check_options(options)
-    if study.design is not None:
-        check_overrides(study.overrides, {p.key for p in study.design.parameters})
     if study.scenario.model not in KERNELS:  # the open-loop model comparison
         raise SpecError(
             "an open-loop model comparison is one run: use `drillctl simulate` for it",

@@ -45,11 +45,12 @@ def stored_design(record: dict, raw: dict | None = None) -> Design | None:
     KeyError, tomllib.TOMLDecodeError, DrillctlError
         When the record has no spec text or this drillctl no longer accepts it.
     """
+    from ..parameters import default
     from ..spec import kind_of
 
     raw = stored_raw(record) if raw is None else raw
     if "sweep" not in raw and "montecarlo" not in raw:
         return None
-    seed = raw.get("study", {}).get("seed", 0)  # the spec's default seed is 0
+    seed = raw.get("study", {}).get("seed", default("study.seed"))
     return build_design(raw.get("sweep"), raw.get("montecarlo"), seed=seed, kind_of=kind_of,
                         file=str(record.get("file") or "study.toml"))
