@@ -77,9 +77,6 @@ block ``j // n`` (0: A, 1: B, 2 + i: AB_i) at row ``j % n``.  Every sample is ma
 the ppf, gets its own run seed and is crossed with every grid point as for the other
 methods; :attr:`~drillctl.study.points.Design.saltelli` gives ``(n, d, keys)``.  ``choice``
 keys may take part (their index is a ppf of the uniform like any other).
-
-(One module of about 500 lines: a sixth of it is this reference of the design tables, the
-rest one reader of them sharing its value converter and size checks.)
 """
 
 from __future__ import annotations

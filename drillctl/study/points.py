@@ -18,10 +18,11 @@ on demand, so a design of 10**9 runs costs no more memory than one of ten.
   :data:`drillctl.study.design.MAX_LHS_VALUES`) and sliced.
 
 Values are magnitudes in the parameter's unit (the first unit given for the key in the file;
-the runs table stores them so); :meth:`DesignRows.internal` gives them in drillctl's
-internal units (:attr:`Parameter.factor`, the magnitude of one ``unit``, which is exactly
-what parsing ``"<value> <unit>"`` would give: ``drillctl.units.parse_quantity`` multiplies
-the number by the same cached factor).
+the runs table stores them from it, converted to the column's unit only when it differs);
+:func:`drillctl.study.columns.internal_columns` gives them in drillctl's internal units
+(:attr:`Parameter.factor`, the magnitude of one ``unit``, which is exactly what parsing
+``"<value> <unit>"`` would give: ``drillctl.units.parse_quantity`` multiplies the number by
+the same cached factor).
 
 Design and randomness
 ---------------------
