@@ -15,12 +15,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 
 from .gains import gain_scales
 from .kernels import layout as L
-from .parameters import PARAMS, attr_of
+from .parameters import PARAMS
 from .scenario import Scenario
 
 __all__ = ["SLOTTED", "Packed", "delay0_min", "depth_at", "derive_slots", "formation_of",
@@ -29,13 +30,18 @@ __all__ = ["SLOTTED", "Packed", "delay0_min", "depth_at", "derive_slots", "forma
 
 #: The declarations that fill a kernel slot from the scenario (:mod:`drillctl.parameters`).
 SLOTTED = tuple(p for p in PARAMS.values() if p.slot is not None)
+_SLOT_INDEX = [p.slot for p in SLOTTED]
+#: (the scenario's value, its codes) of each: a code, NaN for an absent value, a float.
+_GETTERS = tuple((attrgetter(p.attr), p.codes) for p in SLOTTED)
 
 
-def _slot_value(p, v) -> float:
-    """A scenario value as its slot holds it: its code, NaN for an absent value, a float."""
-    if p.codes is not None:
-        return p.codes[v]
-    return math.nan if v is None else float(v)
+def _slot_values(s: Scenario) -> list[float]:
+    """A scenario's values of the declared slots (:data:`SLOTTED` order)."""
+    out = []
+    for get, codes in _GETTERS:
+        v = get(s)
+        out.append(codes[v] if codes is not None else math.nan if v is None else v)
+    return out
 
 
 def derive_slots(params: np.ndarray, rop0_ft_per_min: np.ndarray, kdls_scale: np.ndarray,
@@ -310,9 +316,8 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
     dist_a = np.zeros((n, distk))
     dist_v = np.zeros((n, distk))
     dist_n = np.zeros(n, dtype=np.int64)
+    params[:, _SLOT_INDEX] = [_slot_values(s) for s in scenarios]
     for i, s in enumerate(scenarios):
-        for p in SLOTTED:
-            params[i, p.slot] = _slot_value(p, attr_of(s, p.attr))
         tool = s.tool
         k = len(tool.rop_schedule)
         rop_n[i] = k
