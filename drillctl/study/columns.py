@@ -478,8 +478,14 @@ def parameter_columns(pk: Packed, groups: list[Group], group_of: np.ndarray,
         else:  # NaN (stored as null) where the scenario has no such part
             v = per_group((_number(attr_of(g.scenario, q.attr)) for g in groups),
                           np.float64) * factor(q.unit, c.unit)
-        written = per_group((g.written.get(c.name, np.nan) for g in groups), np.float64)
-        out[c.name] = np.where(np.isnan(written), v, written)
+        written = np.array([g.written.get(c.name, np.nan) for g in groups])
+        given = ~np.isnan(written)
+        if given.all():
+            out[c.name] = written[group_of]
+        elif given.any():
+            out[c.name] = np.where(given[group_of], written[group_of], v)
+        else:
+            out[c.name] = v
     return out
 
 
