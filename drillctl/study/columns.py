@@ -418,22 +418,35 @@ def _with_attrs(obj, values: Mapping[str, object]):
 # ----------------------------------------------------------------------- runs columns
 
 
+def _scale(column: str) -> float:
+    """The factor from a stored column's key's unit (the scenario's) to the column's."""
+    q, c = _STORED_BY_NAME[column]
+    return factor(q.unit, c.unit)
+
+
+_STORED_BY_NAME = {c.name: (q, c) for q, c in STORED}
+
 #: The rule of each stored column declared ``derived``: values in the column's unit from
 #: a batch's view (``p``: params [n, N_PARAMS], ``rop0``: ROP at t = 0 [ft/min], ``drop``,
 #: ``turn``: base formation rates [rad/ft], ``depth``: depth-domain runs).
 DERIVED_COLUMNS: dict[str, Callable[[SimpleNamespace], np.ndarray]] = {
-    "rop_ft_per_hr": lambda v: v.rop0 * factor("ft/min", "ft/hr"),
-    "delay_min": lambda v: delay0_min(v.p, v.rop0),
-    "inc_target_offset_deg": lambda v: (v.p[:, L.R_INC] - v.p[:, L.INC0]) * factor("rad", "deg"),
-    "azi_target_offset_deg": lambda v: (v.p[:, L.R_AZI] - v.p[:, L.AZI0]) * factor("rad", "deg"),
-    "drop_rate_deg_per_100ft": lambda v: v.drop * factor("rad/ft", "deg/100ft"),
-    "turn_rate_deg_per_100ft": lambda v: v.turn * factor("rad/ft", "deg/100ft"),
-    # an integral gain: the slot's value in its domain's column, null in the other
+    "rop_ft_per_hr": lambda v: v.rop0 * _scale("rop_ft_per_hr"),
+    "delay_min": lambda v: delay0_min(v.p, v.rop0) * _scale("delay_min"),
+    "inc_target_offset_deg": lambda v: (v.p[:, L.R_INC] - v.p[:, L.INC0])
+    * _scale("inc_target_offset_deg"),
+    "azi_target_offset_deg": lambda v: (v.p[:, L.R_AZI] - v.p[:, L.AZI0])
+    * _scale("azi_target_offset_deg"),
+    "drop_rate_deg_per_100ft": lambda v: v.drop * _scale("drop_rate_deg_per_100ft"),
+    "turn_rate_deg_per_100ft": lambda v: v.turn * _scale("turn_rate_deg_per_100ft"),
+    # an integral gain: the slot's value (1/min or 1/ft, its domain's) in its domain's
+    # column, null in the other
     "kii_per_min": lambda v: np.where(v.depth, np.nan, v.p[:, L.KII]),
     "kii_per_ft": lambda v: np.where(v.depth, v.p[:, L.KII], np.nan),
     "kia_per_min": lambda v: np.where(v.depth, np.nan, v.p[:, L.KIA]),
     "kia_per_ft": lambda v: np.where(v.depth, v.p[:, L.KIA], np.nan),
 }
+
+
 def parameter_columns(pk: Packed, groups: list[Group], group_of: np.ndarray,
                       drop_rad_per_ft: np.ndarray, turn_rad_per_ft: np.ndarray,
                       design: Mapping[str, np.ndarray] | None = None) -> dict:
