@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from drillctl.errors import SpecError
+from drillctl.spec.sections import read_plan
+from drillctl.spec.source import Context, Source
 from drillctl.wellpath import plan as P
 
 R = math.radians
@@ -19,8 +21,10 @@ def err(key, msg):
 
 
 def parse(body, tmp_path=None, text=""):
+    """A ``[plan]`` read as a file's: its stations by wellpath.plan, its declared settings
+    (look_ahead) by the spec."""
     name = str((tmp_path or "") and tmp_path / "t.toml") or "t.toml"
-    return P.plan_from_raw(body, err, name, text)
+    return read_plan(Context(Source(name, text), set()), {"plan": body})
 
 
 STATIONS = [{"md": "0 ft", "inc": "0 deg", "azi": "75 deg"},

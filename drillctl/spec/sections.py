@@ -311,8 +311,7 @@ def read_plan(ctx: Context, raw: Mapping[str, Any]) -> WellPlan:
         raise ctx.error("target", "a file with [plan] takes its attitude reference from the "
                                   "plan: remove [target] (one reference)")
     declared = P.section("plan")  # the plan's settings; its stations are wellpath.plan's
-    plan = plan_from_raw({k: v for k, v in body.items() if k not in declared}, ctx.error,
-                         ctx.source.name, ctx.source.text)
+    plan = plan_from_raw(body, ctx.error, ctx.source.name, ctx.source.text)
 
     def get(section: str, key: str, default: Any = None) -> Any:
         if key not in body:

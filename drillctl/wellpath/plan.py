@@ -42,11 +42,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import SpecError
+from ..parameters import default, section
 from ..units import parse_quantity
 from . import mincurve as mc
 
-#: Keys of ``[plan]``.
-PLAN_KEYS = ("stations", "file", "units", "tie_in", "look_ahead")
+#: Keys of ``[plan]``: its structure, read here, and its settings (``look_ahead``), declared
+#: in :mod:`drillctl.parameters` and read by :func:`drillctl.spec.sections.read_plan`.
+STRUCTURE_KEYS = ("stations", "file", "units", "tie_in")
+PLAN_KEYS = STRUCTURE_KEYS + tuple(section("plan"))
 STATION_KEYS = ("md", "inc", "azi")
 TIE_IN_KEYS = ("md", "tvd", "north", "east")
 _KIND = {"md": "length", "inc": "angle", "azi": "angle"}
@@ -78,7 +81,7 @@ class WellPlan:
     azi_rad: tuple[float, ...]
     tie_md_ft: float = math.nan
     tie_pos_ft: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    look_ahead_ft: float = 0.0
+    look_ahead_ft: float = default("plan.look_ahead")
 
     @cached_property
     def stations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -212,7 +215,9 @@ ErrorAt = Callable[[str, str], SpecError]  # (dotted key, message) -> SpecError
 
 def plan_from_raw(body: Mapping[str, Any], error: ErrorAt, toml_name: str,
                   toml_text: str = "") -> WellPlan:
-    """Validate a raw ``[plan]`` table into a :class:`WellPlan`.
+    """Validate a raw ``[plan]`` table into a :class:`WellPlan`: its stations and tie-in
+    (the settings declared in :mod:`drillctl.parameters`, such as ``look_ahead``, are
+    accepted and left at their defaults: :func:`drillctl.spec.sections.read_plan` sets them).
 
     Parameters
     ----------
@@ -265,12 +270,7 @@ def plan_from_raw(body: Mapping[str, Any], error: ErrorAt, toml_name: str,
             raise error("plan.tie_in.md", f"{tie_md:g} ft is outside the plan's stations "
                                           f"[{md[0]:g}, {md[-1]:g}] ft")
         tie_pos = (vals.get("tvd", 0.0), vals.get("north", 0.0), vals.get("east", 0.0))
-    look = 0.0
-    if "look_ahead" in body:
-        look = _quantity(body["look_ahead"], "length", error, "plan.look_ahead")
-        if look < 0.0:
-            raise error("plan.look_ahead", "expected a non-negative length")
-    return WellPlan(tuple(md), tuple(inc), tuple(azi), tie_md, tie_pos, look)
+    return WellPlan(tuple(md), tuple(inc), tuple(azi), tie_md, tie_pos)
 
 
 def _quantity(value: Any, kind: str, error: ErrorAt, key: str) -> float:
