@@ -437,6 +437,8 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        default=0.0, attr="survey.azi_bias_rad",
        columns=_col("survey_azi_bias_deg", _F, "deg",
                     "azimuth bias of every station (null: no survey)", nullable=True)),
+    _p("survey.error_model", "table", "ISCWSA MWD error-model header {model, ...} "
+       "(drillctl.wellpath.uncertainty.header reads it)", default=None, design=""),
     # [plan]: the stations, file, units and tie-in are the plan's own structure
     # (drillctl.wellpath.plan); its settings are declared here
     _p("plan.look_ahead", "length", "the reference is the plan this far ahead of the bit "
