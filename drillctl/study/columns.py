@@ -194,7 +194,7 @@ def layout_of(continuous: tuple[Parameter, ...], raw: Mapping, convert_offset) -
 
 def _unit_factor(unit: str | None, column_unit: str) -> float:
     """The factor from a value's unit as written to its column's: 1 for the same text (or a
-    plain number), pint's otherwise (None: another dimension)."""
+    plain number), pint's otherwise (NaN: another dimension)."""
     if unit is None or unit.replace(" ", "") == column_unit.replace(" ", ""):
         return 1.0
     import pint
