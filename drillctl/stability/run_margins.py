@@ -2,8 +2,8 @@
 
 Time-domain runs without predictor use the closed form below; depth-domain and
 Smith-predictor runs their own loops (:mod:`drillctl.stability.depth`).  Every run also
-stores its delay margins as lengths of hole (``*_delay_margin_ft``) and its delay as a
-length (``sensor_offset_ft``).
+stores its delay margins as lengths of hole (``*_delay_margin_ft``); its delay is the
+``delay_min`` parameter column (as a length: ``delay_min`` times the ROP).
 
 Every run of a sweep stores the exact delay margin, phase margin, gain margin and gain
 crossover of both attitude loops at its own operating point, and the verdict with its
@@ -21,23 +21,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..gains import gain_scales
 from ..scenario import Scenario
+from ..schema import MARGINS
 from .pi_margins import pi_loop_margins
 
-MARGIN_COLUMNS = {
-    "inc_delay_margin_min": "min",
-    "azi_delay_margin_min": "min",
-    "inc_phase_margin_deg": "deg",
-    "azi_phase_margin_deg": "deg",
-    "inc_gain_margin": "",
-    "azi_gain_margin": "",
-    "inc_crossover_rad_per_min": "rad/min",
-    "azi_crossover_rad_per_min": "rad/min",
-    "loops_stable": "",
-    "inc_delay_margin_ft": "ft",
-    "azi_delay_margin_ft": "ft",
-    "sensor_offset_ft": "ft",
-}
+#: The margin columns of the runs table and their units (:data:`drillctl.schema.MARGINS`).
+MARGIN_COLUMNS = {c.name: c.unit for c in MARGINS}
 
 
 def attitude_margin_columns(
@@ -99,7 +89,7 @@ def attitude_margin_columns(
         raise ValueError("operating inclination outside (0, pi) rad: the azimuth loop "
                          "(eqs 3, 58) is singular at inc = 0")
     a = rop * kdls
-    g = a * np.where(per_a.astype(bool), 1.0 / (a * 1.0), 1.0)
+    g = a * gain_scales(per_a.astype(bool), False, rop, kdls)  # time-domain loops
     g_azi = np.where(comp.astype(bool), g, g / np.sin(inc))
     c = rop * alpha * np.cos(inc) if include_drop_rate else np.zeros_like(g)
     two = pi_loop_margins(np.concatenate([g, g_azi]), np.concatenate([kpi, kpa]),
@@ -121,7 +111,6 @@ def attitude_margin_columns(
         # the delay as a length of hole (time-domain loops: minutes times V_rop)
         "inc_delay_margin_ft": inc_m["delay_margin_min"] * rop,
         "azi_delay_margin_ft": azi_m["delay_margin_min"] * rop,
-        "sensor_offset_ft": tau * rop,
     }
 
 
