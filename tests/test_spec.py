@@ -157,6 +157,9 @@ CASES = [
     ("survey.azi_noise", "0.5 deg", lambda s: s.survey.azi_noise_rad, 0.5 * DEG),
     ("survey.inc_bias", "-0.05 deg", lambda s: s.survey.inc_bias_rad, -0.05 * DEG),
     ("survey.azi_bias", "0.002 rad", lambda s: s.survey.azi_bias_rad, 0.002),
+    ("survey.error_model", {"model": "ISCWSA MWD Rev5.11", "latitude": "60 deg",
+                            "b_total": "50000 nT", "dip": "72 deg", "declination": "-4 deg"},
+     None, None),  # validated; the kernels do not draw it (docs/uncertainty.md)
     ("openloop.u_inc", 0.3, lambda s: s.openloop.u_inc, 0.3),
     ("openloop.u_azi", -0.4, lambda s: s.openloop.u_azi, -0.4),
 ]

@@ -153,7 +153,8 @@ class Envelope:
                 ctl = replace(scen.controller, **{f: float(v[i]) for f, v in values.items()})
                 row = loop_margin_row(replace(scen, controller=ctl), self.include_drop_rate)
                 for c, x in row.items():
-                    grid[c][i, pos] = x
+                    if c in grid:  # the margin columns (not the loop's delay)
+                        grid[c][i, pos] = x
         return _reduce(grid, np.tile(self.inputs["delay_min"], (k, 1)))
 
 
