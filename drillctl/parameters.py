@@ -39,7 +39,7 @@ from .kernels import layout as L
 __all__ = ["ANTIWINDUP", "Bounds", "COMPENSATORS", "CONTROLLER_KINDS", "CYCLE_MODES",
            "DEFAULT_COMPENSATOR", "DERIVED_SLOTS", "DOMAINS", "Field", "GAIN_BASES",
            "MIN_INC_DEG", "MODELS", "PARAMS", "PREDICTORS", "Param", "REQUIRED", "STORED",
-           "Stored", "attr_of", "default", "entries", "param", "section"]
+           "Stored", "attr_of", "default", "entries", "param", "section", "value_columns"]
 
 MODELS = ("lfm", "hfm", "openloop")
 CONTROLLER_KINDS = ("pi", "qbpi")
@@ -176,6 +176,9 @@ class Param:
         Its columns of the runs table (the integral gains: one per controller domain).
     entries : mapping of str to Field
         The keys of each table of a ``list`` (the ROP schedule's ``{t, rop}``).
+    tunable : bool
+        A design choice ``drillctl tune`` may choose (``[tune.params]``: the controller's
+        gains and continuous settings, the guidance), not a fact of the well.
     """
 
     key: str
@@ -191,6 +194,7 @@ class Param:
     design: str = "discrete"
     columns: tuple[Stored, ...] = ()
     entries: Mapping[str, Field] = field(default_factory=dict)
+    tunable: bool = False
 
     @property
     def section(self) -> str:
@@ -344,11 +348,11 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
           "none | quasi-bilinear | exact", slot=L.COMP,
           codes={"none": L.COMP_NONE, "quasi-bilinear": L.COMP_QB, "exact": L.COMP_EXACT}),
     _p("controller.kpi", "float", "inclination proportional gain [-]", default=0.15,
-       bounds=_GAIN, attr="controller.kpi", slot=L.KPI, design="continuous",
+       bounds=_GAIN, attr="controller.kpi", tunable=True, slot=L.KPI, design="continuous",
        columns=_col("kpi", _F, "", "inclination proportional gain")),
     _p("controller.kii", "rate", "inclination integral gain, e.g. \"0.01 /min\" (domain = "
        "\"depth\": per length, e.g. \"0.07 /ft\")", "1/min", default=0.01, bounds=_GAIN,
-       attr="controller.kii_internal", slot=L.KII,
+       attr="controller.kii_internal", tunable=True, slot=L.KII,
        columns=(Stored("kii_per_min", _F, "1/min",
                        "inclination integral gain, time domain (null: depth domain)",
                        nullable=True, derived=True),
@@ -356,11 +360,11 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
                        "inclination integral gain, depth domain (null: time domain)",
                        nullable=True, derived=True))),
     _p("controller.kpa", "float", "azimuth proportional gain [-]", default=0.13,
-       bounds=_GAIN, attr="controller.kpa", slot=L.KPA, design="continuous",
+       bounds=_GAIN, attr="controller.kpa", tunable=True, slot=L.KPA, design="continuous",
        columns=_col("kpa", _F, "", "azimuth proportional gain")),
     _p("controller.kia", "rate", "azimuth integral gain, e.g. \"0.01 /min\" (domain = "
        "\"depth\": per length, e.g. \"0.07 /ft\")", "1/min", default=0.01, bounds=_GAIN,
-       attr="controller.kia_internal", slot=L.KIA,
+       attr="controller.kia_internal", tunable=True, slot=L.KIA,
        columns=(Stored("kia_per_min", _F, "1/min",
                        "azimuth integral gain, time domain (null: depth domain)",
                        nullable=True, derived=True),
@@ -383,11 +387,11 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
           "controller.predictor", "predictor", "none | smith | filtered-smith", slot=L.SMITH,
           codes={"none": 0.0, "smith": 1.0, "filtered-smith": 2.0}),
     _p("controller.predictor_kdls_scale", "float", "model K_dls / true K_dls (> 0)",
-       default=1.0, bounds=_SCALE, attr="controller.predictor_kdls_scale",
+       default=1.0, bounds=_SCALE, attr="controller.predictor_kdls_scale", tunable=True,
        design="continuous",
        columns=_col("predictor_kdls_scale", _F, "", "predictor's model K_dls / true K_dls")),
     _p("controller.predictor_delay_scale", "float", "model delay / true delay (> 0)",
-       default=1.0, bounds=_SCALE, attr="controller.predictor_delay_scale",
+       default=1.0, bounds=_SCALE, attr="controller.predictor_delay_scale", tunable=True,
        slot=L.SMITH_DELAY_SCALE, design="continuous",
        columns=_col("predictor_delay_scale", _F, "", "predictor's model delay / true delay")),
     # [servo]
@@ -444,7 +448,7 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
     _p("plan.look_ahead", "length", "the reference is the plan this far ahead of the bit "
        "(default 0 ft)", "ft", default=0.0, bounds=Bounds(0.0, message="expected a "
                                                               "non-negative length"),
-       attr="plan.look_ahead_ft", design=""),
+       attr="plan.look_ahead_ft", design="", tunable=True),
     # [openloop]
     _p("openloop.u_inc", "float", "constant virtual control U_inc [-] (Fig 3)", default=0.5,
        attr="openloop.u_inc", slot=L.U_INC_OL, design="continuous",
@@ -492,6 +496,13 @@ def entries(key: str) -> dict[str, Field | Param]:
     if p.entries:
         return dict(p.entries)
     return {q.key[len(key) + 1:]: q for q in PARAMS.values() if q.key.startswith(key + ".")}
+
+
+def value_columns(p: Param) -> tuple[Stored, ...]:
+    """The columns that keep a tunable key's value in fixed units (the tunings dataset,
+    :data:`drillctl.schema.TUNING`): its runs columns, or ``<name>_<unit>`` for a key the
+    runs do not store (the look-ahead)."""
+    return p.columns or (Stored(f"{p.name}_{p.unit}", _F, p.unit or "", p.help),)
 
 
 def attr_of(obj: Any, path: str) -> Any:

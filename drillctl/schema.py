@@ -45,7 +45,7 @@ import pyarrow as pa
 
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
-from .parameters import STORED
+from .parameters import PARAMS, STORED, value_columns
 
 __all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "STUDY_STABILITY", "TIMESERIES",
            "TUNING", "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
@@ -268,15 +268,8 @@ TUNING: tuple[Column, ...] = (
     _c("candidate", _I, "", "tuning", "order in which the tuning made the candidate"),
     _c("phase", _S, "", "tuning", "start (the study's own values) | map | closest | global | "
        "refine | tradeoff | slice (the report's feasible-region grid)"),
-    _c("kpi", _F, "", "tuning", "inclination proportional gain (null: not tuned)"),
-    _c("kii_per_min", _F, "1/min", "tuning", "inclination integral gain, time domain"),
-    _c("kii_per_ft", _F, "1/ft", "tuning", "inclination integral gain, depth domain"),
-    _c("kpa", _F, "", "tuning", "azimuth proportional gain"),
-    _c("kia_per_min", _F, "1/min", "tuning", "azimuth integral gain, time domain"),
-    _c("kia_per_ft", _F, "1/ft", "tuning", "azimuth integral gain, depth domain"),
-    _c("predictor_kdls_scale", _F, "", "tuning", "predictor's model K_dls / true K_dls"),
-    _c("predictor_delay_scale", _F, "", "tuning", "predictor's model delay / true delay"),
-    _c("look_ahead_ft", _F, "ft", "tuning", "plan look-ahead"),
+    *(_c(c.name, c.dtype, c.unit, "tuning", f"{p.key}: {c.help.split(' (null')[0]} (null: "
+         "not tuned)") for p in PARAMS.values() if p.tunable for c in value_columns(p)),
     _c("delay_margin_ft", _F, "ft", "tuning", "smallest delay margin tau* V_rop over both "
        "loops of every design point"),
     _c("delay_margin_min", _F, "min", "tuning", "smallest delay margin tau* over both loops "

@@ -285,17 +285,28 @@ def test_statistic_counts_nan_as_the_worst():
         parse_statistic("p101")
 
 
-def test_tunable_keys_agree_with_the_spec():
-    from drillctl.spec.fields import SCHEMA
-    from drillctl.tune.keys import TUNABLE
+def test_tunable_keys_are_the_declared_ones():
+    from drillctl.parameters import PARAMS
+    from drillctl.tune.keys import TUNABLE, tunable_key
 
-    for key, entry in TUNABLE.items():
-        section, name = key.split(".")
-        kinds = {e.kind for e in (entry.values() if isinstance(entry, dict) else [entry])}
-        if section == "controller":
-            assert SCHEMA[section][name].kind in kinds
-        columns = {e.column for e in (entry.values() if isinstance(entry, dict) else [entry])}
-        assert columns <= {c.name for c in TUNING}
+    assert set(TUNABLE) == {k for k, p in PARAMS.items() if p.tunable} >= {
+        "controller.kpi", "controller.kii", "controller.kpa", "controller.kia"}
+    scen = load_study_text(CASE).scenario
+    spec = tunable_key("controller.kia", scen)
+    assert (spec.kind, spec.column, spec.controller_field) == ("rate", "kia_per_min",
+                                                               "kia_per_min")
+    assert {c.name for c in TUNING} >= {"kpi", "kii_per_min", "kii_per_ft", "kpa",
+                                        "kia_per_min", "kia_per_ft", "look_ahead_ft"}
+
+
+def load_study_text(text: str):
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "s.toml"
+        p.write_text(text)
+        return load_study(p)
 
 
 def test_report_of_a_tuning(tmp_path):

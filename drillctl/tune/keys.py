@@ -1,15 +1,17 @@
-"""The keys a tuning may choose: the controller's gains and continuous settings.
+"""The keys a tuning may choose: the parameters declared ``tunable`` in
+:data:`drillctl.parameters.PARAMS`.
 
 A tunable key is a design choice of the engineer (a gain, a predictor's model scale, the
-plan's look-ahead), never a fact of the well (ROP, formation, tool).  :data:`TUNABLE` lists
-them with what a value must satisfy (the rules the spec loader applies to the same keys:
-non-negative gains, positive model scales, a non-negative look-ahead), the stored column
-of the tunings dataset that holds a candidate's value in fixed units
-(:data:`drillctl.schema.TUNING`), and how the value enters the closed-form loop margins.
+plan's look-ahead), never a fact of the well (ROP, formation, tool).  Everything the tuner
+knows of one (:class:`TunableKey`) is read from its declaration: its kind and the smallest
+valid value (its bounds), the scenario attribute that holds the study's own value, and the
+stored column that keeps a candidate's value in fixed units (the tunings dataset,
+:data:`drillctl.schema.TUNING`).  The one rule written here: an integral gain's kind, unit
+and column follow the controller's domain (``/min`` in the time domain, ``/ft`` in the
+depth domain), as the spec reads it.
 
-This module is the one seam between the tuner and the declaration of the study's keys
-(their kinds agree with :data:`drillctl.spec.fields.SCHEMA` and :mod:`drillctl.wellpath.plan`,
-a test checks it): :func:`tunable_key` and :func:`scenario_value` are all the tuner asks.
+This module is the tuner's one seam to the declaration of the study's keys:
+:func:`tunable_key` and :func:`scenario_value` are all the tuner asks.
 """
 
 from __future__ import annotations
@@ -17,10 +19,16 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass
 
+from .. import parameters as P
 from ..errors import SpecError
 from ..scenario import Scenario
 
-__all__ = ["TUNABLE", "TunableKey", "scenario_value", "tunable_key"]
+__all__ = ["TUNABLE", "TunableKey", "scenario_value", "tunable_key", "value_column"]
+
+#: The tunable keys, in declaration order.
+TUNABLE: tuple[str, ...] = tuple(k for k, p in P.PARAMS.items() if p.tunable)
+#: Integral gains: kind and stored column per controller domain.
+_INTEGRAL = {"time": ("rate", "_per_min"), "depth": ("per_length", "_per_ft")}
 
 
 @dataclass(frozen=True)
@@ -53,33 +61,14 @@ class TunableKey:
     help: str
 
 
-def _integral(key: str, loop: str) -> dict[str, TunableKey]:
-    """An integral gain per controller domain (its unit follows ``controller.domain``)."""
-    return {
-        "time": TunableKey(f"controller.{key}", "rate", 0.0, False, f"{key}_per_min",
-                           f"{key}_per_min", f"{loop} integral gain, time domain"),
-        "depth": TunableKey(f"controller.{key}", "per_length", 0.0, False, f"{key}_per_ft",
-                            f"{key}_per_ft", f"{loop} integral gain, depth domain"),
-    }
+def value_column(p: P.Param, domain: str = "time") -> str:
+    """The column that keeps a tunable key's value (:func:`drillctl.parameters.value_columns`;
+    an integral gain's: its controller domain's)."""
+    cols = P.value_columns(p)
+    if p.key in ("controller.kii", "controller.kia"):
+        return next(c.name for c in cols if c.name.endswith(_INTEGRAL[domain][1]))
+    return cols[0].name
 
-
-#: Tunable key -> its declaration (integral gains: one per controller domain).
-TUNABLE: dict[str, TunableKey | dict[str, TunableKey]] = {
-    "controller.kpi": TunableKey("controller.kpi", "float", 0.0, False, "kpi", "kpi",
-                                 "inclination proportional gain"),
-    "controller.kii": _integral("kii", "inclination"),
-    "controller.kpa": TunableKey("controller.kpa", "float", 0.0, False, "kpa", "kpa",
-                                 "azimuth proportional gain"),
-    "controller.kia": _integral("kia", "azimuth"),
-    "controller.predictor_kdls_scale": TunableKey(
-        "controller.predictor_kdls_scale", "float", 0.0, True, "predictor_kdls_scale",
-        "predictor_kdls_scale", "Smith predictor's model K_dls / true K_dls"),
-    "controller.predictor_delay_scale": TunableKey(
-        "controller.predictor_delay_scale", "float", 0.0, True, "predictor_delay_scale",
-        "predictor_delay_scale", "Smith predictor's model delay / true delay"),
-    "plan.look_ahead": TunableKey("plan.look_ahead", "length", 0.0, False, "look_ahead_ft",
-                                  None, "distance ahead of the bit the reference is read at"),
-}
 
 def tunable_key(key: str, scenario: Scenario) -> TunableKey:
     """The declaration of a tunable key for a study's base scenario.
@@ -91,28 +80,28 @@ def tunable_key(key: str, scenario: Scenario) -> TunableKey:
         one; for a key that has no effect on the study (the predictor's scales without a
         predictor, the look-ahead without a plan).
     """
-    entry = TUNABLE.get(key)
-    if entry is None:
+    if key not in TUNABLE:
         hint = difflib.get_close_matches(key, list(TUNABLE), n=1, cutoff=0.6)
         did = f"; did you mean {hint[0]!r}?" if hint else ""
         raise SpecError(f"{key!r} cannot be tuned{did} (tunable: {', '.join(TUNABLE)}; "
                         "the tool, the formation and the design's own keys are facts of the "
                         "well, not choices)")
-    if isinstance(entry, dict):
-        entry = entry[scenario.controller.domain]
+    p = P.param(key)
     if key.startswith("controller.predictor_") and scenario.controller.predictor == "none":
         raise SpecError(f"{key} changes nothing with controller.predictor = \"none\"")
-    if key.startswith("plan.") and scenario.plan is None:
+    if p.section == "plan" and scenario.plan is None:
         raise SpecError(f"{key} needs a [plan] (the study follows a fixed target)")
-    return entry
+    domain = scenario.controller.domain
+    column = value_column(p, domain)
+    kind = _INTEGRAL[domain][0] if key in ("controller.kii", "controller.kia") else p.kind
+    field = None
+    if p.section == "controller":
+        field = column if kind != "float" else p.attr.split(".", 1)[1]
+    low = p.bounds.low if p.bounds is not None and p.bounds.low is not None else float("-inf")
+    strict = bool(p.bounds is not None and p.bounds.low_open)
+    return TunableKey(key, kind, float(low), strict, column, field, p.help)
 
 
 def scenario_value(key: str, scenario: Scenario) -> float:
     """The value a scenario has for a tunable key [internal unit of its kind]."""
-    c = scenario.controller
-    if key == "plan.look_ahead":
-        return scenario.plan.look_ahead_ft
-    name = key.split(".", 1)[1]
-    if name in ("kii", "kia"):
-        return c.kii_internal if name == "kii" else c.kia_internal
-    return float(getattr(c, name))
+    return float(P.attr_of(scenario, P.param(key).attr))
