@@ -17,10 +17,6 @@ from .terminal import fmt_value
 
 __all__ = ["render_tuning"]
 
-_MARGIN_FIELD = {"delay_margin": None, "phase_margin": ("phase_margin_deg", "deg"),
-                 "gain_margin": ("gain_margin", "")}
-
-
 def _shown(v: object) -> str:
     if isinstance(v, float):
         return fmt_value(v)
@@ -78,14 +74,7 @@ def render_tuning(console: Console, info: dict, params_spec: list[dict]) -> None
     for req in info["requirements"]:
         name = req["requirement"]
         need = req.get("at_least") or req.get("at_most")
-        if name == "delay_margin":
-            unit = "min" if need.strip().endswith("min") else "ft"
-            got = f"{_shown(m[f'delay_margin_{unit}'])} {unit}"
-        elif name in _MARGIN_FIELD:
-            field, u = _MARGIN_FIELD[name]
-            got = f"{_shown(m[field])} {u}".strip()
-        else:
-            got = ""
+        got = f"{_shown(req['value'])} {req['unit']}".strip()
         sign = ">=" if "at_least" in req else "<="
         r.add_row(escape(name.replace("_", " ")), f"{sign} {escape(str(need))}", got,
                   escape(_where(m["worst_point"])) if name == binding else "")

@@ -142,7 +142,8 @@ accepted = { statistic = "mean", min = 0.75 }
     res = invoke("tune", p, "--db", tmp_path / "db", "--json", "--out", tmp_path / "o.toml")
     assert res.exit_code == 0, res.output
     info = json.loads(res.stdout)
-    assert {"requirement": "mean(accepted)", "at_least": "0.75"} in info["requirements"]
+    share = next(r for r in info["requirements"] if r["requirement"] == "mean(accepted)")
+    assert share["at_least"] == "0.75" and share["value"] >= 0.75
     res = invoke("sweep", tmp_path / "o.toml", "--db", tmp_path / "db", "--jobs", "1")
     runs = RunDatabase(tmp_path / "db").read_runs("crit-tuned")
-    assert runs["accepted"].mean() >= 0.75
+    assert runs["accepted"].mean() == share["value"]

@@ -190,7 +190,10 @@ def tuning_section(root: str | Path, study_id: str) -> Section:
     m = res["margins"]
     where = m["worst_point"] or {}
     at = ", ".join(f"{k} = {v}" for k, v in where.items() if k not in ("index", "loop"))
-    req_rows = [{"requirement": r["requirement"], "bound": r.get("at_least") or r.get("at_most")}
+    req_rows = [{"requirement": r["requirement"],
+                 "bound": (">= " + r["at_least"]) if "at_least" in r else ("<= " + r["at_most"]),
+                 "at the chosen values" if res["feasible"] else "at the closest":
+                 "-" if r["value"] is None else f"{r['value']:.6g} {r['unit']}".strip()}
                 for r in res["requirements"]]
     margins = pd.DataFrame([{"delay margin [ft]": m["delay_margin_ft"],
                              "delay margin [min]": m["delay_margin_min"],

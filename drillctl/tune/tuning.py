@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import schema
 from ..errors import SpecError
 from ..plain import plain
 from ..spec.source import apply_overrides, read_toml
@@ -214,9 +215,7 @@ class TuneResult:
                           "baseline_params": self.params(s.baseline),
                           "baseline_feasible": self.search_feasible(s.baseline)},
             "margins": self.margins(c),
-            "requirements": [{"requirement": r.name, "at_least": r.text} for r in p.margins]
-            + [{"requirement": f"{r.statistic.name}({r.metric})",
-                f"at_{'most' if r.sense == 'max' else 'least'}": r.text} for r in p.stats],
+            "requirements": self.requirements(c),
             "feasible": self.feasible,
             "message": self.message(),
             "evaluations": s.evaluations,
@@ -227,6 +226,22 @@ class TuneResult:
                          for level, b in s.tradeoff],
             "wall_s": s.wall_s,
         })
+
+    def requirements(self, c: Candidate) -> list[dict[str, Any]]:
+        """Each requirement, its bound as written, and its value at ``c`` (a margin: the
+        smallest over the design in the requirement's unit; a statistic: over the runs,
+        None when ``c`` was not simulated)."""
+        p = self.problem
+        out = [{"requirement": r.name, "at_least": r.text,
+                "value": float(c.margins.field(r.column)[0]), "unit": r.unit}
+               for r in p.margins]
+        stats = (None,) * len(p.stats) if c.evaluation is None else c.evaluation.requirements
+        for r, v in zip(p.stats, stats, strict=True):
+            out.append({"requirement": f"{r.statistic.name}({r.metric})",
+                        f"at_{'most' if r.sense == 'max' else 'least'}": r.text,
+                        "value": None if v is None else float(v),
+                        "unit": schema.column(r.metric).unit})
+        return out
 
     def search_feasible(self, c: Candidate) -> bool:
         """Whether a simulated candidate meets every requirement."""
