@@ -344,8 +344,9 @@ def _print_summary(summary, as_json: bool) -> None:
     if as_json:
         _print_json(summary.to_dict())
         return
-    if summary.healed:
-        err.print(summary.healed, highlight=False)
+    for line in (summary.healed, summary.upgraded):
+        if line:
+            err.print(line, highlight=False)
     err.print(
         f"{summary.study_id}: {summary.planned} runs planned, {summary.skipped} already "
         f"stored, {summary.ran} run: {summary.ok} ok, {summary.diverged} diverged, "
@@ -413,8 +414,12 @@ def runs_show(
         cols = [c.strip() for c in columns.split(",")] if columns else None
         database = _existing_db(db)
         _require_study(database, study)
+        from .store.formats import NewerFormat
+
         try:
             df = database.read_runs(study, where=where, columns=cols)
+        except NewerFormat:
+            raise
         except StoreError as exc:  # a bad --where or --columns: the user's input
             raise SpecError(str(exc), key="--where" if where else "--columns") from None
         if cols is None and fmt == "table":
@@ -453,14 +458,15 @@ def _existing_db(db: str | None):
 @db_app.command("check")
 def db_check(
     db: DbOpt = None,
-    repair: Annotated[bool, typer.Option("--repair", help="Quarantine unreadable, old-format and "
+    repair: Annotated[bool, typer.Option("--repair", help="Quarantine unreadable, old-layout and "
                                          "unplanned parts, delete "
                                          "leftover temporary files and orphan parts.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the findings as JSON.")] = False,
 ) -> None:
     """Verify every file of the database against the studies' plans (unreadable files,
-    orphan time series, leftover temporary files, duplicate run ids, missing runs); exit 1
-    when something is wrong."""
+    orphan time series, leftover temporary files, duplicate run ids, missing runs, files of
+    an older or newer format version) and count the format versions found; exit 1 when
+    something is wrong or older."""
     with _Guard():
         from .store.check import check_database
         from .store.db import RunDatabase, resolve_db_root
@@ -468,6 +474,7 @@ def db_check(
         rep = check_database(RunDatabase(resolve_db_root(db)), repair=repair)
     if as_json:
         _print_json({"ok": rep.ok, "summary": rep.summary(), "counts": rep.counts(),
+                     "format_versions": {str(v): n for v, n in sorted(rep.versions.items())},
                      "findings": [{"kind": f.kind, "study_id": f.study_id, "detail": f.detail,
                                    "path": None if f.path is None else str(f.path),
                                    "repaired": f.repaired} for f in rep.findings]})
@@ -475,10 +482,45 @@ def db_check(
         for f in rep.findings:
             out.print(str(f), markup=False, highlight=False)
         out.print(rep.summary(), markup=False, highlight=False)
-        if rep.problems and not repair:
+        kinds = {f.kind for f in rep.problems}
+        if kinds - {"older-format", "newer-format", "missing"} and not repair:
             err.print("(`drillctl db check --repair` fixes what needs no simulation)",
                       highlight=False)
+        if "older-format" in kinds:
+            err.print("(`drillctl db upgrade` rewrites the files of an older format version)",
+                      highlight=False)
     raise typer.Exit(0 if rep.ok else 1)
+
+
+@db_app.command("upgrade")
+def db_upgrade(
+    study: Annotated[str | None, typer.Argument(
+        help="Study id (default: every study of the database).")] = None,
+    db: DbOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print what was done as JSON.")]
+    = False,
+) -> None:
+    """Rewrite files of an older format version in this drillctl's, without simulating.
+
+    Each file is replaced atomically; readers see every file whole, in its old or its new
+    version, and read both the same way.  Interrupted, the next `db upgrade` (or sweep of
+    the study) finishes it.  Exit 1 when something is left (a study being written, runs
+    parts in the layout before format version 1)."""
+    with _Guard():
+        from .store.upgrade import upgrade_database
+
+        database = _existing_db(db)
+        if study is not None:
+            _require_study(database, study)
+        done = upgrade_database(database, None if study is None else [study])
+    if as_json:
+        _print_json([{"study_id": u.study_id, "done": u.done, "summary": u.summary(),
+                      "rewritten": [{"path": str(p), "from_version": v}
+                                    for p, v in u.rewritten]} for u in done])
+    else:
+        for u in done:
+            out.print(u.summary(), markup=False, highlight=False)
+    raise typer.Exit(0 if all(u.done for u in done) else 1)
 
 
 def _require_study(database, study: str) -> None:
@@ -576,8 +618,9 @@ def reproduce(
         from .store.db import RunDatabase, resolve_db_root
 
         def said(name: str, summary) -> None:
-            if summary.healed:
-                err.print(summary.healed, highlight=False)
+            for line in (summary.healed, summary.upgraded):
+                if line:
+                    err.print(line, highlight=False)
             err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
                       f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
                       highlight=False)

@@ -30,18 +30,55 @@ Roles (:data:`ROLES`)
     Time-series signals.
 ``stability``
     The columns of the stability table.
+
+Format versions
+---------------
+Every file of a database records the layout it was written in: the integer
+:data:`FORMAT_VERSION` under the key ``format_version`` of its Parquet key-value metadata
+(and the study record in a ``format_version`` field).  A file without the key was written
+before versions were recorded.  The versions (:data:`FORMAT_HISTORY`):
+
+``0``
+    Before the one runs schema (commit 1be9cbe): design parameters stored a second time
+    under their dotted key (``tool.rop``), ``study_id`` inside the files, and
+    ``kii_per_min``/``kia_per_min`` holding the per-ft gains of depth-domain runs.  Not
+    readable as today's columns: such runs parts are superseded (moved to quarantine and
+    recomputed by a sweep, :mod:`drillctl.store.heal`).
+``1``
+    Commits 1be9cbe to f761749: exactly the columns declared here with ``since=1``, no
+    ``format_version`` key.
+``2``
+    The ``format_version`` key in every file and the study record; columns as version 1.
+
+The layout evolves additively, and every change is declared here so that a part of any
+version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
+N is declared with ``since=N`` (older parts read it as null, or as :attr:`Column.derive`
+computes it from the columns they store); a column no longer written is listed in
+:data:`REMOVED` (dropped from older parts on reading); a column whose type changed is listed
+in :data:`RETYPED` (cast on reading).  Any such change bumps :data:`FORMAT_VERSION` by one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import pyarrow as pa
 
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 
-__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "TIMESERIES",
-           "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
+__all__ = ["FORMAT_HISTORY", "FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS",
+           "ROLES", "STABILITY", "TABLES", "TIMESERIES", "Column", "Derived", "Removed",
+           "Retyped", "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
+
+#: The layout version this drillctl writes (module docstring, "Format versions").
+FORMAT_VERSION = 2
+#: What each format version is (module docstring).
+FORMAT_HISTORY = {
+    0: "before the one runs schema: dotted design copies, study_id inside (superseded)",
+    1: "the one runs schema (commits 1be9cbe to f761749), no format_version key",
+    2: "format_version in every file and the study record",
+}
 
 ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
          "stability")
@@ -53,6 +90,50 @@ _TYPES = {
     "float64": pa.float64(),
     "bool": pa.bool_(),
 }
+
+
+@dataclass(frozen=True)
+class Derived:
+    """How a column added in a later format version is computed, without simulating, for
+    the rows of an older part from columns it stores.
+
+    Attributes
+    ----------
+    inputs : tuple of str
+        The stored columns it is computed from (in the older part's layout: a column
+        :data:`REMOVED` since may be one of them).
+    compute : callable
+        ``compute(*arrays) -> array``: pyarrow arrays of ``inputs`` in, the column out
+        (``pyarrow.compute`` functions propagate nulls).
+    note : str
+        The formula, in words and units.
+    """
+
+    inputs: tuple[str, ...]
+    compute: Callable[..., pa.Array]
+    note: str
+
+
+@dataclass(frozen=True)
+class Removed:
+    """A column that parts older than ``version`` store and this drillctl no longer does:
+    dropped from them on reading (after the columns derived from it are computed)."""
+
+    table: str
+    name: str
+    version: int
+    note: str
+
+
+@dataclass(frozen=True)
+class Retyped:
+    """A column whose Arrow type is the declared one from ``version`` on: older parts'
+    values are cast to it on reading."""
+
+    table: str
+    name: str
+    version: int
+    note: str
 
 
 @dataclass(frozen=True)
@@ -74,6 +155,10 @@ class Column:
         What the column holds.
     key : str
         For a parameter: the dotted scenario key it resolves (``"tool.rop"``), else ``""``.
+    since : int
+        The format version that added the column (module docstring, "Format versions").
+    derive : Derived or None
+        How parts older than ``since`` get it (None: null).
     """
 
     name: str
@@ -82,6 +167,8 @@ class Column:
     role: str
     help: str = ""
     key: str = ""
+    since: int = 1
+    derive: Derived | None = None
 
     @property
     def arrow_type(self) -> pa.DataType:
@@ -93,8 +180,8 @@ def arrow_type(dtype: str) -> pa.DataType:
     return _TYPES[dtype]
 
 
-def _c(name, dtype, unit, role, help="", key=""):  # noqa: A002 - numpydoc name
-    return Column(name, dtype, unit, role, help, key)
+def _c(name, dtype, unit, role, help="", key="", *, since=1, derive=None):  # noqa: A002
+    return Column(name, dtype, unit, role, help, key, since, derive)
 
 
 _S, _F, _I, _B = "large_string", "float64", "int64", "bool"
@@ -293,6 +380,14 @@ STABILITY: tuple[Column, ...] = (
     _c("t_min", _F, "min", "stability", "open-loop response rows: the record time"),
     _c("inc0_deg", _F, "deg", "stability", "open-loop rows: the case's initial inclination"),
 )
+
+#: The declared tables by dataset name (the directories of a database).
+TABLES: dict[str, tuple[Column, ...]] = {"runs": RUNS, "timeseries": TIMESERIES,
+                                         "stability": STABILITY}
+#: Columns no longer written (dropped from older parts on reading).
+REMOVED: tuple[Removed, ...] = ()
+#: Columns whose type changed (older parts' values cast on reading).
+RETYPED: tuple[Retyped, ...] = ()
 
 _BY_NAME = {c.name: c for c in RUNS}
 

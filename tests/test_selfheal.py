@@ -442,15 +442,16 @@ def test_ctrl_c_at_random_moments(tmp_path):
 
 
 def test_db_check_quarantines_files_of_an_older_drillctl(two_studies):
-    """Older databases stored study_id inside every file (dictionary-encoded), which
-    pyarrow.dataset cannot merge with the Hive key, and each study's design parameters again
-    under their dotted keys (tool.rop); --repair moves those parts to quarantine (nothing is
-    deleted) and the next sweep recomputes their runs under the one runs schema."""
+    """Databases before the one runs schema (format version 0, no format_version key)
+    stored study_id inside every file (dictionary-encoded), which pyarrow.dataset cannot
+    merge with the Hive key, and each study's design parameters again under their dotted
+    keys (tool.rop); --repair moves those parts to quarantine (nothing is deleted) and the
+    next sweep recomputes their runs under the one runs schema."""
     import pyarrow.dataset as ds
 
     db, heal, _ = two_studies
     for p in parts(db, "heal") + parts(db, "heal", "timeseries"):
-        table = pq.read_table(p)
+        table = pq.read_table(p).replace_schema_metadata(None)  # no format_version key
         sid = pa.array(["heal"] * table.num_rows).dictionary_encode()
         table = table.add_column(0, "study_id", sid)
         if p.parent.parent.name == "runs":  # the ROP in ft/hr as the study file gives it
@@ -461,7 +462,7 @@ def test_db_check_quarantines_files_of_an_older_drillctl(two_studies):
     assert len(RunDatabase(db).read_runs("heal")) == N_RUNS  # drillctl reads them still
     found = cli("db", "check", "--db", db)
     # one finding per runs part (its batch's timeseries part goes with it)
-    assert found.exit_code == 1 and found.stdout.count("old-format:") == 6
+    assert found.exit_code == 1 and found.stdout.count("old-layout:") == 6
     repaired = cli("db", "check", "--db", db, "--repair")
     assert repaired.exit_code == 1 and f"{N_RUNS} of {N_RUNS} planned" in repaired.stdout
     assert len(quarantined_files(db)) == 12

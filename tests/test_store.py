@@ -25,6 +25,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from drillctl.errors import LockedError, SpecError, StoreError
+from drillctl.schema import FORMAT_VERSION
 from drillctl.store import db as dbmod
 from drillctl.store import ids, provenance
 from drillctl.store.db import RunDatabase, resolve_db_root
@@ -253,7 +254,8 @@ def test_study_record_and_list_studies(db):
         db.write_batch(SID, runs, ts, UNITS)
         db.write_study(SID, {**record, "finished": "2024-05-01T10:05:00+00:00"})
     got = db.read_study(SID)
-    assert got == {"study_id": SID, **record, "finished": "2024-05-01T10:05:00+00:00"}
+    assert got == {"study_id": SID, **record, "finished": "2024-05-01T10:05:00+00:00",
+                   "format_version": FORMAT_VERSION}  # the layout its files are in
     assert got["packages"] == prov["packages"]  # nested dict back from JSON
     assert len(list((db.root / "studies" / f"study_id={SID}").iterdir())) == 1
 

@@ -1,32 +1,45 @@
-"""A database written by an older drillctl heals on the next sweep.
+"""A database of an older drillctl: upgraded in place where its files read as they are,
+healed where they do not.
 
-An older drillctl's runs parts are built here the way it wrote them (CI has no older
-drillctl to run): *old-format* parts (``study_id`` stored inside, dictionary-encoded; the
-design parameters again under their dotted keys such as ``tool.rop``; a column added since
-missing) and *superseded* parts (runs of another kernel version: the same design under
-other run ids, which the current plan does not hold).  A sweep then moves every such part
-(with its batch's timeseries part) to ``quarantine/`` and recomputes the planned runs they
-held: the study holds exactly its planned runs under one Arrow schema, every engine reads
-the same columns, and nothing is deleted (every file written before is still there, in the
-database or in quarantine) - runs lost 0, duplicated 0.
+Parts of format version 1 and later read as they are and are rewritten without simulating
+(``tests/test_formats.py``); a kill -9 in the middle of ``drillctl db upgrade`` loses
+nothing, readers meet every file whole in its old or its new version, and the next upgrade
+or sweep finishes it.  What cannot be read as today's columns is healed by the next sweep:
+*old-layout* parts (format version 0, before the one runs schema: ``study_id`` stored
+inside, dictionary-encoded; the design parameters again under their dotted keys such as
+``tool.rop``; a column added since missing; no ``format_version`` key), built here the way
+that release wrote them, and *superseded* parts (runs of another kernel version: the same
+design under other run ids, which the current plan does not hold).  A sweep moves every
+such part (with its batch's timeseries part) to ``quarantine/`` and recomputes the planned
+runs they held: the study holds exactly its planned runs under one Arrow schema, every
+engine reads the same columns, and nothing is deleted (every file written before is still
+there, in the database or in quarantine) - runs lost 0, duplicated 0.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from test_formats import as_format_1, data, db_files, same, version
+from test_runner import DESIGN
 from test_selfheal import cli, lost_and_duplicated, make_study, parts, pristine, sweep
 from test_store_engines import ENGINES
 
+from drillctl import schema
 from drillctl.errors import StoreError
 from drillctl.store.db import RunDatabase
-from drillctl.store.heal import runs_arrow_schema
 from drillctl.store.quarantine import quarantined_files
 from drillctl.store.status import completeness, list_studies
 from drillctl.study.plan import load_study, make_plan
@@ -37,9 +50,16 @@ __all__ = ["pristine"]  # the module-scoped database fixture, shared with test_s
 NEW_COLUMN = "predictor_kdls_scale"
 
 
+def runs_arrow_schema() -> pa.Schema:
+    """The Arrow schema of every runs part this drillctl writes (metadata aside)."""
+    return pa.schema([pa.field(c.name, c.arrow_type) for c in schema.RUNS])
+
+
 def _old_format(table: pa.Table, sid: str, runs: bool) -> pa.Table:
-    """A part as the previous release wrote it: study_id inside (dictionary-encoded) and,
-    for runs, the dotted ROP copy in ft/hr and no column added since."""
+    """A part as a release before the one runs schema wrote it (format version 0): no
+    format_version key, study_id inside (dictionary-encoded) and, for runs, the dotted ROP
+    copy in ft/hr and no column added since."""
+    table = table.replace_schema_metadata(None)
     table = table.add_column(0, "study_id", pa.array([sid] * table.num_rows).dictionary_encode())
     if runs:
         table = table.add_column(4, "tool.rop", table.column("rop_ft_per_hr"))
@@ -137,7 +157,7 @@ def test_db_check_exits_1_and_repair_quarantines_without_simulating(aged):
     db, heal, _, (planned_old, superseded) = aged
     found = cli("db", "check", "--db", db)
     assert found.exit_code == 1
-    assert found.stdout.count("unplanned:") == 2 and found.stdout.count("old-format:") == 2
+    assert found.stdout.count("unplanned:") == 2 and found.stdout.count("old-layout:") == 2
     assert "not in the study's plan" in found.stdout and "tool.rop" in found.stdout
     assert not quarantined_files(db)  # checking alone moves nothing
 
@@ -192,11 +212,11 @@ def test_reproduce_heals_the_paper_studies(tmp_path, paper_db):
     assert claim_c2(data) == claim_c2(read_paper_data(RunDatabase(paper_db)))
 
 
-def test_report_of_a_study_in_an_older_format_says_how_to_upgrade(tmp_path, pristine):
-    """A study whose runs are all planned but stored by the previous release (columns
-    missing, dotted copies) is not reported with nulls in place of its parameters: the
-    report names the part and the sweep that upgrades it (exit 1, no traceback), and after
-    that sweep it builds."""
+def test_report_of_a_study_in_the_layout_before_version_1_says_how_to_heal(tmp_path, pristine):
+    """A study whose runs are all planned but stored by a release before the one runs
+    schema (columns missing, dotted copies) is not reported with nulls in place of its
+    parameters: the report names the part and the sweep that recomputes it (exit 1, no
+    traceback), and after that sweep it builds."""
     db = tmp_path / "db"
     shutil.copytree(pristine, db)
     rp = parts(db, "heal")[0]
@@ -204,8 +224,90 @@ def test_report_of_a_study_in_an_older_format_says_how_to_upgrade(tmp_path, pris
     heal = make_study(tmp_path)
     report = cli("report", "heal", "--db", db, "--out", tmp_path / "rep")
     assert report.exit_code == 1, report.output
-    assert f"{rp.name}: stores dotted design copies (tool.rop)" in report.stderr
+    assert (f"{rp.name}: in the layout before format version 1 (stores dotted design copies "
+            "(tool.rop); stores study_id inside)") in report.stderr
     assert re.search("run `drillctl sweep [^`]*heal.toml`", report.stderr), report.stderr
     assert "Traceback" not in report.output
     assert sweep(heal, db).exit_code == 0
     assert cli("report", "heal", "--db", db, "--out", tmp_path / "rep").exit_code == 0
+
+
+# ----------------------------------------------------------------------------- kill -9
+
+
+#: `drillctl db upgrade` as a subprocess.
+UPGRADE = "from drillctl.cli import app; app()"
+#: 3 ROPs x 2 controllers x 3 samples = 18 runs, one batch each: 36 parts to upgrade.
+MANY = DESIGN.replace("samples = 2", "samples = 3")
+
+
+def _runs(db: Path) -> pd.DataFrame:
+    return RunDatabase(db).read_runs("heal").sort_values("run_id").reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory):
+    """A format-1 database whose `drillctl db upgrade` was SIGKILLed half way (aimed by
+    polling the files' footers; drillctl reads the study once in the middle and must read
+    what it read before); with its study file, every file's rows as they were, and the
+    runs drillctl read before."""
+    root = tmp_path_factory.mktemp("killed")
+    db = root / "db"
+    f = make_study(root, design=MANY)
+    assert sweep(f, db, "--batch-size", "1").exit_code == 0
+    as_format_1(db)
+    files = db_files(db)
+    assert len(files) == 2 * 18 + 2
+    before = {p.relative_to(db): data(p) for p in files}
+    runs = _runs(db)
+    proc = subprocess.Popen([sys.executable, "-c", UPGRADE, "db", "upgrade", "--db", str(db)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline, read = time.monotonic() + 60, False
+        while proc.poll() is None and time.monotonic() < deadline:
+            done = sum(version(p) == 2 for p in files)
+            if done >= 6:
+                break
+            if done and not read:  # a reader in the middle of the upgrade
+                pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
+                read = True
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the upgrade ended before it was killed"
+    return db, f, before, runs
+
+
+@pytest.mark.parametrize("then", ["db upgrade", "sweep"])
+def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
+    """After the kill (:func:`killed`) every file is whole, in version 1 or 2, with its rows
+    and values, and drillctl reads what it read before; the next `db upgrade` (or sweep)
+    finishes it: every file in version 2 with its rows and values, nothing lost or
+    duplicated, nothing recomputed."""
+    src, f, before, runs = killed
+    db = tmp_path / "db"
+    shutil.copytree(src, db)
+    files = [db / rel for rel in before]
+    versions = [version(p) for p in files]  # every file whole (its footer reads) ...
+    assert set(versions) == {1, 2}, versions  # ... in its old version or in the new one
+    for p in files:
+        assert same(data(p), before[p.relative_to(db)]) or p.name == "study.parquet", p
+    pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
+
+    if then == "db upgrade":
+        again = cli("db", "upgrade", "--db", db)
+        assert again.exit_code == 0, again.output
+        assert "no run recomputed" in again.stdout
+    else:
+        again = sweep(f, db)
+        assert again.exit_code == 0, again.output
+        assert "18 already stored, 0 run" in again.stderr
+    assert all(version(p) == 2 for p in db_files(db))
+    assert not list(db.rglob("*.tmp"))
+    for p in files:
+        if p.name != "study.parquet":
+            assert same(data(p), before[p.relative_to(db)]), p
+    pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
+    assert lost_and_duplicated(db, f) == (0, 0)
+    assert cli("db", "check", "--db", db).exit_code == 0

@@ -17,13 +17,17 @@ from collections.abc import Mapping
 import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
-import pyarrow.parquet as pq
 
 from drillctl.errors import StoreError
 from drillctl.schema import RUNS
 
 from .ids import check_study_id
-from .parquet import arrow_with_study_and_units, check_run_ids, with_study_and_units, write_options
+from .parquet import (
+    arrow_with_study_and_units,
+    check_run_ids,
+    encode_table,
+    with_study_and_units,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,12 +52,6 @@ class EncodedBatch:
 
     def __len__(self) -> int:
         return len(self.run_ids)
-
-
-def _encode(table: pa.Table) -> bytes:
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, **write_options(table))
-    return sink.getvalue().to_pybytes()
 
 
 def _timeseries_table(study_id: str, timeseries: pd.DataFrame | pa.Table,
@@ -162,5 +160,5 @@ def encode_batch(
     stray = sorted(set(units) - known_cols)
     if stray:
         raise StoreError(f"units given for unknown column(s): {', '.join(stray)}")
-    return EncodedBatch(sid, run_ids, _encode(runs_table),
-                        None if ts_table is None else _encode(ts_table))
+    return EncodedBatch(sid, run_ids, encode_table(runs_table),
+                        None if ts_table is None else encode_table(ts_table))

@@ -17,13 +17,19 @@ from the spec text and ``--set`` overrides kept in the study record).  What it f
                     (and its batch) to quarantine: ``drillctl sweep`` of the study file
                     recomputes the planned runs it held (:mod:`drillctl.store.heal`)
 ``no-record``       runs without a study record (so without a plan to check against)
-``old-format``      a runs part whose Arrow schema is not exactly :data:`drillctl.schema.RUNS`
-                    (an older drillctl's: ``study_id`` inside, dotted design copies such as
-                    ``tool.rop``, columns added since missing), which whole-dataset readers
-                    cannot combine; repaired like ``unplanned``
+``old-layout``      a runs part in the layout before format version 1 (``study_id`` inside,
+                    dotted design copies such as ``tool.rop``), which does not read as this
+                    drillctl's columns; repaired like ``unplanned``
+``older-format``    files of an older format version (:mod:`drillctl.schema`): they read
+                    as they are, and ``drillctl db upgrade`` rewrites them without
+                    simulating (:mod:`drillctl.store.upgrade`) so that readers of the whole
+                    dataset meet one layout; not repaired by ``--repair``
+``newer-format``    files of a newer drillctl: nothing of the study is checked further or
+                    repaired (read it with that drillctl)
 
-A study that a sweep is writing right now (its lock is held) is skipped and said so.
-Files already in quarantine are listed, not counted as problems.
+The report counts the files of each format version (:attr:`CheckReport.versions`).  A study
+that a sweep is writing right now (its lock is held) is skipped and said so.  Files already
+in quarantine are listed, not counted as problems.
 """
 
 from __future__ import annotations
@@ -37,10 +43,11 @@ from typing import Any
 
 from drillctl.errors import DrillctlError, LockedError
 
+from . import formats
 from .db import DATASETS, RunDatabase
+from .formats import FileFormat, NewerFormat, read_current
 from .heal import heal_study, stale_parts
 from .parquet import (
-    PARTITION_KEY,
     UnreadableFile,
     is_temp,
     open_parquet,
@@ -83,6 +90,8 @@ class CheckReport:
     findings: tuple[Finding, ...] = ()
     skipped: tuple[str, ...] = ()
     quarantined: tuple[Path, ...] = field(default_factory=tuple)
+    #: Format version -> files of it (0: the layout before version 1).
+    versions: Mapping[int, int] = field(default_factory=dict)
 
     @property
     def problems(self) -> list[Finding]:
@@ -100,8 +109,13 @@ class CheckReport:
         """A one-line summary."""
         kinds = ", ".join(f"{n} {k}" for k, n in sorted(self.counts().items())) or "no problems"
         fixed = sum(f.repaired for f in self.findings)
+        versions = ", ".join(f"{v} ({n} file{'s' if n != 1 else ''})"
+                             for v, n in sorted(self.versions.items(), reverse=True))
         return (f"{self.root}: {self.studies} studies, {self.files} files, {self.runs} runs "
                 f"checked: {kinds}" + (f" ({fixed} repaired)" if fixed else "")
+                + (f"; format version {versions}; this drillctl writes "
+                   f"{formats.CURRENT.version}"
+                   if versions else "")
                 + (f"; {len(self.skipped)} being written, not checked" if self.skipped else "")
                 + (f"; {len(self.quarantined)} file(s) in quarantine" if self.quarantined
                    else ""))
@@ -137,31 +151,42 @@ def planned_run_ids(record: Mapping[str, Any]) -> frozenset[str] | None:
             return None
 
 
-def _read_whole(path: Path, dataset: str) -> str | None:
-    """Why ``path`` is unreadable, or None (reads every page: checksums verified; checks
-    the schema of a part)."""
+def _read_whole(path: Path, dataset: str) -> tuple[str | None, FileFormat | None]:
+    """Why ``path`` is unreadable (or None) and its format (reads every page: checksums
+    verified; checks the schema of a part in this drillctl's layout).
+
+    Raises
+    ------
+    NewerFormat
+        A file of a newer drillctl.
+    """
     try:
         open_parquet(path).read()
+        table, fmt = read_current(path, dataset)
         if dataset in ("runs", "timeseries"):
-            return schema_problem(read_file(path), dataset, whole=True)
+            return schema_problem(table, dataset, whole=True), fmt
+        return None, fmt
+    except NewerFormat:
+        raise
     except UnreadableFile as exc:
-        return exc.reason
+        return exc.reason, None
     except (OSError, ValueError) as exc:
-        return str(exc)
+        return str(exc), None
     except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds on damaged data
-        return f"{type(exc).__name__}: {exc}"
-    return None
+        return f"{type(exc).__name__}: {exc}", None
 
 
 def _check_study(db: RunDatabase, sid: str, repair: bool,
                  planner: Callable[[Mapping[str, Any]], frozenset[str] | None],
-                 found: list[Finding]) -> tuple[int, int]:
+                 found: list[Finding], versions: Counter) -> tuple[int, int]:
     """Check one study (its lock held when repairing); returns (files, runs) checked."""
     n_files = 0
 
     def add(kind: str, detail: str, path: Path | None = None, fixed: bool = False) -> None:
         found.append(Finding(kind, sid, detail, path, fixed))
 
+    seen_formats: list[tuple[Path, str, FileFormat]] = []
+    newer: list[NewerFormat] = []
     for dataset in DATASETS:
         directory = db._dir(dataset, sid)
         if not directory.is_dir():
@@ -175,11 +200,30 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
             if not entry.is_file() or entry.suffix != ".parquet":
                 continue
             n_files += 1
-            reason = _read_whole(entry, dataset)
+            try:
+                reason, fmt = _read_whole(entry, dataset)
+            except NewerFormat as exc:
+                newer.append(exc)
+                versions[exc.version] += 1
+                continue
             if reason is not None:
                 if repair and entry.exists():
                     db.quarantined += quarantine(db.root, entry, reason)
                 add("unreadable", reason, entry, repair)
+            elif fmt is not None:
+                versions[fmt.version] += 1
+                seen_formats.append((entry, dataset, fmt))
+    if newer:
+        add("newer-format", f"{len(newer)} file(s) of a newer drillctl ({newer[0]}); the "
+            "study is not checked further", newer[0].path)
+        return n_files, 0
+    old_layout = {part_id(p) for p, ds, fmt in seen_formats if ds == "runs" and fmt.old_layout}
+    older = Counter(fmt.version for p, ds, fmt in seen_formats if fmt.older()  # (a batch
+                    and not (ds == "timeseries" and part_id(p) in old_layout))  # moved aside)
+    for version, n in sorted(older.items()):
+        add("older-format", f"{n} file(s) in format version {version} (this drillctl "
+            f"writes {formats.CURRENT.version}); they read as they are: `drillctl db upgrade "
+            f"{sid}` rewrites them in this version without simulating")
     for orphan in db.orphan_parts(sid):
         if repair:
             orphan.unlink(missing_ok=True)
@@ -190,19 +234,10 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
     for part in stale:
         if repair:
             db.quarantined += heal_study(db.root, sid, planned or (), [part]).moved
-        kind = "unplanned" if part.superseded else "old-format"
+        kind = "unplanned" if part.superseded else "old-layout"
         add(kind, f"{part.reason}; moved to quarantine by `drillctl db check --repair` or "
             f"the next `drillctl sweep {_file(record)}`, which recomputes its planned runs",
             part.path, repair)
-    moving = {part_id(p.path) for p in stale}  # their timeseries parts go with them
-    for path in part_files(db._dir("timeseries", sid)):
-        if (part_id(path) not in moving and path.exists()
-                and PARTITION_KEY in open_parquet(path).schema_arrow.names):
-            if repair:
-                db.quarantined += quarantine(db.root, path, "an older drillctl's part",
-                                             damaged=False)
-            add("old-format", f"stores {PARTITION_KEY} inside (an older drillctl)", path,
-                repair)
     seen: dict[str, str] = {}
     dup_parts: Counter = Counter()
     for path in part_files(db._dir("runs", sid)):
@@ -278,17 +313,18 @@ def check_database(
     """
     found: list[Finding] = []
     skipped: list[str] = []
+    versions: Counter = Counter()
     n_files = n_runs = 0
     sids = db.study_ids()
     for sid in sids:
         try:
             with db.lock(sid, wait=0):
-                f, r = _check_study(db, sid, repair, planner, found)
+                f, r = _check_study(db, sid, repair, planner, found, versions)
         except LockedError:
             skipped.append(sid)
             continue
         n_files += f
         n_runs += r
     return CheckReport(db.root, len(sids) - len(skipped), n_files, n_runs, tuple(found),
-                       tuple(skipped), tuple(quarantined_files(db.root)))
+                       tuple(skipped), tuple(quarantined_files(db.root)), dict(versions))
 

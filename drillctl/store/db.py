@@ -28,9 +28,13 @@ never sees half a file.  A batch of runs is written as a ``timeseries`` part fir
 a ``runs`` part with the same ``<part>`` id: the runs part is the commit record.  A
 timeseries part without its runs part is an interrupted batch; it is ignored by the readers
 below and deleted the next time the study is opened for writing
-(:meth:`RunDatabase.open_for_writing`).  Parts written by an older drillctl may have other
-columns (dotted design copies such as ``tool.rop``); the readers below unify them (missing
-values are null).
+(:meth:`RunDatabase.open_for_writing`).
+
+Every file carries the format version of its layout in its Parquet key-value metadata
+(``format_version``; the study record also in a field of that name): files of an older
+version read as this drillctl's layout, columns added since derived or null
+(:mod:`drillctl.store.formats`), and ``drillctl db upgrade`` rewrites them
+(:mod:`drillctl.store.upgrade`); the versions are listed in :mod:`drillctl.schema`.
 Reading is :class:`drillctl.store.reading.DatabaseReader`'s, writing and locking
 :class:`RunDatabase`'s.  A file that cannot be read is moved to ``<db>/quarantine/`` with a warning
 (:mod:`drillctl.store.quarantine`) instead of failing every reader; ``drillctl db check``
@@ -45,9 +49,9 @@ With this module (schemas unified, runs deduplicated, interrupted batches skippe
     runs = db.read_runs("qbpi-delay-sweep", where="status == 'ok' and delay_min > 1")
     runs.attrs["units"]                       # column -> unit
 
-With pandas, pyarrow or polars directly (pyarrow takes the schema of the *first* file it
-finds, so columns only some parts have are dropped: prefer the readers above when schemas
-differ)::
+With pandas, pyarrow or polars directly (every part of a database in one format version
+has the same columns; pyarrow takes the schema of the *first* file it finds, so run
+``drillctl db upgrade`` after installing a drillctl that added columns)::
 
     import pandas as pd
     runs = pd.read_parquet("data/db/runs")    # study_id becomes a categorical column
@@ -86,6 +90,7 @@ import pyarrow as pa
 
 from drillctl.errors import LockedError, StoreError
 
+from . import formats
 from .batch import EncodedBatch, encode_batch
 from .lock import study_lock
 from .parquet import (
@@ -274,8 +279,10 @@ class RunDatabase(DatabaseReader):
             best: they compare and sort), the :func:`~drillctl.store.provenance.provenance`
             fields ...  Scalars are stored as they are, ``None`` as a null string; mappings
             and lists (``packages``) as JSON text, decoded again by :meth:`read_study`.
+            Its ``format_version`` is set to this drillctl's.
         """
         sid = self._check_id(study_id)
+        record = {**record, "format_version": formats.CURRENT.version}
         atomic_write_table(record_table(sid, record), self._dir("studies", sid) / STUDY_FILE)
 
     def write_batch(

@@ -1,19 +1,22 @@
-"""Healing a study of an older drillctl: superseded and old-format runs parts to quarantine.
+"""Healing a study of an older drillctl: superseded runs parts to quarantine.
 
 A run id hashes the resolved run and the kernel version, so the runs an older drillctl
-stored for a study are not in the plan this drillctl makes of the same spec: left in place,
-a study would hold its runs twice (once per kernel) and every reader would mix them.  The
-previous release also stored parts of another schema (dotted design copies such as
-``tool.rop``, ``study_id`` inside, columns added since missing), which readers of the whole
-dataset (pyarrow.dataset, DuckDB, polars) cannot combine with the others.
+stored for a study under another kernel version are not in the plan this drillctl makes of
+the same spec: left in place, a study would hold its runs twice (once per kernel) and every
+reader would mix them.  Releases before the one runs schema (format version 0,
+:mod:`drillctl.schema`) also stored parts that cannot be read as today's columns (dotted
+design copies such as ``tool.rop``, ``study_id`` inside, ``kii_per_min`` holding the
+per-ft gains of depth-domain runs).
 
 :func:`stale_parts` finds, for one study, every runs part that either holds a run not in the
-current plan (*superseded*) or whose Arrow schema is not exactly
-:data:`drillctl.schema.RUNS` (*old-format*; metadata aside).  :func:`heal_study` moves each
-of them, with the timeseries part of its batch, to ``quarantine/``
-(:func:`~drillctl.store.quarantine.quarantine`): nothing is deleted.  The planned runs such
-a part held are then simply not stored, and the sweep that healed the study recomputes
-them, so every part of the study has one schema and holds only planned runs.
+current plan (*superseded*) or is in the layout of format version 0 (*old-layout*).
+:func:`heal_study` moves each of them, with the timeseries part of its batch, to
+``quarantine/`` (:func:`~drillctl.store.quarantine.quarantine`): nothing is deleted.  The
+planned runs such a part held are then simply not stored, and the sweep that healed the
+study recomputes them.  Parts of an older format version since 1 are not stale: they read as
+they are (:mod:`drillctl.store.formats`) and ``drillctl db upgrade`` or the next sweep
+rewrites them without simulating (:mod:`drillctl.store.upgrade`); parts of a newer drillctl
+are left alone.
 
 A study grown on purpose (grid values or samples added, :mod:`drillctl.store.studyspec`)
 keeps its runs: their ids are in the grown plan.  Only the runs of the current plan count,
@@ -32,36 +35,24 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from drillctl import schema
-
+from .formats import file_format
 from .parquet import PARTITION_KEY, UnreadableFile, open_parquet, part_files, read_file
 from .quarantine import Quarantined, quarantine
 
-__all__ = ["Healed", "StalePart", "heal_study", "runs_arrow_schema", "stale_parts"]
+__all__ = ["Healed", "StalePart", "heal_study", "old_layout_reason", "stale_parts"]
 
 
-def runs_arrow_schema() -> pa.Schema:
-    """The Arrow schema of every runs part this drillctl writes (metadata aside)."""
-    return pa.schema([pa.field(c.name, c.arrow_type) for c in schema.RUNS])
-
-
-def _format_problem(found: pa.Schema, expected: pa.Schema) -> str | None:
-    """Why a runs part's schema is not ``expected`` (an older drillctl's), or None."""
-    if found.remove_metadata().equals(expected, check_metadata=False):
-        if all(a.type == b.type for a, b in zip(found, expected, strict=True)):
-            return None
-    names, want = set(found.names), set(expected.names)
+def old_layout_reason(found: pa.Schema) -> str:
+    """What makes a runs part one of format version 0 (dotted copies, ``study_id``)."""
+    names = set(found.names)
     what = []
     if dotted := sorted(n for n in names if "." in n):
         what.append(f"stores dotted design copies ({', '.join(dotted[:3])}"
                     + (", ..." if len(dotted) > 3 else "") + ")")
     if PARTITION_KEY in names:
         what.append(f"stores {PARTITION_KEY} inside")
-    if missing := want - names:
-        what.append(f"lacks {len(missing)} column(s) of this drillctl")
-    if other := names - want - set(dotted) - {PARTITION_KEY}:
-        what.append(f"has {len(other)} column(s) this drillctl does not write")
-    return "; ".join(what) or "columns in another order or of other types"
+    return ("in the layout before format version 1 (" + "; ".join(what)
+            + "), which does not read as this drillctl's columns")
 
 
 @dataclass(frozen=True)
@@ -76,7 +67,7 @@ class StalePart:
 
 def stale_parts(root: Path, study_id: str,
                 planned: Collection[str] | None) -> list[StalePart]:
-    """The runs parts of a study that are superseded or old-format (module docstring).
+    """The runs parts of a study that are superseded or old-layout (module docstring).
 
     Parameters
     ----------
@@ -89,20 +80,23 @@ def stale_parts(root: Path, study_id: str,
     Returns
     -------
     list of StalePart
-        Unreadable parts are left out (the readers quarantine those as damaged).
+        Unreadable parts are left out (the readers quarantine those as damaged), and so
+        are parts of a newer drillctl (not this one's to judge).
     """
-    expected = runs_arrow_schema()
     out = []
     for path in part_files(root / "runs" / f"study_id={study_id}"):
         try:
             pf = open_parquet(path)
-            problem = _format_problem(pf.schema_arrow, expected)
+            fmt = file_format(pf.schema_arrow, "runs")
+            if fmt.newer():
+                continue
+            problem = old_layout_reason(pf.schema_arrow) if fmt.old_layout else None
             if planned is None:  # the schema alone: the footer says how many runs
                 ids, n_runs = None, pf.metadata.num_rows
             else:
                 ids = read_file(path, ["run_id"], strict=True).column("run_id").to_pylist()
                 n_runs = len(ids)
-        except (UnreadableFile, FileNotFoundError, OSError):
+        except (UnreadableFile, FileNotFoundError, OSError, ValueError):
             continue
         n_planned = n_runs if ids is None else sum(r in planned for r in ids)
         n_super = n_runs - n_planned
@@ -147,7 +141,7 @@ class Healed:
 
 def heal_study(root: Path, study_id: str, planned: Collection[str],
                parts: list[StalePart] | None = None) -> Healed:
-    """Move a study's superseded and old-format runs parts (and their batches' timeseries
+    """Move a study's superseded and old-layout runs parts (and their batches' timeseries
     parts) to quarantine; the caller holds the study's lock.
 
     Parameters

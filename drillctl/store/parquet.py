@@ -31,6 +31,9 @@ from drillctl.errors import StoreError
 
 COMPRESSION = "zstd"
 UNIT_KEY = b"unit"
+#: Key of a file's format version in its Parquet key-value metadata (an ASCII integer;
+#: :mod:`drillctl.store.formats`).
+FORMAT_KEY = b"format_version"
 TMP_SUFFIX = ".tmp"
 PART_PREFIX = "part-"
 PARQUET = ".parquet"
@@ -51,6 +54,19 @@ def fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+def stamp(table: pa.Table, version: int | None = None) -> pa.Table:
+    """``table`` with a format version (default: this drillctl's,
+    :data:`drillctl.store.formats.CURRENT`) in its schema metadata, which
+    :func:`pyarrow.parquet.write_table` writes into the file's key-value metadata."""
+    if version is None:
+        from .formats import CURRENT  # the layout module reads this one
+
+        version = CURRENT.version
+    meta = dict(table.schema.metadata or {})
+    meta[FORMAT_KEY] = str(version).encode("ascii")
+    return table.replace_schema_metadata(meta)
+
+
 def write_options(table: pa.Table) -> dict:
     """Parquet writer options: zstd, and dictionary encoding only for string columns (run
     ids, names, statuses).  Float columns of unique values gain nothing from a dictionary and
@@ -61,8 +77,25 @@ def write_options(table: pa.Table) -> dict:
     return {"compression": COMPRESSION, "use_dictionary": strings, "write_page_checksum": True}
 
 
+def encode_table(table: pa.Table) -> bytes:
+    """A table as the bytes of a Parquet file of this drillctl's format version (zstd,
+    page checksums; stamped by :func:`stamp` unless it states a version)."""
+    sink = pa.BufferOutputStream()
+    write_parquet(table, sink)
+    return sink.getvalue().to_pybytes()
+
+
+def write_parquet(table: pa.Table, where) -> None:
+    """Write a table to a path or file object as a Parquet file of this drillctl (see
+    :func:`encode_table`)."""
+    if FORMAT_KEY not in (table.schema.metadata or {}):
+        table = stamp(table)
+    pq.write_table(table, where, **write_options(table))
+
+
 def atomic_write_table(table: pa.Table, path: Path) -> None:
-    """Write ``table`` to ``path`` (zstd Parquet) so that no reader ever sees a partial file.
+    """Write ``table`` to ``path`` (zstd Parquet, its format version stamped) so that no
+    reader ever sees a partial file.
 
     The table goes to a hidden temporary name in the same directory, is fsync'd, and is
     renamed into place; the directory is fsync'd after the rename.
@@ -72,7 +105,7 @@ def atomic_write_table(table: pa.Table, path: Path) -> None:
     StoreError
         If the file cannot be written (disk full, permissions ...); nothing is left behind.
     """
-    _atomic_write(path, lambda fh: pq.write_table(table, fh, **write_options(table)))
+    _atomic_write(path, lambda fh: write_parquet(table, fh))
 
 
 def atomic_write_bytes(data: bytes, path: Path) -> None:
@@ -155,8 +188,10 @@ def study_of(path: Path) -> str | None:
     return name[len(prefix):] if name.startswith(prefix) else None
 
 
-def read_file(path: Path, columns: list[str] | None = None, *, strict: bool = False) -> pa.Table:
-    """Read one file; with ``columns`` only those it has (all of them if ``strict``).
+def read_file(path: Path, columns: list[str] | None = None, *, strict: bool = False,
+              pf: pq.ParquetFile | None = None) -> pa.Table:
+    """Read one file as it is stored; with ``columns`` only those it has (all of them if
+    ``strict``); ``pf`` is the file opened already (:func:`open_parquet`).
 
     The table starts with a plain string ``study_id`` column, from the partition directory
     (the files do not store it) when the file has none.
@@ -168,7 +203,7 @@ def read_file(path: Path, columns: list[str] | None = None, *, strict: bool = Fa
     FileNotFoundError
         The file was moved away (quarantined by another reader) meanwhile.
     """
-    pf = open_parquet(path)
+    pf = open_parquet(path) if pf is None else pf
     names = set(pf.schema_arrow.names)
     if columns is not None:
         wanted = [c for c in columns if c != PARTITION_KEY]

@@ -2,10 +2,14 @@
 
 :class:`DatabaseReader` is the reading half of :class:`~drillctl.store.db.RunDatabase`
 (layout in :mod:`drillctl.store.db`).  Every read of a file goes through
-:meth:`DatabaseReader.read_part`: a file that cannot be read (bad footer, truncated, failing
-page checksum, wrong schema) is moved to quarantine with a warning
-(:mod:`drillctl.store.quarantine`) and the read goes on without it.  Page checksums are
-verified for the pages a read touches (``drillctl db check`` reads every page).
+:meth:`DatabaseReader.read_part`: a file of an older format version is read as this
+drillctl's layout (:func:`drillctl.store.formats.read_current`: columns added since derived
+or null, removed ones dropped, retyped ones cast), a file of a newer drillctl is refused
+(:class:`~drillctl.store.formats.NewerFormat`, nothing moved), and a file that cannot be
+read (bad footer, truncated, failing page checksum, wrong schema) is moved to quarantine
+with a warning (:mod:`drillctl.store.quarantine`) and the read goes on without it.  Page
+checksums are verified for the pages a read touches (``drillctl db check`` reads every
+page).
 """
 
 from __future__ import annotations
@@ -21,14 +25,13 @@ import pyarrow.compute as pc
 
 from drillctl.errors import StoreError
 
+from .formats import current_schema, read_current
 from .ids import check_study_id, is_valid_study_id
 from .parquet import (
     UnreadableFile,
     combine,
-    open_parquet,
     part_files,
     part_id,
-    read_file,
     to_pandas,
     units_of,
 )
@@ -116,11 +119,18 @@ class DatabaseReader:
 
     def read_part(self, path: Path, dataset: str, columns: list[str] | None = None, *,
                   strict: bool = False) -> pa.Table | None:
-        """One file of ``dataset`` (see :func:`~drillctl.store.parquet.read_file`), or None
-        if it is unreadable (then moved to quarantine with a warning: its batch's runs are
-        no longer stored) or was moved away meanwhile."""
+        """One file of ``dataset`` in this drillctl's layout (see
+        :func:`~drillctl.store.formats.read_current`), or None if it is unreadable (then
+        moved to quarantine with a warning: its batch's runs are no longer stored) or was
+        moved away meanwhile.
+
+        Raises
+        ------
+        NewerFormat
+            A file of a newer drillctl (left as it is).
+        """
         try:
-            table = read_file(path, columns, strict=strict)
+            table, _ = read_current(path, dataset, columns, strict=strict)
             bad = schema_problem(table, dataset, whole=columns is None)
             if bad:
                 raise UnreadableFile(path, bad)
@@ -131,9 +141,11 @@ class DatabaseReader:
             return None
         return table
 
-    def _schema(self, path: Path) -> pa.Schema | None:
+    def _schema(self, path: Path, dataset: str) -> pa.Schema | None:
+        """The schema ``path`` reads with (this drillctl's layout), or None (moved away, or
+        unreadable: then quarantined)."""
         try:
-            return open_parquet(path).schema_arrow
+            return current_schema(path, dataset)[0]
         except FileNotFoundError:
             return None
         except UnreadableFile as exc:
@@ -174,7 +186,7 @@ class DatabaseReader:
         return combine(tables) if tables else None
 
     def _runs_schemas(self, study_ids: list[str]) -> list[pa.Schema]:
-        schemas = [self._schema(path) for sid in study_ids
+        schemas = [self._schema(path, "runs") for sid in study_ids
                    for path in part_files(self._dir("runs", sid))]
         return [s for s in schemas if s is not None]
 
@@ -331,7 +343,7 @@ class DatabaseReader:
             )
         directory = self._dir(dataset, sid)
         paths = [directory / STABILITY_FILE] if dataset == "stability" else part_files(directory)
-        schemas = [self._schema(p) for p in paths if p.is_file()]
+        schemas = [self._schema(p, dataset) for p in paths if p.is_file()]
         return units_of([s for s in schemas if s is not None])
 
     def list_studies(self) -> pd.DataFrame:

@@ -90,10 +90,10 @@ class Completeness:
 
 def require_planned_only(db: RunDatabase, study_id: str, command: str | None = None) -> None:
     """Refuse to read a study that holds runs beyond its plan (an older drillctl's runs
-    beside this one's: a reader would mix two kernels' results) or runs parts in an older
-    drillctl's format (columns missing or stored twice: a reader would see nulls where this
-    drillctl stores values); ``command`` is what the message tells the user to run (default
-    ``drillctl sweep`` of the study's file).
+    beside this one's: a reader would mix two kernels' results) or runs parts in the layout
+    before format version 1 (which do not read as this drillctl's columns); ``command`` is
+    what the message tells the user to run (default ``drillctl sweep`` of the study's
+    file).  Parts of an older format version since 1 read as they are.
 
     Raises
     ------
@@ -115,7 +115,7 @@ def require_planned_only(db: RunDatabase, study_id: str, command: str | None = N
         raise StoreError(
             f"study {c.study_id!r} has {len(old)} runs part(s) of an older drillctl "
             f"({old[0].path.name}: {old[0].reason}); run `{what}` to move them to "
-            "quarantine/ and recompute their runs in this drillctl's format, then try again")
+            "quarantine/ and recompute their runs, then try again")
 
 
 def _stored(db: RunDatabase, sid: str) -> pd.DataFrame:

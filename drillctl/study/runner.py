@@ -34,6 +34,7 @@ from ..store.parquet import part_files
 from ..store.provenance import provenance
 from ..store.records import override_texts
 from ..store.studyspec import check_overrides, check_same_spec
+from ..store.upgrade import older_studies, study_files, upgrade_study
 from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
 from .options import check_options
 from .plan import Plan, Study, make_plan
@@ -134,6 +135,9 @@ class StudySummary(PlainData):
     stopped_early: bool
     #: One line when the sweep moved an older drillctl's parts to quarantine, else empty.
     healed: str = ""
+    #: One line when the sweep rewrote files of an older format version (no simulation) or
+    #: other studies of the database are in one, else empty.
+    upgraded: str = ""
 
     @property
     def exit_code(self) -> int:
@@ -265,11 +269,13 @@ def run_study(
     # the cleanup closes the results on any way out (Ctrl-C, disk full, an error before the
     # first batch is stored): the queued batches are aborted before the lock is released
     with db.lock(sid, wait=options.lock_wait_s), contextlib.ExitStack() as cleanup:
+        study_files(db, sid)  # a study of a newer drillctl: refused before anything is done
         effective = _same_spec(study, db, options.fresh)
         if options.fresh:
             db.delete_study(sid)
-        db.open_for_writing(sid)
+        left = db.open_for_writing(sid)
         healed = _heal(db, sid, plan)  # before planning what to compute
+        upgraded = _upgrade(db, sid, left)
         done = db.done_run_ids(sid)
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
         n_jobs = n_workers(options.jobs)
@@ -348,6 +354,7 @@ def run_study(
         kernel_s=kernel_s,
         stopped_early=stopped,
         healed=healed,
+        upgraded=upgraded,
     )
 
 
@@ -359,6 +366,23 @@ def _heal(db: RunDatabase, sid: str, plan: Plan) -> str:
     healed = heal_study(db.root, sid, frozenset(plan.run_ids_all()))
     db.quarantined += healed.moved
     return healed.summary() if healed else ""
+
+
+def _upgrade(db: RunDatabase, sid: str, cleanup) -> str:
+    """Rewrite the study's files of an older format version in this drillctl's (no
+    simulation; the study lock held, :mod:`drillctl.store.upgrade`); one line saying so,
+    and naming the other studies of the database still in an older version, or empty."""
+    done = upgrade_study(db, sid, cleanup)
+    lines = [done.summary()] if done else []
+    others = older_studies(db, but=sid)
+    if others:
+        shown = ", ".join(others[:5]) + (f" and {len(others) - 5} more" if len(others) > 5
+                                         else "")
+        many = len(others) > 1
+        lines.append(f"{len(others)} other stud{'ies' if many else 'y'} of this database in "
+                     f"an older format version ({shown}): `drillctl db upgrade` rewrites "
+                     f"{'them' if many else 'it'} without simulating")
+    return "\n".join(lines)
 
 
 def _same_spec(study: Study, db: RunDatabase, fresh: bool) -> dict:
