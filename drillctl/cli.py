@@ -312,13 +312,12 @@ def sweep(
         study = view = database = None
         try:
             from .spec import parse_set_options
-            from .store.db import RunDatabase, resolve_db_root
             from .study.plan import load_study
             from .study.runner import RunOptions, run_study
 
             _refuse_stability_only(file)
             study = load_study(file, parse_set_options(set_))
-            database = RunDatabase(resolve_db_root(db))
+            database = _db_to_write(db)
             view = _ProgressView(study.study_id, check=ctrl_c.check)
             summary = run_study(
                 study, database,
@@ -444,14 +443,28 @@ def _design_columns(database, study: str) -> list[str]:
 
 
 def _existing_db(db: str | None):
-    """The run database of ``--db`` (or its default); a directory that is not there is a
-    user error (exit 2), not an empty database."""
-    from .store.db import RunDatabase, resolve_db_root
+    """The run database of ``--db`` (or its default) to read: a directory that is not there
+    or holds no database is a user error (exit 2) naming what was expected, never an empty
+    database."""
+    from .store.db import RunDatabase, database_problem, resolve_db_root
 
     root = resolve_db_root(db)
-    if not root.is_dir():
-        raise SpecError(f"no run database at {root} (`drillctl sweep` makes one; --db DIR or "
-                        "$DRILLCTL_DB points to another)", key="--db")
+    problem = database_problem(root)
+    if problem:
+        raise SpecError(problem, key="--db")
+    return RunDatabase(root)
+
+
+def _db_to_write(db: str | None):
+    """The run database of ``--db`` (or its default) for a command that computes (sweep,
+    reproduce): created on the first write when missing; a file, or a directory holding
+    other things, is a user error (exit 2)."""
+    from .store.db import RunDatabase, database_problem, resolve_db_root
+
+    root = resolve_db_root(db)
+    problem = database_problem(root, creating=True)
+    if problem:
+        raise SpecError(problem, key="--db")
     return RunDatabase(root)
 
 
@@ -469,9 +482,8 @@ def db_check(
     something is wrong or older."""
     with _Guard():
         from .store.check import check_database
-        from .store.db import RunDatabase, resolve_db_root
 
-        rep = check_database(RunDatabase(resolve_db_root(db)), repair=repair)
+        rep = check_database(_existing_db(db), repair=repair)
     if as_json:
         _print_json({"ok": rep.ok, "summary": rep.summary(), "counts": rep.counts(),
                      "format_versions": {str(v): n for v, n in sorted(rep.versions.items())},
@@ -615,7 +627,6 @@ def reproduce(
     with _Guard():
         from .report.reproduction import build_reproduction_report
         from .reproduce import run_reproduction
-        from .store.db import RunDatabase, resolve_db_root
 
         def said(name: str, summary) -> None:
             for line in (summary.healed, summary.upgraded):
@@ -625,7 +636,7 @@ def reproduce(
                       f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
                       highlight=False)
 
-        database = RunDatabase(resolve_db_root(db))
+        database = _db_to_write(db)  # it sweeps: creates the database like `sweep`
         run_reproduction(database, jobs, said)
         paths = build_reproduction_report(out_dir or Path("reports") / "reproduction", database)
     t = Table(title="paper claims: what holds, under which reading")

@@ -113,6 +113,7 @@ __all__ = [
     "RUN_STATUSES",
     "Cleanup",
     "RunDatabase",
+    "database_problem",
     "resolve_db_root",
 ]
 
@@ -138,6 +139,35 @@ def resolve_db_root(cli_value: str | os.PathLike[str] | None) -> Path:
     if env:
         return Path(env).expanduser()
     return DEFAULT_ROOT
+
+
+def database_problem(root: Path, *, creating: bool = False) -> str | None:
+    """Why ``root`` is not a run database to read (``creating``: to write), or None.
+
+    A database is a directory holding ``studies/`` or ``runs/`` (a sweep makes both).  To
+    read, a missing directory or one without them is refused; to write (``sweep``), a
+    missing directory is fine (it is created, with its parents) and so is one that holds
+    nothing but drillctl's own directories (empty, or only the ``locks/`` of a sweep that
+    stopped before storing anything), but not a file or a directory holding other things
+    (the study would be scattered among them).
+    """
+    if not root.exists():
+        return None if creating else (
+            f"no run database at {root}: the directory does not exist (`drillctl sweep` "
+            "makes one; --db DIR or $DRILLCTL_DB points to another)")
+    if not root.is_dir():
+        return f"no run database at {root}: it is a file, not a directory"
+    if any((root / d).is_dir() for d in ("studies", "runs")):
+        return None
+    found = sorted(p.name + ("/" if p.is_dir() else "") for p in root.iterdir())
+    if creating and set(found) <= {f"{d}/" for d in (*DATASETS, "locks", "quarantine")}:
+        return None
+    listing = ", ".join(found[:5]) + (f" and {len(found) - 5} more" if len(found) > 5 else "")
+    return (f"no drillctl database at {root}: expected its studies/ and runs/ directories, "
+            f"found {listing or 'an empty directory'}" + (
+                "; give a new or empty directory for a new database" if creating else
+                " (`drillctl sweep` makes a database; --db DIR or $DRILLCTL_DB points to "
+                "another)"))
 
 
 @dataclasses.dataclass(frozen=True)
