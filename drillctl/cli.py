@@ -354,6 +354,10 @@ def _print_summary(summary, as_json: bool) -> None:
         + f"; stored in {Path(summary.db_root).resolve()}",
         highlight=False,
     )
+    if summary.failed or summary.diverged:
+        err.print(f"(`drillctl runs show {summary.study_id} --where \"status != 'ok'\" "
+                  "--columns run_id,status,message` lists them with their run ids)",
+                  highlight=False)
 
 
 def _interrupted(study, database, view) -> None:

@@ -111,18 +111,20 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
         print_json(records(df))
     elif fmt == "table":
         table = Table(title=f"{title} ({len(df)} rows)")
-        if "run_id" in df.columns:
-            df = df.assign(run_id=df["run_id"].str.slice(0, 10))
         shown = df if not limit else df.head(limit)
         cells = [[_cell(v) for v in row] for row in shown.itertuples(index=False)]
         units = df.attrs.get("units", {})
-        for j, c in enumerate(df.columns):
-            # numbers never fold: the column is at least as wide as its widest cell; long
-            # headers wrap instead
-            width = max((len(r[j]) for r in cells), default=1)
+        heads = []
+        for c in df.columns:
             unit = units.get(c)
-            head = f"{c} \\[{unit}]" if unit and "." in str(c) else escape(str(c))
-            table.add_column(head, min_width=width, overflow="fold")
+            heads.append(f"{c} \\[{unit}]" if unit and "." in str(c) else escape(str(c)))
+        # numbers never fold: a column is at least as wide as its widest cell (whole run
+        # ids, to copy); long headers fold instead, the longest first, onto two lines at
+        # most, as far as the table needs to fit the terminal
+        widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(heads))]
+        caps = _header_caps(widths, [len(h) for h in heads], console.width)
+        for head, width, cap in zip(heads, widths, caps, strict=True):
+            table.add_column(head, min_width=width, overflow="fold", max_width=cap)
         for r in cells:
             table.add_row(*r)
         console.print(table)
@@ -130,6 +132,22 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
             note.print(f"({len(df) - limit} more rows: --limit 0 shows all, --format csv exports)")
     else:
         raise SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format")
+
+
+def _header_caps(cells: list[int], heads: list[int], width: int | None) -> list[int | None]:
+    """Column widths that fold the longest headers first (each onto two lines at most, never
+    narrower than its cells) until a table of ``cells``/``heads`` widths fits ``width``
+    columns; None: no cap."""
+    caps = [max(c, h) for c, h in zip(cells, heads, strict=True)]
+    floor = [max(c, -(-h // 2)) for c, h in zip(cells, heads, strict=True)]
+    if width is None:
+        return [None] * len(caps)
+    for k in sorted(range(len(caps)), key=lambda i: -heads[i]):
+        excess = sum(caps) + 3 * len(caps) + 1 - width
+        if excess <= 0:
+            break
+        caps[k] -= min(excess, caps[k] - floor[k])
+    return caps
 
 
 def _cell(v: object) -> str:

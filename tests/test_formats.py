@@ -131,6 +131,15 @@ def test_drillctl_reads_format_1_as_its_own_layout(v1, sid):
     assert db.list_studies().set_index("study_id").loc[sid, "complete"]
 
 
+def test_runs_show_prints_whole_run_ids(v1):
+    listing = cli("runs", "list", "--db", v1 / "db", "--format", "csv")
+    assert listing.exit_code == 0, listing.output
+    shown = cli("runs", "show", "v1-grid", "--db", v1 / "db")
+    assert shown.exit_code == 0, shown.output
+    ids = RunDatabase(v1 / "db").read_runs("v1-grid")["run_id"]
+    assert all(len(r) == 16 and r in shown.stdout for r in ids)  # a user copies them
+
+
 def test_a_report_of_format_1_shows_the_stored_values(v1, tmp_path, monkeypatch):
     """The report of a study as f761749 stored it builds, and its metrics table holds the
     stored values of every run (read back from its CSV, which writes floats exactly).

@@ -311,6 +311,16 @@ def test_failed_run_is_recorded_and_campaign_goes_on(tmp_path, monkeypatch):
     assert failed["message"].str.contains("RuntimeError: marker run blew up").all()
     ok = runs[runs["status"] == "ok"]
     assert (ok["kpi"] == 0.15).all() and ok["inc_iae_rad_min"].notna().all()
+    # the sweep says how to list them, and the listing and the report give whole run ids
+    hint = "drillctl runs show camp --where \"status != 'ok'\" --columns run_id,status,message"
+    assert hint in result.stderr
+    shown = CliRunner().invoke(app, ["runs", "show", "camp", "--db", str(db), "--where",
+                                     "status != 'ok'", "--columns", "run_id,status,message"])
+    assert shown.exit_code == 0 and all(r in shown.stdout for r in failed["run_id"])
+    from drillctl.report.study import _status_section
+
+    table = _status_section(runs).tables[1].frame
+    assert table["first run id"].iloc[0] in set(failed["run_id"])
     # a rerun retries nothing (failed runs are stored results) and still reports success
     again = sweep(path, "--db", db, "--jobs", "1")
     assert again.exit_code == 0 and f"{N_RUNS} already stored, 0 run" in again.stderr

@@ -147,7 +147,8 @@ def _status_section(runs: pd.DataFrame) -> Section:
              "error beyond solver.error_bound; failed: the kernel raised (message kept)."]
     bad = runs[runs["status"].astype(str) == "failed"]
     if len(bad):
-        msgs = bad.groupby("message").size().rename("runs").reset_index()
+        msgs = bad.groupby("message")["run_id"].agg(["size", "first"]).reset_index()
+        msgs.columns = ["message", "runs", "first run id"]  # the whole id, to copy
         tables.append(Table(msgs.sort_values("runs", ascending=False),
                             caption="Messages of failed runs", table_id="failures"))
     return Section("Runs by status", paragraphs=paras, tables=tables, anchor="status")
