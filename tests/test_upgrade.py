@@ -25,6 +25,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -174,6 +175,27 @@ def test_db_check_exits_1_and_repair_quarantines_without_simulating(aged):
     assert superseded == 4
 
 
+def test_db_upgrade_leaves_what_needs_simulating_and_says_so(aged):
+    """Old-layout parts cannot be rewritten without simulating: db upgrade rewrites the rest
+    of the study (format version 1 to 2), leaves them as they are, names them and the way
+    out, and exits 1; a study another process writes is skipped, said so."""
+    db, heal, _, _ = aged
+    old = {p: p.read_bytes() for p in parts(db, "heal") if version(p) == 0}
+    assert len(old) == 4
+    with RunDatabase(db).lock("other"):
+        result = cli("db", "upgrade", "--db", db)
+    assert result.exit_code == 1, result.output
+    assert ("4 runs part(s) in the layout before format version 1 left as they are "
+            "(`drillctl db check --repair` moves them to quarantine") in result.stdout
+    assert "other: not upgraded: study 'other'" in result.stdout
+    assert "its sweep upgrades it" in result.stdout
+    assert {p: p.read_bytes() for p in old} == old
+    assert all(version(p) == 2 for p in parts(db, "heal") if p not in old)
+    assert sweep(heal, db).exit_code == 0  # the sweep supersedes them and recomputes
+    assert cli("db", "upgrade", "--db", db).exit_code == 0
+    assert all(version(p) == 2 for p in db_files(db))
+
+
 def test_readers_of_a_mixed_study_are_honest(aged):
     """A study holding runs beyond its plan is not complete, and its report refuses to mix
     them, saying which sweep heals it (exit 1, no traceback)."""
@@ -247,10 +269,11 @@ def _runs(db: Path) -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def killed(tmp_path_factory):
-    """A format-1 database whose `drillctl db upgrade` was SIGKILLed half way (aimed by
-    polling the files' footers; drillctl reads the study once in the middle and must read
-    what it read before); with its study file, every file's rows as they were, and the
-    runs drillctl read before."""
+    """A format-1 database whose `drillctl db upgrade` was SIGKILLed half way: once the
+    runs part of its fourth batch is rewritten (the upgrade goes batch by batch, the
+    timeseries part first; aimed by polling that file's footer), drillctl reading the study
+    over and over meanwhile and finding every time what it read before; with its study
+    file, every file's rows as they were, and the runs drillctl read before."""
     root = tmp_path_factory.mktemp("killed")
     db = root / "db"
     f = make_study(root, design=MANY)
@@ -260,31 +283,42 @@ def killed(tmp_path_factory):
     assert len(files) == 2 * 18 + 2
     before = {p.relative_to(db): data(p) for p in files}
     runs = _runs(db)
+    aim = parts(db, "heal")[3]
+    stop, seen = threading.Event(), []
+
+    def reader() -> None:  # drillctl reading the study while it is upgraded
+        while not stop.is_set():
+            try:
+                pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
+                seen.append(None)
+            except BaseException as exc:  # noqa: BLE001 - reported by the fixture
+                seen.append(exc)
+
     proc = subprocess.Popen([sys.executable, "-c", UPGRADE, "db", "upgrade", "--db", str(db)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    thread = threading.Thread(target=reader, daemon=True)
+    thread.start()
     try:
-        deadline, read = time.monotonic() + 60, False
-        while proc.poll() is None and time.monotonic() < deadline:
-            done = sum(version(p) == 2 for p in files)
-            if done >= 6:
-                break
-            if done and not read:  # a reader in the middle of the upgrade
-                pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
-                read = True
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline and version(aim) != 2:
+            time.sleep(0.001)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.kill()
         proc.wait()
+        stop.set()
+        thread.join(30)
     assert proc.returncode == -signal.SIGKILL, "the upgrade ended before it was killed"
+    assert seen and not [e for e in seen if e is not None], seen[:3]
     return db, f, before, runs
 
 
 @pytest.mark.parametrize("then", ["db upgrade", "sweep"])
 def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
     """After the kill (:func:`killed`) every file is whole, in version 1 or 2, with its rows
-    and values, and drillctl reads what it read before; the next `db upgrade` (or sweep)
-    finishes it: every file in version 2 with its rows and values, nothing lost or
-    duplicated, nothing recomputed."""
+    and values, and drillctl reads what it read before (a reader meets the database in the
+    state the kill froze); the next `db upgrade` (or sweep) finishes it: every file in
+    version 2 with its rows and values, nothing lost or duplicated, nothing recomputed."""
     src, f, before, runs = killed
     db = tmp_path / "db"
     shutil.copytree(src, db)

@@ -9,7 +9,11 @@ Parquet files in :mod:`drillctl.store.parquet`, the study record in
 checks: unreadable files go to quarantine (:mod:`drillctl.store.quarantine`),
 :mod:`drillctl.store.check` verifies a database against its studies' plans,
 :mod:`drillctl.store.status` says how complete a study is and :mod:`drillctl.store.studyspec`
-refuses a changed spec in an existing study.  Nothing here imports the CLI or the simulator.
+refuses a changed spec in an existing study.  Across releases: every file records its format
+version, older files read as this drillctl's layout (:mod:`drillctl.store.formats`) and
+``drillctl db upgrade`` rewrites them (:mod:`drillctl.store.upgrade`); parts that need
+simulating again are superseded (:mod:`drillctl.store.heal`).  Nothing here imports the
+CLI or the simulator.
 """
 
 from drillctl.store.db import (
