@@ -30,3 +30,19 @@ def paper_data(paper_db):
     from drillctl.store.db import RunDatabase
 
     return read_paper_data(RunDatabase(paper_db))
+
+
+@pytest.fixture
+def no_pixels(monkeypatch):
+    """matplotlib's rasterisation stubbed out (``Figure.savefig`` writes an empty file), for
+    tests of what a report reads and builds rather than how its figures look (drawing a
+    study report's figures costs ~10 s of CPU; the report tests draw them)."""
+    from matplotlib.figure import Figure
+
+    def savefig(self, fname, **kwargs):
+        if hasattr(fname, "write"):
+            fname.write(b"")
+        else:
+            Path(fname).write_bytes(b"")
+
+    monkeypatch.setattr(Figure, "savefig", savefig)

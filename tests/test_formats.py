@@ -140,22 +140,11 @@ def test_runs_show_prints_whole_run_ids(v1):
     assert all(len(r) == 16 and r in shown.stdout for r in ids)  # a user copies them
 
 
-def test_a_report_of_format_1_shows_the_stored_values(v1, tmp_path, monkeypatch):
+def test_a_report_of_format_1_shows_the_stored_values(v1, tmp_path, no_pixels):
     """The report of a study as f761749 stored it builds, and its metrics table holds the
     stored values of every run (read back from its CSV, which writes floats exactly).
-
-    Every section and figure is built from what the report read; only matplotlib's
-    rasterisation of the figures (``Figure.savefig``, ~10 s of CPU here, nothing of it
-    depends on the database's format) writes empty files: the report tests draw them."""
-    from matplotlib.figure import Figure
-
-    def no_pixels(self, fname, **kwargs):
-        if hasattr(fname, "write"):
-            fname.write(b"")
-        else:
-            Path(fname).write_bytes(b"")
-
-    monkeypatch.setattr(Figure, "savefig", no_pixels)
+    Every section and figure is built from what the report read; only the figures'
+    rasterisation is stubbed (:func:`conftest.no_pixels`)."""
     result = cli("report", "v1-grid", "--db", v1 / "db", "--out", tmp_path / "rep")
     assert result.exit_code == 0, result.output
     assert "warning" not in result.stderr

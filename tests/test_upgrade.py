@@ -234,11 +234,13 @@ def test_reproduce_heals_the_paper_studies(tmp_path, paper_db):
     assert claim_c2(data) == claim_c2(read_paper_data(RunDatabase(paper_db)))
 
 
-def test_report_of_a_study_in_the_layout_before_version_1_says_how_to_heal(tmp_path, pristine):
+def test_report_of_a_study_in_the_layout_before_version_1_says_how_to_heal(tmp_path, pristine,
+                                                                          no_pixels):
     """A study whose runs are all planned but stored by a release before the one runs
     schema (columns missing, dotted copies) is not reported with nulls in place of its
     parameters: the report names the part and the sweep that recomputes it (exit 1, no
-    traceback), and after that sweep it builds."""
+    traceback), and after that sweep it builds (its figures not rasterised:
+    :func:`conftest.no_pixels`)."""
     db = tmp_path / "db"
     shutil.copytree(pristine, db)
     rp = parts(db, "heal")[0]
