@@ -36,7 +36,7 @@ Format versions
 Every file of a database records the layout it was written in: the integer
 :data:`FORMAT_VERSION` under the key ``format_version`` of its Parquet key-value metadata
 (and the study record in a ``format_version`` field).  A file without the key was written
-before versions were recorded.  The versions (:data:`FORMAT_HISTORY`):
+before versions were recorded.  The versions:
 
 ``0``
     Before the one runs schema (commit 1be9cbe): design parameters stored a second time
@@ -67,18 +67,12 @@ import pyarrow as pa
 
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 
-__all__ = ["FORMAT_HISTORY", "FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS",
+__all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS",
            "ROLES", "STABILITY", "TABLES", "TIMESERIES", "Column", "Derived", "Removed",
            "Retyped", "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
 
 #: The layout version this drillctl writes (module docstring, "Format versions").
 FORMAT_VERSION = 2
-#: What each format version is (module docstring).
-FORMAT_HISTORY = {
-    0: "before the one runs schema: dotted design copies, study_id inside (superseded)",
-    1: "the one runs schema (commits 1be9cbe to f761749), no format_version key",
-    2: "format_version in every file and the study record",
-}
 
 ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
          "stability")
