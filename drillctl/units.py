@@ -31,6 +31,8 @@ KINDS: dict[str, tuple[str, str]] = {
     "rate": ("1/min", "0.01 /min"),
     "per_length": ("1/ft", "0.07 /ft"),
     "angular_rate": ("rad/min", "2 pi rad/s"),
+    "magnetic_field": ("nT", "50000 nT"),
+    "acceleration": ("m/s^2", "9.80665 m/s^2"),
 }
 
 _DIM = {
@@ -42,6 +44,8 @@ _DIM = {
     "rate": UREG.Quantity(1, "1/min").dimensionality,
     "per_length": UREG.Quantity(1, "1/ft").dimensionality,
     "angular_rate": UREG.Quantity(1, "rad/min").dimensionality,
+    "magnetic_field": UREG.Quantity(1, "nT").dimensionality,
+    "acceleration": UREG.Quantity(1, "m/s^2").dimensionality,
 }
 
 
@@ -56,6 +60,13 @@ def _parse(text: str) -> pint.Quantity:
 
 
 _NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def split_quantity(text: str) -> tuple[float, str] | None:
+    """``"<number> <unit>"`` -> (the number, the unit text), None for any other text (no
+    leading number, or no unit)."""
+    m = _NUMBER_UNIT.match(text)
+    return (float(m.group(1)), m.group(2)) if m and m.group(2) else None
 
 
 @lru_cache(maxsize=1024)

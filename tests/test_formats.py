@@ -76,12 +76,40 @@ def same(a: pa.Table, b: pa.Table) -> bool:
     return True
 
 
+def in_format_2(table: pa.Table, dataset: str) -> pa.Table:
+    """A format-1 file's rows as format 2 stores them (drillctl.schema, "Format versions"):
+    runs without ``sensor_offset_ft``, in the declared order; time-series ``run_id`` a
+    ``large_string``; the rest as it was."""
+    if dataset == "runs":
+        table = table.drop_columns(["sensor_offset_ft"]).select([c.name for c in schema.RUNS])
+    elif dataset == "timeseries":
+        i = table.column_names.index("run_id")
+        table = table.set_column(i, table.schema.field(i).with_type(pa.large_string()),
+                                 table.column(i).cast(pa.large_string()))
+    return table
+
+
+#: The Arrow schemas of f761749's runs and timeseries parts: the fixture's own.
+F1_SCHEMAS = {ds: pq.read_schema(next((FIXTURE / "db" / ds).rglob("part-*.parquet")))
+              for ds in ("runs", "timeseries")}
+
+
 def as_format_1(db: Path) -> None:
     """Rewrite a database of this drillctl as the drillctl of commit f761749 wrote it
-    (format version 1): no format_version key in the files, no field in the records
-    (:func:`test_aged_files_are_what_f761749_wrote` checks it against the fixture)."""
+    (format version 1): runs and timeseries parts in that release's Arrow schema (the
+    fixture's: its columns, order, types and units; the runs' ``sensor_offset_ft``, the
+    loops' delay as a length, computed back as delay times ROP), no format_version key in
+    any file, none in the study records.  The values are this drillctl's."""
     for path in db_files(db):
         table = pq.read_table(path)
+        dataset = dataset_of(path)
+        if dataset == "runs":
+            table = table.append_column("sensor_offset_ft", pc.multiply(
+                table.column("delay_min"), pc.divide(table.column("rop_ft_per_hr"), 60.0)))
+        if dataset in F1_SCHEMAS:
+            want = F1_SCHEMAS[dataset]
+            table = pa.Table.from_arrays([table.column(f.name).cast(f.type) for f in want],
+                                         schema=want)
         if path.name == STUDY_FILE:
             table = table.drop_columns(["format_version"])
         table = table.replace_schema_metadata(None)
@@ -108,9 +136,9 @@ def test_the_fixture_is_format_1_as_f761749_wrote_it():
         record = pq.read_table(FIXTURE / "db" / "studies" / f"study_id={sid}" / STUDY_FILE)
         assert record.column("git_commit")[0].as_py().startswith("f761749")
         assert "format_version" not in record.column_names
-    declared = [c.name for c in schema.RUNS if c.since <= 1]
+    f761749 = {c.name for c in schema.RUNS if c.since <= 1} | {"sensor_offset_ft"}
     for path in (FIXTURE / "db" / "runs").rglob("part-*.parquet"):
-        assert pq.read_schema(path).names == declared
+        assert set(pq.read_schema(path).names) == f761749
 
 
 @pytest.mark.parametrize("sid", list(FILES))
@@ -119,7 +147,7 @@ def test_drillctl_reads_format_1_as_its_own_layout(v1, sid):
     db = RunDatabase(v1 / "db")
     runs = db.read_runs(sid)
     assert list(runs.columns) == ["study_id", *[c.name for c in schema.RUNS]]
-    raw = pa.concat_tables([data(p) for p in
+    raw = pa.concat_tables([in_format_2(data(p), "runs") for p in
                             sorted((v1 / "db" / "runs" / f"study_id={sid}").glob("*.parquet"))])
     ref = raw.to_pandas().sort_values("run_id").reset_index(drop=True)
     got = runs.drop(columns="study_id").sort_values("run_id").reset_index(drop=True)
@@ -179,8 +207,8 @@ def test_db_check_counts_the_versions_and_db_upgrade_rewrites_without_simulating
         assert version(path) == formats.CURRENT.version, path
         if path.name == STUDY_FILE:
             assert same(data(path).drop_columns(["format_version"]), table)
-        else:
-            assert same(data(path), table), path  # the same rows and values
+        else:  # the same rows and values, in format 2's columns
+            assert same(data(path), in_format_2(table, dataset_of(path))), path
     for sid, record in records.items():
         assert RunDatabase(db).read_study(sid) == {**record, "format_version": 2}
     for path in (db / "runs").rglob("part-*.parquet"):  # the declared layout exactly
@@ -234,7 +262,7 @@ def test_a_resumed_sweep_upgrades_its_study_and_computes_only_what_is_missing(v1
     assert "v1-grid: 4 files upgraded from format version 1 to 2" in result.stderr
     assert ("1 other study of this database in an older format version (v1-plan): "
             "`drillctl db upgrade` rewrites it") in result.stderr
-    assert same(data(kept), kept_rows)  # wall_time_s too: stored, not recomputed
+    assert same(data(kept), in_format_2(kept_rows, "runs"))  # wall_time_s too: not rerun
     assert all(version(p) == 2 for p in db_files(db) if "v1-grid" in str(p))
     assert {p: p.read_bytes() for p in db_files(db) if "v1-plan" in str(p)} == plan_files
     listed = RunDatabase(db).list_studies().set_index("study_id")
@@ -255,8 +283,9 @@ def test_only_a_change_of_the_kernels_recomputes_runs(v1, monkeypatch):
 
 
 def test_aged_files_are_what_f761749_wrote(tmp_path):
-    """:func:`as_format_1` turns this drillctl's files into f761749's: runs and timeseries
-    parts with the fixture's Arrow schema (field units, no key), records with its fields."""
+    """:func:`as_format_1` turns this drillctl's files into f761749's: parts in its Arrow
+    schema (field units, no key), records with its fields, and drillctl reads them as it
+    reads the fixture (the same columns, types and units)."""
     db = tmp_path / "db"
     f = tmp_path / "grid.toml"
     f.write_text((FIXTURE / "grid.toml").read_text())
@@ -269,6 +298,9 @@ def test_aged_files_are_what_f761749_wrote(tmp_path):
             assert pq.read_schema(ours).names == pq.read_schema(theirs).names
         else:
             assert pq.read_schema(ours).equals(pq.read_schema(theirs), check_metadata=True)
+    ours, theirs = RunDatabase(db).read_runs(), RunDatabase(FIXTURE / "db").read_runs("v1-grid")
+    assert list(ours.columns) == list(theirs.columns)
+    assert ours.dtypes.equals(theirs.dtypes) and ours.attrs == theirs.attrs
 
 
 def test_reproduce_on_a_format_1_database(tmp_path, paper_db):
@@ -297,54 +329,66 @@ def test_reproduce_on_a_format_1_database(tmp_path, paper_db):
 # ----------------------------------------------------------------------------- newer layout
 
 
-def _next_runs() -> tuple[schema.Column, ...]:
-    """The runs columns of :data:`NEXT`: ``run_id`` as ``string`` (as in the time series),
-    ``inc_delay_margin_ft`` added in version 3 (derived from the margin in minutes and the
-    ROP), ``final_md_ft`` added (not derivable: null), ``sensor_offset_ft`` dropped."""
+def _next(table: tuple[schema.Column, ...], dataset: str) -> tuple[schema.Column, ...]:
+    """The columns of :data:`NEXT`: ``run_id`` a ``string`` (32-bit offsets) in the runs and
+    the time series; in the runs, ``inc_delay_margin_ft`` added in version 3 (derived from
+    the margin in minutes and the ROP), ``final_md_ft`` added (not derivable: null) and
+    ``saturated_share`` dropped."""
     derive = schema.Derived(
         ("inc_delay_margin_min", "rop_ft_per_hr"),
         lambda m, rop: pc.multiply(m, pc.divide(rop, 60.0)),
         "delay margin [min] x ROP [ft/hr] / 60")
     cols = []
-    for c in schema.RUNS:
-        if c.name == "sensor_offset_ft":
+    for c in table:
+        if c.name == "saturated_share":
             continue
         if c.name == "run_id":
             c = dataclasses.replace(c, dtype="string")
         if c.name == "inc_delay_margin_ft":
             c = dataclasses.replace(c, since=3, derive=derive)
         cols.append(c)
-    cols.append(schema.Column("final_md_ft", "float64", "ft", "metric", "bit MD at the end",
-                              since=3))
+    if dataset == "runs":
+        cols.append(schema.Column("final_md_ft", "float64", "ft", "metric",
+                                  "bit MD at the end", since=3))
     return tuple(cols)
 
 
-#: A hypothetical next release's layout: the changes the schema's rules allow.
-NEXT = Layout(3, {**schema.TABLES, "runs": _next_runs()},
-              removed=(schema.Removed("runs", "sensor_offset_ft", 3, "duplicate"),),
-              retyped=(schema.Retyped("runs", "run_id", 3, "one type with the time series"),))
+#: A hypothetical next release's layout: the changes the schema's rules allow, on top of
+#: this release's (a format-1 part goes through both).
+NEXT = Layout(3, {**schema.TABLES, "runs": _next(schema.RUNS, "runs"),
+                  "timeseries": _next(schema.TIMESERIES, "timeseries")},
+              removed=schema.REMOVED + (schema.Removed("runs", "saturated_share", 3, "gone"),),
+              retyped=schema.RETYPED + tuple(
+                  schema.Retyped(ds, "run_id", 3, "32-bit offsets") for ds in
+                  ("runs", "timeseries")))
 
 
-def _version_2_part_without(db: Path, sid: str, column: str) -> tuple[Path, pa.Table]:
-    """A runs part of format version 2 written before ``column`` existed: a copy of the
-    study's first part under a new part id, its runs renamed (so they are not duplicates),
-    ``column`` dropped (with its timeseries part)."""
-    src = sorted((db / "runs" / f"study_id={sid}").glob("part-*.parquet"))[0]
+def _version_2_part_without(db: Path, sid: str, column: str, tmp: Path
+                            ) -> tuple[Path, pa.Table]:
+    """A runs part of format version 2 written before ``column`` existed, added to ``db``
+    (with its timeseries part): the study's first part as format 2 stores it (upgraded in a
+    copy of the database), under a new part id, its runs renamed (so they are not
+    duplicates), ``column`` dropped."""
+    shutil.copytree(db, tmp)
+    assert all(u.done for u in upgrade_database(RunDatabase(tmp)))
+    src = sorted((tmp / "runs" / f"study_id={sid}").glob("part-*.parquet"))[0]
     name = "part-09999999999999999999-1-v2.parquet"
-    full = pq.read_table(src)
-    ids = pa.array([f"v2{r[2:]}" for r in full.column("run_id").to_pylist()], pa.large_string())
-    full = full.set_column(0, full.schema.field(0), ids)
-    part = full.drop_columns([column])
-    pq.write_table(formats.stamp(part, 2), src.with_name(name))
-    ts = pq.read_table(db / "timeseries" / f"study_id={sid}" / src.name)
-    ts = ts.set_column(0, ts.schema.field(0), pc.replace_substring_regex(
-        ts.column("run_id"), "^..", "v2"))
-    pq.write_table(formats.stamp(ts, 2), db / "timeseries" / f"study_id={sid}" / name)
-    return src.with_name(name), full
+    renamed = {}
+    for dataset in ("timeseries", "runs"):
+        table = pq.read_table(tmp / dataset / f"study_id={sid}" / src.name)
+        assert version(tmp / dataset / f"study_id={sid}" / src.name) == 2
+        ids = pc.replace_substring_regex(table.column("run_id"), "^..", "v2")
+        table = table.set_column(0, table.schema.field(0), ids)
+        if dataset == "runs":
+            renamed = table
+            table = table.drop_columns([column])
+        pq.write_table(table, db / dataset / f"study_id={sid}" / name)  # its key: 2
+    return db / "runs" / f"study_id={sid}" / name, renamed
 
 
-def test_a_part_missing_a_newer_column_reads_it_derived(v1):
-    path, full = _version_2_part_without(v1 / "db", "v1-grid", "inc_delay_margin_ft")
+def test_a_part_missing_a_newer_column_reads_it_derived(v1, tmp_path):
+    path, full = _version_2_part_without(v1 / "db", "v1-grid", "inc_delay_margin_ft",
+                                         tmp_path / "upgraded")
     table, fmt = read_current(path, "runs", layout=NEXT)
     assert fmt.version == 2 and fmt.older(NEXT)
     assert table.column_names == ["study_id", *[c.name for c in NEXT.tables["runs"]]]
@@ -357,13 +401,14 @@ def test_a_part_missing_a_newer_column_reads_it_derived(v1):
     assert some.column_names == ["study_id", "inc_delay_margin_ft"]
 
 
-def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, monkeypatch):
+def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkeypatch):
     """This drillctl as the next release (NEXT): a database holding format-1 parts and a
     format-2 part without a column added since reads with the next layout's columns in
     every row, `db upgrade` rewrites every file in version 3, and then every engine reads
     what drillctl reads, run_id of one type in every part."""
     db = v1 / "db"
-    path, full = _version_2_part_without(db, "v1-grid", "inc_delay_margin_ft")
+    path, full = _version_2_part_without(db, "v1-grid", "inc_delay_margin_ft",
+                                         tmp_path / "upgraded")
     monkeypatch.setattr(formats, "CURRENT", NEXT)
     database = RunDatabase(db)
     runs = database.read_runs()
@@ -382,8 +427,9 @@ def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, monkeypatch):
     pd.testing.assert_frame_equal(
         after, runs.sort_values(["study_id", "run_id"]).reset_index(drop=True),
         check_exact=True)
-    for p in (db / "runs").rglob("part-*.parquet"):
-        assert pq.read_schema(p).field("run_id").type == pa.string()
+    for p in [*(db / "runs").rglob("part-*.parquet"), *(db / "timeseries").rglob("*.parquet")]:
+        assert pq.read_schema(p).field("run_id").type == pa.string()  # one type everywhere
+    assert "saturated_share" not in after and "sensor_offset_ft" not in after
     for engine in ENGINES:
         theirs = ENGINES[engine](database)
         theirs = theirs.assign(study_id=theirs["study_id"].astype(str))

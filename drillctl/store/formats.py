@@ -12,10 +12,11 @@ schema, which is not read as today's columns (:mod:`drillctl.store.heal` superse
 :func:`as_current` turns a table read from a part of an older version into today's layout by
 the changes declared since that version, and only those: a column added since is derived
 from the stored columns (:attr:`drillctl.schema.Column.derive`) or null, a column removed
-since is dropped, a column retyped since is cast.  Nothing is simulated, and the other
-columns pass through as stored.  :func:`read_current` reads a file that way; every reader
-of the database goes through it (:mod:`drillctl.store.reading`), and ``drillctl db
-upgrade`` (:mod:`drillctl.store.upgrade`) writes its result back.
+since is dropped, a column retyped since is cast, and the declared columns come in their
+declared order.  Nothing is simulated, and the other columns pass through as stored.
+:func:`read_current` reads a file that way; every reader of the database goes through it
+(:mod:`drillctl.store.reading`), and ``drillctl db upgrade`` (:mod:`drillctl.store.upgrade`)
+writes its result back.
 
 A file of a *newer* version (a newer drillctl wrote it) is refused with
 :class:`NewerFormat`: this drillctl does not know what changed, and the file is not
@@ -178,20 +179,17 @@ def as_current(table: pa.Table, version: int, dataset: str,
     -------
     pyarrow.Table
         For an older part: the declared columns added since ``version`` (derived or null,
-        with their unit metadata; each after the declared column before it), those removed
-        since dropped, those retyped since cast; the other columns as stored, in their
-        order.  A part of ``layout``'s version is returned as it is.
+        with their unit metadata), those removed since dropped, those retyped since cast,
+        the declared columns in their declared order (the order this drillctl writes), then
+        any others as stored.  A part of ``layout``'s version is returned as it is.
     """
     layout = current_layout(layout)
     if version >= layout.version:
         return table
     declared = [c.name for c in layout.columns(dataset)]
-    for k, col in enumerate(layout.columns(dataset)):
+    for col in layout.columns(dataset):
         if col.since > version and col.name not in table.column_names:
-            before = [n for n in declared[:k] if n in table.column_names]
-            at = (table.column_names.index(before[-1]) + 1 if before
-                  else int(PARTITION_KEY in table.column_names))
-            table = table.add_column(at, _field(col), _derived(table, col).cast(col.arrow_type))
+            table = table.append_column(_field(col), _derived(table, col).cast(col.arrow_type))
     for r in layout.removed:
         if r.table == dataset and r.version > version and r.name in table.column_names:
             table = table.drop_columns([r.name])
@@ -208,7 +206,9 @@ def as_current(table: pa.Table, version: int, dataset: str,
                 raise StoreError(f"cannot cast {r.name} to {col.arrow_type} ({r.note}): "
                                  f"{exc}") from exc
             table = table.set_column(i, old.with_type(col.arrow_type), values)
-    return table
+    present = set(table.column_names)
+    order = [n for n in (PARTITION_KEY, *declared) if n in present]
+    return table.select(order + [n for n in table.column_names if n not in order])
 
 
 def _wanted_from_file(names: Sequence[str], columns: Sequence[str] | None, version: int,
