@@ -33,7 +33,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from test_formats import as_format_1, data, db_files, same, version
+from test_formats import as_format_1, data, dataset_of, db_files, in_format_2, same, version
 from test_runner import DESIGN
 from test_selfheal import cli, lost_and_duplicated, make_study, parts, pristine, sweep
 from test_store_engines import ENGINES
@@ -318,17 +318,20 @@ def killed(tmp_path_factory):
 @pytest.mark.parametrize("then", ["db upgrade", "sweep"])
 def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
     """After the kill (:func:`killed`) every file is whole, in version 1 or 2, with its rows
-    and values, and drillctl reads what it read before (a reader meets the database in the
-    state the kill froze); the next `db upgrade` (or sweep) finishes it: every file in
-    version 2 with its rows and values, nothing lost or duplicated, nothing recomputed."""
+    and values (in format 2's columns once rewritten), and drillctl reads what it read
+    before (a reader meets the database in the state the kill froze); the next `db
+    upgrade` (or sweep) finishes it: every file in version 2 with its rows and values,
+    nothing lost or duplicated, nothing recomputed."""
     src, f, before, runs = killed
     db = tmp_path / "db"
     shutil.copytree(src, db)
     files = [db / rel for rel in before]
     versions = [version(p) for p in files]  # every file whole (its footer reads) ...
     assert set(versions) == {1, 2}, versions  # ... in its old version or in the new one
-    for p in files:
-        assert same(data(p), before[p.relative_to(db)]) or p.name == "study.parquet", p
+    for p in files:  # the rows and values as stored, in format 1 or as format 2 has them
+        old = before[p.relative_to(db)]
+        assert (same(data(p), old) or same(data(p), in_format_2(old, dataset_of(p)))
+                or p.name == "study.parquet"), p
     pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
 
     if then == "db upgrade":
@@ -343,7 +346,7 @@ def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
     assert not list(db.rglob("*.tmp"))
     for p in files:
         if p.name != "study.parquet":
-            assert same(data(p), before[p.relative_to(db)]), p
+            assert same(data(p), in_format_2(before[p.relative_to(db)], dataset_of(p))), p
     pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
     assert lost_and_duplicated(db, f) == (0, 0)
     assert cli("db", "check", "--db", db).exit_code == 0
