@@ -35,10 +35,46 @@ Roles (:data:`ROLES`)
     The columns of the stability table.
 ``tuning``
     The columns of the tunings table (``drillctl tune``).
+
+Format versions
+---------------
+Every file of a database records the layout it was written in: the integer
+:data:`FORMAT_VERSION` under the key ``format_version`` of its Parquet key-value metadata
+(and the study record in a ``format_version`` field).  A file without the key was written
+before versions were recorded.  The versions:
+
+``0``
+    Before the one runs schema (commit 1be9cbe): design parameters stored a second time
+    under their dotted key (``tool.rop``), ``study_id`` inside the files, and
+    ``kii_per_min``/``kia_per_min`` holding the per-ft gains of depth-domain runs.  Not
+    readable as today's columns: such runs parts are superseded (moved to quarantine and
+    recomputed by a sweep, :mod:`drillctl.store.heal`).
+``1``
+    Commits 1be9cbe to f761749: the columns declared here with ``since=1`` and the runs
+    column ``sensor_offset_ft``, in that release's order; time-series ``run_id`` a
+    ``string``; no ``format_version`` key.
+``2``
+    The ``format_version`` key in every file and the study record; ``sensor_offset_ft``
+    removed (the loops' delay as a length is ``delay_min`` times the ROP); time-series
+    ``run_id`` a ``large_string`` like the runs table's; the columns in the order declared
+    here (the parameters in the order of :mod:`drillctl.parameters`).
+``3``
+    The runs columns ``accepted`` and ``failed_criteria`` (``[criteria]``); an older part
+    derives them from its ``status`` (accepted when ok: it had no criteria).  The
+    ``tunings`` dataset (:data:`TUNING`, ``drillctl tune``).
+
+The layout evolves additively, and every change is declared here so that a part of any
+version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
+N is declared with ``since=N`` (older parts read it as null, or as :attr:`Column.derive`
+computes it from the columns they store); a column no longer written is listed in
+:data:`REMOVED` (dropped from older parts on reading); a column whose type changed is listed
+in :data:`RETYPED` (cast on reading).  Any such change bumps :data:`FORMAT_VERSION` by one.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import pyarrow as pa
@@ -47,8 +83,12 @@ from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import PARAMS, STORED, value_columns
 
-__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "STUDY_STABILITY", "TIMESERIES",
-           "TUNING", "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
+__all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS", "ROLES", "STABILITY",
+           "STUDY_STABILITY", "TABLES", "TIMESERIES", "TUNING", "Column", "Derived", "Removed",
+           "Retyped", "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
+
+#: The layout version this drillctl writes (module docstring, "Format versions").
+FORMAT_VERSION = 3
 
 ROLES = ("index", "parameter", "metric", "margin", "acceptance", "status", "provenance",
          "signal", "stability", "tuning")
@@ -60,6 +100,50 @@ _TYPES = {
     "float64": pa.float64(),
     "bool": pa.bool_(),
 }
+
+
+@dataclass(frozen=True)
+class Derived:
+    """How a column added in a later format version is computed, without simulating, for
+    the rows of an older part from columns it stores.
+
+    Attributes
+    ----------
+    inputs : tuple of str
+        The stored columns it is computed from (in the older part's layout: a column
+        :data:`REMOVED` since may be one of them).
+    compute : callable
+        ``compute(*arrays) -> array``: pyarrow arrays of ``inputs`` in, the column out
+        (``pyarrow.compute`` functions propagate nulls).
+    note : str
+        The formula, in words and units.
+    """
+
+    inputs: tuple[str, ...]
+    compute: Callable[..., pa.Array]
+    note: str
+
+
+@dataclass(frozen=True)
+class Removed:
+    """A column that parts older than ``version`` store and this drillctl no longer does:
+    dropped from them on reading (after the columns derived from it are computed)."""
+
+    table: str
+    name: str
+    version: int
+    note: str
+
+
+@dataclass(frozen=True)
+class Retyped:
+    """A column whose Arrow type is the declared one from ``version`` on: older parts'
+    values are cast to it on reading."""
+
+    table: str
+    name: str
+    version: int
+    note: str
 
 
 @dataclass(frozen=True)
@@ -89,6 +173,10 @@ class Column:
     signal : (int, str) or None
         A time-series column recorded by the kernels: its column of the records
         (:mod:`drillctl.kernels.layout` ``S_*``) and the unit it is recorded in.
+    since : int
+        The format version that added the column (module docstring, "Format versions").
+    derive : Derived or None
+        How parts older than ``since`` get it (None: null).
     """
 
     name: str
@@ -99,6 +187,8 @@ class Column:
     key: str = ""
     nullable: bool = False
     signal: tuple[int, str] | None = None
+    since: int = 1
+    derive: Derived | None = None
 
     @property
     def arrow_type(self) -> pa.DataType:
@@ -130,7 +220,7 @@ _INDEX = (
 #: The resolved scenario of every run (fixed names, types and units in every study): the
 #: stored columns of the parameters declared in :mod:`drillctl.parameters`, in their order.
 PARAMETERS: tuple[Column, ...] = tuple(
-    Column(c.name, c.dtype, c.unit, "parameter", c.help, p.key, c.nullable)
+    Column(c.name, c.dtype, c.unit, "parameter", c.help, p.key, c.nullable, since=c.since)
     for p, c in STORED)
 
 _STATUS = (
@@ -173,11 +263,26 @@ MARGINS: tuple[Column, ...] = tuple(
     _c("azi_delay_margin_ft", _F, "ft", "margin", "azimuth delay margin as drilled length"),
 )
 
+def _ok(status: pa.Array) -> pa.Array:
+    import pyarrow.compute as pc
+
+    return pc.equal(status, "ok")
+
+
+def _failed_of_status(status: pa.Array) -> pa.Array:
+    import pyarrow.compute as pc
+
+    return pc.if_else(pc.equal(status, "ok"), "", "status")
+
+
 ACCEPTANCE: tuple[Column, ...] = (
     _c("accepted", _B, "", "acceptance", "status ok and every [criteria] met (without "
-       "[criteria]: status ok)"),
+       "[criteria]: status ok)", since=3,
+       derive=Derived(("status",), _ok, "status == 'ok' (no criteria before version 3)")),
     _c("failed_criteria", _S, "", "acceptance", "the criteria the run fails, comma-separated "
-       "(status: not ok; empty: accepted)"),
+       "(status: not ok; empty: accepted)", since=3,
+       derive=Derived(("status",), _failed_of_status,
+                      "'' when status is ok, else 'status' (no criteria before version 3)")),
 )
 
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
@@ -259,12 +364,18 @@ STABILITY: tuple[Column, ...] = STUDY_STABILITY + (
           "inclination"),
 )
 
+#: Tuning columns every candidate fills (the others: null where not tuned or not simulated).
+_TUNING_FILLED = frozenset({"candidate", "phase", "delay_margin_ft", "delay_margin_min",
+                            "phase_margin_deg", "gain_margin", "stability", "margins_ok",
+                            "binding", "worst_point_index", "worst_loop"})
+
 #: The candidates of a tuning (``drillctl tune``), one row each, in the order it made them:
 #: the values of the tunable keys in fixed units (null: not tuned), the margins over the
 #: whole design and, for the candidates it simulated, the objective.  The objective's unit
 #: and the tuning's record (spec, result, requirements) are in the file's metadata
 #: (:mod:`drillctl.store.tunings`).
-TUNING: tuple[Column, ...] = (
+TUNING: tuple[Column, ...] = tuple(dataclasses.replace(
+    c, since=3, nullable=c.name not in _TUNING_FILLED) for c in (
     _c("candidate", _I, "", "tuning", "order in which the tuning made the candidate"),
     _c("phase", _S, "", "tuning", "start (the study's own values) | map | closest | global | "
        "refine | tradeoff | slice (the report's feasible-region grid)"),
@@ -296,6 +407,19 @@ TUNING: tuple[Column, ...] = (
        "margin of the search that made it"),
     _c("level_delay_margin_min", _F, "min", "tuning", "trade-off rows: the required delay "
        "margin of the search that made it"),
+))
+
+#: The declared tables by dataset name (the directories of a database).
+TABLES: dict[str, tuple[Column, ...]] = {"runs": RUNS, "timeseries": TIMESERIES,
+                                         "stability": STABILITY, "tunings": TUNING}
+#: Columns no longer written (dropped from older parts on reading).
+REMOVED: tuple[Removed, ...] = (
+    Removed("runs", "sensor_offset_ft", 2, "the loops' delay as a length (tau V_rop): "
+            "delay_min times the ROP"),
+)
+#: Columns whose type changed (older parts' values cast on reading).
+RETYPED: tuple[Retyped, ...] = (
+    Retyped("timeseries", "run_id", 2, "one Arrow type with the runs table's run_id"),
 )
 
 _BY_NAME = {c.name: c for c in RUNS}

@@ -18,6 +18,8 @@ Parquet datasets (zstd-compressed) and a lock directory::
       timeseries/study_id=<id>/part-<part>.parquet
                                                  long format: study_id, run_id, t_min, signals
       stability/study_id=<id>/stability.parquet  free-form table of stability results
+      tunings/study_id=<id>/tuning.parquet       drillctl tune: its candidates and record
+                                                 (drillctl.store.tunings)
       locks/<id>.lock                            flock(2) lock of a study (holder pid/host/time)
 
 The study id is the Hive partition key only: no file stores a ``study_id`` column, so every
@@ -28,9 +30,13 @@ never sees half a file.  A batch of runs is written as a ``timeseries`` part fir
 a ``runs`` part with the same ``<part>`` id: the runs part is the commit record.  A
 timeseries part without its runs part is an interrupted batch; it is ignored by the readers
 below and deleted the next time the study is opened for writing
-(:meth:`RunDatabase.open_for_writing`).  Parts written by an older drillctl may have other
-columns (dotted design copies such as ``tool.rop``); the readers below unify them (missing
-values are null).
+(:meth:`RunDatabase.open_for_writing`).
+
+Every file carries the format version of its layout in its Parquet key-value metadata
+(``format_version``; the study record also in a field of that name): files of an older
+version read as this drillctl's layout, columns added since derived or null
+(:mod:`drillctl.store.formats`), and ``drillctl db upgrade`` rewrites them
+(:mod:`drillctl.store.upgrade`); the versions are listed in :mod:`drillctl.schema`.
 Reading is :class:`drillctl.store.reading.DatabaseReader`'s, writing and locking
 :class:`RunDatabase`'s.  A file that cannot be read is moved to ``<db>/quarantine/`` with a warning
 (:mod:`drillctl.store.quarantine`) instead of failing every reader; ``drillctl db check``
@@ -45,9 +51,9 @@ With this module (schemas unified, runs deduplicated, interrupted batches skippe
     runs = db.read_runs("qbpi-delay-sweep", where="status == 'ok' and delay_min > 1")
     runs.attrs["units"]                       # column -> unit
 
-With pandas, pyarrow or polars directly (pyarrow takes the schema of the *first* file it
-finds, so columns only some parts have are dropped: prefer the readers above when schemas
-differ)::
+With pandas, pyarrow or polars directly (every part of a database in one format version
+has the same columns; pyarrow takes the schema of the *first* file it finds, so run
+``drillctl db upgrade`` after installing a drillctl that added columns)::
 
     import pandas as pd
     runs = pd.read_parquet("data/db/runs")    # study_id becomes a categorical column
@@ -86,6 +92,7 @@ import pyarrow as pa
 
 from drillctl.errors import LockedError, StoreError
 
+from . import formats
 from .batch import EncodedBatch, encode_batch
 from .lock import study_lock
 from .parquet import (
@@ -108,6 +115,7 @@ __all__ = [
     "RUN_STATUSES",
     "Cleanup",
     "RunDatabase",
+    "database_problem",
     "resolve_db_root",
 ]
 
@@ -116,7 +124,7 @@ ENV_VAR = "DRILLCTL_DB"
 #: Database directory when neither ``--db`` nor :data:`ENV_VAR` is given (relative to CWD).
 DEFAULT_ROOT = Path("data") / "db"
 #: The datasets of a database, each a directory of ``study_id=<id>`` partitions.
-DATASETS = ("studies", "runs", "timeseries", "stability")
+DATASETS = ("studies", "runs", "timeseries", "stability", "tunings")
 #: The values of the runs' ``status`` column counted by :meth:`RunDatabase.list_studies`.
 RUN_STATUSES = ("ok", "diverged", "failed")
 
@@ -133,6 +141,36 @@ def resolve_db_root(cli_value: str | os.PathLike[str] | None) -> Path:
     if env:
         return Path(env).expanduser()
     return DEFAULT_ROOT
+
+
+def database_problem(root: Path, *, creating: bool = False) -> str | None:
+    """Why ``root`` is not a run database to read (``creating``: to write), or None.
+
+    A database is a directory holding ``studies/`` or ``runs/`` (a sweep makes both), or
+    ``tunings/`` (``drillctl tune`` makes it).  To
+    read, a missing directory or one without them is refused; to write (``sweep``), a
+    missing directory is fine (it is created, with its parents) and so is one that holds
+    nothing but drillctl's own directories (empty, or only the ``locks/`` of a sweep that
+    stopped before storing anything), but not a file or a directory holding other things
+    (the study would be scattered among them).
+    """
+    if not root.exists():
+        return None if creating else (
+            f"no run database at {root}: the directory does not exist (`drillctl sweep` "
+            "makes one; --db DIR or $DRILLCTL_DB points to another)")
+    if not root.is_dir():
+        return f"no run database at {root}: it is a file, not a directory"
+    if any((root / d).is_dir() for d in ("studies", "runs", "tunings")):
+        return None
+    found = sorted(p.name + ("/" if p.is_dir() else "") for p in root.iterdir())
+    if creating and set(found) <= {f"{d}/" for d in (*DATASETS, "locks", "quarantine")}:
+        return None
+    listing = ", ".join(found[:5]) + (f" and {len(found) - 5} more" if len(found) > 5 else "")
+    return (f"no drillctl database at {root}: expected its studies/ and runs/ directories, "
+            f"found {listing or 'an empty directory'}" + (
+                "; give a new or empty directory for a new database" if creating else
+                " (`drillctl sweep` makes a database; --db DIR or $DRILLCTL_DB points to "
+                "another)"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -274,8 +312,10 @@ class RunDatabase(DatabaseReader):
             best: they compare and sort), the :func:`~drillctl.store.provenance.provenance`
             fields ...  Scalars are stored as they are, ``None`` as a null string; mappings
             and lists (``packages``) as JSON text, decoded again by :meth:`read_study`.
+            Its ``format_version`` is set to this drillctl's.
         """
         sid = self._check_id(study_id)
+        record = {**record, "format_version": formats.CURRENT.version}
         atomic_write_table(record_table(sid, record), self._dir("studies", sid) / STUDY_FILE)
 
     def write_batch(

@@ -27,6 +27,7 @@ import pyarrow as pa
 
 from .. import schema
 from ..errors import StoreError
+from .formats import read_current
 from .parquet import UnreadableFile, arrow_with_study_and_units, atomic_write_table, open_parquet
 
 __all__ = ["DATASET", "RECORD_KEY", "TUNING_FILE", "has_tuning", "read_tuning", "tuning_path",
@@ -87,18 +88,19 @@ def read_tuning(root: str | Path, study_id: str) -> tuple[pd.DataFrame, dict]:
     Raises
     ------
     StoreError
-        No tuning of the study, or an unreadable file.
+        No tuning of the study, an unreadable file, or one of a newer drillctl
+        (:class:`~drillctl.store.formats.NewerFormat`).
     """
     path = tuning_path(root, study_id)
     if not path.is_file():
         raise StoreError(f"no tuning of study {study_id!r} in {Path(root)} (`drillctl tune "
                          "FILE` makes one)")
     try:
-        pf = open_parquet(path)
-        table = pf.read()
+        meta = open_parquet(path).schema_arrow.metadata or {}
+        table, _ = read_current(path, DATASET)  # a newer drillctl's file: NewerFormat
     except (UnreadableFile, OSError, pa.ArrowException) as exc:
         raise StoreError(f"cannot read {path}: {exc}") from exc
-    meta = table.schema.metadata or {}
+    table = table.drop_columns(["study_id"]) if "study_id" in table.column_names else table
     try:
         record = json.loads(meta[RECORD_KEY].decode("utf-8"))
     except (KeyError, ValueError) as exc:
