@@ -37,8 +37,10 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
 
+# ruff, and no tracked file pointing outside the repository (tools/check_references.py)
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/python tools/check_references.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

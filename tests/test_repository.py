@@ -1,50 +1,70 @@
-"""The repository stands on its own: no tracked file points outside it.
+"""The repository stands on its own.
 
-The paper is cited by its full reference and what drillctl takes from it is written down in
-``docs/paper.md``; no file may send a reader to a sibling folder, to reading notes the
-repository does not hold, or to tracker numbers.  The patterns are assembled from pieces so
-that this file does not match itself.
+The paper is cited by its full reference in ``docs/paper.md``.  That no tracked file points
+outside the repository (a sibling folder, reading notes, tracker numbers) is checked by
+``make lint`` (``tools/check_references.py``) over the whole checkout; here the check is run
+on a small checkout made for it, to show that it finds each kind of pointer it is meant to
+find and passes a clean one (the lint cannot show that of itself).  The planted lines are
+assembled from pieces so that this file does not match.
 """
 
 from __future__ import annotations
 
-import re
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-
-OUTSIDE = re.compile("|".join([
-    re.escape("../" + "shared"),
-    "NO" + "TES",
-    "[Ii]" + r"ssues? [0-9]",
-]))
+CHECK = ROOT / "tools" / "check_references.py"
 
 
-def _tracked() -> list[Path]:
+def _checkout(tmp_path: Path, files: dict[str, bytes]) -> Path:
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    for name, data in files.items():
+        (repo / name).parent.mkdir(parents=True, exist_ok=True)
+        (repo / name).write_bytes(data)
     try:
-        out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, check=True,
-                             capture_output=True).stdout
+        subprocess.run(["git", "init", "-q"], cwd=repo, check=True, capture_output=True)
+        subprocess.run(["git", "add", "."], cwd=repo, check=True, capture_output=True)
     except (OSError, subprocess.CalledProcessError) as exc:
-        pytest.skip(f"not a git checkout: {exc}")
-    return [ROOT / n for n in out.decode().split("\0") if n]
+        pytest.skip(f"no usable git: {exc}")
+    return repo
 
 
-def test_no_file_points_outside_the_repository():
-    hits = []
-    for path in _tracked():
-        if path.is_symlink() or not path.is_file():
-            continue
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError:  # binary (golden Parquet files)
-            continue
-        for n, line in enumerate(text.splitlines(), 1):
-            if OUTSIDE.search(line):
-                hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
-    assert not hits, "references outside the repository:\n" + "\n".join(hits)
+def _lint(repo: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(CHECK), str(repo)], capture_output=True,
+                          text=True, timeout=60)
+
+
+def test_reference_lint_finds_each_pointer_outside(tmp_path):
+    planted = {
+        "docs/a.md": f"see ../{'shared'}/paper for the derivation\n",
+        "drillctl/b.py": f"# from the reading {'NO'}{'TES'}, section 2\n",
+        "README.md": f"fixed in {'issue'} 12\n",
+        "tests/c.py": f"x = 1  # {'Issues'} 3 and 4\n",
+    }
+    files = {k: v.encode() for k, v in planted.items()}
+    files["docs/ok.md"] = b"Inyang and Whidborne, eq (60): no pointer here\n"
+    files["data/blob.bin"] = b"\xff\xfe\x00 binary, not UTF-8"  # skipped, not an error
+    repo = _checkout(tmp_path, files)
+    res = _lint(repo)
+    assert res.returncode == 1, res.stderr
+    named = {ln.split(":")[0] for ln in res.stderr.splitlines() if ":1: " in ln}
+    assert named == set(planted)  # every planted file, at its line, and nothing else
+    assert "4 line(s) point outside the repository" in res.stderr
+
+
+def test_reference_lint_passes_a_clean_checkout_and_needs_git(tmp_path):
+    repo = _checkout(tmp_path, {"README.md": b"drillctl: the paper is in docs/paper.md\n"})
+    res = _lint(repo)
+    assert (res.returncode, res.stderr) == (0, "")
+    bare = tmp_path / "not-a-checkout"
+    bare.mkdir()
+    res = _lint(bare)
+    assert res.returncode == 2 and "not a git checkout" in res.stderr
 
 
 def test_paper_doc_cites_the_full_reference():
