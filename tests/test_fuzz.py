@@ -266,12 +266,32 @@ def test_bad_sweep_options_exit_2_and_write_nothing(tmp_path, args, expected):
     assert not db.exists()
 
 
-def test_jobs_minus_one_means_all_cores(tmp_path):
-    from drillctl.study.options import check_options
-    from drillctl.study.runner import RunOptions
+def test_jobs_minus_one_means_all_cores(tmp_path, monkeypatch):
+    """``--jobs -1`` (the default) is one worker per core of the machine, N is N (at most 4
+    per core): the number the sweep hands to the backend, on a machine made to have 3
+    cores (neither 1 nor the 2 of the test machine, nor a --jobs given)."""
+    from tiny import tiny_scenario
 
-    check_options(RunOptions(jobs=-1))  # valid: no exception
-    check_options(RunOptions(jobs=1, batch_size=1))
+    import drillctl.study.runner as runner
+    from drillctl.study.backends import n_workers
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 3)
+    assert [n_workers(j) for j in (-1, 1, 2, 12, 13)] == [3, 1, 2, 12, 12]
+    seen = []
+    execute = runner.execute
+
+    def spy(ctx, batches, n_jobs, *rest):
+        seen.append(n_jobs)
+        return execute(ctx, batches, n_jobs, *rest)
+
+    monkeypatch.setattr(runner, "execute", spy)
+    study = tmp_path / "cores.toml"
+    study.write_text(tiny_scenario("cores", 1) + '[sweep]\ncontroller.kind = ["pi", "qbpi"]\n')
+    for k, (args, workers) in enumerate([([], 3), (["--jobs", "-1"], 3), (["-j", "2"], 2)]):
+        seen.clear()
+        result = invoke("sweep", str(study), "--db", str(tmp_path / f"db{k}"), *args)
+        assert_clean(result, (0,), f"sweep {args}")
+        assert seen == [workers], args
 
 
 def test_unreachable_dask_scheduler_is_a_message_not_a_traceback(tmp_path):

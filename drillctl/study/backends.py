@@ -20,7 +20,7 @@ from ..errors import DrillctlError
 from ..interrupt import ignore_in_worker
 from ..kernels.registry import KERNELS, kernel
 from ..simulate import simulate_batch
-from .options import SCHEDULER_TIMEOUT_S
+from .options import ALL_CORES, SCHEDULER_TIMEOUT_S
 from .worker import BatchContext, run_batch
 
 if TYPE_CHECKING:
@@ -41,9 +41,11 @@ IN_PROCESS_BELOW_S = 2.0
 
 
 def n_workers(jobs: int) -> int:
-    """The number of workers for ``--jobs``: -1 or 0 is one per core, at most 4 per core."""
+    """The number of workers for ``--jobs`` as :func:`~drillctl.study.options.check_options`
+    accepts it: :data:`~drillctl.study.options.ALL_CORES` is one per core, N >= 1 is N, at
+    most 4 per core."""
     n = os.cpu_count() or 1
-    return n if jobs in (-1, 0) else max(1, min(jobs, 4 * n))
+    return n if jobs == ALL_CORES else min(jobs, 4 * n)
 
 
 class Results:
@@ -87,7 +89,7 @@ def start_workers(study: Study, options: RunOptions):
     if options.backend != "loky" or n_jobs == 1 or study.scenario.model not in KERNELS:
         return None
     sc = study.scenario
-    if (options.jobs in (-1, 0)
+    if (options.jobs == ALL_CORES
             and kernel(sc.model).cost_s(sc.solver) * len(study) < IN_PROCESS_BELOW_S):
         return None
 

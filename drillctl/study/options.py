@@ -1,9 +1,10 @@
 """Checks of the options of a study run (``drillctl sweep``), before anything runs.
 
 The options themselves are :class:`drillctl.study.runner.RunOptions`; the ranges:
-``jobs`` N >= 1 or -1 (all cores; 0 is not a number of workers), ``batch_size`` N >= 1, a lock
-wait >= 0 s, a known backend, and a dask scheduler address (``tcp://HOST:PORT``) only with the
-dask backend.
+``jobs`` N >= 1 or :data:`ALL_CORES` (-1; 0 is not a number of workers), ``batch_size``
+N >= 1, a lock wait >= 0 s, a known backend, and a dask scheduler address
+(``tcp://HOST:PORT``) only with the dask backend.  The code below trusts them:
+:func:`drillctl.study.backends.n_workers` turns ``jobs`` into the number of workers.
 """
 
 from __future__ import annotations
@@ -12,7 +13,10 @@ import re
 
 from ..errors import SpecError
 
-__all__ = ["BACKENDS", "SCHEDULER_TIMEOUT_S", "check_options"]
+__all__ = ["ALL_CORES", "BACKENDS", "SCHEDULER_TIMEOUT_S", "check_options"]
+
+#: ``--jobs`` for one worker per core: the one accepted value below 1.
+ALL_CORES = -1
 
 #: joblib backends: ``threads`` (default: the compiled kernels release the GIL, so threads
 #: run them on every core with no process start-up), ``loky`` (worker processes), ``dask``
@@ -31,12 +35,12 @@ def check_options(options) -> None:
     Raises
     ------
     SpecError
-        ``jobs`` 0 or below -1 (-1 means all cores), ``batch_size`` below 1, a negative
+        ``jobs`` 0 or below -1 (:data:`ALL_CORES`), ``batch_size`` below 1, a negative
         lock wait, an unknown backend, a ``scheduler`` without the dask backend or one that
         is not an address ``tcp://HOST:PORT``.
     """
     if isinstance(options.jobs, bool) or not isinstance(options.jobs, int) or (
-            options.jobs < 1 and options.jobs != -1):
+            options.jobs < 1 and options.jobs != ALL_CORES):
         raise SpecError(f"expected a number of workers >= 1, or -1 for all cores; got "
                         f"{options.jobs!r}", key="--jobs")
     if options.batch_size is not None and (isinstance(options.batch_size, bool)

@@ -35,7 +35,7 @@ from ..store.provenance import provenance
 from ..store.records import override_texts
 from ..store.studyspec import check_same_spec
 from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
-from .options import check_options
+from .options import ALL_CORES, check_options
 from .plan import Plan, Study, make_plan
 from .worker import BatchContext
 
@@ -47,10 +47,12 @@ class RunOptions:
     Attributes
     ----------
     jobs : int
-        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
-        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
-        scheduler's cluster brings its own workers).  A study too small to gain from them
-        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
+        Parallel workers, N >= 1 or :data:`~drillctl.study.options.ALL_CORES` (-1: one per
+        core; checked by :func:`~drillctl.study.options.check_options`): threads with
+        ``threads``, processes with ``loky``, the processes of a local cluster with ``dask``
+        and no ``scheduler`` (a scheduler's cluster brings its own workers).  A study too
+        small to gain from them runs in-process with ``loky`` and ``jobs = -1``
+        (:data:`IN_PROCESS_BELOW_S`).
     backend : {"threads", "loky", "dask"}
         ``threads``: joblib's threading backend (the kernels run without the GIL);
         ``loky``: worker processes; ``dask``: a dask.distributed cluster.
@@ -67,7 +69,7 @@ class RunOptions:
         How long to wait for another process holding the study's lock.
     """
 
-    jobs: int = -1
+    jobs: int = ALL_CORES
     backend: str = "threads"
     scheduler: str | None = None
     fresh: bool = False
@@ -272,7 +274,7 @@ def run_study(
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
         n_jobs = n_workers(options.jobs)
         cost = plan.cost_per_run_s
-        if (options.backend == "loky" and options.jobs in (-1, 0)
+        if (options.backend == "loky" and options.jobs == ALL_CORES
                 and cost * len(plan) < IN_PROCESS_BELOW_S):
             n_jobs = 1
         size = options.batch_size or _batch_size(len(plan), n_jobs, cost)
