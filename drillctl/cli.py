@@ -135,6 +135,7 @@ def simulate(
     """Run one scenario and print its metrics."""
     with _Guard():
         from .export import timeseries_format
+        from .run_status import OK
         from .scenario_result import run_scenario, write_timeseries
         from .spec import load_scenario, parse_set_options
 
@@ -154,7 +155,7 @@ def simulate(
         render_summary(out, summary)
     if out_path is not None:
         err.print(f"time series written to {out_path}")
-    raise typer.Exit(0 if summary["status"] == "ok" else 1)
+    raise typer.Exit(0 if summary["status"] == OK else 1)
 
 
 @app.command()

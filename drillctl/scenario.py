@@ -28,6 +28,7 @@ from .parameters import (  # noqa: F401 - the choices, re-exported for the reade
     PREDICTORS,
 )
 from .parameters import default as _d
+from .run_status import OK
 
 
 @dataclass(frozen=True)
@@ -350,7 +351,7 @@ class Storage:
         if self.timeseries == "none":
             return False
         if self.timeseries == "failed":
-            return status != "ok"
+            return status != OK
         return point_index % self.every == 0
 
 

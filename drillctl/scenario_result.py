@@ -17,6 +17,7 @@ import pandas as pd
 import pyarrow as pa
 
 from . import metrics as M
+from . import run_status
 from .gains import gain_scale
 from .kernels import layout as L
 from .scenario import Scenario
@@ -52,7 +53,7 @@ class ScenarioResult:
         }
         if self.batch is None:
             ol = self.openloop
-            base["status"] = "ok"
+            base["status"] = run_status.OK
             base["models"] = {
                 m: {"azi_rms_diff_rad": ol.azi_rms_diff_rad[m],
                     "azi_max_diff_rad": ol.azi_max_diff_rad[m]}
@@ -80,7 +81,7 @@ class ScenarioResult:
                 f"the curvature demand reached {max_duty:.3g} x K_dls: not achievable by a real "
                 "tool (set controller.saturate = true to clip it)"
             )
-        if b.status[0] == "diverged":
+        if b.status[0] == run_status.DIVERGED:
             notes.append("the run diverged: state non-finite or error beyond solver.error_bound")
         base.update(
             status=str(b.status[0]),

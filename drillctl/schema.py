@@ -23,7 +23,7 @@ Roles (:data:`ROLES`)
 ``metric``, ``margin``
     Simulation metrics (:mod:`drillctl.metrics`) and per-run loop margins.
 ``status``
-    ``status`` (ok, diverged, failed) and its ``message``.
+    ``status`` (ok, diverged, failed: :mod:`drillctl.run_status`) and its ``message``.
 ``provenance``
     Seeds and timings.
 ``signal``
@@ -41,6 +41,7 @@ import pyarrow as pa
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import STORED
+from .run_status import STATUSES
 
 __all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "STUDY_STABILITY", "TIMESERIES",
            "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
@@ -129,7 +130,7 @@ PARAMETERS: tuple[Column, ...] = tuple(
     for p, c in STORED)
 
 _STATUS = (
-    _c("status", _S, "", "status", "ok | diverged | failed"),
+    _c("status", _S, "", "status", " | ".join(STATUSES)),
     _c("message", _S, "", "status", "why a run is not ok"),
 )
 _PROVENANCE = (

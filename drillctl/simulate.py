@@ -24,10 +24,11 @@ from .errors import SimulationError
 from .kernels import layout as L
 from .kernels.registry import kernel
 from .packing import Packed, pack
+from .run_status import DIVERGED, OK
 from .scenario import Scenario
 from .schema import TIMESERIES
 
-STATUS_NAMES = {L.STATUS_OK: "ok", L.STATUS_DIVERGED: "diverged"}
+STATUS_NAMES = {L.STATUS_OK: OK, L.STATUS_DIVERGED: DIVERGED}
 
 @dataclass(frozen=True)
 class BatchResult:

@@ -85,6 +85,7 @@ import pandas as pd
 import pyarrow as pa
 
 from drillctl.errors import LockedError, StoreError
+from drillctl.run_status import STATUSES
 
 from .batch import EncodedBatch, encode_batch
 from .lock import study_lock
@@ -117,8 +118,9 @@ ENV_VAR = "DRILLCTL_DB"
 DEFAULT_ROOT = Path("data") / "db"
 #: The datasets of a database, each a directory of ``study_id=<id>`` partitions.
 DATASETS = ("studies", "runs", "timeseries", "stability")
-#: The values of the runs' ``status`` column counted by :meth:`RunDatabase.list_studies`.
-RUN_STATUSES = ("ok", "diverged", "failed")
+#: The values of the runs' ``status`` column counted by :meth:`RunDatabase.list_studies`
+#: (:data:`drillctl.run_status.STATUSES`).
+RUN_STATUSES = STATUSES
 
 
 def resolve_db_root(cli_value: str | os.PathLike[str] | None) -> Path:

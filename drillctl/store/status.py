@@ -16,14 +16,12 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 
 from drillctl.errors import StoreError
+from drillctl.run_status import FAILED, STATUSES
 
 if TYPE_CHECKING:  # pragma: no cover
     from .db import RunDatabase
 
 __all__ = ["Completeness", "completeness", "list_studies", "require_planned_only"]
-
-_STATUSES = ("ok", "diverged", "failed")
-
 
 @dataclass(frozen=True)
 class Completeness:
@@ -54,7 +52,7 @@ class Completeness:
 
     @property
     def failed(self) -> int:
-        return int(self.by_status.get("failed", 0))
+        return int(self.by_status.get(FAILED, 0))
 
     @property
     def missing(self) -> int | None:
@@ -161,7 +159,7 @@ def completeness(db: RunDatabase, study_id: str,
 
 
 #: Columns of :func:`list_studies`.
-LIST_COLUMNS = ("study_id", "name", "planned", "n_runs", *[f"n_{s}" for s in _STATUSES],
+LIST_COLUMNS = ("study_id", "name", "planned", "n_runs", *[f"n_{s}" for s in STATUSES],
                 "complete", "started", "finished")
 
 
@@ -178,7 +176,7 @@ def list_studies(db: RunDatabase) -> pd.DataFrame:
             "name": rec.get("name"),
             "planned": c.planned,
             "n_runs": c.stored,
-            **{f"n_{s}": int(c.by_status.get(s, 0)) for s in _STATUSES},
+            **{f"n_{s}": int(c.by_status.get(s, 0)) for s in STATUSES},
             "complete": c.complete,
             "started": rec.get("started"),
             "finished": rec.get("finished"),

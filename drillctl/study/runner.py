@@ -27,6 +27,7 @@ from ..errors import SpecError, StoreError
 from ..kernels.lfm_simd import LANES
 from ..kernels.registry import KERNELS
 from ..plain import PlainData
+from ..run_status import DIVERGED, FAILED, OK
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
 from ..store.heal import heal_study
@@ -317,9 +318,9 @@ def run_study(
                                  "are stored; free space and run the same command to "
                                  "resume") from exc
             prog.done += len(out)
-            prog.ok += out.counts.get("ok", 0)
-            prog.diverged += out.counts.get("diverged", 0)
-            prog.failed += out.counts.get("failed", 0)
+            prog.ok += out.counts.get(OK, 0)
+            prog.diverged += out.counts.get(DIVERGED, 0)
+            prog.failed += out.counts.get(FAILED, 0)
             kernel_s += out.kernel_s
             if progress:
                 progress(prog)

@@ -25,6 +25,7 @@ import pyarrow as pa
 
 from .. import schema
 from ..kernels.registry import kernel
+from ..run_status import FAILED, OK
 from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
 from ..stability.run_margins import attitude_margin_columns, margin_columns
@@ -115,7 +116,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
-            cols = {**_parameters(ctx, b), "status": ["failed"], "message": [msg],
+            cols = {**_parameters(ctx, b), "status": [FAILED], "message": [msg],
                     "wall_time_s": [time.perf_counter() - t0]}
             return _table(ctx, b, cols), None
         parts = [_simulate_part(ctx, b.take(np.array([i])), solver, steps[i:i + 1])
@@ -129,7 +130,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         **stored_parameters(ctx, b, pk, drop, turn),
         "step_min": steps,
         "status": status,
-        "message": ["" if s == "ok" else _DIVERGED for s in status],
+        "message": ["" if s == OK else _DIVERGED for s in status],
         "wall_time_s": np.full(len(b), wall / len(b)),
         "kernel_time_s": np.full(len(b), res.kernel_s / len(b)),
         **res.metrics,
@@ -229,7 +230,7 @@ class BatchOutcome:
     Attributes
     ----------
     counts : mapping
-        Runs per status (``"ok"``, ``"diverged"``, ``"failed"``).
+        Runs per status (:data:`drillctl.run_status.STATUSES`).
     kernel_s : float
         Kernel time of the batch [s].
     encoded : EncodedBatch
