@@ -420,9 +420,20 @@ def test_storage_timeseries_policy(tmp_path, policy, kept):
     expected = set(runs.loc[kept(runs), "run_id"])
     assert set(ts["run_id"]) == expected
     if expected:
-        assert ts.groupby("run_id")["t_min"].nunique().min() >= 1
         ok_kept = expected & set(runs.loc[runs["status"] == "ok", "run_id"])
         assert (ts[ts["run_id"].isin(ok_kept)].groupby("run_id").size() == TS_ROWS).all()
+        # a diverged run keeps its records up to the divergence, not the rows after it: the
+        # target's 0.015 rad offsets are beyond error_bound = 0.001 rad at t = 0, so the run
+        # diverges in its first step and keeps the t = 0 record alone, the file's initial
+        # attitude (15 deg, 15 deg) with the offsets as its errors
+        div_kept = expected & set(runs.loc[runs["status"] == "diverged", "run_id"])
+        div = ts[ts["run_id"].isin(div_kept)]
+        assert div_kept and div.groupby("run_id").size().eq(1).all()
+        assert (div["t_min"] == 0.0).all()
+        np.testing.assert_allclose(div[["inc_rad", "azi_rad"]], np.radians(15.0), rtol=0,
+                                   atol=1e-15)
+        np.testing.assert_allclose(div[["inc_error_rad", "azi_error_rad"]], 0.015, rtol=0,
+                                   atol=1e-15)
 
 
 def test_bad_storage_policy(tmp_path):
