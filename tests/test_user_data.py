@@ -13,8 +13,10 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -99,7 +101,30 @@ def test_help_has_no_flag_metavars(cmd):
     res = invoke(*cmd, "--help")
     assert res.exit_code == 0, res.output
     assert "<bool>" not in res.output  # a flag takes no value
-    assert "Worker processes" not in res.output  # the default backend runs threads
+
+
+def test_sweep_runs_worker_threads_by_default(tmp_path, monkeypatch):
+    """Without --backend, --jobs N is N threads of this process (the compiled kernels run
+    without the GIL), as ``sweep --help`` says: every batch runs in this process, on a
+    thread other than the main one (loky or dask would run it in another process)."""
+    import drillctl.study.backends as backends
+
+    ran_on = []
+    run_batch = backends.run_batch
+
+    def spy(ctx, batch):
+        ran_on.append((os.getpid(), threading.current_thread() is threading.main_thread()))
+        return run_batch(ctx, batch)
+
+    monkeypatch.setattr(backends, "run_batch", spy)
+    study = tmp_path / "threads.toml"
+    study.write_text(STUDY)
+    res = invoke("sweep", str(study), "--db", str(tmp_path / "db"), "--jobs", "2",
+                 "--batch-size", "1")
+    assert res.exit_code == 0, res.output
+    assert ran_on == [(os.getpid(), False)] * 4  # the 4 runs, one batch each
+    shown = " ".join(invoke("sweep", "--help").output.split())
+    assert "[default: threads]" in shown and "(-1: one per core)" in shown
 
 
 def test_stability_help_keeps_bracketed_section_name():
