@@ -1,10 +1,11 @@
 """The paper reproduction report (drillctl.report.reproduction).
 
 The report is built once, from a database the reproduce step filled (``paper_db`` in
-conftest.py), with the claims drillctl.claims takes from it, and checked
-against them: the page is well-formed HTML with balanced tags, every figure is a real PNG,
-the summary verdicts are the claims' ``holds`` flags, and every number shown equals the
-claim's ``measured`` value to the printed precision (4 significant digits in the tables,
+conftest.py), with the claims drillctl.claims takes from it.  Checked against an independent
+expectation, the findings ``docs/reproduction.md`` reports: each claim's verdict under each
+reading and the numbers the document prints.  Checked against the claims: every figure is a
+real PNG, the summary verdicts are the claims' ``holds`` flags, and every number shown equals
+the claim's ``measured`` value to the printed precision (4 significant digits in the tables,
 3 in the one-line summary).
 """
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 import base64
 import math
 import re
+from decimal import Decimal
 from pathlib import Path
 
 import pytest
@@ -48,17 +50,58 @@ def built(measured, paper_data, tmp_path_factory) -> tuple[ReproductionPaths, _P
     return paths, page
 
 
-def test_files_written(built):
-    paths, _ = built
-    assert paths.html.name == "reproduction.html" and paths.html.stat().st_size > 0
-    assert paths.markdown.name == "reproduction.md" and paths.markdown.stat().st_size > 0
-    assert paths.html.parent == paths.markdown.parent
+#: What docs/reproduction.md reports of each claim (its summary table): per reading, the
+#: verdict and the numbers the document prints, as printed (None: the claim has no verdict
+#: under that reading).  C1: azimuth RMS difference QB vs linear [rad]; C2: PI's spread [of
+#: the step]; C3: PI's azimuth delay margin, QBPI's settling time and delay margin [min];
+#: C4: the errors at 180 min [rad], the limit cycle [rad] and [% of the step], the drift
+#: cycle's residual [%] and settling times [min]; C5: the box's largest real part [1/s] and
+#: the derived a0 bound 6 x 0.42; C6: the random parameter sets.
+DOCUMENTED = {
+    "C1": {"physical": (HOLDS, ["0.113", "0.303"]), "per-a": None},
+    "C2": {"physical": (HOLDS, ["1.4"]), "per-a": (HOLDS, ["0.60"])},
+    "C3": {"physical": (NOT_HOLDS, ["12.9"]), "per-a": (HOLDS, ["2.80", "54.5", "7.41"])},
+    "C4": {"physical": (NOT_HOLDS, ["0.082", "0.044"]),
+           "per-a": (NOT_HOLDS, ["1.2e-3", "8", "2.2", "66", "175"])},
+    "C5": {"physical": (HOLDS, ["-0.00179", "2.52"]), "per-a": None},
+    "C6": {"physical": (HOLDS, ["300"]), "per-a": (HOLDS, ["300"])},
+}
 
 
-def test_html_tags_balanced(built):
+def _half_unit(printed: str) -> float:
+    """Half a unit of the last digit of a printed number (its rounding error)."""
+    return 0.5 * 10.0 ** Decimal(printed).as_tuple().exponent
+
+
+def _shows(cell: str, printed: str) -> bool:
+    """Whether a table cell shows the number printed in the document, to the precision of
+    both."""
+    try:
+        value = float(cell)
+    except ValueError:
+        return False
+    return abs(value - float(printed)) <= _half_unit(printed) + _half_unit(cell)
+
+
+@pytest.mark.parametrize("cid", list(DOCUMENTED), ids=list(DOCUMENTED))
+def test_page_shows_the_documented_findings(built, cid):
+    """What docs/reproduction.md says of each claim is what the page shows: the verdict
+    under each reading in the summary table, and every number the document prints for it
+    in the claim's table of measured values, under that reading's column."""
     _, page = built
-    assert page.errors == []
-    assert page.stack == []
+    assert page.errors == [] and page.stack == []  # the page parses, every tag closed
+    summary = {r["claim"]: r for r in _rows(page, "summary")}[cid]
+    measured = _rows(page, f"measured-{cid.lower()}")
+    for reading, column in READING_COLUMNS.items():
+        shown = summary[column]
+        if DOCUMENTED[cid][reading] is None:
+            assert shown.startswith("n/a"), (reading, shown)
+            continue
+        verdict, numbers = DOCUMENTED[cid][reading]
+        assert shown.split(" (")[0] == verdict, (reading, shown)
+        cells = [r[column] for r in measured]
+        for printed in numbers:
+            assert any(_shows(c, printed) for c in cells), (reading, printed, cells)
 
 
 def test_every_image_is_a_png(built):
