@@ -4,9 +4,9 @@ Exit codes: 0 success, 1 failure (a run failed or diverged where that counts, a 
 problem), 2 user error (bad file, key, unit or value).  Data goes to stdout, progress and
 messages to stderr.
 
-One module of about 630 lines: the commands' options and help texts are most of it (typer
-declares them in the signatures), each command body a few lines over one library call;
-tables and JSON are rendered by :mod:`drillctl.terminal`.
+The commands' options and help texts are most of the module (typer declares them in the
+signatures), each command body a few lines over one library call; tables and JSON are
+rendered by :mod:`drillctl.terminal`.
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 
 The kernels are compiled with ``cache=True``: numba keeps the machine code in
 ``__pycache__`` beside the sources (``*.nbi`` index, ``*.nbc`` code) and a later process
-loads it instead of compiling.  Without a warm cache the first ``drillctl sweep`` spends
-15-20 s compiling; ``make install`` runs this module once so that no user waits for it.
+loads it instead of compiling.  Without a warm cache the first ``drillctl sweep`` waits for
+the compiler; ``make install`` runs this module once so that no user waits for it.
 
 Coverage: every kernel entry point is reached through the library's own front doors
 (:func:`drillctl.simulate.simulate_batch`, :func:`drillctl.stability.run_margins.margin_columns`,

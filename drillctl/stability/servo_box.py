@@ -78,7 +78,7 @@ class BoxCheck(PlainData):
 
 
 def _lhs(d: int, seed: int, n: int) -> np.ndarray:
-    from scipy.stats import qmc  # lazy: scipy.stats costs ~0.5 s to import
+    from scipy.stats import qmc  # lazy: scipy.stats is slow to import, and only this needs it
 
     return qmc.LatinHypercube(d=d, seed=np.random.default_rng(seed)).random(n)
 

@@ -53,8 +53,8 @@ def fsync_dir(directory: Path) -> None:
 
 def write_options(table: pa.Table) -> dict:
     """Parquet writer options: zstd, and dictionary encoding only for string columns (run
-    ids, names, statuses).  Float columns of unique values gain nothing from a dictionary and
-    trying one costs ~8x the write time of a timeseries part."""
+    ids, names, statuses).  Float columns of unique values gain nothing from a dictionary,
+    and building one before falling back to plain encoding costs write time."""
     strings = [f.name for f in table.schema
                if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
                or pa.types.is_dictionary(f.type)]

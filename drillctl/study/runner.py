@@ -155,9 +155,8 @@ def batch_context(plan: Plan) -> BatchContext:
 
 #: Full-size batches per worker: few, so that per-batch costs (packing, the metrics' and
 #: the rows' per-call overheads, two Parquet parts) stay small beside the runs; the last
-#: batches shrink (:func:`_tail_size`), so the workers still end together.  (12 a worker
-#: before the shrinking tail: the 4,000-run auto-step Monte Carlo spent 0.81 s of CPU in
-#: 168-run batches, 0.66 s in 504-run ones.)
+#: batches shrink (:func:`_tail_size`), so the workers still end together (docs/solver.md,
+#: "Measured": the worker CPU of 4 and of 12 batches per worker).
 BATCHES_PER_WORKER = 4
 #: Kernel time a batch aims at [s] on one core: cheap runs go in large batches (per-batch
 #: costs are then small beside the runs), expensive ones in batches of a few lanes.
