@@ -67,14 +67,14 @@ def _duckdb(db: RunDatabase, study: str | None = None) -> pd.DataFrame:
     duckdb = pytest.importorskip("duckdb")
     glob = str(db.root / "runs" / "**" / "*.parquet")
     where = "" if study is None else f" WHERE study_id = '{study}'"
-    return duckdb.sql(f"SELECT * FROM read_parquet('{glob}', hive_partitioning = true, "
-                      f"union_by_name = true){where}").df()
+    # no union_by_name: the parts share one schema (README, drillctl.store.db)
+    return duckdb.sql(f"SELECT * FROM read_parquet('{glob}', hive_partitioning = true)"
+                      f"{where}").df()
 
 
 def _polars(db: RunDatabase, study: str | None = None) -> pd.DataFrame:
     pl = pytest.importorskip("polars")
-    lf = pl.scan_parquet(str(db.root / "runs" / "**" / "*.parquet"), hive_partitioning=True,
-                         missing_columns="insert", extra_columns="ignore")
+    lf = pl.scan_parquet(str(db.root / "runs" / "**" / "*.parquet"), hive_partitioning=True)
     if study is not None:
         lf = lf.filter(pl.col("study_id") == study)
     return lf.collect().to_pandas()

@@ -28,9 +28,13 @@ never sees half a file.  A batch of runs is written as a ``timeseries`` part fir
 a ``runs`` part with the same ``<part>`` id: the runs part is the commit record.  A
 timeseries part without its runs part is an interrupted batch; it is ignored by the readers
 below and deleted the next time the study is opened for writing
-(:meth:`RunDatabase.open_for_writing`).  Parts written by an older drillctl may have other
-columns (dotted design copies such as ``tool.rop``); the readers below unify them (missing
-values are null).
+(:meth:`RunDatabase.open_for_writing`).  Every runs part this drillctl writes has exactly the
+columns of :data:`drillctl.schema.RUNS`, with the same types and units, and every timeseries
+part those of :data:`drillctl.schema.TIMESERIES`.  A part of an older drillctl (``study_id``
+stored inside, dotted design copies such as ``tool.rop``) is an *old-format* part to
+``drillctl db check`` and is moved to quarantine by ``db check --repair`` or the next sweep
+of its study, which recomputes its runs; until then the readers below still read it
+(columns it lacks are null), the direct readers may not.
 Reading is :class:`drillctl.store.reading.DatabaseReader`'s, writing and locking
 :class:`RunDatabase`'s.  A file that cannot be read is moved to ``<db>/quarantine/`` with a warning
 (:mod:`drillctl.store.quarantine`) instead of failing every reader; ``drillctl db check``
@@ -38,16 +42,15 @@ Reading is :class:`drillctl.store.reading.DatabaseReader`'s, writing and locking
 
 Reading it
 ----------
-With this module (schemas unified, runs deduplicated, interrupted batches skipped)::
+With this module (runs deduplicated, interrupted batches skipped, units attached)::
 
     from drillctl.store import RunDatabase
     db = RunDatabase("data/db")
     runs = db.read_runs("qbpi-delay-sweep", where="status == 'ok' and delay_min > 1")
     runs.attrs["units"]                       # column -> unit
 
-With pandas, pyarrow or polars directly (pyarrow takes the schema of the *first* file it
-finds, so columns only some parts have are dropped: prefer the readers above when schemas
-differ)::
+With pandas, pyarrow, polars or DuckDB directly: the parts share one schema, so the whole
+dataset reads as it is, with no option to unify schemas::
 
     import pandas as pd
     runs = pd.read_parquet("data/db/runs")    # study_id becomes a categorical column
@@ -57,14 +60,11 @@ differ)::
     runs = ds.dataset("data/db/runs", partitioning="hive").to_table()
 
     import polars as pl
-    runs = pl.scan_parquet("data/db/runs/**/*.parquet", hive_partitioning=True,
-                           missing_columns="insert", extra_columns="ignore").collect()
+    runs = pl.scan_parquet("data/db/runs/**/*.parquet", hive_partitioning=True).collect()
 
-With DuckDB (``union_by_name`` unifies the schemas)::
-
+    -- DuckDB
     SELECT controller, count(*), avg(wall_time_s)
-    FROM read_parquet('data/db/runs/**/*.parquet', hive_partitioning = true,
-                      union_by_name = true)
+    FROM read_parquet('data/db/runs/**/*.parquet', hive_partitioning = true)
     GROUP BY controller;
 
 Direct readers see every committed file as it is: if a part was ever duplicated by hand
