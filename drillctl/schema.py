@@ -38,10 +38,10 @@ from dataclasses import dataclass
 
 import pyarrow as pa
 
+from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import STORED
-from .run_status import STATUSES
 
 __all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "STUDY_STABILITY", "TIMESERIES",
            "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
@@ -130,7 +130,7 @@ PARAMETERS: tuple[Column, ...] = tuple(
     for p, c in STORED)
 
 _STATUS = (
-    _c("status", _S, "", "status", " | ".join(STATUSES)),
+    _c("status", _S, "", "status", " | ".join(run_status.STATUSES)),
     _c("message", _S, "", "status", "why a run is not ok"),
 )
 _PROVENANCE = (
