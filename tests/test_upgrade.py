@@ -1,32 +1,46 @@
-"""A database written by an older drillctl heals on the next sweep.
+"""A database of an older drillctl: upgraded in place where its files read as they are,
+healed where they do not.
 
-An older drillctl's runs parts are built here the way it wrote them (CI has no older
-drillctl to run): *old-format* parts (``study_id`` stored inside, dictionary-encoded; the
-design parameters again under their dotted keys such as ``tool.rop``; a column added since
-missing) and *superseded* parts (runs of another kernel version: the same design under
-other run ids, which the current plan does not hold).  A sweep then moves every such part
-(with its batch's timeseries part) to ``quarantine/`` and recomputes the planned runs they
-held: the study holds exactly its planned runs under one Arrow schema, every engine reads
-the same columns, and nothing is deleted (every file written before is still there, in the
-database or in quarantine) - runs lost 0, duplicated 0.
+Parts of format version 1 and later read as they are and are rewritten without simulating
+(``tests/test_formats.py``); a kill -9 in the middle of ``drillctl db upgrade`` loses
+nothing, readers meet every file whole in its old or its new version, and the next upgrade
+or sweep finishes it.  What cannot be read as today's columns is healed by the next sweep:
+*old-layout* parts (format version 0, before the one runs schema: ``study_id`` stored
+inside, dictionary-encoded; the design parameters again under their dotted keys such as
+``tool.rop``; a column added since missing; no ``format_version`` key), built here the way
+that release wrote them, and *superseded* parts (runs of another kernel version: the same
+design under other run ids, which the current plan does not hold).  A sweep moves every
+such part (with its batch's timeseries part) to ``quarantine/`` and recomputes the planned
+runs they held: the study holds exactly its planned runs under one Arrow schema, every
+engine reads the same columns, and nothing is deleted (every file written before is still
+there, in the database or in quarantine) - runs lost 0, duplicated 0.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from test_formats import as_format_1, data, dataset_of, db_files, in_format_2, same, version
+from test_runner import DESIGN
 from test_selfheal import cli, lost_and_duplicated, make_study, parts, pristine, sweep
 from test_store_engines import ENGINES
 
+from drillctl import schema
 from drillctl.errors import StoreError
 from drillctl.store.db import RunDatabase
-from drillctl.store.heal import runs_arrow_schema
 from drillctl.store.quarantine import quarantined_files
 from drillctl.store.status import completeness, list_studies
 from drillctl.study.plan import load_study, make_plan
@@ -37,9 +51,16 @@ __all__ = ["pristine"]  # the module-scoped database fixture, shared with test_s
 NEW_COLUMN = "predictor_kdls_scale"
 
 
+def runs_arrow_schema() -> pa.Schema:
+    """The Arrow schema of every runs part this drillctl writes (metadata aside)."""
+    return pa.schema([pa.field(c.name, c.arrow_type) for c in schema.RUNS])
+
+
 def _old_format(table: pa.Table, sid: str, runs: bool) -> pa.Table:
-    """A part as the previous release wrote it: study_id inside (dictionary-encoded) and,
-    for runs, the dotted ROP copy in ft/hr and no column added since."""
+    """A part as a release before the one runs schema wrote it (format version 0): no
+    format_version key, study_id inside (dictionary-encoded) and, for runs, the dotted ROP
+    copy in ft/hr and no column added since."""
+    table = table.replace_schema_metadata(None)
     table = table.add_column(0, "study_id", pa.array([sid] * table.num_rows).dictionary_encode())
     if runs:
         table = table.add_column(4, "tool.rop", table.column("rop_ft_per_hr"))
@@ -137,7 +158,7 @@ def test_db_check_exits_1_and_repair_quarantines_without_simulating(aged):
     db, heal, _, (planned_old, superseded) = aged
     found = cli("db", "check", "--db", db)
     assert found.exit_code == 1
-    assert found.stdout.count("unplanned:") == 2 and found.stdout.count("old-format:") == 2
+    assert found.stdout.count("unplanned:") == 2 and found.stdout.count("old-layout:") == 2
     assert "not in the study's plan" in found.stdout and "tool.rop" in found.stdout
     assert not quarantined_files(db)  # checking alone moves nothing
 
@@ -152,6 +173,27 @@ def test_db_check_exits_1_and_repair_quarantines_without_simulating(aged):
     assert cli("db", "check", "--db", db).exit_code == 0
     assert lost_and_duplicated(db, heal) == (0, 0)
     assert superseded == 4
+
+
+def test_db_upgrade_leaves_what_needs_simulating_and_says_so(aged):
+    """Old-layout parts cannot be rewritten without simulating: db upgrade rewrites the rest
+    of the study (format version 1 to 2), leaves them as they are, names them and the way
+    out, and exits 1; a study another process writes is skipped, said so."""
+    db, heal, _, _ = aged
+    old = {p: p.read_bytes() for p in parts(db, "heal") if version(p) == 0}
+    assert len(old) == 4
+    with RunDatabase(db).lock("other"):
+        result = cli("db", "upgrade", "--db", db)
+    assert result.exit_code == 1, result.output
+    assert ("4 runs part(s) in the layout before format version 1 left as they are "
+            "(`drillctl db check --repair` moves them to quarantine") in result.stdout
+    assert "other: not upgraded: study 'other'" in result.stdout
+    assert "its sweep upgrades it" in result.stdout
+    assert {p: p.read_bytes() for p in old} == old
+    assert all(version(p) == 2 for p in parts(db, "heal") if p not in old)
+    assert sweep(heal, db).exit_code == 0  # the sweep supersedes them and recomputes
+    assert cli("db", "upgrade", "--db", db).exit_code == 0
+    assert all(version(p) == 2 for p in db_files(db))
 
 
 def test_readers_of_a_mixed_study_are_honest(aged):
@@ -192,11 +234,13 @@ def test_reproduce_heals_the_paper_studies(tmp_path, paper_db):
     assert claim_c2(data) == claim_c2(read_paper_data(RunDatabase(paper_db)))
 
 
-def test_report_of_a_study_in_an_older_format_says_how_to_upgrade(tmp_path, pristine):
-    """A study whose runs are all planned but stored by the previous release (columns
-    missing, dotted copies) is not reported with nulls in place of its parameters: the
-    report names the part and the sweep that upgrades it (exit 1, no traceback), and after
-    that sweep it builds."""
+def test_report_of_a_study_in_the_layout_before_version_1_says_how_to_heal(tmp_path, pristine,
+                                                                          no_pixels):
+    """A study whose runs are all planned but stored by a release before the one runs
+    schema (columns missing, dotted copies) is not reported with nulls in place of its
+    parameters: the report names the part and the sweep that recomputes it (exit 1, no
+    traceback), and after that sweep it builds (its figures not rasterised:
+    :func:`conftest.no_pixels`)."""
     db = tmp_path / "db"
     shutil.copytree(pristine, db)
     rp = parts(db, "heal")[0]
@@ -204,8 +248,105 @@ def test_report_of_a_study_in_an_older_format_says_how_to_upgrade(tmp_path, pris
     heal = make_study(tmp_path)
     report = cli("report", "heal", "--db", db, "--out", tmp_path / "rep")
     assert report.exit_code == 1, report.output
-    assert f"{rp.name}: stores dotted design copies (tool.rop)" in report.stderr
+    assert (f"{rp.name}: in the layout before format version 1 (stores dotted design copies "
+            "(tool.rop); stores study_id inside)") in report.stderr
     assert re.search("run `drillctl sweep [^`]*heal.toml`", report.stderr), report.stderr
     assert "Traceback" not in report.output
     assert sweep(heal, db).exit_code == 0
     assert cli("report", "heal", "--db", db, "--out", tmp_path / "rep").exit_code == 0
+
+
+# ----------------------------------------------------------------------------- kill -9
+
+
+#: `drillctl db upgrade` as a subprocess.
+UPGRADE = "from drillctl.cli import app; app()"
+#: 3 ROPs x 2 controllers x 3 samples = 18 runs, one batch each: 36 parts to upgrade.
+MANY = DESIGN.replace("samples = 2", "samples = 3")
+
+
+def _runs(db: Path) -> pd.DataFrame:
+    return RunDatabase(db).read_runs("heal").sort_values("run_id").reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory):
+    """A format-1 database whose `drillctl db upgrade` was SIGKILLed half way: once the
+    runs part of its fourth batch is rewritten (the upgrade goes batch by batch, the
+    timeseries part first; aimed by polling that file's footer), drillctl reading the study
+    over and over meanwhile and finding every time what it read before; with its study
+    file, every file's rows as they were, and the runs drillctl read before."""
+    root = tmp_path_factory.mktemp("killed")
+    db = root / "db"
+    f = make_study(root, design=MANY)
+    assert sweep(f, db, "--batch-size", "1").exit_code == 0
+    as_format_1(db)
+    files = db_files(db)
+    assert len(files) == 2 * 18 + 2
+    before = {p.relative_to(db): data(p) for p in files}
+    runs = _runs(db)
+    aim = parts(db, "heal")[3]
+    stop, seen = threading.Event(), []
+
+    def reader() -> None:  # drillctl reading the study while it is upgraded
+        while not stop.is_set():
+            try:
+                pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
+                seen.append(None)
+            except BaseException as exc:  # noqa: BLE001 - reported by the fixture
+                seen.append(exc)
+
+    proc = subprocess.Popen([sys.executable, "-c", UPGRADE, "db", "upgrade", "--db", str(db)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    thread = threading.Thread(target=reader, daemon=True)
+    thread.start()
+    try:
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline and version(aim) != 2:
+            time.sleep(0.001)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait()
+        stop.set()
+        thread.join(30)
+    assert proc.returncode == -signal.SIGKILL, "the upgrade ended before it was killed"
+    assert seen and not [e for e in seen if e is not None], seen[:3]
+    return db, f, before, runs
+
+
+@pytest.mark.parametrize("then", ["db upgrade", "sweep"])
+def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
+    """After the kill (:func:`killed`) every file is whole, in version 1 or 2, with its rows
+    and values (in format 2's columns once rewritten), and drillctl reads what it read
+    before (a reader meets the database in the state the kill froze); the next `db
+    upgrade` (or sweep) finishes it: every file in version 2 with its rows and values,
+    nothing lost or duplicated, nothing recomputed."""
+    src, f, before, runs = killed
+    db = tmp_path / "db"
+    shutil.copytree(src, db)
+    files = [db / rel for rel in before]
+    versions = [version(p) for p in files]  # every file whole (its footer reads) ...
+    assert set(versions) == {1, 2}, versions  # ... in its old version or in the new one
+    for p in files:  # the rows and values as stored, in format 1 or as format 2 has them
+        old = before[p.relative_to(db)]
+        assert (same(data(p), old) or same(data(p), in_format_2(old, dataset_of(p)))
+                or p.name == "study.parquet"), p
+    pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
+
+    if then == "db upgrade":
+        again = cli("db", "upgrade", "--db", db)
+        assert again.exit_code == 0, again.output
+        assert "no run recomputed" in again.stdout
+    else:
+        again = sweep(f, db)
+        assert again.exit_code == 0, again.output
+        assert "18 already stored, 0 run" in again.stderr
+    assert all(version(p) == 2 for p in db_files(db))
+    assert not list(db.rglob("*.tmp"))
+    for p in files:
+        if p.name != "study.parquet":
+            assert same(data(p), in_format_2(before[p.relative_to(db)], dataset_of(p))), p
+    pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
+    assert lost_and_duplicated(db, f) == (0, 0)
+    assert cli("db", "check", "--db", db).exit_code == 0
