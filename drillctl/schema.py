@@ -23,7 +23,7 @@ Roles (:data:`ROLES`)
 ``metric``, ``margin``
     Simulation metrics (:mod:`drillctl.metrics`) and per-run loop margins.
 ``status``
-    ``status`` (ok, diverged, failed) and its ``message``.
+    ``status`` (ok, diverged, failed: :mod:`drillctl.run_status`) and its ``message``.
 ``provenance``
     Seeds and timings.
 ``signal``
@@ -69,6 +69,7 @@ from dataclasses import dataclass
 
 import pyarrow as pa
 
+from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import STORED
@@ -214,7 +215,7 @@ PARAMETERS: tuple[Column, ...] = tuple(
     for p, c in STORED)
 
 _STATUS = (
-    _c("status", _S, "", "status", "ok | diverged | failed"),
+    _c("status", _S, "", "status", " | ".join(run_status.STATUSES)),
     _c("message", _S, "", "status", "why a run is not ok"),
 )
 _PROVENANCE = (
