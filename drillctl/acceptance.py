@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .run_status import OK
+
 __all__ = ["CRITERIA", "Criterion", "CriterionKind", "acceptance_columns"]
 
 
@@ -118,7 +120,7 @@ def acceptance_columns(criteria: tuple[Criterion, ...], cols: Mapping[str, np.nd
         The batch's metric and margin columns.
     status : sequence of str [n]
     """
-    ok = np.array([s == "ok" for s in status], dtype=bool)
+    ok = np.array([s == OK for s in status], dtype=bool)
     passes = [c.passes(cols) if ok.any() else np.zeros(len(ok), dtype=bool) for c in criteria]
     accepted = ok & np.logical_and.reduce(passes)
     failed = np.empty(len(ok), dtype=object)

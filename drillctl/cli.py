@@ -4,9 +4,9 @@ Exit codes: 0 success, 1 failure (a run failed or diverged where that counts, a 
 problem), 2 user error (bad file, key, unit or value).  Data goes to stdout, progress and
 messages to stderr.
 
-One module of about 690 lines: the commands' options and help texts are most of it (typer
-declares them in the signatures), each command body a few lines over one library call;
-tables and JSON are rendered by :mod:`drillctl.terminal`.
+The commands' options and help texts are most of the module (typer declares them in the
+signatures), each command body a few lines over one library call; tables and JSON are
+rendered by :mod:`drillctl.terminal`.
 """
 
 from __future__ import annotations
@@ -135,6 +135,7 @@ def simulate(
     """Run one scenario and print its metrics."""
     with _Guard():
         from .export import timeseries_format
+        from .run_status import OK
         from .scenario_result import run_scenario, write_timeseries
         from .spec import load_scenario, parse_set_options
 
@@ -154,7 +155,7 @@ def simulate(
         render_summary(out, summary)
     if out_path is not None:
         err.print(f"time series written to {out_path}")
-    raise typer.Exit(0 if summary["status"] == "ok" else 1)
+    raise typer.Exit(0 if summary["status"] == OK else 1)
 
 
 @app.command()

@@ -26,7 +26,7 @@ Roles (:data:`ROLES`)
 ``acceptance``
     Whether a run meets the study's ``[criteria]`` (:mod:`drillctl.acceptance`).
 ``status``
-    ``status`` (ok, diverged, failed) and its ``message``.
+    ``status`` (ok, diverged, failed: :mod:`drillctl.run_status`) and its ``message``.
 ``provenance``
     Seeds and timings.
 ``signal``
@@ -79,6 +79,7 @@ from dataclasses import dataclass
 
 import pyarrow as pa
 
+from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import PARAMS, STORED, value_columns
@@ -224,7 +225,7 @@ PARAMETERS: tuple[Column, ...] = tuple(
     for p, c in STORED)
 
 _STATUS = (
-    _c("status", _S, "", "status", "ok | diverged | failed"),
+    _c("status", _S, "", "status", " | ".join(run_status.STATUSES)),
     _c("message", _S, "", "status", "why a run is not ok"),
 )
 _PROVENANCE = (
@@ -266,13 +267,13 @@ MARGINS: tuple[Column, ...] = tuple(
 def _ok(status: pa.Array) -> pa.Array:
     import pyarrow.compute as pc
 
-    return pc.equal(status, "ok")
+    return pc.equal(status, run_status.OK)
 
 
 def _failed_of_status(status: pa.Array) -> pa.Array:
     import pyarrow.compute as pc
 
-    return pc.if_else(pc.equal(status, "ok"), "", "status")
+    return pc.if_else(pc.equal(status, run_status.OK), "", "status")
 
 
 ACCEPTANCE: tuple[Column, ...] = (

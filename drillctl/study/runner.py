@@ -27,6 +27,7 @@ from ..errors import SpecError, StoreError
 from ..kernels.lfm_simd import LANES
 from ..kernels.registry import KERNELS
 from ..plain import PlainData
+from ..run_status import DIVERGED, FAILED, OK
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
 from ..store.heal import heal_study
@@ -36,7 +37,7 @@ from ..store.records import override_texts
 from ..store.studyspec import check_same_spec
 from ..store.upgrade import older_studies, study_files, upgrade_study
 from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
-from .options import check_options
+from .options import ALL_CORES, check_options
 from .plan import Plan, Study, make_plan
 from .worker import BatchContext
 
@@ -48,10 +49,12 @@ class RunOptions:
     Attributes
     ----------
     jobs : int
-        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
-        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
-        scheduler's cluster brings its own workers).  A study too small to gain from them
-        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
+        Parallel workers, N >= 1 or :data:`~drillctl.study.options.ALL_CORES` (-1: one per
+        core; checked by :func:`~drillctl.study.options.check_options`): threads with
+        ``threads``, processes with ``loky``, the processes of a local cluster with ``dask``
+        and no ``scheduler`` (a scheduler's cluster brings its own workers).  A study too
+        small to gain from them runs in-process with ``loky`` and ``jobs = -1``
+        (:data:`IN_PROCESS_BELOW_S`).
     backend : {"threads", "loky", "dask"}
         ``threads``: joblib's threading backend (the kernels run without the GIL);
         ``loky``: worker processes; ``dask``: a dask.distributed cluster.
@@ -68,7 +71,7 @@ class RunOptions:
         How long to wait for another process holding the study's lock.
     """
 
-    jobs: int = -1
+    jobs: int = ALL_CORES
     backend: str = "threads"
     scheduler: str | None = None
     fresh: bool = False
@@ -156,9 +159,8 @@ def batch_context(plan: Plan) -> BatchContext:
 
 #: Full-size batches per worker: few, so that per-batch costs (packing, the metrics' and
 #: the rows' per-call overheads, two Parquet parts) stay small beside the runs; the last
-#: batches shrink (:func:`_tail_size`), so the workers still end together.  (12 a worker
-#: before the shrinking tail: the 4,000-run auto-step Monte Carlo spent 0.81 s of CPU in
-#: 168-run batches, 0.66 s in 504-run ones.)
+#: batches shrink (:func:`_tail_size`), so the workers still end together (docs/solver.md,
+#: "Measured": the worker CPU of 4 and of 12 batches per worker).
 BATCHES_PER_WORKER = 4
 #: Kernel time a batch aims at [s] on one core: cheap runs go in large batches (per-batch
 #: costs are then small beside the runs), expensive ones in batches of a few lanes.
@@ -278,7 +280,7 @@ def run_study(
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
         n_jobs = n_workers(options.jobs)
         cost = plan.cost_per_run_s
-        if (options.backend == "loky" and options.jobs in (-1, 0)
+        if (options.backend == "loky" and options.jobs == ALL_CORES
                 and cost * len(plan) < IN_PROCESS_BELOW_S):
             n_jobs = 1
         size = options.batch_size or _batch_size(len(plan), n_jobs, cost)
@@ -321,9 +323,9 @@ def run_study(
                                  "are stored; free space and run the same command to "
                                  "resume") from exc
             prog.done += len(out)
-            prog.ok += out.counts.get("ok", 0)
-            prog.diverged += out.counts.get("diverged", 0)
-            prog.failed += out.counts.get("failed", 0)
+            prog.ok += out.counts.get(OK, 0)
+            prog.diverged += out.counts.get(DIVERGED, 0)
+            prog.failed += out.counts.get(FAILED, 0)
             kernel_s += out.kernel_s
             if progress:
                 progress(prog)

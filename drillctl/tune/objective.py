@@ -30,6 +30,7 @@ import pyarrow as pa
 from ..analysis.statistics import Statistic
 from ..errors import DrillctlError
 from ..kernels.lfm_simd import LANES
+from ..run_status import OK
 from ..scenario import Storage
 from ..spec.scenario import scenario_from_raw
 from ..spec.source import apply_overrides
@@ -178,7 +179,7 @@ class MonteCarlo:
             return t.column(name).cast(pa.float64()).to_numpy(zero_copy_only=False)
 
         status = np.array(t.column("status").to_pylist(), dtype=object)
-        bad = np.flatnonzero(status != "ok")
+        bad = np.flatnonzero(status != OK)
         message = ""
         if len(bad):
             i = bad[np.argmin(idx[bad])]
