@@ -234,6 +234,19 @@ BAD = [
     ("stat-no-unit", 'delay_margin = "40 ft"',
      'max_plan_distance_ft = { statistic = "p95", max = 10 }',
      "tune.require.max_plan_distance_ft", "expected a value with its unit"),
+    ("low-equals-high", "low = 0.005, high = 0.5", "low = 0.5, high = 0.5",
+     "tune.params.controller.kpa", "expected low < high"),
+    ("montecarlo-key", '[sweep]\ntool.rop = ["100 ft/hr", "150 ft/hr", "250 ft/hr"]',
+     '[montecarlo]\nsamples = 3\n[montecarlo.params]\n'
+     'controller.kpa = { dist = "uniform", low = 0.01, high = 0.1 }',
+     "tune.params.controller.kpa", "varied by the study's design"),
+    ("requirement-wrong-dimension", 'delay_margin = "40 ft"', 'delay_margin = "40 deg"',
+     "tune.require.delay_margin", "expected a length or a time with its unit"),
+    ("stat-wrong-dimension", 'delay_margin = "40 ft"',
+     'max_plan_distance_ft = { statistic = "p95", max = "10 deg" }',
+     "tune.require.max_plan_distance_ft", "is not of the dimension of max_plan_distance_ft"),
+    ("unknown-requirement", 'delay_margin = "40 ft"', 'delay_margn = "40 ft"',
+     "tune.require.delay_margn", "did you mean 'delay_margin'?"),
 ]
 
 

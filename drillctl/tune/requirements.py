@@ -76,18 +76,20 @@ class StatRequirement:
     text: str
 
 
-def metric_column(name: object, full: str, err) -> schema.Column:
-    """A numeric runs metric (or margin, or ``accepted``) by name."""
+def metric_column(name: object, full: str, err, also: tuple[str, ...] = ()) -> schema.Column:
+    """A numeric runs metric (or margin, or ``accepted``) by name; ``also``: the other names
+    valid where it is read (the margin requirements), offered as hints too."""
     numeric = [c for c in schema.RUNS if c.role in ("metric", "margin", "acceptance")
                and c.dtype in ("float64", "int64", "bool")]
     names = [c.name for c in numeric]
     if not isinstance(name, str) or name not in names:
         import difflib
 
-        hint = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)
+        hint = difflib.get_close_matches(str(name), [*also, *names], n=1, cutoff=0.6)
         did = f"; did you mean {hint[0]!r}?" if hint else ""
-        raise err(full, f"unknown metric {name!r}{did}; expected a numeric metric or margin "
-                        "column of the runs table (drillctl.schema.RUNS)")
+        either = f"one of {', '.join(also)} or " if also else ""
+        raise err(full, f"unknown metric {name!r}{did}; expected {either}a numeric metric or "
+                        "margin column of the runs table (drillctl.schema.RUNS)")
     return schema.column(name)
 
 
@@ -153,7 +155,7 @@ def parse_requirements(body: object, err) -> tuple[tuple, tuple]:
         if name in MARGIN_REQUIREMENTS:
             margins.append(_margin_requirement(name, value, full, err))
             continue
-        col = metric_column(name, full, err)
+        col = metric_column(name, full, err, MARGIN_REQUIREMENTS)
         if not isinstance(value, Mapping) or "statistic" not in value or len(
                 set(value) & {"max", "min"}) != 1 or set(value) - {"statistic", "max", "min"}:
             raise err(full, "expected { statistic = \"p95\", max = <bound> } (or min = ...): a "
