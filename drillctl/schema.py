@@ -230,6 +230,28 @@ MARGINS: tuple[Column, ...] = tuple(
     _c("inc_delay_margin_ft", _F, "ft", "margin", "inclination delay margin as drilled length"),
     _c("azi_delay_margin_ft", _F, "ft", "margin", "azimuth delay margin as drilled length"),
     _c("sensor_offset_ft", _F, "ft", "margin", "the loops' delay as drilled length (tau V_rop)"),
+) + tuple(
+    # the loops as they run (drillctl.stability.design_margins): surveys sampled and held,
+    # position guidance, worst over the ROP segments and the inclinations along the run
+    _c(f"{ch}_run_{name}", _F, unit, "margin", f"{loop} loop as it runs: {what}")
+    for ch, loop in (("inc", "inclination"), ("azi", "azimuth"))
+    for name, unit, what in (
+        ("delay_margin_min", "min", "delay at which it loses stability as the delay grows"),
+        ("delay_margin_ft", "ft", "that delay margin as drilled length"),
+        ("delay_headroom_min", "min", "delay margin minus the delay (< 0: unstable)"),
+        ("delay_headroom_ft", "ft", "delay margin minus the delay, as drilled length"),
+        ("phase_margin_deg", "deg", "phase margin at its delay (null: unstable)"),
+        ("gain_margin", "", "K_dls factor above 1 that destabilises (null: unstable)"),
+        ("gain_margin_lower", "", "K_dls factor below 1 that destabilises (0: none)"))
+) + (
+    _c("azi_run_margin_inc_deg", _F, "deg", "margin",
+       "operating inclination of the azimuth loop's smallest headroom along the run"),
+    _c("run_margin_rop_ft_per_hr", _F, "ft/hr", "margin",
+       "ROP segment of the smaller of the two loops' headrooms"),
+    _c("run_loops_stable", _B, "", "margin",
+       "both loops as they run stable at every ROP segment and inclination along the run"),
+    _c("run_margin_method", _S, "", "margin",
+       "continuous | sampled | smith | filtered-smith, +guidance, +frozen-rop"),
 )
 
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,

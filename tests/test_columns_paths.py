@@ -123,6 +123,8 @@ def test_swept_runs_equal_simulate_of_the_same_point(tmp_path, case):
             want, got = v[0], row[k]
             if isinstance(want, bool | np.bool_):
                 assert bool(got) == bool(want), (case, i, k)
+            elif isinstance(want, str):
+                assert got == want, (case, i, k, got, want)
             elif np.isnan(want):
                 assert got is None or np.isnan(got), (case, i, k, got)
             else:

@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 from drillctl import schema
 from drillctl.cli import app
 from drillctl.metrics import METRIC_UNITS, PLAN_METRIC_UNITS
+from drillctl.stability.design_margins import RUN_MARGIN_COLUMNS
 from drillctl.stability.run_margins import MARGIN_COLUMNS
 
 ROP = '[sweep]\ntool.rop = ["100 ft/hr", "250 ft/hr"]\n'
@@ -114,7 +115,8 @@ def test_schema_matches_what_metrics_and_margins_compute():
     assert metrics == {**{f"{ch}_{k}": u for ch in ("inc", "azi")
                           for k, u in METRIC_UNITS.items()}, "saturated_share": "",
                        **PLAN_METRIC_UNITS}
-    assert {c.name: c.unit for c in schema.by_role("margin")} == MARGIN_COLUMNS
+    assert {c.name: c.unit for c in schema.by_role("margin")} == MARGIN_COLUMNS | \
+        RUN_MARGIN_COLUMNS
     names = [c.name for c in schema.RUNS]
     assert len(names) == len(set(names))
     from drillctl.cli import DEFAULT_SHOW

@@ -66,5 +66,6 @@ def test_warm_covers_every_signature_the_cli_uses(tmp_path):
     assert not new, f"compiled after the warm-up: {new}"
     # the entry points themselves were compiled by the warm-up
     for kernel in ("lfm.simulate_lfm_batch", "hfm._batch_serial",
-                   "pi_margins.pi_loop_margins", "crossings.phase_crossings"):
+                   "pi_margins.pi_loop_margins", "crossings.phase_crossings",
+                   "loop_margins.loop_margins"):
         assert res["before"][kernel], kernel

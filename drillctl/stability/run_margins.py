@@ -1,9 +1,17 @@
 """Per-run loop margins for a study's runs table (kept light: workers import it).
 
-Time-domain runs without predictor use the closed form below; depth-domain and
-Smith-predictor runs their own loops (:mod:`drillctl.stability.depth`).  Every run also
-stores its delay margins as lengths of hole (``*_delay_margin_ft``) and its delay as a
-length (``sensor_offset_ft``).
+Two sets of columns:
+
+* the margins of the *continuously measured attitude loop at the initial operating point*
+  (:data:`MARGIN_COLUMNS`, the analysis of the paper's loops with the exact delay margin):
+  time-domain runs without predictor from the closed form below; depth-domain and
+  Smith-predictor runs their own loops (:mod:`drillctl.stability.depth`).  Every run also
+  stores these delay margins as lengths of hole (``*_delay_margin_ft``) and its delay as a
+  length (``sensor_offset_ft``);
+* the margins of the *loop as it runs* (:data:`~drillctl.stability.design_margins.
+  RUN_MARGIN_COLUMNS`, ``*_run_*``): surveys sampled and held, position guidance, worst over
+  the ROP segments and the inclinations along the run, with the headroom over the actual
+  delay (:func:`run_margin_columns`, :mod:`drillctl.stability.design_margins`).
 
 Every run of a sweep stores the exact delay margin, phase margin, gain margin and gain
 crossover of both attitude loops at its own operating point, and the verdict with its
@@ -125,11 +133,25 @@ def attitude_margin_columns(
     }
 
 
-def margin_columns(
+def run_margin_columns(pk, *, duration_min, survey_interval_ft, drop_rate_rad_per_ft,
+                       convergence_length_ft=np.nan) -> dict[str, np.ndarray]:
+    """The ``*_run_*`` columns of a batch from its kernel arrays
+    (:func:`drillctl.stability.operating.points_from_packed` for the arguments)."""
+    from .design_margins import design_margins
+    from .operating import points_from_packed
+
+    return design_margins(points_from_packed(
+        pk, duration_min=duration_min, survey_interval_ft=survey_interval_ft,
+        drop_rate_rad_per_ft=drop_rate_rad_per_ft,
+        convergence_length_ft=convergence_length_ft)).columns()
+
+
+def attitude_margin_columns_of(
     scenarios: Sequence[Scenario], include_drop_rate: bool = False
 ) -> dict[str, np.ndarray]:
-    """:func:`attitude_margin_columns` of scenarios: each run's controller, K_dls, ROP and
-    delay at t = 0, initial inclination and (with ``include_drop_rate``) drop rate."""
+    """:func:`attitude_margin_columns` of scenarios (:data:`MARGIN_COLUMNS`): each run's
+    controller, K_dls, ROP and delay at t = 0, initial inclination and (with
+    ``include_drop_rate``) drop rate; depth-domain and Smith-predictor runs their own loops."""
     from .depth import scenario_margin_columns
 
     n = len(scenarios)
@@ -151,5 +173,17 @@ def margin_columns(
         drop_rate_rad_per_ft=col(lambda s: s.disturbance.drop_rate_rad_per_ft),
         include_drop_rate=include_drop_rate,
     )
-    # depth-domain and Smith-predictor runs: their own loops (drillctl.stability.depth)
     return scenario_margin_columns(scenarios, cols, include_drop_rate)
+
+
+def margin_columns(
+    scenarios: Sequence[Scenario], include_drop_rate: bool = False
+) -> dict[str, np.ndarray]:
+    """Every margin column of scenarios: :func:`attitude_margin_columns_of` and the
+    ``*_run_*`` columns of the loops as they run (:func:`run_margin_columns`)."""
+    from ..packing import pack
+    from .operating import scenario_extras
+
+    cols = attitude_margin_columns_of(scenarios, include_drop_rate)
+    return cols | run_margin_columns(pack(list(scenarios)),
+                                     **scenario_extras(scenarios, include_drop_rate))

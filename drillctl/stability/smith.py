@@ -39,7 +39,8 @@ Phase margin, crossover
 Gain margin (plant gain, model fixed)
     ``D + k N = 0`` on the axis where ``-D/N`` is real and positive: the smallest such
     ``k = |D/N| > 1`` (how much larger the true ``K_dls`` may be than the model's); inf if
-    none.
+    none.  The lower gain margin is the largest such ``k < 1`` (0 if none).  An unstable
+    loop has neither margin (nan), nor a phase margin.
 
 Filtered predictor (``filtered=True``; Normey-Rico & Camacho 2002)
     The prediction error passes through ``F_r(s) = (1 + 2 tau^ s) / (1 + tau^ s)``: the
@@ -81,10 +82,14 @@ class SmithMargins:
     delay_margin : float
         Critical total plant delay ``tau + Delta`` (model delay fixed); 0 if unstable.
     phase_margin_rad : float
+        ``arg(-L_eff)`` at the crossover; nan if unstable.
     crossover : float
         Gain crossover of ``L_eff`` [rad per unit of the loop's variable]; nan without one.
     gain_margin : float
-        Smallest plant-gain factor > 1 that destabilises (model fixed); inf if none.
+        Smallest plant-gain factor > 1 that destabilises (model fixed); inf if none; nan if
+        unstable.
+    gain_margin_lower : float
+        Largest plant-gain factor < 1 that destabilises; 0 if none; nan if unstable.
     """
 
     stable: bool
@@ -93,6 +98,7 @@ class SmithMargins:
     phase_margin_rad: float
     crossover: float
     gain_margin: float
+    gain_margin_lower: float = 0.0
 
 
 def _parts(w, g, kp, ki, c, tau, g_model, tau_model, filtered=False):
@@ -177,6 +183,7 @@ def smith_margins(g, kp, ki, c, tau, g_model, tau_model, filtered=False) -> Smit
     ratio = -dp / np_
     im = ratio.imag
     gm = math.inf
+    gm_low = 0.0
 
     def imag_ratio(x):
         dd, nn = _parts(x, *args)
@@ -190,9 +197,11 @@ def smith_margins(g, kp, ki, c, tau, g_model, tau_model, filtered=False) -> Smit
         kk = float((-dd / nn).real)
         if kk > 1.0:
             gm = min(gm, kk)
+        elif kk > 0.0:
+            gm_low = max(gm_low, kk)
     if not stable:
-        return SmithMargins(False, rhp, 0.0, best[2], best[1], gm)
-    return SmithMargins(True, rhp, tau + best[0], best[2], best[1], gm)
+        return SmithMargins(False, rhp, 0.0, math.nan, best[1], math.nan, math.nan)
+    return SmithMargins(True, rhp, tau + best[0], best[2], best[1], gm, gm_low)
 
 
 def steady_offset(model_delay_ft: float, rate_rad_per_ft: float,
