@@ -26,6 +26,8 @@ from rich.table import Table
 from .errors import DrillctlError, SpecError, StoreError
 from .terminal import (
     default_show_columns,
+    render_as_run,
+    render_design_scan,
     render_domains,
     render_frame,
     render_margin_curve,
@@ -522,30 +524,41 @@ def stability(
     set_: SetOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Stability of a scenario: eigenvalues, loop margins, Kharitonov/Routh.
+    """Stability of a study: the loops as they run, the worst over its design, eigenvalues,
+    Kharitonov/Routh.
 
-    Eq (71) eigenvalues, exact delay/phase/gain margins of both attitude loops for PI and
-    QBPI, and Kharitonov/Routh for the servo loops over the file's [stability.servo]
-    intervals."""
+    The exact delay/phase/gain margins of both attitude loops as they run (surveys sampled
+    and held, position guidance, Smith predictor; frozen along the ROP schedule and the
+    inclinations of the run) for the file's controller and the other kind; the worst over
+    every design point of [sweep] / [montecarlo] and what the analysis does not cover; eq
+    (71) eigenvalues; the paper's continuous loops; Kharitonov/Routh for the servo loops
+    over the file's [stability.servo] intervals."""
     with _Guard():
         from .spec import parse_set_options
         from .stability.analysis import analyse
         from .stability.attitude import delay_margin_vs_inclination
+        from .stability.design_scan import as_run, method_words, scan_design
         from .study.plan import load_study
 
         study = load_study(file, parse_set_options(set_))
         rep = analyse(study.scenario, study.stability.servo_intervals,
                       include_drop_rate=study.stability.include_drop_rate)
+        running = () if study.scenario.model == "openloop" else as_run(
+            study.scenario, study.stability.include_drop_rate)
+        scan = scan_design(study)
         curve = delay_margin_vs_inclination(
             study.scenario, [math.radians(d) for d in MARGIN_CURVE_INC_DEG])
         from .stability.depth import domain_margins
 
         feet = domain_margins(study.scenario, study.stability.include_drop_rate)
     if as_json:
-        _print_json({**rep.to_dict(), "delay_margin_vs_inclination": curve.to_dict(),
+        _print_json({**rep.to_dict(), "as_run": [r.to_dict() for r in running],
+                     "design": scan.to_dict(),
+                     "delay_margin_vs_inclination": curve.to_dict(),
                      "margins_by_domain": feet})
         return
-    render_stability(out, rep)
+    render_stability(out, rep, lambda: render_as_run(out, running, method_words))
+    render_design_scan(out, scan, method_words)
     render_margin_curve(out, curve, study.scenario.tool.rop_ft_per_min)
     render_domains(out, feet)
 

@@ -155,8 +155,9 @@ def render_margin_curve(console: Console, curve, rop_ft_per_min: float) -> None:
     console.print(t)
 
 
-def render_stability(console: Console, rep) -> None:
-    """`drillctl stability`: eq (71), the loop margins, Kharitonov/Routh of the servo loops."""
+def render_stability(console: Console, rep, main_table=None) -> None:
+    """`drillctl stability`: eq (71), ``main_table()`` (the loops as they run), the paper's
+    loop margins, Kharitonov/Routh of the servo loops."""
     import numpy as np
     sc = rep.margins[rep.controller_kind]
     console.print(
@@ -170,20 +171,25 @@ def render_stability(console: Console, rep) -> None:
     console.print(f"eq (71), no delay, a = {eig.a_per_min:.4g} /min: eigenvalues {ev} -> "
               f"{'exponentially stable' if eig.exponentially_stable else 'NOT stable'}",
               highlight=False)
-    t = Table(title="attitude loops with the measurement delay (exact margins)")
+    if main_table is not None:
+        main_table()
+    t = Table(title="the paper's loops: continuous measurement, attitude reference, at the "
+                    "initial inclination (exact margins; no predictor)")
     for c in ("controller", "loop", "loop gain [1/min]", "crossover [rad/min]",
-              "phase margin [deg]", "delay margin [min]", "gain margin",
+              "phase margin, no delay [deg]", "delay margin [min]", "gain margin",
               "critical sensor offset [ft]", "verdict"):
         t.add_column(escape(c), justify="right" if "[" in c or c == "gain margin" else "left")
     for kind, m in rep.margins.items():
         for name, loop in (("inclination", m.inclination), ("azimuth", m.azimuth)):
             g = m.gains.g_inc_per_min if name == "inclination" else m.gains.g_azi_per_min
+            ok = loop.stable
             t.add_row(f"{kind}/{m.compensator}", name, fmt_value(float(g)),
                       fmt_value(loop.critical_crossover_rad_per_min),
-                      fmt_value(float(np.degrees(loop.phase_margin_rad))),
-                      fmt_value(loop.delay_margin_min), fmt_value(loop.gain_margin),
+                      fmt_value(float(np.degrees(loop.phase_margin_rad)) if ok else math.nan),
+                      fmt_value(loop.delay_margin_min),
+                      fmt_value(loop.gain_margin if ok else math.nan),
                       fmt_value(m.critical_sensor_offset_ft[name]),
-                      "stable" if loop.stable else "[bold red]UNSTABLE[/]")
+                      "stable" if ok else "[bold red]UNSTABLE[/]")
     console.print(t)
     if rep.servo is None:
         console.print("no [stability.servo] intervals in the file: servo loops not analysed",
@@ -219,11 +225,84 @@ def render_stability(console: Console, rep) -> None:
                       f"{c.kharitonov_scale:.3g}, true box {c.box_scale:.3g}", highlight=False)
 
 
+def _gain_range(lower: float, upper: float) -> str:
+    """The K_dls factors a loop stays stable for: ``0.12 .. 1.9`` ("-" if unstable)."""
+    if math.isnan(lower) or math.isnan(upper):
+        return "-"
+    return f"{lower:.3g} .. {upper:.3g}" if lower > 0.0 else f"< {upper:.3g}"
+
+
+def render_as_run(console: Console, rows, describe) -> None:
+    """`drillctl stability`'s main table: the loops as they run
+    (:func:`drillctl.stability.design_scan.as_run`); ``describe`` turns a method token into
+    words (the legend under the table)."""
+    t = Table(title="attitude loops as they run (the loop that runs: surveys, guidance, "
+                    "predictor; the worst point along the run)")
+    for c in ("controller", "loop", "analysis", "worst at", "phase margin [deg]",
+              "delay margin [min]", "delay margin [ft]", "headroom [ft]", "stable for K_dls x",
+              "verdict"):
+        t.add_column(escape(c), justify="right" if "[" in c else "left")
+    for r in rows:
+        t.add_row(r.controller, r.loop, r.method,
+                  f"{r.at_inc_deg:.4g} deg, {r.at_rop_ft_per_hr:.4g} ft/hr",
+                  fmt_value(r.phase_margin_deg), fmt_value(r.delay_margin_min),
+                  fmt_value(r.delay_margin_ft), fmt_value(r.delay_headroom_ft),
+                  _gain_range(r.gain_margin_lower, r.gain_margin),
+                  "stable" if r.stable else "[bold red]UNSTABLE[/]")
+    console.print(t)
+    _legend(console, [r.method for r in rows], describe)
+    for r in rows:
+        if r.stable and r.delay_margin_lower_ft > 0.0:
+            console.print(f"{r.controller} {r.loop}: unstable with a sensor offset below "
+                          f"{r.delay_margin_lower_ft:.4g} ft as well (the hold of a sampled "
+                          "loop)", highlight=False)
+
+
+def _legend(console: Console, methods, describe) -> None:
+    tokens = dict.fromkeys(t for m in methods for t in m.split("+"))
+    if tokens:
+        console.print("analysis: " + "; ".join(f"{t} = {describe(t)}" for t in tokens),
+                      markup=False, highlight=False)
+
+
+def render_design_scan(console: Console, scan, describe) -> None:
+    """The worst margins over a study's design (:func:`drillctl.stability.design_scan.
+    scan_design`), the design points they are at, and what the analysis does not cover."""
+    if scan.points > 1 and scan.worst:
+        t = Table(title=f"over the study's design ({scan.points} points): the least delay "
+                        "headroom and where it is, the worst phase and gain margins")
+        for c in ("controller", "loop", "stable", "least headroom [ft]", "[min]", "at point",
+                  "along its run", "analysis", "phase margin [deg]", "gain margin",
+                  "lower gain margin"):
+            t.add_column(escape(c), justify="right" if "[" in c or "margin" in c else "left")
+
+        def at(v, k):
+            return fmt_value(v) + (f" #{k}" if k >= 0 and v > 0 else "")
+
+        for w in scan.worst:
+            t.add_row(w.controller, w.loop, f"{w.stable_points}/{w.points}",
+                      fmt_value(w.delay_headroom_ft), fmt_value(w.delay_headroom_min),
+                      f"#{w.point_index}",
+                      f"{w.at_inc_deg:.4g} deg, {w.at_rop_ft_per_hr:.4g} ft/hr", w.method,
+                      at(w.phase_margin_deg, w.phase_margin_point),
+                      at(w.gain_margin, w.gain_margin_point),
+                      at(w.gain_margin_lower, w.gain_margin_lower_point))
+        console.print(t)
+        _legend(console, [w.method for w in scan.worst], describe)
+        named = {w.point_index: w.design for w in scan.worst}
+        for k, values in sorted(named.items()):
+            if values:
+                console.print(f"#{k}: " + ", ".join(f"{a} = {v}" for a, v in values.items()),
+                              markup=False, highlight=False)
+    for w in scan.warnings:
+        console.print(f"not covered: {w}", markup=False, highlight=False)
+
+
 def render_domains(console: Console, feet: dict) -> None:
     """The scenario's controller in the time and the depth domain: delay margins in minutes
     and feet (:func:`drillctl.stability.depth.domain_margins`)."""
-    t = Table(title="the scenario's controller in both domains (equal at its ROP): "
-                    "delay margins in minutes and feet")
+    t = Table(title="the scenario's controller in both domains (equal at its ROP), "
+                    "continuous measurement: delay margins in minutes and feet")
     for c in ("domain", "loop", "delay margin [min]", "delay margin [ft]",
               "phase margin [deg]", "sensor offset [ft]"):
         t.add_column(escape(c), justify="left" if c in ("domain", "loop") else "right")

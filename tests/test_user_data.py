@@ -277,7 +277,17 @@ def test_stability_dataset_has_margin_columns(tmp_path):
                              ("gain_margin", f"{ch}_gain_margin"),
                              ("delay_margin_min", f"{ch}_delay_margin_min")):
             assert row[col] == pytest.approx(runs[run_col].iloc[0], rel=1e-9), col
-    other = stab[stab.analysis != "delay_margin"]
+    # the loops as they run: the run's *_run_* columns (the value is the headroom in ft)
+    rows = stab[(stab.analysis == "delay_margin_as_run") & (stab.controller == "qbpi")]
+    assert len(rows) == 2
+    for _, row in rows.iterrows():
+        ch = "inc" if row["loop"] == "inclination" else "azi"
+        for col, run_col in (("phase_margin_deg", f"{ch}_run_phase_margin_deg"),
+                             ("gain_margin", f"{ch}_run_gain_margin"),
+                             ("delay_margin_min", f"{ch}_run_delay_margin_min"),
+                             ("value", f"{ch}_run_delay_headroom_ft")):
+            assert row[col] == pytest.approx(runs[run_col].iloc[0], rel=1e-9), col
+    other = stab[~stab.analysis.isin(["delay_margin", "delay_margin_as_run"])]
     assert other["phase_margin_deg"].isna().all()
 
 

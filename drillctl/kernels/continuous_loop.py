@@ -205,10 +205,10 @@ def continuous_margins(g, kp, ki, c, g1, g0, r, tau, mode):
         if d <= 0.0:
             d = TWO_PI
         dm = min(dm, d / w)
-        v = psi0 - w * tau + math.pi
-        v = v - TWO_PI * math.floor((v + math.pi) / TWO_PI)
-        if v == -math.pi:
-            v = math.pi
+        v = psi0 - w * tau + math.pi  # the extra lag that brings W to -1, in (0, 2 pi]
+        v = v - TWO_PI * math.floor(v / TWO_PI)
+        if v <= 0.0:
+            v += TWO_PI
         if v < pm:
             pm = v
             wc = w

@@ -511,11 +511,11 @@ def _phase_gain(num, r, c, tau, period, rho, omr, a, ws, stable0, stable, dm, dm
     pm = math.inf
     wc = math.nan
     for j in range(k):
-        # arg L_d + pi = arg(-B/A) - l theta, into (-pi, pi]
+        # the extra lag that brings L_d to -1: arg L_d + pi = arg(-B/A) - l theta, (0, 2 pi]
         v = ph[j] - ell * th[j]
-        v = v - TWO_PI * math.floor((v + math.pi) / TWO_PI)
-        if v == -math.pi:
-            v = math.pi
+        v = v - TWO_PI * math.floor(v / TWO_PI)
+        if v <= 0.0:
+            v += TWO_PI
         if v < pm:
             pm = v
             wc = th[j] / period

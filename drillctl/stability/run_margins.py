@@ -146,6 +146,21 @@ def run_margin_columns(pk, *, duration_min, survey_interval_ft, drop_rate_rad_pe
         convergence_length_ft=convergence_length_ft)).columns()
 
 
+def batch_points(pk, group_scenarios: Sequence[Scenario], group_of: np.ndarray,
+                 drop_rad_per_ft: np.ndarray, include_drop_rate: bool):
+    """The design points of a sweep's batch: its kernel arrays, each run's group scenario
+    (survey interval and duration are group settings) and base drop rate."""
+    from .operating import points_from_packed
+
+    survey = np.array([np.nan if s.survey is None else s.survey.interval_ft
+                       for s in group_scenarios])[group_of]
+    duration = np.array([s.solver.duration_min for s in group_scenarios])[group_of]
+    drop = np.asarray(drop_rad_per_ft, dtype=float)
+    return points_from_packed(pk, duration_min=duration, survey_interval_ft=survey,
+                              drop_rate_rad_per_ft=drop if include_drop_rate
+                              else np.zeros_like(drop))
+
+
 def attitude_margin_columns_of(
     scenarios: Sequence[Scenario], include_drop_rate: bool = False
 ) -> dict[str, np.ndarray]:

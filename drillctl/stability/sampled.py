@@ -68,38 +68,48 @@ Definitions (sampled loop, at its delay ``tau``)
     largest below 1 (0 if none: the gain may drop to zero).  Position guidance makes the
     loop conditionally stable (a triple integrator), so a lower gain margin above 0 is
     expected there.
-    *Phase margin*: ``arg L_d(e^{j theta_c}) + pi`` in (-pi, pi] at the crossover
-    ``|L_d(e^{j theta_c})| = 1`` (the smallest over crossovers), with the crossover
-    frequency ``theta_c / T`` [rad/min or rad/ft]: the extra phase lag at that frequency
-    the loop tolerates.
-    *Delay margin*: the smallest delay ``tau*`` at which a closed-loop eigenvalue reaches
-    the unit circle, the rest of the loop fixed (0 if the loop with the delay 0 is unstable;
-    for a guidance loop the projection length ``beta_d`` stays the configured one).  A root
-    on the unit circle at ``e^{j theta}`` needs ``|A| = |B(mu)|`` there (a polynomial in
-    ``y = 1 - cos theta`` of degree ``r + 1``: the crossovers at that ``mu``) and
-    ``l theta = arg(-B / A) (mod 2 pi)``.  The crossovers are followed over a grid of
-    ``mu`` (:data:`drillctl.kernels.loop_margins.MU_GRID` cells); where
-    ``lambda(mu) = arg(-B/A) / theta`` (and its next turn) passes an integer ``l`` the
-    ``mu`` is solved (Illinois steps), and ``tau* = min (l - mu) T``.  ``lambda(mu + 1)
-    = lambda(mu) + 1``: as the delay grows continuously the roots move continuously (at an
-    integer delay a root at z = 0 appears), so the first touch is the loss of stability.
-    The verdict at the delay is the Schur-Cohn test itself.
+    *Phase margin*: at a crossover ``|L_d(e^{j theta_c})| = 1``, the extra phase lag that
+    brings ``L_d`` to -1, ``arg L_d(e^{j theta_c}) + pi`` wrapped into (0, 2 pi]; the
+    smallest over the crossovers, with its crossover frequency ``theta_c / T`` [rad/min or
+    rad/ft].  (Wrapped into (0, 2 pi], not (-pi, pi]: a stable loop whose crossover lies in
+    the right half plane tolerates more than pi of lag, not a negative amount.)
+    *Delay margin*: the delay ``tau*`` at which a loop stable at its delay loses stability
+    as the delay grows, the rest of the loop fixed (for a guidance loop the projection
+    length ``beta_d`` stays the configured one); inf if it never does.  A sampled loop can
+    also be unstable with a *shorter* delay (a loop tuned near the hold's limit: the hold of
+    one sample over a whole period is the worst case), so the lower end of the stable
+    interval is given too (:attr:`LoopMarginArrays.delay_margin_lower`).  For a loop
+    unstable at its delay ``tau*`` is the upper end of the nearest stable interval below
+    its delay (0 if none), so that ``tau* - tau < 0`` says by how much the delay is too
+    long.  How: a root on the unit circle at ``e^{j theta}`` needs ``|A| = |B(mu)|``
+    there (a polynomial in ``y = 1 - cos theta`` of degree ``r + 1``: the crossovers at
+    that ``mu``) and ``l theta = arg(-B / A) (mod 2 pi)``.  The crossovers are followed
+    over a grid of ``mu`` (:data:`drillctl.kernels.sampled_loop.MU_GRID` cells); where
+    ``lambda(mu) = arg(-B/A) / theta`` (or its next turn) passes an integer ``l`` the
+    ``mu`` is solved (Illinois steps): a touch at the delay ``(l - mu) T``.  A real root
+    leaves through ``z = -1`` where ``A(-1) + (-1)^l B(-1; mu) = 0`` (a high-gain loop).
+    ``lambda(mu + 1) = lambda(mu) + 1``: as the delay grows continuously the roots move
+    continuously (at an integer delay a root at z = 0 appears), so stability changes only
+    at these touches; the intervals between them are classified by Schur-Cohn.
 Continuous loop
     The same definitions on ``W(j w) e^{-j w tau}``: one crossover (``|W|`` falls strictly
     with w for these loops), ``tau* = (arg W(j w_c) + pi, wrapped into (0, 2 pi]) / w_c``,
-    phase margin ``arg W(j w_c) + pi - w_c tau``; gain margins at the first phase crossing
-    above ``w_c`` (upper) and the last below (lower), found on the phase's monotone pieces
-    (its stationary points: a polynomial of degree <= 3 in ``w^2``); stability without
-    delay by Routh (a quadratic or a cubic).  For the attitude loop (r = 1) the delay
-    margin is that of :mod:`drillctl.stability.pi_margins` (the existing per-run columns),
-    the phase margin here includes the delay.
+    every crossing of the imaginary axis at it destabilising (so the loop is stable exactly
+    for delays below ``tau*``, and only if stable without delay, by Routh on a quadratic or
+    a cubic); phase margin ``arg W(j w_c) + pi - w_c tau``, wrapped the same way; gain
+    margins at the first phase crossing above ``w_c`` (upper) and the last below (lower),
+    found on the phase's monotone pieces (its stationary points: a cubic in ``w^2``).
+    For the attitude loop (r = 1) the delay margin is that of
+    :mod:`drillctl.stability.pi_margins` (the continuous-loop per-run columns); the phase
+    margin here includes the delay.
 
 Numerical scope: the crossovers are followed over ``MU_GRID`` cells of ``mu`` and the phase
-crossings of a sampled loop over ``THETA_CELLS (l + r + 3)`` cells of theta in (0, pi]; a
-pair of crossings closer than a cell (the phase grazing a level) can be missed, as in any
-scan.  Tested against an independent brute force (the monodromy matrix of the hybrid loop by
-``scipy.linalg.expm``, its spectral radius bisected in the delay and in the gain) and a
-fine-step simulation of the linear loop (``tests/test_sampled_margins.py``).
+crossings of a sampled loop over ``THETA_CELLS (l + r + 3)`` cells of theta in (0, pi]
+(:mod:`drillctl.kernels.sampled_loop`); a pair of crossings closer than a cell (the phase
+grazing a level) can be missed, as in any scan.  Tested against an independent brute
+force (the monodromy matrix of the hybrid loop by ``scipy.linalg.expm``, its spectral radius
+bisected in the delay and in the gain) and a fine-step simulation of the linear loop
+(``tests/test_sampled_margins.py``).
 """
 
 from __future__ import annotations

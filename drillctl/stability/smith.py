@@ -35,7 +35,9 @@ Delay margin (extra delay of the plant, model fixed)
     loop is unstable, inf without crossover.  Since ``F`` is retarded its roots move
     continuously with ``Delta``: the first crossing is the loss of stability.
 Phase margin, crossover
-    ``arg(-L_eff(j w_c))`` at the crossover that gives the smallest ``Delta``.
+    The extra phase lag that brings ``L_eff`` to -1 at a crossover, ``arg(-L_eff(j w_c))``
+    wrapped into (0, 2 pi] (``w_c Delta``), the smallest over the crossovers; the crossover
+    reported is the one that gives the smallest ``Delta``.
 Gain margin (plant gain, model fixed)
     ``D + k N = 0`` on the axis where ``-D/N`` is real and positive: the smallest such
     ``k = |D/N| > 1`` (how much larger the true ``K_dls`` may be than the model's); inf if
@@ -59,6 +61,7 @@ and delays in ft for a depth-domain loop (:mod:`drillctl.stability.depth`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -67,6 +70,10 @@ from scipy.optimize import brentq
 
 #: Largest grid (points) of the frequency sweep of one loop.
 MAX_GRID = 2_000_000
+#: Relative change of ``|D/N|`` allowed within one grid cell when deciding whether a phase
+#: crossing there can set the gain margin (the grid resolves the delayed terms' turn to
+#: 0.05 rad a cell, so ``|D/N|`` moves by a few per cent at most).
+GRID_SLACK = 1.25
 
 
 @dataclass(frozen=True)
@@ -82,7 +89,8 @@ class SmithMargins:
     delay_margin : float
         Critical total plant delay ``tau + Delta`` (model delay fixed); 0 if unstable.
     phase_margin_rad : float
-        ``arg(-L_eff)`` at the crossover; nan if unstable.
+        The smallest extra phase lag at a crossover that destabilises, in (0, 2 pi]; nan if
+        unstable.
     crossover : float
         Gain crossover of ``L_eff`` [rad per unit of the loop's variable]; nan without one.
     gain_margin : float
@@ -132,8 +140,10 @@ def _grid(g, kp, ki, c, tau, g_model, tau_model, filtered=False) -> np.ndarray:
     return np.linspace(0.0, w_max, n)
 
 
+@functools.lru_cache(maxsize=4096)
 def smith_margins(g, kp, ki, c, tau, g_model, tau_model, filtered=False) -> SmithMargins:
-    """Exact stability and margins of the Smith-predictor PI loop (module docstring).
+    """Exact stability and margins of the Smith-predictor PI loop (module docstring);
+    memoised (a sweep's two sets of margin columns analyse the same loops).
 
     Parameters
     ----------
@@ -175,10 +185,12 @@ def smith_margins(g, kp, ki, c, tau, g_model, tau_model, filtered=False) -> Smit
     for k in np.nonzero(np.sign(lr[:-1]) != np.sign(lr[1:]))[0]:
         wc = brentq(log_ratio, wp[k], wp[k + 1], xtol=1e-14 * wp[k + 1], rtol=1e-15)
         dd, nn = _parts(wc, *args)
-        pm = float(np.angle(-nn / dd))  # arg(-L_eff)
-        delta = (-float(np.angle(-dd / nn))) % (2.0 * math.pi) / wc
+        # the extra lag that brings L_eff to -1, in (0, 2 pi]: w_c times the extra delay
+        lag = float(np.angle(-nn / dd)) % (2.0 * math.pi) or 2.0 * math.pi
+        delta = lag / wc
         if delta < best[0]:
-            best = (delta, wc, pm)
+            best = (delta, wc, best[2])
+        best = (best[0], best[1], min(best[2], lag))
     # gain margin: -D/N real positive, i.e. Im(-D/N) changes sign where Re(-D/N) > 0
     ratio = -dp / np_
     im = ratio.imag
@@ -189,8 +201,16 @@ def smith_margins(g, kp, ki, c, tau, g_model, tau_model, filtered=False) -> Smit
         dd, nn = _parts(x, *args)
         return float((-dd / nn).imag)
 
-    for k in np.nonzero(np.sign(im[:-1]) != np.sign(im[1:]))[0]:
-        if ratio.real[k] <= 0.0 and ratio.real[k + 1] <= 0.0:
+    # every sign change of Im(-D/N) with Re > 0 at an end is a candidate; refined (brentq) only
+    # if its cell's |D/N| (within GRID_SLACK) can beat the best found, nearest 1 first
+    cells = np.nonzero((np.sign(im[:-1]) != np.sign(im[1:]))
+                       & ((ratio.real[:-1] > 0.0) | (ratio.real[1:] > 0.0)))[0]
+    mag = np.abs(ratio)
+    lo = np.minimum(mag[cells], mag[cells + 1]) / GRID_SLACK
+    hi = np.maximum(mag[cells], mag[cells + 1]) * GRID_SLACK
+    for k, a, b in sorted(zip(cells, lo, hi, strict=True),
+                          key=lambda t: min(abs(math.log(t[1])), abs(math.log(t[2])))):
+        if not (a < gm and b > gm_low):
             continue
         wpc = brentq(imag_ratio, wp[k], wp[k + 1], xtol=1e-14 * wp[k + 1], rtol=1e-15)
         dd, nn = _parts(wpc, *args)

@@ -21,7 +21,8 @@ from .analysis import analyse, servo_interval_report
 __all__ = ["STABILITY_UNITS", "study_stability_frame"]
 
 #: Units of the ``stability/`` table's columns (``value`` has its own per row, in ``unit``).
-#: The loop-margin columns are filled on the ``delay_margin`` rows, NaN on the others.
+#: The loop-margin columns are filled on the ``delay_margin`` and ``delay_margin_as_run``
+#: rows, NaN on the others.
 STABILITY_UNITS = {
     "value": "see unit column",
     "delay_min": "min",
@@ -36,7 +37,10 @@ def study_stability_frame(scenario: Scenario, spec: StabilitySpec) -> pd.DataFra
     """The ``stability/`` table of a study: one row per analysis and verdict.
 
     Rows: the delay-free QBPI eigenvalues (eq 71), both controllers' loop margins at the base
-    scenario, and, with servo intervals, Kharitonov on the derived coefficient bounds, on the
+    scenario (continuous measurement at the initial inclination: ``delay_margin``; as the
+    loop runs, :func:`drillctl.stability.design_scan.as_run`: ``delay_margin_as_run``, its
+    value the delay headroom in ft), and, with servo intervals, Kharitonov on the derived
+    coefficient bounds, on the
     paper's printed bounds (when the intervals are the paper's), the parameter-box check and
     the conservatism of Kharitonov, for the velocity and position loops.
     """
@@ -59,6 +63,24 @@ def study_stability_frame(scenario: Scenario, spec: StabilitySpec) -> pd.DataFra
                          "detail": f"tau = {loop.delay_min:.4g} min; phase margin "
                                    f"{math.degrees(loop.phase_margin_rad):.3g} deg; gain margin "
                                    f"{loop.gain_margin:.3g}"})
+    if scenario.model != "openloop":
+        from .design_scan import as_run, method_words
+
+        for r in as_run(scenario, spec.include_drop_rate):
+            gains = ("-" if math.isnan(r.gain_margin) else
+                     f"K_dls x {r.gain_margin_lower:.3g} .. {r.gain_margin:.3g}")
+            rows.append({"analysis": "delay_margin_as_run", "loop": r.loop,
+                         "controller": r.controller.split("/")[0], "verdict": r.verdict,
+                         "value": r.delay_headroom_ft, "unit": "ft",
+                         "delay_min": r.delay_margin_min - r.delay_headroom_min,
+                         "delay_margin_min": r.delay_margin_min,
+                         "phase_margin_deg": r.phase_margin_deg, "gain_margin": r.gain_margin,
+                         "crossover_rad_per_min": r.crossover_rad_per_min,
+                         "detail": f"the loop as it runs ({method_words(r.method)}), worst at "
+                                   f"{r.at_inc_deg:.4g} deg and {r.at_rop_ft_per_hr:.4g} "
+                                   f"ft/hr: delay margin {r.delay_margin_ft:.4g} ft, headroom "
+                                   f"{r.delay_headroom_ft:.4g} ft (the value); stable for "
+                                   f"{gains}"})
     if spec.servo_intervals is not None:
         srv = servo_interval_report(spec.servo_intervals)
         for loop in (srv.velocity, srv.position):

@@ -27,10 +27,11 @@ from .. import schema
 from ..kernels.registry import kernel
 from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
+from ..stability.design_margins import design_margins
 from ..stability.run_margins import (
     attitude_margin_columns,
     attitude_margin_columns_of,
-    run_margin_columns,
+    batch_points,
 )
 from ..store.batch import EncodedBatch, encode_batch
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
@@ -164,12 +165,9 @@ def _margins(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
             cols[k] = np.array(cols[k], copy=True)
             cols[k][rows] = v
     # the loops as they run (surveys, guidance, along the ROP schedule and the inclination)
-    survey = np.array([np.nan if g.scenario.survey is None else g.scenario.survey.interval_ft
-                       for g in groups])[b.group_of]
-    duration = np.array([g.scenario.solver.duration_min for g in groups])[b.group_of]
-    cols.update(run_margin_columns(
-        pk, duration_min=duration, survey_interval_ft=survey,
-        drop_rate_rad_per_ft=drop if ctx.include_drop_rate else np.zeros(len(b))))
+    points = batch_points(pk, [g.scenario for g in groups], b.group_of, drop,
+                          ctx.include_drop_rate)
+    cols.update(design_margins(points).columns())
     return cols
 
 
