@@ -65,7 +65,7 @@ def test_unstable_loops_show_no_phase_or_gain_margin(tmp_path):
 
 def test_the_analysis_follows_the_inclination_along_the_run(tmp_path):
     """A PI step from 30 to 15 deg: the azimuth loop binds at 15 deg, not at the start."""
-    text = (STUDIES / "paper-table3-lfm.toml").read_text()
+    text = (STUDIES / "paper-table3-lfm.toml").read_text().split("[sweep]")[0]
     path = tmp_path / "step.toml"
     path.write_text(text)
     d = _json(str(path), "--set", "initial.inc=30 deg", "--set", "target.inc_offset=-15 deg",
