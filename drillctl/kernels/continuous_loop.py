@@ -119,6 +119,28 @@ def _first_level(p_from, p_to):
 
 
 @njit(cache=True, nogil=True)
+def _phase_limit(up, g, kp, ki, c, g1, g0, r, tau):
+    """The limit of the unwrapped phase as w -> infinity (``up``) or w -> 0+."""
+    if up:
+        if tau > 0.0:
+            return -math.inf
+        p = (0.5 * math.pi if kp > 0.0 else (-0.5 * math.pi if kp < 0.0 else
+                                                 math.atan2(0.0, ki)))
+        if r == 2:
+            p += 0.5 * math.pi if g1 > 0.0 else (-0.5 * math.pi if g1 < 0.0 else
+                                                 math.atan2(0.0, g0))
+        p -= 0.5 * r * math.pi + 0.5 * math.pi
+    else:
+        p = math.atan2(0.0, ki) if ki != 0.0 else math.copysign(0.5 * math.pi, kp)
+        if r == 2:
+            p += math.atan2(0.0, g0) if g0 != 0.0 else math.copysign(0.5 * math.pi, g1)
+        p -= 0.5 * r * math.pi + (0.0 if c > 0.0 else (0.5 * math.pi if c == 0.0 else math.pi))
+    if g < 0.0:
+        p += math.pi
+    return p
+
+
+@njit(cache=True, nogil=True)
 def _cont_scan(w0, up, st, ns, g, kp, ki, c, g1, g0, r, tau):
     """``1/|W|`` at the first phase crossing of an odd multiple of pi from ``w0`` upward
     (``up``) or downward, over the monotone pieces between the stationary points ``st``;
@@ -135,13 +157,14 @@ def _cont_scan(w0, up, st, ns, g, kp, ki, c, g1, g0, r, tau):
             w = _cont_level_root(min(a, b), max(a, b), lv, g, kp, ki, c, g1, g0, r, tau)
             return 1.0 / _cont_mag(w, g, kp, ki, c, g1, g0, r)
         a, pa = b, pb
-    # the end piece: monotone; its direction from one step
+    # the end piece: monotone towards the phase's limit at 0 or infinity
+    limit = _phase_limit(up, g, kp, ki, c, g1, g0, r, tau)
+    lv = _first_level(pa, limit)
+    if math.isnan(lv) or lv == limit:  # not reached (a level at the limit: only at 0 or inf)
+        return math.nan
     f = 2.0 if up else 0.5
     b = a * f
     pb = _cont_phase(b, g, kp, ki, c, g1, g0, r, tau)
-    if pb == pa:
-        return math.nan
-    lv = _first_level(pa, -math.inf if pb < pa else math.inf)
     for _ in range(100):
         if (pb < pa and pb <= lv) or (pb > pa and pb >= lv):
             w = _cont_level_root(min(a, b), max(a, b), lv, g, kp, ki, c, g1, g0, r, tau)
