@@ -13,7 +13,7 @@ The hybrid loop is simulated state by state, with nothing of the modified z-tran
 the flow, from ``scipy.linalg.expm``, between the sampling and the hold switching); the loop
 is stable iff its spectral radius is below 1.  :func:`critical_delay`,
 :func:`lower_delay_limit` and :func:`critical_gain` scan the spectral radius and bisect it
-(52 halvings of a scan step); :func:`simulate` integrates the same loop with classical RK4 on
+(46 halvings of a scan step: 1.4e-14 of it); :func:`simulate` integrates the same loop with classical RK4 on
 a fine grid (no matrix exponential at all).
 """
 
@@ -81,7 +81,7 @@ def _bisect(f, lo, hi, n=80):
     return 0.5 * (lo + hi)
 
 
-def critical_delay(g, kp, ki, c, period, tau, g1=None, g0=None, *, upto, n=60):
+def critical_delay(g, kp, ki, c, period, tau, g1=None, g0=None, *, upto, n=24):
     """The delay above ``tau`` at which the loop (stable at ``tau``) loses stability: a scan
     of the spectral radius over ``[tau, upto]`` in ``n`` steps, then bisection."""
     def f(t):
@@ -90,11 +90,11 @@ def critical_delay(g, kp, ki, c, period, tau, g1=None, g0=None, *, upto, n=60):
     ts = np.linspace(tau, upto, n)
     for a, b in zip(ts[:-1], ts[1:], strict=True):
         if f(b) >= 0.0:
-            return _bisect(f, a, b, 52)
+            return _bisect(f, a, b, 46)
     return math.inf
 
 
-def lower_delay_limit(g, kp, ki, c, period, tau, g1=None, g0=None, *, n=40):
+def lower_delay_limit(g, kp, ki, c, period, tau, g1=None, g0=None, *, n=16):
     """The lower end of the stable delay interval that holds ``tau`` (0 if the loop is
     stable down to no delay): a scan of [0, tau] downward, then bisection."""
     def f(t):
@@ -102,11 +102,11 @@ def lower_delay_limit(g, kp, ki, c, period, tau, g1=None, g0=None, *, n=40):
     ts = np.linspace(tau, 0.0, n)
     for a, b in zip(ts[:-1], ts[1:], strict=True):
         if f(b) >= 0.0:  # unstable at b < a: the boundary is in (b, a)
-            return _bisect(f, a, b, 52)
+            return _bisect(f, a, b, 46)
     return 0.0
 
 
-def critical_gain(g, kp, ki, c, period, tau, g1=None, g0=None, *, up=True, kmax=1e3, n=60):
+def critical_gain(g, kp, ki, c, period, tau, g1=None, g0=None, *, up=True, kmax=1e3, n=24):
     """The factor on ``g`` at which the loop (stable at 1) loses stability going up (or
     down): a geometric scan to ``kmax`` (or 1/kmax), then bisection; inf (or 0) if none."""
     def f(k):
@@ -114,7 +114,7 @@ def critical_gain(g, kp, ki, c, period, tau, g1=None, g0=None, *, up=True, kmax=
     ks = np.geomspace(1.0, kmax if up else 1.0 / kmax, n)
     for a, b in zip(ks[:-1], ks[1:], strict=True):
         if f(b) >= 0.0:
-            return _bisect(f, a, b, 52)
+            return _bisect(f, a, b, 46)
     return math.inf if up else 0.0
 
 

@@ -161,8 +161,8 @@ def test_plan_runs_follow_the_plan_inclination_over_the_drilled_depths():
     (1333 ft, to 3133 ft + 30 ft look-ahead): 10.5 deg to 35.x deg; the PI azimuth loop
     binds at the start (largest 1/sin), QBPI's where its compensated gain is largest."""
     study = load_study(STUDIES / "plan-following.toml")
-    scens = [s for s in point_scenarios(study) if abs(s.tool.rop_ft_per_min - 100 / 60) < 0.05]
-    scen = dc.replace(scens[0], tool=dc.replace(scens[0].tool, rop_schedule=((0.0, 100 / 60),)))
+    first = next(point_scenarios(study, 0, 1))
+    scen = dc.replace(first, tool=dc.replace(first.tool, rop_schedule=((0.0, 100 / 60),)))
     p = points_from_scenarios([scen])
     from drillctl.wellpath.plan import reference_attitude
     md = np.linspace(1800.0, 1800.0 + 800 * 100 / 60, 4001)  # the bit; + look-ahead inside

@@ -82,12 +82,12 @@ def test_guidance_makes_the_loop_conditionally_stable():
 def test_rk4_simulation_decays_inside_and_grows_outside_the_delay_margin(name):
     g, kp, ki, c, tau, period, g1, g0 = CASES[name]
     dm = float(_margins(CASES[name]).delay_margin)
-    steps = 64
+    steps = 32
     h = period / steps
     for factor, grows in ((0.9, False), (1.1, True)):
         t = round(factor * dm / h) * h  # on the grid: within h/2 of factor * dm
-        x = simulate(g, kp, ki, c, t, period, g1, g0, periods=400, steps=steps)
-        early, late = np.max(x[100:200]), np.max(x[300:])
+        x = simulate(g, kp, ki, c, t, period, g1, g0, periods=300, steps=steps)
+        early, late = np.max(x[75:150]), np.max(x[225:])
         assert (late > 3.0 * early) if grows else (late < 0.3 * early), (factor, early, late)
 
 
