@@ -166,9 +166,10 @@ MARGINS: tuple[Column, ...] = tuple(
     _c("loops_stable", _B, "", "margin", "both loops stable with their delay"),
     _c("inc_delay_margin_ft", _F, "ft", "margin", "inclination delay margin as drilled length"),
     _c("azi_delay_margin_ft", _F, "ft", "margin", "azimuth delay margin as drilled length"),
-) + tuple(
-    # the loops as they run (drillctl.stability.design_margins): surveys sampled and held,
-    # position guidance, worst over the ROP segments and the inclinations along the run
+)
+#: The loops as they run (drillctl.stability.design_margins): surveys sampled and held,
+#: position guidance, worst over the ROP segments and the inclinations along the run.
+RUN_MARGINS: tuple[Column, ...] = tuple(
     _c(f"{ch}_run_{name}", _F, unit, "margin", f"{loop} loop as it runs: {what}")
     for ch, loop in (("inc", "inclination"), ("azi", "azimuth"))
     for name, unit, what in (
@@ -193,7 +194,7 @@ MARGINS: tuple[Column, ...] = tuple(
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
 #: metrics, margins.  Every runs part of every study has exactly these columns.
 RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
-                            + _PROVENANCE[1:] + METRICS + MARGINS)
+                            + _PROVENANCE[1:] + METRICS + MARGINS + RUN_MARGINS)
 
 def _sig(name, unit, slot, recorded, help, dtype=_F):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, "signal", help, signal=(slot, recorded))

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..kernels import layout as L
 from ..plain import PlainData
+from ..schema import RUN_MARGINS
 from .sampled import loop_margins
 
 #: Smallest operating inclination analysed [rad] (the azimuth loop of eq 3 is singular at 0).
@@ -227,18 +228,10 @@ class DesignMargins(PlainData):
         return out
 
 
-#: Per-run columns of the loops as they run (units), beside the continuous-loop columns of
+#: Per-run columns of the loops as they run (units): :data:`drillctl.schema.RUN_MARGINS`,
+#: beside the continuous-loop columns of
 #: :data:`drillctl.stability.run_margins.MARGIN_COLUMNS`.
-RUN_MARGIN_COLUMNS = {
-    **{f"{ch}_run_{name}": unit for ch in ("inc", "azi") for name, unit in (
-        ("delay_margin_min", "min"), ("delay_margin_ft", "ft"),
-        ("delay_headroom_min", "min"), ("delay_headroom_ft", "ft"),
-        ("phase_margin_deg", "deg"), ("gain_margin", ""), ("gain_margin_lower", ""))},
-    "azi_run_margin_inc_deg": "deg",
-    "run_margin_rop_ft_per_hr": "ft/hr",
-    "run_loops_stable": "",
-    "run_margin_method": "",
-}
+RUN_MARGIN_COLUMNS = {c.name: c.unit for c in RUN_MARGINS}
 
 
 def method_names(p: DesignPoints) -> np.ndarray:

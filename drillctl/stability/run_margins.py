@@ -34,7 +34,9 @@ from ..scenario import Scenario
 from ..schema import MARGINS
 from .pi_margins import pi_loop_margins
 
-#: The margin columns of the runs table and their units (:data:`drillctl.schema.MARGINS`).
+#: The continuous-loop margin columns of the runs table and their units
+#: (:data:`drillctl.schema.MARGINS`; those of the loops as they run:
+#: :data:`drillctl.schema.RUN_MARGINS`).
 MARGIN_COLUMNS = {c.name: c.unit for c in MARGINS}
 
 
