@@ -128,6 +128,9 @@ class Stored:
     derived : bool
         The value is computed from others (:data:`drillctl.study.columns.DERIVED_COLUMNS`),
         not read from the key's slot or attribute.
+    since : int
+        The database format version that added the column
+        (:data:`drillctl.schema.FORMAT_VERSION`; older parts read it as null).
     """
 
     name: str
@@ -136,6 +139,7 @@ class Stored:
     help: str
     nullable: bool = False
     derived: bool = False
+    since: int = 1
 
 
 @dataclass(frozen=True)
