@@ -53,6 +53,11 @@ before versions were recorded.  The versions:
     removed (the loops' delay as a length is ``delay_min`` times the ROP); time-series
     ``run_id`` a ``large_string`` like the runs table's; the columns in the order declared
     here (the parameters in the order of :mod:`drillctl.parameters`).
+``3``
+    The runs columns of the loops as they run, :data:`RUN_MARGINS` (``*_run_*``: surveys
+    sampled and held, position guidance, worst along the run).  Older parts read them as
+    null (they depend on the ROP schedule and the plan, which the runs table does not hold,
+    so they are not derived); ``drillctl sweep --fresh`` computes them.
 
 The layout evolves additively, and every change is declared here so that a part of any
 version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
@@ -78,7 +83,7 @@ __all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS", "ROLES
            "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
 
 #: The layout version this drillctl writes (module docstring, "Format versions").
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
          "stability")
@@ -255,7 +260,8 @@ MARGINS: tuple[Column, ...] = tuple(
 #: The loops as they run (drillctl.stability.design_margins): surveys sampled and held,
 #: position guidance, worst over the ROP segments and the inclinations along the run.
 RUN_MARGINS: tuple[Column, ...] = tuple(
-    _c(f"{ch}_run_{name}", _F, unit, "margin", f"{loop} loop as it runs: {what}")
+    _c(f"{ch}_run_{name}", _F, unit, "margin", f"{loop} loop as it runs: {what}", since=3,
+       nullable=name in ("phase_margin_deg", "gain_margin", "gain_margin_lower"))
     for ch, loop in (("inc", "inclination"), ("azi", "azimuth"))
     for name, unit, what in (
         ("delay_margin_min", "min", "delay at which it loses stability as the delay grows"),
@@ -267,13 +273,14 @@ RUN_MARGINS: tuple[Column, ...] = tuple(
         ("gain_margin_lower", "", "K_dls factor below 1 that destabilises (0: none)"))
 ) + (
     _c("azi_run_margin_inc_deg", _F, "deg", "margin",
-       "operating inclination of the azimuth loop's smallest headroom along the run"),
+       "operating inclination of the azimuth loop's smallest headroom along the run", since=3),
     _c("run_margin_rop_ft_per_hr", _F, "ft/hr", "margin",
-       "ROP segment of the smaller of the two loops' headrooms"),
+       "ROP segment of the smaller of the two loops' headrooms", since=3),
     _c("run_loops_stable", _B, "", "margin",
-       "both loops as they run stable at every ROP segment and inclination along the run"),
+       "both loops as they run stable at every ROP segment and inclination along the run",
+       since=3),
     _c("run_margin_method", _S, "", "margin",
-       "continuous | sampled | smith | filtered-smith, +guidance, +frozen-rop"),
+       "continuous | sampled | smith | filtered-smith, +guidance, +frozen-rop", since=3),
 )
 
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,

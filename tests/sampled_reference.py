@@ -13,8 +13,8 @@ The hybrid loop is simulated state by state, with nothing of the modified z-tran
 the flow, from ``scipy.linalg.expm``, between the sampling and the hold switching); the loop
 is stable iff its spectral radius is below 1.  :func:`critical_delay`,
 :func:`lower_delay_limit` and :func:`critical_gain` scan the spectral radius and bisect it
-(46 halvings of a scan step: 1.4e-14 of it); :func:`simulate` integrates the same loop with classical RK4 on
-a fine grid (no matrix exponential at all).
+(46 halvings of a scan step: 1.4e-14 of it); :func:`simulate` integrates the same loop with
+classical RK4 on a fine grid (no matrix exponential at all).
 """
 
 from __future__ import annotations

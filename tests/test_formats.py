@@ -38,6 +38,8 @@ from drillctl.store.upgrade import upgrade_database
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "format1"
 FILES = {"v1-grid": "grid.toml", "v1-plan": "plan.toml"}
+#: This drillctl's format version, and the hypothetical next one's (:data:`NEXT`).
+V = schema.FORMAT_VERSION
 N_RUNS = {"v1-grid": 8, "v1-plan": 4}
 #: Every file of the fixture: 2 studies x (2 runs parts, 2 timeseries parts, stability,
 #: record).
@@ -65,6 +67,15 @@ def data(path: Path) -> pa.Table:
     return pq.read_table(path).replace_schema_metadata(None)
 
 
+def _nulls_as_none(df: pd.DataFrame) -> pd.DataFrame:
+    """An engine's frame with pandas' nullable booleans as drillctl's reader gives them
+    (object, None where null): an upgraded older part has a boolean column declared since
+    that reads null, which DuckDB returns as ``<NA>`` and pyarrow as ``None``."""
+    cols = [c for c in df.columns if isinstance(df[c].dtype, pd.BooleanDtype)]
+    return df.astype({c: object for c in cols}).where(df.notna() | ~df.columns.isin(cols),
+                                                      None)
+
+
 def same(a: pa.Table, b: pa.Table) -> bool:
     """The same columns (names, types, order), rows and values, NaN equal to NaN."""
     if a.schema.remove_metadata() != b.schema.remove_metadata():
@@ -76,12 +87,20 @@ def same(a: pa.Table, b: pa.Table) -> bool:
     return True
 
 
-def in_format_2(table: pa.Table, dataset: str) -> pa.Table:
-    """A format-1 file's rows as format 2 stores them (drillctl.schema, "Format versions"):
-    runs without ``sensor_offset_ft``, in the declared order; time-series ``run_id`` a
-    ``large_string``; the rest as it was."""
+def in_current_format(table: pa.Table, dataset: str) -> pa.Table:
+    """A format-1 file's rows as this format stores them (drillctl.schema, "Format
+    versions"): runs without ``sensor_offset_ft``, with the columns added after version 2
+    null, in the declared order; time-series ``run_id`` a ``large_string``; the rest as it
+    was."""
     if dataset == "runs":
-        table = table.drop_columns(["sensor_offset_ft"]).select([c.name for c in schema.RUNS])
+        table = table.drop_columns(["sensor_offset_ft"])
+        for c in schema.RUNS:
+            if c.name not in table.column_names:
+                assert c.since > 1, c.name
+                table = table.append_column(
+                    pa.field(c.name, c.arrow_type, metadata={b"unit": c.unit.encode()}),
+                    pa.nulls(table.num_rows, c.arrow_type))
+        table = table.select([c.name for c in schema.RUNS])
     elif dataset == "timeseries":
         i = table.column_names.index("run_id")
         table = table.set_column(i, table.schema.field(i).with_type(pa.large_string()),
@@ -147,7 +166,7 @@ def test_drillctl_reads_format_1_as_its_own_layout(v1, sid):
     db = RunDatabase(v1 / "db")
     runs = db.read_runs(sid)
     assert list(runs.columns) == ["study_id", *[c.name for c in schema.RUNS]]
-    raw = pa.concat_tables([in_format_2(data(p), "runs") for p in
+    raw = pa.concat_tables([in_current_format(data(p), "runs") for p in
                             sorted((v1 / "db" / "runs" / f"study_id={sid}").glob("*.parquet"))])
     ref = raw.to_pandas().sort_values("run_id").reset_index(drop=True)
     got = runs.drop(columns="study_id").sort_values("run_id").reset_index(drop=True)
@@ -193,7 +212,7 @@ def test_db_check_counts_the_versions_and_db_upgrade_rewrites_without_simulating
     found = cli("db", "check", "--db", db)
     assert found.exit_code == 1, found.output
     assert found.stdout.count("older-format:") == 2
-    assert "format version 1 (12 files); this drillctl writes 2" in found.stdout
+    assert f"format version 1 (12 files); this drillctl writes {V}" in found.stdout
     assert "`drillctl db upgrade v1-grid`" in found.stdout
     before = {p: data(p) for p in db_files(db)}
     records = {sid: RunDatabase(db).read_study(sid) for sid in FILES}
@@ -201,16 +220,16 @@ def test_db_check_counts_the_versions_and_db_upgrade_rewrites_without_simulating
     done = cli("db", "upgrade", "--db", db)
     assert done.exit_code == 0, done.output
     for sid in FILES:
-        assert f"{sid}: 6 files upgraded from format version 1 to 2" in done.stdout
+        assert f"{sid}: 6 files upgraded from format version 1 to {V}" in done.stdout
         assert "no run recomputed" in done.stdout
     for path, table in before.items():
         assert version(path) == formats.CURRENT.version, path
         if path.name == STUDY_FILE:
             assert same(data(path).drop_columns(["format_version"]), table)
-        else:  # the same rows and values, in format 2's columns
-            assert same(data(path), in_format_2(table, dataset_of(path))), path
+        else:  # the same rows and values, in this format's columns
+            assert same(data(path), in_current_format(table, dataset_of(path))), path
     for sid, record in records.items():
-        assert RunDatabase(db).read_study(sid) == {**record, "format_version": 2}
+        assert RunDatabase(db).read_study(sid) == {**record, "format_version": V}
     for path in (db / "runs").rglob("part-*.parquet"):  # the declared layout exactly
         s = pq.read_schema(path)
         assert s.names == [c.name for c in schema.RUNS]
@@ -219,10 +238,10 @@ def test_db_check_counts_the_versions_and_db_upgrade_rewrites_without_simulating
                    for c in schema.RUNS)
     checked = cli("db", "check", "--db", db)
     assert checked.exit_code == 0, checked.output
-    assert "format version 2 (12 files)" in checked.stdout
+    assert f"format version {V} (12 files)" in checked.stdout
     bytes_now = {p: p.read_bytes() for p in db_files(db)}
     again = cli("db", "upgrade", "v1-grid", "--db", db)
-    assert again.exit_code == 0 and "v1-grid: already in format version 2" in again.stdout
+    assert again.exit_code == 0 and f"v1-grid: already in format version {V}" in again.stdout
     assert {p: p.read_bytes() for p in db_files(db)} == bytes_now
 
 
@@ -236,7 +255,7 @@ def test_every_engine_reads_an_upgraded_format_1_database(v1, engine):
     again = db.read_runs().sort_values(["study_id", "run_id"]).reset_index(drop=True)
     pd.testing.assert_frame_equal(again, ours, check_exact=True)
     for study in (None, *FILES):
-        theirs = ENGINES[engine](db, study)
+        theirs = _nulls_as_none(ENGINES[engine](db, study))
         theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
         theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
         want = ours if study is None else ours[ours["study_id"] == study].reset_index(drop=True)
@@ -259,11 +278,11 @@ def test_a_resumed_sweep_upgrades_its_study_and_computes_only_what_is_missing(v1
     result = cli("sweep", v1 / "grid.toml", "--db", db, "--jobs", "1")
     assert result.exit_code == 0, result.output
     assert "4 already stored, 4 run: 4 ok" in result.stderr
-    assert "v1-grid: 4 files upgraded from format version 1 to 2" in result.stderr
+    assert f"v1-grid: 4 files upgraded from format version 1 to {V}" in result.stderr
     assert ("1 other study of this database in an older format version (v1-plan): "
             "`drillctl db upgrade` rewrites it") in result.stderr
-    assert same(data(kept), in_format_2(kept_rows, "runs"))  # wall_time_s too: not rerun
-    assert all(version(p) == 2 for p in db_files(db) if "v1-grid" in str(p))
+    assert same(data(kept), in_current_format(kept_rows, "runs"))  # wall_time_s: not rerun
+    assert all(version(p) == V for p in db_files(db) if "v1-grid" in str(p))
     assert {p: p.read_bytes() for p in db_files(db) if "v1-plan" in str(p)} == plan_files
     listed = RunDatabase(db).list_studies().set_index("study_id")
     assert listed.loc["v1-grid", "complete"] and listed.loc["v1-grid", "n_runs"] == 8
@@ -319,8 +338,8 @@ def test_reproduce_on_a_format_1_database(tmp_path, paper_db):
     said = {}
     run_reproduction(RunDatabase(db), jobs=1, report=lambda n, s: said.setdefault(n, s))
     assert all(s.ran == 0 for s in said.values()), {n: s.ran for n, s in said.items()}
-    assert all("upgraded from format version 1 to 2" in s.upgraded for s in said.values())
-    assert all(version(p) == 2 for p in db_files(db))
+    assert all(f"upgraded from format version 1 to {V}" in s.upgraded for s in said.values())
+    assert all(version(p) == V for p in db_files(db))
     new = read_paper_data(RunDatabase(db))
     for claim in (claim_c2, claim_c3):
         assert claim(new) == claim(ref)
@@ -331,8 +350,8 @@ def test_reproduce_on_a_format_1_database(tmp_path, paper_db):
 
 def _next(table: tuple[schema.Column, ...], dataset: str) -> tuple[schema.Column, ...]:
     """The columns of :data:`NEXT`: ``run_id`` a ``string`` (32-bit offsets) in the runs and
-    the time series; in the runs, ``inc_delay_margin_ft`` added in version 3 (derived from
-    the margin in minutes and the ROP), ``final_md_ft`` added (not derivable: null) and
+    the time series; in the runs, ``inc_delay_margin_ft`` added in version V + 1 (derived
+    from the margin in minutes and the ROP), ``final_md_ft`` added (not derivable: null) and
     ``saturated_share`` dropped."""
     derive = schema.Derived(
         ("inc_delay_margin_min", "rop_ft_per_hr"),
@@ -345,30 +364,31 @@ def _next(table: tuple[schema.Column, ...], dataset: str) -> tuple[schema.Column
         if c.name == "run_id":
             c = dataclasses.replace(c, dtype="string")
         if c.name == "inc_delay_margin_ft":
-            c = dataclasses.replace(c, since=3, derive=derive)
+            c = dataclasses.replace(c, since=V + 1, derive=derive)
         cols.append(c)
     if dataset == "runs":
         cols.append(schema.Column("final_md_ft", "float64", "ft", "metric",
-                                  "bit MD at the end", since=3))
+                                  "bit MD at the end", since=V + 1))
     return tuple(cols)
 
 
 #: A hypothetical next release's layout: the changes the schema's rules allow, on top of
 #: this release's (a format-1 part goes through both).
-NEXT = Layout(3, {**schema.TABLES, "runs": _next(schema.RUNS, "runs"),
-                  "timeseries": _next(schema.TIMESERIES, "timeseries")},
-              removed=schema.REMOVED + (schema.Removed("runs", "saturated_share", 3, "gone"),),
+NEXT = Layout(V + 1, {**schema.TABLES, "runs": _next(schema.RUNS, "runs"),
+                      "timeseries": _next(schema.TIMESERIES, "timeseries")},
+              removed=schema.REMOVED + (
+                  schema.Removed("runs", "saturated_share", V + 1, "gone"),),
               retyped=schema.RETYPED + tuple(
-                  schema.Retyped(ds, "run_id", 3, "32-bit offsets") for ds in
+                  schema.Retyped(ds, "run_id", V + 1, "32-bit offsets") for ds in
                   ("runs", "timeseries")))
 
 
 def _version_2_part_without(db: Path, sid: str, column: str, tmp: Path
                             ) -> tuple[Path, pa.Table]:
-    """A runs part of format version 2 written before ``column`` existed, added to ``db``
-    (with its timeseries part): the study's first part as format 2 stores it (upgraded in a
-    copy of the database), under a new part id, its runs renamed (so they are not
-    duplicates), ``column`` dropped."""
+    """A runs part of this format version (V) written before ``column`` existed, added to
+    ``db`` (with its timeseries part): the study's first part as format V stores it
+    (upgraded in a copy of the database), under a new part id, its runs renamed (so they
+    are not duplicates), ``column`` dropped."""
     shutil.copytree(db, tmp)
     assert all(u.done for u in upgrade_database(RunDatabase(tmp)))
     src = sorted((tmp / "runs" / f"study_id={sid}").glob("part-*.parquet"))[0]
@@ -376,13 +396,13 @@ def _version_2_part_without(db: Path, sid: str, column: str, tmp: Path
     renamed = {}
     for dataset in ("timeseries", "runs"):
         table = pq.read_table(tmp / dataset / f"study_id={sid}" / src.name)
-        assert version(tmp / dataset / f"study_id={sid}" / src.name) == 2
+        assert version(tmp / dataset / f"study_id={sid}" / src.name) == V
         ids = pc.replace_substring_regex(table.column("run_id"), "^..", "v2")
         table = table.set_column(0, table.schema.field(0), ids)
         if dataset == "runs":
             renamed = table
             table = table.drop_columns([column])
-        pq.write_table(table, db / dataset / f"study_id={sid}" / name)  # its key: 2
+        pq.write_table(table, db / dataset / f"study_id={sid}" / name)  # its key: V
     return db / "runs" / f"study_id={sid}" / name, renamed
 
 
@@ -390,7 +410,7 @@ def test_a_part_missing_a_newer_column_reads_it_derived(v1, tmp_path):
     path, full = _version_2_part_without(v1 / "db", "v1-grid", "inc_delay_margin_ft",
                                          tmp_path / "upgraded")
     table, fmt = read_current(path, "runs", layout=NEXT)
-    assert fmt.version == 2 and fmt.older(NEXT)
+    assert fmt.version == V and fmt.older(NEXT)
     assert table.column_names == ["study_id", *[c.name for c in NEXT.tables["runs"]]]
     np.testing.assert_allclose(table.column("inc_delay_margin_ft").to_numpy(),
                                full.column("inc_delay_margin_ft").to_numpy(), rtol=1e-14)
@@ -403,8 +423,8 @@ def test_a_part_missing_a_newer_column_reads_it_derived(v1, tmp_path):
 
 def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkeypatch):
     """This drillctl as the next release (NEXT): a database holding format-1 parts and a
-    format-2 part without a column added since reads with the next layout's columns in
-    every row, `db upgrade` rewrites every file in version 3, and then every engine reads
+    format-V part without a column added since reads with the next layout's columns in
+    every row, `db upgrade` rewrites every file in version V + 1, and then every engine reads
     what drillctl reads, run_id of one type in every part."""
     db = v1 / "db"
     path, full = _version_2_part_without(db, "v1-grid", "inc_delay_margin_ft",
@@ -418,11 +438,12 @@ def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkey
     np.testing.assert_allclose(derived["inc_delay_margin_ft"],
                                full.column("inc_delay_margin_ft").to_numpy(), rtol=1e-14)
     found = cli("db", "check", "--db", db)
-    assert "format version 2 (2 files), 1 (12 files); this drillctl writes 3" in found.stdout
+    assert (f"format version {V} (2 files), 1 (12 files); this drillctl writes {V + 1}"
+            in found.stdout)
 
     upgraded = upgrade_database(database)
     assert all(u.done for u in upgraded)
-    assert all(version(p) == 3 for p in db_files(db))
+    assert all(version(p) == V + 1 for p in db_files(db))
     after = database.read_runs().sort_values(["study_id", "run_id"]).reset_index(drop=True)
     pd.testing.assert_frame_equal(
         after, runs.sort_values(["study_id", "run_id"]).reset_index(drop=True),
@@ -431,7 +452,7 @@ def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkey
         assert pq.read_schema(p).field("run_id").type == pa.string()  # one type everywhere
     assert "saturated_share" not in after and "sensor_offset_ft" not in after
     for engine in ENGINES:
-        theirs = ENGINES[engine](database)
+        theirs = _nulls_as_none(ENGINES[engine](database))
         theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
         theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
         assert sorted(theirs.columns) == sorted(after.columns), engine
@@ -450,7 +471,7 @@ def test_files_of_a_newer_drillctl_are_refused_and_left_alone(v1):
                  ("sweep", v1 / "grid.toml"), ("db", "upgrade", "v1-grid")):
         result = cli(*args, "--db", db)
         assert result.exit_code == 1, (args, result.output)
-        assert f"{victim} is in format version 3, written by a newer drillctl" in \
+        assert f"{victim} is in format version {V + 1}, written by a newer drillctl" in \
             result.stderr, result.stderr
         assert "Traceback" not in result.output
     checked = cli("db", "check", "--db", db, "--repair")
