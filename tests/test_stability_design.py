@@ -114,3 +114,25 @@ def test_time_domain_rop_schedule_is_flagged():
     d = _json("studies/rop-schedule.toml")
     assert any("ROP schedule" in w for w in d["design"]["warnings"])
     assert {r["method"] for r in d["as_run"]} == {"continuous+frozen-rop"}
+
+
+def test_a_near_vertical_plan_is_flagged(tmp_path):
+    path = tmp_path / "vert.toml"
+    path.write_text("""[study]
+name = "vert"
+[tool]
+kdls = "8 deg/100ft"
+rop = "150 ft/hr"
+sensor_offset = "15 ft"
+[initial]
+md = "1000 ft"
+[plan]
+stations = [{ md = "0 ft", inc = "0 deg", azi = "75 deg" },
+            { md = "800 ft", inc = "10 deg", azi = "75 deg" },
+            { md = "1600 ft", inc = "0.2 deg", azi = "75 deg" },
+            { md = "3000 ft", inc = "0.2 deg", azi = "75 deg" }]
+[sweep]
+controller.kind = ["pi", "qbpi"]
+""")
+    d = _json(str(path))
+    assert any("down to 0.2 deg" in w for w in d["design"]["warnings"])

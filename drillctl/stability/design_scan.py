@@ -23,7 +23,7 @@ import numpy as np
 
 from ..plain import PlainData
 from ..scenario import CONTROLLER_KINDS, DEFAULT_COMPENSATOR, Scenario
-from .design_margins import DesignMargins, design_margins
+from .design_margins import MIN_INC_RAD, DesignMargins, design_margins
 
 #: Words for the tokens of :attr:`~drillctl.stability.design_margins.DesignMargins.method`.
 METHOD_WORDS = {
@@ -197,6 +197,7 @@ def scan_design(study, chunk: int = 4096) -> DesignScan:
     if study.scenario.model == "openloop":
         return DesignScan(study.name, len(study), (), warnings)
     plan = make_plan(study)
+    lowest_inc = math.inf
     acc: dict[tuple[str, str], dict[str, list]] = {}
     keys = ("head_ft", "head_min", "dm_ft", "dm_min", "fixed", "point", "inc", "rop", "pm",
             "gm", "gm_low", "stable", "method")
@@ -209,6 +210,7 @@ def scan_design(study, chunk: int = 4096) -> DesignScan:
         pts = batch_points(pk, [g.scenario for g in groups], b.group_of, drop,
                            study.stability.include_drop_rate)
         m = design_margins(pts)
+        lowest_inc = min(lowest_inc, float(np.nanmin(pts.inc_rad)))
         label = np.array([controller_label(g.scenario) for g in groups])[b.group_of]
         for loop, a in (("inclination", m.inclination), ("azimuth", m.azimuth)):
             for lab in np.unique(label):
@@ -247,7 +249,18 @@ def scan_design(study, chunk: int = 4096) -> DesignScan:
             method=str(cat["method"][k]),
             phase_margin_deg=pm, phase_margin_point=pm_at, gain_margin=gm,
             gain_margin_point=gm_at, gain_margin_lower=gl, gain_margin_lower_point=gl_at))
+    if lowest_inc < math.radians(NEAR_VERTICAL_DEG):
+        low = max(lowest_inc, MIN_INC_RAD)
+        warnings += (f"operating inclinations down to {math.degrees(lowest_inc):.3g} deg: "
+                     "towards vertical the azimuth plant gain grows as 1/sin(inc) (eq 3; "
+                     f"{1.0 / math.sin(low):.3g} times the plant gain here) and the "
+                     "linearisation holds only for azimuth deviations far below the "
+                     "inclination",)
     return DesignScan(study.name, len(study), tuple(worst), warnings)
+
+
+#: Below this operating inclination [deg] `drillctl stability` warns (eq 3's 1/sin(inc)).
+NEAR_VERTICAL_DEG = 1.0
 
 
 def _point_values(study, plan, point: int) -> dict:
@@ -269,7 +282,8 @@ def _scenarios_of(study) -> Sequence[Scenario]:
 def coverage_warnings(study) -> tuple[str, ...]:
     """What the linear analysis of the loops as they run does not cover of what ``study``
     runs: saturation, the HFM's drilling cycle, ROP schedules in the time domain, formation
-    changes along the hole, a near-vertical operating inclination."""
+    changes along the hole (:func:`scan_design` adds a near-vertical operating
+    inclination)."""
     scens = _scenarios_of(study)
     keys = {p.key for p in study.design.parameters} if study.design is not None else set()
     out = []
