@@ -148,7 +148,8 @@ def database_problem(root: Path, *, creating: bool = False) -> str | None:
     read, a missing directory or one without them is refused; to write (``sweep``), a
     missing directory is fine (it is created, with its parents) and so is one that holds
     nothing but drillctl's own directories (empty, or only the ``locks/`` of a sweep that
-    stopped before storing anything), but not a file or a directory holding other things
+    stopped before storing anything) and the repository's ``.gitkeep``, but not a file or a
+    directory holding other things
     (the study would be scattered among them).
     """
     if not root.exists():
@@ -160,7 +161,9 @@ def database_problem(root: Path, *, creating: bool = False) -> str | None:
     if any((root / d).is_dir() for d in ("studies", "runs")):
         return None
     found = sorted(p.name + ("/" if p.is_dir() else "") for p in root.iterdir())
-    if creating and set(found) <= {f"{d}/" for d in (*DATASETS, "locks", "quarantine")}:
+    # the repository's own placeholder (data/db/.gitkeep) is not a foreign file
+    if creating and set(found) <= {f"{d}/" for d in (*DATASETS, "locks", "quarantine")} | {
+            ".gitkeep"}:
         return None
     listing = ", ".join(found[:5]) + (f" and {len(found) - 5} more" if len(found) > 5 else "")
     return (f"no drillctl database at {root}: expected its studies/ and runs/ directories, "
