@@ -20,6 +20,7 @@ from typer.testing import CliRunner
 from drillctl import schema
 from drillctl.cli import app
 from drillctl.metrics import METRIC_UNITS, PLAN_METRIC_UNITS
+from drillctl.stability.design_margins import RUN_MARGIN_COLUMNS
 from drillctl.stability.run_margins import MARGIN_COLUMNS
 
 ROP = '[sweep]\ntool.rop = ["100 ft/hr", "250 ft/hr"]\n'
@@ -123,7 +124,9 @@ def test_schema_matches_what_metrics_and_margins_compute():
     scen = load_scenario(Path(__file__).resolve().parents[1] / "studies"
                          / "paper-table3-lfm.toml")[0]
     computed = margin_columns([scen])  # what a run stores: exactly the declared margins
-    assert list(computed) == [c.name for c in schema.by_role("margin")] == list(MARGIN_COLUMNS)
+    declared = MARGIN_COLUMNS | RUN_MARGIN_COLUMNS
+    assert list(computed) == [c.name for c in schema.by_role("margin")] == list(declared)
+    assert {c.name: c.unit for c in schema.by_role("margin")} == declared
     names = [c.name for c in schema.RUNS]
     assert len(names) == len(set(names))
     from drillctl.cli import DEFAULT_SHOW

@@ -29,7 +29,12 @@ from ..kernels.registry import kernel
 from ..run_status import FAILED, OK
 from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
-from ..stability.run_margins import attitude_margin_columns, margin_columns
+from ..stability.design_margins import design_margins
+from ..stability.run_margins import (
+    attitude_margin_columns,
+    attitude_margin_columns_of,
+    batch_points,
+)
 from ..store.batch import EncodedBatch, encode_batch
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
 
@@ -180,9 +185,13 @@ def _margins(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
         scens = [run_scenario(groups[b.group_of[i]].scenario, ctx.layout, pk, int(i),
                               float(drop[i]), float(turn[i]), int(b.rows.seed[i]))
                  for i in rows]
-        for k, v in margin_columns(scens, ctx.include_drop_rate).items():
+        for k, v in attitude_margin_columns_of(scens, ctx.include_drop_rate).items():
             cols[k] = np.array(cols[k], copy=True)
             cols[k][rows] = v
+    # the loops as they run (surveys, guidance, along the ROP schedule and the inclination)
+    points = batch_points(pk, [g.scenario for g in groups], b.group_of, drop,
+                          ctx.include_drop_rate)
+    cols.update(design_margins(points).columns())
     return cols
 
 
