@@ -247,6 +247,8 @@ BAD = [
      "tune.require.max_plan_distance_ft", "is not of the dimension of max_plan_distance_ft"),
     ("unknown-requirement", 'delay_margin = "40 ft"', 'delay_margn = "40 ft"',
      "tune.require.delay_margn", "did you mean 'delay_margin'?"),
+    ("bad-loops", "tradeoff = 0", 'tradeoff = 0\nloops = "sampled"', "tune.loops",
+     "expected one of 'continuous', 'as-run'"),
 ]
 
 
@@ -374,3 +376,94 @@ def test_envelope_margins_are_the_stored_ones(tmp_path, domain):
                          ("gain_margin", m.gain_margin[0])):
         assert min(runs[f"inc_{field}"].min(), runs[f"azi_{field}"].min()) == value, field
     assert len(envelope.scenarios) == (4 if domain == "depth" else 2)
+
+
+PLAN_CASE = """\
+[study]
+name = "as-run"
+seed = 3
+
+[solver]
+duration = "300 min"
+step = "0.1 min"
+record_every = "5 min"
+
+[tool]
+kdls = "8 deg/100ft"
+rop = "150 ft/hr"
+sensor_offset = "15 ft"
+
+[initial]
+md = "1800 ft"
+
+[plan]
+stations = [
+  { md = "0 ft",    inc = "0 deg",  azi = "75 deg" },
+  { md = "1500 ft", inc = "0 deg",  azi = "75 deg" },
+  { md = "2500 ft", inc = "35 deg", azi = "75 deg" },
+  { md = "4000 ft", inc = "35 deg", azi = "75 deg" },
+]
+look_ahead = "30 ft"
+
+[survey]
+interval = "90 ft"
+
+[controller]
+kind = "qbpi"
+gain_basis = "per-a"
+kpi = 0.02
+kii = "0.0001 /min"
+kpa = 0.02
+kia = "0.0001 /min"
+
+[sweep]
+tool.rop = ["60 ft/hr", "250 ft/hr"]
+
+[tune]
+objective = { metric = "max_plan_distance_ft", statistic = "max" }
+loops = "as-run"
+[tune.params]
+controller.kpa = { low = 0.005, high = 0.2, scale = "log" }
+plan.look_ahead = { low = "0 ft", high = "300 ft" }
+[tune.require]
+delay_margin = "30 ft"
+"""
+
+
+def test_envelope_as_run_margins_are_the_stored_ones(tmp_path):
+    """With loops = "as-run" the envelope's smallest margins of a candidate (gains and
+    look-ahead) are the smallest of the *_run_* columns its swept runs store (surveys
+    sampled and held, the inclinations along the plan), the gain margin the smaller of the
+    upper one and the inverse of the lower one; and the look-ahead moves them."""
+    from drillctl.tune.envelope import build_envelope
+
+    p = tmp_path / "plan.toml"
+    p.write_text(PLAN_CASE)
+    tuning = load_tuning(p)
+    assert tuning.problem.loops == "as-run"
+    envelope = build_envelope(tuning.plan, "as-run")
+    m = envelope.margins({"kpa": np.array([0.03, 0.03]), "kpi": np.array([0.02, 0.02])},
+                         np.array([300.0, 0.0]))
+    res = invoke("sweep", p, "--db", tmp_path / "db", "--set", "controller.kpa=0.03",
+                 "--set", "plan.look_ahead=300 ft")
+    assert res.exit_code in (0, 1), res.output
+    runs = RunDatabase(tmp_path / "db").read_runs("as-run")
+    assert set(runs["run_margin_method"]) == {"sampled"}
+    lower = np.concatenate([runs["inc_run_gain_margin_lower"], runs["azi_run_gain_margin_lower"]])
+    upper = np.concatenate([runs["inc_run_gain_margin"], runs["azi_run_gain_margin"]])
+    with np.errstate(divide="ignore"):
+        gain = np.fmin(upper, np.where(lower > 0, 1 / lower, np.inf)).min()
+    for field, value in (("delay_margin_ft", m.delay_margin_ft[0]),
+                         ("delay_margin_min", m.delay_margin_min[0]),
+                         ("phase_margin_deg", m.phase_margin_deg[0])):
+        stored = min(runs[f"inc_run_{field}"].min(), runs[f"azi_run_{field}"].min())
+        assert stored == value, field
+    assert gain == m.gain_margin[0]
+    # the look-ahead moves the inclinations along the run: at 60 ft/hr the run drills 300 ft
+    # of the 3.5 deg/100ft build (1800 -> 2100 ft), the reference read up to 2100 ft plus
+    # the look-ahead: 21 deg at 0 ft, 31.5 deg at 300 ft; from 10.5 deg at the start
+    slow = int(np.flatnonzero(envelope.point_index == 0)[0])
+    for look_ahead_ft, top_deg in ((0.0, 21.0), (300.0, 31.5)):
+        inc_deg = np.degrees(envelope._inclinations_at(look_ahead_ft)[slow])
+        assert inc_deg.min() == pytest.approx(10.5, abs=1e-9)
+        assert inc_deg.max() == pytest.approx(top_deg, abs=1e-6)

@@ -64,17 +64,25 @@ def inclination_range(pk: Packed, md_end_ft) -> tuple[np.ndarray, np.ndarray]:
     hi = np.maximum(inc0, p[:, L.R_INC])
     plan = p[:, L.PLAN]
     md_end = np.broadcast_to(np.asarray(md_end_ft, dtype=float), inc0.shape)
-    for i in np.flatnonzero(plan >= 0):
-        row = int(plan[i])
+    for row in np.unique(plan[plan >= 0]).astype(np.int64).tolist():  # the runs of each plan
+        runs = np.flatnonzero(plan == row)
         n = int(pk.plan_n[row])
         md = pk.plan_md_ft[row, :n]
         inc = pk.plan_inc_rad[row, :n]
-        a = p[i, L.MD0] + p[i, L.LOOK_AHEAD]
-        b = md_end[i] + p[i, L.LOOK_AHEAD]
-        inside = inc[(md > a) & (md < b)]
-        ends = np.interp([a, b], md, inc)
-        vals = np.concatenate([inside, ends, [inc0[i]]])
-        lo[i], hi[i] = vals.min(), vals.max()
+        a = p[runs, L.MD0] + p[runs, L.LOOK_AHEAD]
+        b = md_end[runs] + p[runs, L.LOOK_AHEAD]
+        r_lo = np.minimum(np.minimum(np.interp(a, md, inc), np.interp(b, md, inc)), inc0[runs])
+        r_hi = np.maximum(np.maximum(np.interp(a, md, inc), np.interp(b, md, inc)), inc0[runs])
+        # the table rows strictly inside (a, b): [first, stop) of the sorted depths
+        first = np.searchsorted(md, a, side="right")
+        stop = np.searchsorted(md, b, side="left")
+        inside = stop > first
+        if inside.any():
+            bounds = np.stack([first[inside], stop[inside]], axis=1).ravel()
+            padded = np.append(inc, inc[-1])  # reduceat may start at n
+            r_lo[inside] = np.minimum(r_lo[inside], np.minimum.reduceat(padded, bounds)[::2])
+            r_hi[inside] = np.maximum(r_hi[inside], np.maximum.reduceat(padded, bounds)[::2])
+        lo[runs], hi[runs] = r_lo, r_hi
     return lo, hi
 
 

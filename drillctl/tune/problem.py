@@ -7,6 +7,8 @@ must hold.
     objective = { metric = "max_plan_distance_ft", statistic = "p95" }
     budget = 100            # optional: most Monte Carlo evaluations of the design
     tradeoff = 10           # optional: levels of the margin trade-off curve (0: none)
+    loops = "as-run"        # optional: the margins required are the loops' as they run
+                            # (default "continuous": the continuously measured loops)
 
     [tune.params]           # what to choose, within bounds (in the unit of low)
     controller.kpa = { low = 0.005, high = 0.5, scale = "log" }
@@ -56,7 +58,9 @@ from .requirements import (
 __all__ = ["MarginRequirement", "Objective", "StatRequirement", "Tie", "TuneProblem",
            "TunedParam", "parse_tuning"]  # the requirements: drillctl.tune.requirements
 
-TUNE_KEYS = ("objective", "params", "require", "budget", "tradeoff")
+TUNE_KEYS = ("objective", "params", "require", "budget", "tradeoff", "loops")
+#: Which loops the margin requirements hold on (:class:`TuneProblem`, ``loops``).
+LOOP_SETS = ("continuous", "as-run")
 PARAM_FIELDS = ("low", "high", "scale", "tie")
 SCALES = ("linear", "log")
 #: Default budget: Monte Carlo evaluations per free parameter, plus a base.
@@ -157,6 +161,11 @@ class TuneProblem:
         Most Monte Carlo evaluations of the design by the search.
     tradeoff : int
         Levels of the trade-off curve (0: none).
+    loops : str
+        ``"continuous"``: the margin requirements hold on the continuously measured attitude
+        loops at each design point's initial operating point (the runs table's
+        ``*_delay_margin_*`` columns); ``"as-run"``: on the loops as they run (``*_run_*``:
+        surveys sampled and held, every ROP segment and the inclinations along the run).
     """
 
     params: tuple[TunedParam, ...]
@@ -166,6 +175,7 @@ class TuneProblem:
     stats: tuple[StatRequirement, ...]
     budget: int
     tradeoff: int
+    loops: str = "continuous"
 
     @property
     def keys(self) -> tuple[str, ...]:
@@ -377,4 +387,8 @@ def parse_tuning(raw: Mapping, source: Source, scenario: Scenario,
     default_budget = BUDGET_BASE + BUDGET_PER_PARAM * len(params)
     budget = _count(body, "budget", default_budget, MIN_BUDGET, None, err)
     tradeoff = _count(body, "tradeoff", DEFAULT_TRADEOFF, 0, MAX_TRADEOFF, err)
-    return TuneProblem(params, ties, objective, margins, stats, budget, tradeoff)
+    loops = body.get("loops", LOOP_SETS[0])
+    if loops not in LOOP_SETS:
+        raise err("tune.loops", f"expected one of {', '.join(map(repr, LOOP_SETS))} (the "
+                                f"loops the margin requirements hold on), got {loops!r}")
+    return TuneProblem(params, ties, objective, margins, stats, budget, tradeoff, loops)

@@ -112,6 +112,7 @@ def tuning_record(result: TuneResult, finished: str) -> dict:
                                for r in p.stats],
         "budget": p.budget,
         "tradeoff_levels": p.tradeoff,
+        "loops": p.loops,
         "result": result.to_dict(),
         "started": result.started,
         "finished": finished,

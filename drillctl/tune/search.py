@@ -199,7 +199,8 @@ class Search:
         internal.update({t.key: internal[t.same_as] for t in p.ties})  # the same text
         specs = [q.spec for q in p.params] + [t.spec for t in p.ties]
         return self.envelope.margins({s.controller_field: internal[s.key] for s in specs
-                                      if s.controller_field is not None})
+                                      if s.controller_field is not None},
+                                     internal.get("plan.look_ahead"))
 
     def slack(self, u: np.ndarray, level: float | None = None) -> np.ndarray:
         """The smallest slack of box points ``u`` [K, d]."""

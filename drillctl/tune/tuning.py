@@ -257,7 +257,7 @@ def run_tuning(tuning: Tuning, jobs: int = -1, progress: Callable | None = None
     """Run a tuning (module docstring); ``progress(phase, evaluations, best)`` is called
     after every Monte Carlo step."""
     started = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    envelope = build_envelope(tuning.plan)
+    envelope = build_envelope(tuning.plan, tuning.problem.loops)
     with MonteCarlo(tuning.study, tuning.problem, jobs) as mc:
         result = Search(tuning.problem, envelope, mc, tuning.study.seed, progress).run()
     return TuneResult(tuning, result, envelope, started)
