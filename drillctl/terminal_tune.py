@@ -66,7 +66,9 @@ def render_tuning(console: Console, info: dict, params_spec: list[dict]) -> None
     console.print(f"objective {escape(stat)}: {value}, the study's own values: {start}{note}",
                   highlight=False)
     m = info["margins"]
-    r = Table(title="requirements at every loop of every design point")
+    loops = {"as-run": "the loops as they run", "continuous": "the continuous loops"}
+    r = Table(title="requirements at every loop of every design point "
+                    f"({loops[m.get('loops', 'continuous')]})")
     for c in ("requirement", "required", "at the chosen values" if info["feasible"]
               else "at the closest", "binds at"):
         r.add_column(c, justify="left" if c in ("requirement", "binds at") else "right")

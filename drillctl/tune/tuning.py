@@ -159,7 +159,8 @@ class TuneResult:
                 "delay_margin_min": float(m.delay_margin_min[0]),
                 "phase_margin_deg": float(m.phase_margin_deg[0]),
                 "gain_margin": float(m.gain_margin[0]),
-                "binding": name, "worst_point": self.worst_point(c, name)}
+                "binding": name, "worst_point": self.worst_point(c, name),
+                "loops": self.problem.loops}
 
     def message(self) -> str:
         """Why no candidate is feasible (empty when one is)."""
