@@ -434,6 +434,8 @@ class Search:
                           key=lambda c: (self.violation(c), c.number))
             return self._result(None, closest, baseline, [], t0)
         curve = self._tradeoff(chosen, u_map) if p.tradeoff else []
+        # a level's candidate may meet every requirement and do better: the best of all
+        chosen = self.best()
         self._slice(chosen)
         return self._result(chosen, chosen, baseline, curve, t0)
 
