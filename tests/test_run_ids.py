@@ -3,7 +3,8 @@
 ``tests/run_ids.json`` holds, per shipped study (the stability-only ``paper-kharitonov``
 aside), the number of its planned runs and the SHA-256 of their ids in design order, one per
 line, as :meth:`drillctl.study.plan.Plan.run_ids_all` gave them at commit f761749 (before the
-parameters were declared in ``drillctl/parameters.py``).  A run id hashes the resolved
+parameters were declared in ``drillctl/parameters.py``), or when the study was added (the
+``tune-*`` studies).  A run id hashes the resolved
 scenario of the run's group, its continuous design values in internal units and its seed
 (:mod:`drillctl.study.plan`): a change in any of them, or in how the spec resolves a file,
 changes the ids and makes every stored run look new.  Ids are strings of hashed bytes: the
