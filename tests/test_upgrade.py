@@ -33,7 +33,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from test_formats import as_format_1, data, dataset_of, db_files, in_format_2, same, version
+from test_formats import as_format_1, data, dataset_of, db_files, in_current_format, same, version
 from test_runner import DESIGN
 from test_selfheal import cli, lost_and_duplicated, make_study, parts, pristine, sweep
 from test_store_engines import ENGINES
@@ -190,10 +190,10 @@ def test_db_upgrade_leaves_what_needs_simulating_and_says_so(aged):
     assert "other: not upgraded: study 'other'" in result.stdout
     assert "its sweep upgrades it" in result.stdout
     assert {p: p.read_bytes() for p in old} == old
-    assert all(version(p) == 2 for p in parts(db, "heal") if p not in old)
+    assert all(version(p) == schema.FORMAT_VERSION for p in parts(db, "heal") if p not in old)
     assert sweep(heal, db).exit_code == 0  # the sweep supersedes them and recomputes
     assert cli("db", "upgrade", "--db", db).exit_code == 0
-    assert all(version(p) == 2 for p in db_files(db))
+    assert all(version(p) == schema.FORMAT_VERSION for p in db_files(db))
 
 
 def test_readers_of_a_mixed_study_are_honest(aged):
@@ -302,7 +302,7 @@ def killed(tmp_path_factory):
     thread.start()
     try:
         deadline = time.monotonic() + 60
-        while proc.poll() is None and time.monotonic() < deadline and version(aim) != 2:
+        while proc.poll() is None and time.monotonic() < deadline and version(aim) != schema.FORMAT_VERSION:
             time.sleep(0.001)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
@@ -318,19 +318,19 @@ def killed(tmp_path_factory):
 @pytest.mark.parametrize("then", ["db upgrade", "sweep"])
 def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
     """After the kill (:func:`killed`) every file is whole, in version 1 or 2, with its rows
-    and values (in format 2's columns once rewritten), and drillctl reads what it read
+    and values (in the current format's columns once rewritten), and drillctl reads what it read
     before (a reader meets the database in the state the kill froze); the next `db
-    upgrade` (or sweep) finishes it: every file in version 2 with its rows and values,
+    upgrade` (or sweep) finishes it: every file in the current version with its rows and values,
     nothing lost or duplicated, nothing recomputed."""
     src, f, before, runs = killed
     db = tmp_path / "db"
     shutil.copytree(src, db)
     files = [db / rel for rel in before]
     versions = [version(p) for p in files]  # every file whole (its footer reads) ...
-    assert set(versions) == {1, 2}, versions  # ... in its old version or in the new one
-    for p in files:  # the rows and values as stored, in format 1 or as format 2 has them
+    assert set(versions) == {1, schema.FORMAT_VERSION}, versions  # ... in its old version or in the new one
+    for p in files:  # the rows and values as stored, in format 1 or as the current format has them
         old = before[p.relative_to(db)]
-        assert (same(data(p), old) or same(data(p), in_format_2(old, dataset_of(p)))
+        assert (same(data(p), old) or same(data(p), in_current_format(old, dataset_of(p)))
                 or p.name == "study.parquet"), p
     pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
 
@@ -342,11 +342,11 @@ def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
         again = sweep(f, db)
         assert again.exit_code == 0, again.output
         assert "18 already stored, 0 run" in again.stderr
-    assert all(version(p) == 2 for p in db_files(db))
+    assert all(version(p) == schema.FORMAT_VERSION for p in db_files(db))
     assert not list(db.rglob("*.tmp"))
     for p in files:
         if p.name != "study.parquet":
-            assert same(data(p), in_format_2(before[p.relative_to(db)], dataset_of(p))), p
+            assert same(data(p), in_current_format(before[p.relative_to(db)], dataset_of(p))), p
     pd.testing.assert_frame_equal(_runs(db), runs, check_exact=True)
     assert lost_and_duplicated(db, f) == (0, 0)
     assert cli("db", "check", "--db", db).exit_code == 0
