@@ -332,16 +332,11 @@ def key_column(key: str, unit: str | None = None) -> Column:
     """
     cols = KEY_COLUMNS[key]
     if len(cols) > 1 and unit:
-        import pint
-
-        from .units import unit_factor
+        from .units import same_dimension
 
         for c in cols:
-            try:
-                unit_factor(unit, c.unit)
-            except pint.DimensionalityError:
-                continue
-            return c
+            if same_dimension(unit, c.unit):
+                return c
     return cols[0]
 
 
