@@ -1,6 +1,7 @@
 """``make bench``: the LFM benchmarks (bench_lfm.py), the HFM one (bench_hfm.py) if present,
 the per-run loop margins against the kernel (bench_margins.py), the auto-step Monte Carlo
-(bench_autostep.py), then the campaign engine's (bench_engine.py).
+(bench_autostep.py), the campaign engine's (bench_engine.py), then the commands' start-up
+(bench_startup.py).
 
 Each benchmark runs in its own process (so one's compiled kernels and worker pools do not
 disturb the other's timings); a summary of the exit codes is printed at the end.  Extra
@@ -26,6 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     jobs.append(("loop margins vs kernel", [sys.executable, str(HERE / "bench_margins.py")]))
     jobs.append(('step = "auto"', [sys.executable, str(HERE / "bench_autostep.py")]))
     jobs.append(("campaign engine", [sys.executable, str(HERE / "bench_engine.py")]))
+    jobs.append(("command start-up", [sys.executable, str(HERE / "bench_startup.py")]))
     codes = []
     for name, cmd in jobs:
         print(f"=== {name}: {' '.join(Path(c).name for c in cmd[1:])}", flush=True)

@@ -23,7 +23,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import DrillctlError, SpecError, StoreError
+from .errors import DrillctlError, QuarantineWarning, SpecError, StoreError
 from .terminal import (
     default_show_columns,
     render_domains,
@@ -107,8 +107,6 @@ class _Guard:
     def __enter__(self):
         self._warnings = warnings.catch_warnings(record=True)
         self._caught = self._warnings.__enter__()
-        from .store.quarantine import QuarantineWarning
-
         warnings.simplefilter("always", QuarantineWarning)
         return self
 

@@ -8,6 +8,9 @@
     └── StoreError                the run database is unusable or locked: exit code 1
         └── LockedError           another process holds the study lock
 
+    QuarantineWarning             (a UserWarning) a damaged file of the run database was
+                                  moved aside; the CLI prints it as one line
+
 A :class:`SpecError` carries the file, the dotted key and the line where known, so that
 the CLI prints one message ``FILE:LINE: key: what was expected`` and nothing else.
 """
@@ -76,3 +79,8 @@ class StoreError(DrillctlError):
 
 class LockedError(StoreError):
     """Another process is writing the same study in the same database."""
+
+
+class QuarantineWarning(UserWarning):
+    """A damaged file of the run database was moved to its ``quarantine/`` directory
+    (:mod:`drillctl.store.quarantine`)."""

@@ -12,18 +12,6 @@ checks: unreadable files go to quarantine (:mod:`drillctl.store.quarantine`),
 refuses a changed spec in an existing study.  Nothing here imports the CLI or the simulator.
 """
 
-from drillctl.store.db import (
-    DEFAULT_ROOT,
-    ENV_VAR,
-    RUN_STATUSES,
-    Cleanup,
-    RunDatabase,
-    resolve_db_root,
-)
-from drillctl.store.ids import run_id, spec_hash, study_id_for
-from drillctl.store.quarantine import QuarantineWarning
-from drillctl.store.status import Completeness, completeness
-
 __all__ = [
     "DEFAULT_ROOT",
     "ENV_VAR",
@@ -38,3 +26,25 @@ __all__ = [
     "spec_hash",
     "study_id_for",
 ]
+
+#: Where each name of the package lives: imported on first use, so that importing one
+#: module of the store (ids, records, quarantine) does not import pyarrow for the others.
+_HOME = {
+    **dict.fromkeys(("DEFAULT_ROOT", "ENV_VAR", "RUN_STATUSES", "Cleanup", "RunDatabase",
+                     "resolve_db_root"), "db"),
+    **dict.fromkeys(("run_id", "spec_hash", "study_id_for"), "ids"),
+    "QuarantineWarning": "quarantine",
+    **dict.fromkeys(("Completeness", "completeness"), "status"),
+}
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(f"{__name__}.{_HOME[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -13,8 +13,8 @@ from __future__ import annotations
 import dataclasses
 from collections import Counter
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
@@ -24,6 +24,9 @@ from drillctl.schema import RUNS
 
 from .ids import check_study_id
 from .parquet import arrow_with_study_and_units, check_run_ids, with_study_and_units, write_options
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 
 @dataclasses.dataclass(frozen=True)

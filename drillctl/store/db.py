@@ -79,9 +79,8 @@ import dataclasses
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 import pyarrow as pa
 
 from drillctl.errors import LockedError, StoreError
@@ -100,6 +99,9 @@ from .parquet import (
 )
 from .reading import STABILITY_FILE, DatabaseReader
 from .records import STUDY_FILE, record_table
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 __all__ = [
     "DATASETS",

@@ -22,12 +22,15 @@ import secrets
 import time
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from drillctl.errors import StoreError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 COMPRESSION = "zstd"
 UNIT_KEY = b"unit"

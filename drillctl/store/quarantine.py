@@ -23,6 +23,8 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+from drillctl.errors import QuarantineWarning
+
 from .parquet import PARQUET, PART_PREFIX, fsync_dir
 
 __all__ = ["QUARANTINE_DIR", "QuarantineWarning", "Quarantined", "batch_files", "quarantine",
@@ -33,10 +35,6 @@ QUARANTINE_DIR = "quarantine"
 _REASON_SUFFIX = ".reason.txt"
 #: The datasets whose parts come in batches (same part id in both).
 _BATCH_DATASETS = ("runs", "timeseries")
-
-
-class QuarantineWarning(UserWarning):
-    """A damaged file of the run database was moved to its ``quarantine/`` directory."""
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,8 @@ from __future__ import annotations
 import difflib
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 
@@ -35,6 +34,9 @@ from .parquet import (
 from .quarantine import Quarantined, quarantine
 from .query import quote_columns, stored_as
 from .records import STUDY_FILE, decode_record
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 __all__ = ["REQUIRED_COLUMNS", "STABILITY_FILE", "DatabaseReader", "schema_problem"]
 
@@ -235,6 +237,8 @@ class DatabaseReader:
             if (columns is None or where)
             else list(dict.fromkeys(["study_id", "run_id", *columns]))
         )
+        import pandas as pd  # here: the commands that only list or write need none
+
         table = self.runs_table(sids, needed)
         if table is None:
             df = pd.DataFrame({c: pd.Series(dtype=object) for c in (needed or available)})
@@ -295,6 +299,8 @@ class DatabaseReader:
                 table = table.filter(mask)
             tables.append(table)
         if not tables:
+            import pandas as pd
+
             return pd.DataFrame(
                 {c: pd.Series(dtype=object) for c in ("study_id", "run_id", "t_min")}
             )
@@ -307,6 +313,8 @@ class DatabaseReader:
         path = self._dir("stability", sid) / STABILITY_FILE
         table = self.read_part(path, "stability") if path.is_file() else None
         if table is None:
+            import pandas as pd
+
             return pd.DataFrame({"study_id": pd.Series(dtype=object)})
         return to_pandas(table.replace_schema_metadata(None), units_of([table.schema]))
 

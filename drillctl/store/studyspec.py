@@ -34,7 +34,6 @@ from dataclasses import dataclass
 from typing import Any
 
 from drillctl.errors import SpecError
-from drillctl.store.records import override_texts
 
 __all__ = ["EXTENSIBLE_METHODS", "Change", "check_overrides", "check_same_spec",
            "effective_spec", "not_extensions", "spec_changes"]
@@ -157,6 +156,8 @@ def check_same_spec(record: Mapping[str, Any], study_id: str, db_root: str,
     if old is None:
         return new
     if not record.get("spec_effective"):  # older record: its overrides were text
+        from drillctl.store.records import override_texts  # (pyarrow: not for validate)
+
         new_cmp = effective_spec(text, override_texts(overrides))
     else:
         new_cmp = new
