@@ -3,9 +3,17 @@
 :func:`execute` starts the batches on the backend that :class:`~drillctl.study.runner.RunOptions`
 names and yields each batch's :class:`~drillctl.study.worker.BatchOutcome` as it finishes;
 :class:`Results` wraps that stream so that closing it (Ctrl-C, disk full, ``--fail-fast``)
-aborts the batches still queued; :func:`start_workers` starts and warms loky workers while
-the parent plans.  The runner (:mod:`drillctl.study.runner`) decides what to run and stores
-what comes back; this module only moves batches to workers and results back.
+aborts the batches still queued; :func:`start_workers` starts and warms loky workers, or
+connects to a dask cluster (starting a LocalCluster without ``--scheduler``) and warms its
+workers, while the parent plans.  The runner (:mod:`drillctl.study.runner`) decides what to
+run and stores what comes back; this module only moves batches to workers and results back.
+
+On dask a task is a batch (:func:`~drillctl.study.worker.run_batch` of one
+:class:`~drillctl.study.columns.RunBatch`), never a run: a campaign is as many tasks as it
+has batches, and at most :data:`IN_FLIGHT_PER_WORKER` per worker thread are submitted at a
+time (the next one as each finishes), so the scheduler and the client hold a bounded number
+of tasks and results whatever the campaign's size.  What every batch needs of the study
+(:class:`~drillctl.study.worker.BatchContext`) is sent to the workers once.
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ if TYPE_CHECKING:
     from .plan import Study
     from .runner import RunOptions
 
-__all__ = ["IN_PROCESS_BELOW_S", "Results", "execute", "n_workers", "start_workers"]
+__all__ = ["IN_PROCESS_BELOW_S", "DaskPool", "Results", "execute", "n_workers", "start_workers"]
 
 #: Worker processes ignore SIGINT: the parent's Ctrl-C stops them (the same parameters for
 #: the warm-up and the sweep, so that loky reuses the warmed workers).
@@ -79,10 +87,16 @@ def _warm_worker(scenario) -> None:
 
 
 def start_workers(study: Study, options: RunOptions):
-    """Start and warm the loky workers in a background thread (None when the study will run
-    in-process): process start-up, imports and kernel loading then overlap the planning."""
+    """Start the workers while the parent plans: loky workers started and warmed in a
+    background thread (process start-up, imports and kernel loading overlap the planning),
+    or a :class:`DaskPool` (connected or started, its workers warmed, in the background).
+    None when the study runs on threads or in-process.  The caller calls ``join()`` before
+    it runs batches (a :class:`DaskPool` raises there what went wrong) and passes a
+    DaskPool on to :func:`execute`, which closes it."""
     import threading
 
+    if options.backend == "dask":
+        return DaskPool(options, n_workers(options.jobs), study.scenario)
     n_jobs = n_workers(options.jobs)
     if options.backend != "loky" or n_jobs == 1 or study.scenario.model not in KERNELS:
         return None
@@ -102,21 +116,111 @@ def start_workers(study: Study, options: RunOptions):
     return t
 
 
-def execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
+class DaskPool:
+    """A dask.distributed client, connected (``--scheduler``) or on a LocalCluster of
+    ``n_jobs`` worker processes (one thread each) started here, in a background thread;
+    every worker then loads the study's kernel (one tiny run), so that the first batches do
+    not wait for imports and compilation caches.
+
+    Attributes
+    ----------
+    client : distributed.Client or None
+        Set once :meth:`join` returned.
+    threads : int
+        Worker threads of the cluster (what the batches are sized and submitted for).
+    """
+
+    def __init__(self, options: RunOptions, n_jobs: int, scenario):
+        import threading
+
+        self.client = None
+        self.threads = n_jobs
+        self._cluster = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._start, name="drillctl-dask-start",
+                                        args=(options, n_jobs, scenario), daemon=True)
+        self._thread.start()
+
+    def _start(self, options: RunOptions, n_jobs: int, scenario) -> None:
+        try:
+            try:
+                from dask.distributed import Client, LocalCluster
+            except ImportError as exc:  # pragma: no cover - depends on the extra
+                raise DrillctlError("the dask backend needs the optional extra: pip install "
+                                    "'drillctl[dask]'") from exc
+            if options.scheduler:
+                try:
+                    self.client = Client(options.scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s")
+                except (OSError, TimeoutError, ValueError) as exc:
+                    raise DrillctlError(
+                        f"cannot reach the dask scheduler at {options.scheduler} within "
+                        f"{SCHEDULER_TIMEOUT_S} s ({type(exc).__name__}: {exc}); is it "
+                        "running? Nothing was run.") from None
+            else:
+                import dask
+
+                with dask.config.set({"distributed.nanny.pre-spawn-environ":
+                                      _worker_environ(dask.config)}):
+                    self._cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1,
+                                                 host="127.0.0.1", dashboard_address=None,
+                                                 processes=True)
+                self.client = Client(self._cluster)
+            self.client.wait_for_workers(1, timeout=WAIT_FOR_WORKERS_S)
+            self.threads = max(1, sum(self.client.nthreads().values()))
+            if scenario.model in KERNELS:
+                self.client.run(_warm_worker, scenario)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller by join()
+            self._error = exc
+
+    def join(self) -> None:
+        """Wait until the client is ready; raises what went wrong (the pool closed)."""
+        self._thread.join()
+        if self._error is not None:
+            self.close()
+            raise self._error
+
+    def close(self) -> None:
+        """Close the client and the LocalCluster started here (if any)."""
+        self._thread.join()
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+#: Seconds to wait for the first worker of a dask cluster.
+WAIT_FOR_WORKERS_S = 30
+
+
+def _worker_environ(config) -> dict:
+    """The environment dask sets in the worker processes it spawns, without
+    ``MALLOC_TRIM_THRESHOLD_``: with it set, glibc stops adapting its mmap threshold, and
+    every large temporary array of a batch (the metrics' reductions over the records) is
+    mapped and unmapped again (page faults, system time), whatever its value.  Kept: the
+    one-thread limits of the numerical libraries (``OMP_NUM_THREADS`` ...)."""
+    environ = config.get("distributed.nanny.pre-spawn-environ", default={}) or {}
+    return {k: v for k, v in environ.items() if not k.startswith("MALLOC_")}
+
+
+def execute(ctx: BatchContext, batches, n_jobs: int, options: RunOptions,
+            pool: DaskPool | None = None):
     """Start running the batches; an iterator of their
     :class:`~drillctl.study.worker.BatchOutcome` (status counts, kernel time, the encoded
     parts) as they finish.
 
-    With threads or loky the first batches are dispatched before this returns, so the
-    caller's remaining bookkeeping overlaps the simulations.  ``batches`` may be a
-    generator.  One job (threads or loky): the batches run in this thread.
+    The first batches are dispatched before this returns, so the caller's remaining
+    bookkeeping overlaps the simulations.  ``batches`` may be a generator.  One job
+    (threads or loky): the batches run in this thread.  ``pool``: the dask backend's
+    (:func:`start_workers`, joined), closed when the iterator is.
     """
     if n_jobs == 1 and options.backend in _IN_PROCESS_BACKENDS:
         return (run_batch(ctx, b) for b in batches)
     if options.backend == "threads":
         return _execute_threads(ctx, batches, n_jobs)
     if options.backend == "dask":
-        return _execute_dask(ctx, batches, n_jobs, options)
+        return _execute_dask(ctx, batches, pool)
     from joblib import Parallel, delayed, parallel_config
 
     with parallel_config(backend="loky", n_jobs=n_jobs, **_BACKEND_PARAMS["loky"]):
@@ -171,33 +275,37 @@ def _execute_threads(ctx: BatchContext, batches, n_jobs: int):
     return results()
 
 
-def _execute_dask(ctx: BatchContext, batches, n_jobs: int, options: RunOptions):
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - depends on the extra
-        raise DrillctlError(
-            "the dask backend needs the optional extra: pip install 'drillctl[dask]'"
-        ) from exc
-    from joblib import Parallel, delayed, parallel_config
+def _execute_dask(ctx: BatchContext, batches, pool: DaskPool):
+    """The ``dask`` backend: one task per batch, ``IN_FLIGHT_PER_WORKER`` per worker thread
+    submitted at a time (the next as each finishes), results yielded as they finish
+    (unordered) and released; the context sent to every worker once.  Closing the
+    iterator cancels the tasks not finished and closes the pool."""
+    from dask.distributed import as_completed
 
-    cluster = None
-    if options.scheduler:
-        try:
-            client = Client(options.scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise DrillctlError(
-                f"cannot reach the dask scheduler at {options.scheduler} within "
-                f"{SCHEDULER_TIMEOUT_S} s ({type(exc).__name__}: {exc}); is it running? "
-                "Nothing was run.") from None
-    else:
-        cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, host="127.0.0.1",
-                               dashboard_address=None, processes=True)
-        client = Client(cluster)
+    client = pool.client
+    todo = iter(batches)
+    running = as_completed()
+
+    def submit(k: int) -> None:
+        for b in itertools.islice(todo, k):
+            running.add(client.submit(run_batch, shared, b, pure=False))
+
     try:
-        with parallel_config(backend="dask", wait_for_workers_timeout=30):
-            par = Parallel(return_as="generator_unordered")
-            yield from par(delayed(run_batch)(ctx, b) for b in batches)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        shared = client.scatter(ctx, broadcast=True, hash=False)
+        submit(IN_FLIGHT_PER_WORKER * pool.threads)
+    except BaseException:
+        pool.close()
+        raise
+
+    def results():
+        try:
+            for future in running:
+                out = future.result()
+                future.release()
+                submit(1)
+                yield out
+        finally:
+            client.cancel(list(running.futures))
+            pool.close()
+
+    return results()

@@ -34,7 +34,14 @@ from ..store.parquet import part_files
 from ..store.provenance import provenance
 from ..store.records import override_texts
 from ..store.studyspec import check_overrides, check_same_spec
-from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
+from .backends import (
+    IN_PROCESS_BELOW_S,
+    DaskPool,
+    Results,
+    execute,
+    n_workers,
+    start_workers,
+)
 from .options import check_options
 from .plan import Plan, Study, make_plan
 from .worker import BatchContext
@@ -256,15 +263,24 @@ def run_study(
         )
     t_start = time.perf_counter()
     warm = start_workers(study, options)  # workers start while the parent plans
+    pool = warm if isinstance(warm, DaskPool) else None
     try:
         plan = make_plan(study)  # validates the whole design before anything runs
+    except BaseException:
+        if pool is not None:
+            pool.close()
+        raise
     finally:
-        if warm is not None:
+        if warm is not None and pool is None:
             warm.join()
     sid = study.study_id
     # the cleanup closes the results on any way out (Ctrl-C, disk full, an error before the
     # first batch is stored): the queued batches are aborted before the lock is released
-    with db.lock(sid, wait=options.lock_wait_s), contextlib.ExitStack() as cleanup:
+    with contextlib.ExitStack() as cleanup:
+        if pool is not None:
+            cleanup.callback(pool.close)
+            pool.join()  # connected (or the LocalCluster started), workers warmed
+        cleanup.enter_context(db.lock(sid, wait=options.lock_wait_s))
         effective = _same_spec(study, db, options.fresh)
         if options.fresh:
             db.delete_study(sid)
@@ -272,7 +288,7 @@ def run_study(
         healed = _heal(db, sid, plan)  # before planning what to compute
         done = db.done_run_ids(sid)
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
-        n_jobs = n_workers(options.jobs)
+        n_jobs = n_workers(options.jobs) if pool is None else pool.threads
         cost = plan.cost_per_run_s
         if (options.backend == "loky" and options.jobs in (-1, 0)
                 and cost * len(plan) < IN_PROCESS_BELOW_S):
@@ -299,7 +315,7 @@ def run_study(
             "drillctl_version": __version__,
         }
         results = cleanup.enter_context(contextlib.closing(
-            Results(execute(batch_context(plan), batches, n_jobs, options))))
+            Results(execute(batch_context(plan), batches, n_jobs, options, pool))))
         # written while the first batches run (before any run is stored)
         record.update(provenance())
         db.write_study(sid, record)
