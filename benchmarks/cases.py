@@ -29,3 +29,20 @@ def montecarlo_section(n_runs: int, *params: str) -> str:
     of ``[montecarlo.params]``), starting on a new line."""
     return (f'\n[montecarlo]\nsamples = {n_runs}\nmethod = "random"\n[montecarlo.params]\n'
             + "".join(f"{p}\n" for p in params))
+
+
+#: The turn rate drawn per run in the million-run campaign.
+TURN_RATE_NORMAL = 'disturbance.turn_rate = { dist = "normal", mean = "0.5 deg/100ft", ' \
+                   'std = "0.1 deg/100ft" }'
+
+
+def campaign(n_runs: int, name: str = "campaign") -> str:
+    """The campaign of the engine's scale figures: the Table 3 case, 400 min, ``step =
+    "auto"`` (tolerance 1e-6 rad), recorded every 4 min, ROP, drop and turn rate drawn per
+    run, ``n_runs`` random samples, no time series stored."""
+    text = table3_case().replace('name = "paper-table3-lfm"', f'name = "{name}"')
+    text = text.replace('step = "0.01 min"', 'step = "auto"\ntolerance = "1e-6 rad"')
+    text = text.replace('record_every = "0.5 min"', 'record_every = "4 min"')
+    return (text + montecarlo_section(n_runs, ROP_LOGNORMAL, DROP_RATE_UNIFORM,
+                                      TURN_RATE_NORMAL)
+            + '\n[storage]\ntimeseries = "none"\n')

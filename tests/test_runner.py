@@ -459,3 +459,18 @@ def test_a_discrete_key_takes_values_not_a_distribution(tmp_path):
     assert f"{path}:{line}: montecarlo.params.solver.duration: " in result.stderr
     assert 'dist = "choice"' in result.stderr
     assert not (tmp_path / "db").exists() or not study_files(tmp_path / "db", "camp")
+
+
+@pytest.mark.parametrize("records", [101, 801, 8001], ids=lambda m: f"{m}-records")
+def test_a_batch_holds_a_bounded_amount_of_records(records):
+    """Whatever the runs' record counts, a batch's records stay within BATCH_RECORD_BYTES
+    (a sweep's memory per worker), in whole lanes of the kernel, at least one lane."""
+    from drillctl.kernels.layout import N_SIGNALS
+    from drillctl.kernels.lfm_simd import LANES
+    from drillctl.study.runner import BATCH_RECORD_BYTES, MAX_BATCH, _batch_size
+
+    per_run = records * N_SIGNALS * 8
+    size = _batch_size(10 ** 6, 2, 2e-5, per_run)
+    assert size % LANES == 0 and LANES <= size <= MAX_BATCH
+    assert size * per_run <= BATCH_RECORD_BYTES
+    assert (size + LANES) * per_run > BATCH_RECORD_BYTES or size == MAX_BATCH

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 
 from .. import __version__, schema
 from ..errors import SpecError, StoreError
+from ..kernels.layout import N_SIGNALS
 from ..kernels.lfm_simd import LANES
-from ..kernels.registry import KERNELS
+from ..kernels.registry import KERNELS, kernel
 from ..plain import PlainData
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
@@ -166,17 +167,34 @@ BATCHES_PER_WORKER = 4
 #: Kernel time a batch aims at [s] on one core: cheap runs go in large batches (per-batch
 #: costs are then small beside the runs), expensive ones in batches of a few lanes.
 BATCH_KERNEL_S = 0.25
-#: Largest batch (runs): bounds a worker's memory (records, Arrow rows) per batch.
+#: Largest batch (runs): bounds a worker's memory (Arrow rows, metrics) per batch.
 MAX_BATCH = 4096
+#: Records a batch holds at most [bytes]: a worker simulating a batch holds about twice
+#: its records (the kernel's output per step and the batch's in run order) and the
+#: metrics' temporaries, so this bounds a sweep's memory per worker whatever the runs'
+#: record counts (``solver.record_every``) -- a batch of 4096 runs of 801 records each
+#: held 4096 x 801 x 14 x 8 bytes = 367 MB of records alone.
+BATCH_RECORD_BYTES = 24 * 2 ** 20
 
 
-def _batch_size(n_runs: int, n_jobs: int, cost_per_run_s: float = 0.01) -> int:
+def _batch_size(n_runs: int, n_jobs: int, cost_per_run_s: float = 0.01,
+                record_bytes_per_run: int = 0) -> int:
     """Runs per batch: about BATCHES_PER_WORKER batches per worker, a multiple of the
     kernel's lanes, at most 256 or (cheap runs) what takes BATCH_KERNEL_S of kernel time,
-    and never more than MAX_BATCH."""
+    never more than MAX_BATCH, and never more records than BATCH_RECORD_BYTES (but at
+    least one lane's worth of runs)."""
     size = -(-n_runs // (BATCHES_PER_WORKER * n_jobs))
     cap = max(256, int(BATCH_KERNEL_S / max(cost_per_run_s, 1e-12)))
+    if record_bytes_per_run > 0:
+        cap = min(cap, max(LANES, BATCH_RECORD_BYTES // record_bytes_per_run // LANES * LANES))
     return max(1, min(MAX_BATCH, cap, -(-size // LANES) * LANES))
+
+
+def _record_bytes_per_run(plan: Plan) -> int:
+    """Bytes of one run's records (``rec``: records x ``layout.N_SIGNALS`` float64), the
+    largest over the plan's groups."""
+    return max((kernel(g.scenario.model).n_records(g.scenario.solver) for g in plan.groups
+                if g.scenario.model in KERNELS), default=0) * N_SIGNALS * 8
 
 
 def _tail_size(size: int, remaining: int, n_jobs: int) -> int:
@@ -293,7 +311,8 @@ def run_study(
         if (options.backend == "loky" and options.jobs in (-1, 0)
                 and cost * len(plan) < IN_PROCESS_BELOW_S):
             n_jobs = 1
-        size = options.batch_size or _batch_size(len(plan), n_jobs, cost)
+        size = options.batch_size or _batch_size(len(plan), n_jobs, cost,
+                                                 _record_bytes_per_run(plan))
         # identified (hashed) lazily as the workers ask for batches: hashing overlaps the
         # simulations instead of preceding them; the design was validated above
         batches = _todo_batches(plan, done, size, prog, n_jobs)
