@@ -42,13 +42,17 @@ KINDS: dict[str, tuple[str, str]] = {
     "rate": ("1/min", "0.01 /min"),
     "per_length": ("1/ft", "0.07 /ft"),
     "angular_rate": ("rad/min", "2 pi rad/s"),
+    "magnetic_field": ("nT", "50000 nT"),
+    "acceleration": ("m/s^2", "9.80665 m/s^2"),
 }
 
 # ----------------------------------------------------------------------------- the table
 
 #: Base units and their dimension (pint: ``meter = [length]``, ``second = [time]``,
-#: ``radian = []``: an angle is dimensionless, but a unit).
-_BASE: dict[str, str] = {"meter": "[length]", "second": "[time]", "radian": ""}
+#: ``radian = []``: an angle is dimensionless, but a unit; ``gram = [mass]``, ``ampere =
+#: [current]`` for the magnetic field of a survey error model).
+_BASE: dict[str, str] = {"meter": "[length]", "second": "[time]", "radian": "",
+                         "gram": "[mass]", "ampere": "[current]"}
 
 #: The units drillctl reads without pint: name -> (scale, reference), as pint's
 #: ``default_en.txt`` defines them (``foot = yard / 3``, ``degree = π / 180 * radian``, a
@@ -70,6 +74,15 @@ _DEFINED: dict[str, tuple[float | int, dict[str, int]]] = {
     "degree": (1 / 180, {"pi": 1, "radian": 1}),
     "turn": (2, {"pi": 1, "radian": 1}),
     "percent": (0.01, {}),
+    "kilogram": (1e3, {"gram": 1}),
+    "newton": (1, {"kilogram": 1, "meter": 1, "second": -2}),
+    "joule": (1, {"newton": 1, "meter": 1}),
+    "watt": (1, {"joule": 1, "second": -1}),
+    "volt": (1, {"watt": 1, "ampere": -1}),
+    "weber": (1, {"volt": 1, "second": 1}),
+    "tesla": (1, {"weber": 1, "meter": -2}),
+    "nanotesla": (1e-9, {"tesla": 1}),
+    "microtesla": (1e-6, {"tesla": 1}),
 }
 
 #: Names, aliases and plurals as written -> the unit (each as pint resolves it).
@@ -92,6 +105,9 @@ _NAMES: dict[str, str] = {
     **dict.fromkeys(("turn", "turns", "revolution", "revolutions"), "turn"),
     **dict.fromkeys(("pi", "π"), "pi"),
     **dict.fromkeys(("percent", "pct"), "percent"),
+    **dict.fromkeys(("T", "tesla"), "tesla"),
+    **dict.fromkeys(("nT", "nanotesla"), "nanotesla"),
+    **dict.fromkeys(("uT", "microtesla"), "microtesla"),
 }
 
 #: Dimension of each kind, as {base dimension: exponent}.
@@ -104,6 +120,8 @@ _KIND_DIMENSION: dict[str, dict[str, int]] = {
     "rate": {"[time]": -1},
     "per_length": {"[length]": -1},
     "angular_rate": {"[time]": -1},
+    "magnetic_field": {"[mass]": 1, "[current]": -1, "[time]": -2},
+    "acceleration": {"[length]": 1, "[time]": -2},
 }
 
 
@@ -382,6 +400,13 @@ def _parse(text: str):
 
 
 _NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def split_quantity(text: str) -> tuple[float, str] | None:
+    """``"<number> <unit>"`` -> (the number, the unit text), None for any other text (no
+    leading number, or no unit)."""
+    m = _NUMBER_UNIT.match(text)
+    return (float(m.group(1)), m.group(2)) if m and m.group(2) else None
 
 
 def _pint_dimension(kind: str):

@@ -100,7 +100,8 @@ def quantities_in_use() -> list[str]:
     ("200 ft/hr", "speed"), ("1.0158 m/min", "speed"), ("8 deg/100ft", "curvature"),
     ("14.997 ft", "length"), ("30 m", "length"), ("4.5 min", "time"), ("1 ms", "time"),
     ("15 deg", "angle"), ("0.015 rad", "angle"), ("0.01 /min", "rate"), ("6 /s", "rate"),
-    ("0.07 /ft", "per_length"), ("2 rad/s", "angular_rate"),
+    ("0.07 /ft", "per_length"), ("2 rad/s", "angular_rate"), ("50000 nT", "magnetic_field"),
+    ("9.80665 m/s^2", "acceleration"),
 ])
 def test_the_common_quantities_are_read_by_the_table(value, kind):
     assert value in quantities_in_use()

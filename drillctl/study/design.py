@@ -77,21 +77,17 @@ block ``j // n`` (0: A, 1: B, 2 + i: AB_i) at row ``j % n``.  Every sample is ma
 the ppf, gets its own run seed and is crossed with every grid point as for the other
 methods; :attr:`~drillctl.study.points.Design.saltelli` gives ``(n, d, keys)``.  ``choice``
 keys may take part (their index is a ppf of the uniform like any other).
-
-(One module of about 500 lines: a sixth of it is this reference of the design tables, the
-rest one reader of them sharing its value converter and size checks.)
 """
 
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from ..errors import SpecError
-from ..units import KINDS, parse_quantity
+from ..units import KINDS, parse_quantity, split_quantity
 from .points import Design, Parameter
 from .sampling import DISTRIBUTIONS, METHODS, Distribution
 
@@ -116,7 +112,6 @@ _MONTECARLO_FIELDS = ("samples", "method", "params")
 _SPEC_FIELDS = frozenset(GRID_FIELDS) | {"dist"} | {
     f for req, opt in DISTRIBUTIONS.values() for f in req + opt
 }
-_NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
 # --------------------------------------------------------------------------- validation
@@ -152,8 +147,8 @@ class _Converter:
             internal = parse_quantity(value, self.kind)
         except SpecError as exc:
             raise self.fail(f"{what}: {exc.message}") from None
-        match = _NUMBER.match(value)  # parse_quantity accepted it, so it is a str
-        number, unit = (float(match[1]), match[2]) if match and match[2] else (1.0, value.strip())
+        # parse_quantity accepted it, so it is a str: "<number> <unit>", or a unit alone
+        number, unit = split_quantity(value) or (1.0, value.strip())
         if self.unit is None:
             self.unit = unit
             self._factor = parse_quantity("1 " + unit, self.kind)
