@@ -73,6 +73,14 @@ def _first_true(mask: np.ndarray) -> np.ndarray:
     return np.where(mask.any(axis=1), idx, -1)
 
 
+def _trapezoids(y: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """``0.5 * (y[:, 1:] + y[:, :-1]) * dt``, computed in one array: [n, m - 1]."""
+    out = np.add(y[:, 1:], y[:, :-1])
+    out *= 0.5
+    out *= dt
+    return out
+
+
 def channel_metrics(
     t_min: np.ndarray, theta_rad: np.ndarray, target_rad: np.ndarray, initial_rad: np.ndarray
 ) -> dict[str, np.ndarray]:
@@ -100,7 +108,9 @@ def channel_metrics(
     n_fin = finite.sum(axis=1)
     last = np.maximum(n_fin - 1, 0)
     rows = np.arange(n)
-    abs_e = np.where(finite, np.abs(e), np.nan)
+    abs_e = np.abs(e)
+    a0 = np.where(finite, abs_e, 0.0)  # |e|, 0 where not finite (the integrals')
+    abs_e[~finite] = np.nan
     complete = n_fin == m
 
     outside = np.where(finite, abs_e > band[:, None], True)
@@ -112,31 +122,32 @@ def channel_metrics(
     settling = np.where(complete, settling, np.nan)
 
     sgn = np.sign(step)
+    # a maximum over the finite samples (-inf where none: NaN, as nanmax would give)
+    peak = np.max(np.where(finite, -e * sgn[:, None], -np.inf), axis=1)
+    peak[np.isneginf(peak)] = np.nan
     with np.errstate(invalid="ignore", divide="ignore"):
-        over = np.nanmax(np.where(finite, -e * sgn[:, None], np.nan), axis=1) / np.abs(step)
+        over = peak / np.abs(step)
     overshoot = np.where(step != 0, np.clip(over * 100.0, 0.0, None), np.nan)
 
     with np.errstate(invalid="ignore", divide="ignore"):
-        frac = np.where(finite, 1.0 - e / step[:, None], np.nan)  # progress 0 -> 1
-    i10 = _first_true(np.nan_to_num(frac, nan=-np.inf) >= 0.1)
-    i90 = _first_true(np.nan_to_num(frac, nan=-np.inf) >= 0.9)
+        frac = np.where(finite, 1.0 - e / step[:, None], -np.inf)  # progress 0 -> 1
+    i10 = _first_true(frac >= 0.1)
+    i90 = _first_true(frac >= 0.9)
     rise = np.where((i10 >= 0) & (i90 >= 0) & (step != 0), t_min[i90] - t_min[i10], np.nan)
 
     dt = np.diff(t_min)
-    a0 = np.nan_to_num(abs_e)
-    iae = np.sum(0.5 * (a0[:, 1:] + a0[:, :-1]) * dt, axis=1)
-    ise = np.sum(0.5 * (a0[:, 1:] ** 2 + a0[:, :-1] ** 2) * dt, axis=1)
+    iae = np.sum(_trapezoids(a0, dt), axis=1)
+    ise = np.sum(_trapezoids(np.square(a0, out=a0), dt), axis=1)
 
     final = abs_e[rows, last]
-    with np.errstate(invalid="ignore"):
-        max_err = np.nanmax(np.where(finite, abs_e, -np.inf), axis=1)
+    max_err = np.max(np.where(finite, abs_e, -np.inf), axis=1)
 
     tail_start = t_min[-1] * (1.0 - CONVERGED_TAIL)
     converged = complete & np.isfinite(settling) & (settling <= tail_start)
 
     # oscillations: sign reversals with hysteresis +-band
-    state = np.where(e > band[:, None], 1, np.where(e < -band[:, None], -1, 0))
-    state = np.where(finite, state, 0).astype(np.int8)
+    state = (e > band[:, None]).view(np.int8) - (e < -band[:, None]).view(np.int8)
+    state[~finite] = 0
     # carry the last side left (+1/-1) through the in-band samples, count the side changes
     last = np.maximum.accumulate(np.where(state != 0, np.arange(m), 0), axis=1)
     side = np.take_along_axis(state, last, axis=1)

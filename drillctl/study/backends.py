@@ -136,6 +136,7 @@ class DaskPool:
         self.client = None
         self.threads = n_jobs
         self._cluster = None
+        self._config = None
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._start, name="drillctl-dask-start",
                                         args=(options, n_jobs, scenario), daemon=True)
@@ -144,10 +145,16 @@ class DaskPool:
     def _start(self, options: RunOptions, n_jobs: int, scenario) -> None:
         try:
             try:
+                import dask
                 from dask.distributed import Client, LocalCluster
             except ImportError as exc:  # pragma: no cover - depends on the extra
                 raise DrillctlError("the dask backend needs the optional extra: pip install "
                                     "'drillctl[dask]'") from exc
+            # distributed keeps its last messages of every stream for debugging (1000 by
+            # default), each submitted batch among them: a client would hold every batch of
+            # a campaign of up to 1000 batches.  A few are kept while the pool is open.
+            self._config = dask.config.set({"distributed.admin.low-level-log-length":
+                                            MESSAGES_KEPT})
             if options.scheduler:
                 try:
                     self.client = Client(options.scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s")
@@ -188,10 +195,15 @@ class DaskPool:
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+        if self._config is not None:
+            self._config.__exit__(None, None, None)
+            self._config = None
 
 
 #: Seconds to wait for the first worker of a dask cluster.
 WAIT_FOR_WORKERS_S = 30
+#: Messages of each stream distributed keeps for debugging while a pool is open.
+MESSAGES_KEPT = 10
 
 
 def _worker_environ(config) -> dict:

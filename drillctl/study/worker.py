@@ -201,19 +201,26 @@ def _simulate_rows(ctx: BatchContext, b: RunBatch) -> tuple[pa.Table, pa.Table |
     """The batch's rows and time series: one part per model, solver settings but for the
     step, and record count (one kernel call per step in a part)."""
     steps = _steps(ctx, b)
-    groups = [(int(g), h) for g, h in zip(b.group_of.tolist(), steps.tolist(), strict=True)]
-    part_of = {}
-    for g, h in dict.fromkeys(groups):  # the distinct (group, step) pairs
+    # the distinct (group, step) pairs, from the arrays (a solver hashed per pair, not per
+    # run), in order of first appearance
+    step_values, step_of = np.unique(steps, return_inverse=True)
+    pairs, first, pair_of = np.unique(b.group_of.astype(np.int64) * len(step_values) + step_of,
+                                      return_index=True, return_inverse=True)
+    part_ids: dict = {}
+    part_of_pair = np.empty(len(pairs), dtype=np.int64)
+    for p in np.argsort(first).tolist():
+        code = int(pairs[p])
+        g, j = divmod(code, len(step_values))
         sc = b.groups[g].scenario
-        part_of[g, h] = (sc.model, replace(sc.solver, step_min=0.0),
-                         kernel(sc.model).n_records(replace(sc.solver, step_min=h)))
-    keys = [part_of[gh] for gh in groups]
-    distinct = list(dict.fromkeys(keys))
-    if len(distinct) == 1:
+        h = float(step_values[j])
+        key = (sc.model, replace(sc.solver, step_min=0.0),
+               kernel(sc.model).n_records(replace(sc.solver, step_min=h)))
+        part_of_pair[p] = part_ids.setdefault(key, len(part_ids))
+    if len(part_ids) == 1:
         return _simulate_part(ctx, b, b.groups[0].scenario.solver, steps)
-    kid = np.array([distinct.index(k) for k in keys], dtype=np.int64)
+    kid = part_of_pair[pair_of]
     parts = []
-    for k in range(len(distinct)):
+    for k in range(len(part_ids)):
         sel = np.flatnonzero(kid == k)
         sub = b.take(sel)
         parts.append(_simulate_part(ctx, sub, sub.groups[sub.group_of[0]].scenario.solver,
