@@ -474,3 +474,31 @@ def test_a_batch_holds_a_bounded_amount_of_records(records):
     assert size % LANES == 0 and LANES <= size <= MAX_BATCH
     assert size * per_run <= BATCH_RECORD_BYTES
     assert (size + LANES) * per_run > BATCH_RECORD_BYTES or size == MAX_BATCH
+
+
+def test_runs_of_several_steps_store_what_the_whole_batch_gives(tmp_path, monkeypatch):
+    """Without time series, a batch's runs of each automatic step are simulated and reduced
+    to metrics step by step (its records never held whole): the rows are the ones the
+    batch-wide records give, bit for bit."""
+    from drillctl.simulate import simulate_packed
+
+    text = (Path(__file__).resolve().parents[1] / "studies" / "paper-table3-lfm.toml"
+            ).read_text().split("\n[sweep]")[0]
+    text = text.replace('step = "0.01 min"', 'step = "auto"\ntolerance = "1e-6 rad"')
+    text = text.replace('record_every = "0.5 min"', 'record_every = "4 min"')
+    path = tmp_path / "steps.toml"
+    path.write_text(text + '\n[montecarlo]\nsamples = 96\nmethod = "random"\n'
+                    '[montecarlo.params]\n'
+                    'tool.rop = { dist = "lognormal", median = "200 ft/hr", sigma = 0.5 }\n'
+                    '\n[storage]\ntimeseries = "none"\n')
+    study = load_study(path)
+    run_study(study, RunDatabase(tmp_path / "by-step"), RunOptions(jobs=1))
+    monkeypatch.setattr(worker_mod, "_simulate",
+                        lambda ctx, model, solver, pk, plans, steps:
+                        simulate_packed(model, solver, pk, plans, steps_min=steps))
+    run_study(study, RunDatabase(tmp_path / "whole"), RunOptions(jobs=1))
+    timing = ["wall_time_s", "kernel_time_s"]
+    a, b = (RunDatabase(tmp_path / d).read_runs(study.study_id).drop(columns=timing)
+            for d in ("by-step", "whole"))
+    assert a["step_min"].nunique() > 1
+    pd.testing.assert_frame_equal(a, b, check_exact=True)

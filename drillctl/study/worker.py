@@ -110,8 +110,8 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
                                    b.rows.seed)
         first = b.groups[b.group_of[0]].scenario
         plans = [g.scenario.plan for g in b.groups]
-        res = simulate_packed(first.model, solver, pk, [plans[g] for g in b.group_of.tolist()],
-                              steps_min=steps)
+        res = _simulate(ctx, first.model, solver, pk,
+                        [plans[g] for g in b.group_of.tolist()], steps)
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
@@ -136,6 +136,39 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         **margins,
     }
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
+
+
+@dataclass(frozen=True)
+class _Reduced:
+    """What a part's rows need of its simulation: each run's status and metrics, and the
+    kernel time (:class:`~drillctl.simulate.BatchResult` without the records)."""
+
+    status: np.ndarray
+    metrics: dict
+    kernel_s: float
+
+
+def _simulate(ctx: BatchContext, model: str, solver, pk, plans, steps: np.ndarray):
+    """:func:`~drillctl.simulate.simulate_packed` of a part.  With several steps and no time
+    series to keep, one call per step, each step's records reduced to metrics before the
+    next step runs: the part's records are never held whole in run order (half the memory
+    of a batch), and each run's metrics are the same (computed run by run)."""
+    distinct = np.unique(steps)
+    if len(distinct) == 1 or ctx.storage.timeseries != "none":
+        return simulate_packed(model, solver, pk, plans, steps_min=steps)
+    status = np.empty(len(pk), dtype=object)
+    metrics: dict[str, np.ndarray] = {}
+    kernel_s = 0.0
+    for h in distinct.tolist():
+        rows = np.flatnonzero(steps == h)
+        res = simulate_packed(model, solver, pk.take(rows), [plans[i] for i in rows],
+                              steps_min=steps[rows])
+        status[rows] = res.status
+        for k, v in res.metrics.items():
+            v = np.asarray(v)
+            metrics.setdefault(k, np.empty(len(pk), dtype=v.dtype))[rows] = v
+        kernel_s += res.kernel_s
+    return _Reduced(status, metrics, kernel_s)
 
 
 def stored_parameters(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
