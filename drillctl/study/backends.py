@@ -164,8 +164,6 @@ class DaskPool:
                         f"{SCHEDULER_TIMEOUT_S} s ({type(exc).__name__}: {exc}); is it "
                         "running? Nothing was run.") from None
             else:
-                import dask
-
                 with dask.config.set({"distributed.nanny.pre-spawn-environ":
                                       _worker_environ(dask.config)}):
                     self._cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1,
