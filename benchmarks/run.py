@@ -1,8 +1,9 @@
 """``make bench``: the LFM benchmarks (bench_lfm.py), the HFM one (bench_hfm.py) if present,
 plan following (bench_wellpath.py), the error model in ``drillctl plan``
 (bench_plan_uncertainty.py), the per-run loop margins against the kernel (bench_margins.py),
-the auto-step Monte Carlo (bench_autostep.py), the campaign engine's (bench_engine.py), then
-the commands' start-up (bench_startup.py).
+the auto-step Monte Carlo (bench_autostep.py), the campaign engine's (bench_engine.py), the
+commands' start-up (bench_startup.py), then the million-run campaign (bench_campaign.py; the
+ten-million-run one with ``DRILLCTL_BENCH_BIG=1``, else extrapolated).
 
 Each benchmark runs in its own process (so one's compiled kernels and worker pools do not
 disturb the other's timings); a summary of the exit codes is printed at the end.  Extra
@@ -31,6 +32,9 @@ def main(argv: list[str] | None = None) -> int:
     jobs.append(('step = "auto"', [sys.executable, str(HERE / "bench_autostep.py")]))
     jobs.append(("campaign engine", [sys.executable, str(HERE / "bench_engine.py")]))
     jobs.append(("command start-up", [sys.executable, str(HERE / "bench_startup.py")]))
+    jobs.append(("a million-run campaign: threads, dask, memory, where the time goes "
+                 "(DRILLCTL_BENCH_BIG=1: also ten million)",
+                 [sys.executable, str(HERE / "bench_campaign.py")]))
     codes = []
     for name, cmd in jobs:
         print(f"=== {name}: {' '.join(Path(c).name for c in cmd[1:])}", flush=True)
