@@ -50,6 +50,9 @@ __all__ = ["pristine"]  # the module-scoped database fixture, shared with test_s
 #: A column of the current runs schema that the previous release did not write.
 NEW_COLUMN = "predictor_kdls_scale"
 
+#: the format version this drillctl writes.
+NOW = schema.FORMAT_VERSION
+
 
 def runs_arrow_schema() -> pa.Schema:
     """The Arrow schema of every runs part this drillctl writes (metadata aside)."""
@@ -190,10 +193,10 @@ def test_db_upgrade_leaves_what_needs_simulating_and_says_so(aged):
     assert "other: not upgraded: study 'other'" in result.stdout
     assert "its sweep upgrades it" in result.stdout
     assert {p: p.read_bytes() for p in old} == old
-    assert all(version(p) == schema.FORMAT_VERSION for p in parts(db, "heal") if p not in old)
+    assert all(version(p) == NOW for p in parts(db, "heal") if p not in old)
     assert sweep(heal, db).exit_code == 0  # the sweep supersedes them and recomputes
     assert cli("db", "upgrade", "--db", db).exit_code == 0
-    assert all(version(p) == schema.FORMAT_VERSION for p in db_files(db))
+    assert all(version(p) == NOW for p in db_files(db))
 
 
 def test_readers_of_a_mixed_study_are_honest(aged):
@@ -302,7 +305,7 @@ def killed(tmp_path_factory):
     thread.start()
     try:
         deadline = time.monotonic() + 60
-        while proc.poll() is None and time.monotonic() < deadline and version(aim) != schema.FORMAT_VERSION:
+        while proc.poll() is None and time.monotonic() < deadline and version(aim) != NOW:
             time.sleep(0.001)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
@@ -327,7 +330,7 @@ def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
     shutil.copytree(src, db)
     files = [db / rel for rel in before]
     versions = [version(p) for p in files]  # every file whole (its footer reads) ...
-    assert set(versions) == {1, schema.FORMAT_VERSION}, versions  # ... in its old version or in the new one
+    assert set(versions) == {1, NOW}, versions  # ... in its old version or in the new one
     for p in files:  # the rows and values as stored, in format 1 or as the current format has them
         old = before[p.relative_to(db)]
         assert (same(data(p), old) or same(data(p), in_current_format(old, dataset_of(p)))
@@ -342,7 +345,7 @@ def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
         again = sweep(f, db)
         assert again.exit_code == 0, again.output
         assert "18 already stored, 0 run" in again.stderr
-    assert all(version(p) == schema.FORMAT_VERSION for p in db_files(db))
+    assert all(version(p) == NOW for p in db_files(db))
     assert not list(db.rglob("*.tmp"))
     for p in files:
         if p.name != "study.parquet":

@@ -116,8 +116,8 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
                                    b.rows.seed)
         first = b.groups[b.group_of[0]].scenario
         plans = [g.scenario.plan for g in b.groups]
-        res = simulate_packed(first.model, solver, pk, [plans[g] for g in b.group_of.tolist()],
-                              steps_min=steps)
+        res = _simulate(ctx, first.model, solver, pk,
+                        [plans[g] for g in b.group_of.tolist()], steps)
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
@@ -142,6 +142,39 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         **margins,
     }
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
+
+
+@dataclass(frozen=True)
+class _Reduced:
+    """What a part's rows need of its simulation: each run's status and metrics, and the
+    kernel time (:class:`~drillctl.simulate.BatchResult` without the records)."""
+
+    status: np.ndarray
+    metrics: dict
+    kernel_s: float
+
+
+def _simulate(ctx: BatchContext, model: str, solver, pk, plans, steps: np.ndarray):
+    """:func:`~drillctl.simulate.simulate_packed` of a part.  With several steps and no time
+    series to keep, one call per step, each step's records reduced to metrics before the
+    next step runs: the part's records are never held whole in run order (half the memory
+    of a batch), and each run's metrics are the same (computed run by run)."""
+    distinct = np.unique(steps)
+    if len(distinct) == 1 or ctx.storage.timeseries != "none":
+        return simulate_packed(model, solver, pk, plans, steps_min=steps)
+    status = np.empty(len(pk), dtype=object)
+    metrics: dict[str, np.ndarray] = {}
+    kernel_s = 0.0
+    for h in distinct.tolist():
+        rows = np.flatnonzero(steps == h)
+        res = simulate_packed(model, solver, pk.take(rows), [plans[i] for i in rows],
+                              steps_min=steps[rows])
+        status[rows] = res.status
+        for k, v in res.metrics.items():
+            v = np.asarray(v)
+            metrics.setdefault(k, np.empty(len(pk), dtype=v.dtype))[rows] = v
+        kernel_s += res.kernel_s
+    return _Reduced(status, metrics, kernel_s)
 
 
 def stored_parameters(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
@@ -211,19 +244,26 @@ def _simulate_rows(ctx: BatchContext, b: RunBatch) -> tuple[pa.Table, pa.Table |
     """The batch's rows and time series: one part per model, solver settings but for the
     step, and record count (one kernel call per step in a part)."""
     steps = _steps(ctx, b)
-    groups = [(int(g), h) for g, h in zip(b.group_of.tolist(), steps.tolist(), strict=True)]
-    part_of = {}
-    for g, h in dict.fromkeys(groups):  # the distinct (group, step) pairs
+    # the distinct (group, step) pairs, from the arrays (a solver hashed per pair, not per
+    # run), in order of first appearance
+    step_values, step_of = np.unique(steps, return_inverse=True)
+    pairs, first, pair_of = np.unique(b.group_of.astype(np.int64) * len(step_values) + step_of,
+                                      return_index=True, return_inverse=True)
+    part_ids: dict = {}
+    part_of_pair = np.empty(len(pairs), dtype=np.int64)
+    for p in np.argsort(first).tolist():
+        code = int(pairs[p])
+        g, j = divmod(code, len(step_values))
         sc = b.groups[g].scenario
-        part_of[g, h] = (sc.model, replace(sc.solver, step_min=0.0),
-                         kernel(sc.model).n_records(replace(sc.solver, step_min=h)))
-    keys = [part_of[gh] for gh in groups]
-    distinct = list(dict.fromkeys(keys))
-    if len(distinct) == 1:
+        h = float(step_values[j])
+        key = (sc.model, replace(sc.solver, step_min=0.0),
+               kernel(sc.model).n_records(replace(sc.solver, step_min=h)))
+        part_of_pair[p] = part_ids.setdefault(key, len(part_ids))
+    if len(part_ids) == 1:
         return _simulate_part(ctx, b, b.groups[0].scenario.solver, steps)
-    kid = np.array([distinct.index(k) for k in keys], dtype=np.int64)
+    kid = part_of_pair[pair_of]
     parts = []
-    for k in range(len(distinct)):
+    for k in range(len(part_ids)):
         sel = np.flatnonzero(kid == k)
         sub = b.take(sel)
         parts.append(_simulate_part(ctx, sub, sub.groups[sub.group_of[0]].scenario.solver,
