@@ -175,3 +175,22 @@ def batch_metrics(
         for k, v in channel_metrics(t, rec[:, :, col], target[:, c], initial[:, c]).items():
             out[f"{name}_{k}"] = v
     return out
+
+
+def max_duty(rec: np.ndarray, kdls_rad_per_ft: np.ndarray) -> np.ndarray:
+    """Largest recorded curvature demand of each run as a multiple of K_dls, U_dls / K_dls.
+
+    Above 1 only for an LFM run whose demand is not clipped (``controller.saturate =
+    false``): it is what the controller asked of a tool that delivers at most K_dls.  The
+    HFM clips the duty in every cycle (at most 1).  Taken at the records (the kernels'
+    ``saturated_share`` counts every step); NaN for a run without a finite record.
+
+    Parameters
+    ----------
+    rec : ndarray [n, m, layout.N_SIGNALS]
+    kdls_rad_per_ft : ndarray [n]
+    """
+    duty = rec[:, :, L.S_DLS] / np.asarray(kdls_rad_per_ft, dtype=float)[:, None]
+    duty = np.where(np.isfinite(duty), duty, -np.inf)
+    top = duty.max(axis=1, initial=-np.inf)
+    return np.where(np.isfinite(top), top, np.nan)

@@ -8,7 +8,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +17,6 @@ import pyarrow as pa
 
 from . import metrics as M
 from .gains import gain_scale
-from .kernels import layout as L
 from .scenario import Scenario
 from .simulate import TIMESERIES_UNITS, BatchResult, simulate
 
@@ -62,8 +60,7 @@ class ScenarioResult:
             return base
         b = self.batch
         met = {k: _scalar(v[0]) for k, v in b.metrics.items()}
-        duty = b.rec[0, :, L.S_DLS] / s.tool.kdls_rad_per_ft
-        max_duty = float(np.nanmax(duty)) if np.isfinite(duty).any() else math.nan
+        max_duty = float(b.metrics["max_duty"][0])
         notes = []
         if s.controller.gain_basis == "per-a" and s.controller.domain == "depth":
             notes.append(

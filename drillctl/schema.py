@@ -212,6 +212,9 @@ METRICS: tuple[Column, ...] = tuple(
     for ch in ("inc", "azi") for name, unit in METRIC_UNITS.items()
 ) + (_c("saturated_share", _F, "", "metric",
         "share of steps (LFM) or cycles (HFM) with a saturated curvature demand"),
+     _c("max_duty", _F, "", "metric",
+        "largest recorded curvature demand U_dls / K_dls (above 1: more than the tool "
+        "delivers, saturation off)"),
      ) + tuple(_c(name, _F, unit, "metric", help) for (name, unit), help in zip(
          PLAN_METRIC_UNITS.items(), (
              "largest 3-D distance from the bit to the plan over the records (null: no plan)",

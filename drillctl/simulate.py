@@ -44,7 +44,7 @@ class BatchResult:
     saturated_share : ndarray [n]
         Share of steps (LFM) or cycles (HFM) whose curvature demand exceeded K_dls.
     metrics : dict of ndarray [n]
-        :func:`drillctl.metrics.batch_metrics` plus ``saturated_share``.
+        :func:`drillctl.metrics.batch_metrics` plus ``saturated_share`` and ``max_duty``.
     kernel_s : float
         Wall time of the kernel call [s].
     target_rad : ndarray [n, 2] or [n, m, 2] or None
@@ -191,6 +191,7 @@ def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None =
     p = packed.params
     met = M.batch_metrics(t_min, rec, p[:, [L.R_INC, L.R_AZI]], p[:, [L.INC0, L.AZI0]])
     met["saturated_share"] = sat_share
+    met["max_duty"] = M.max_duty(rec, p[:, L.KDLS])
     plans = plans if plans is not None else [None] * len(packed)
     plan_dist = _wellpath_metrics(plans, rec, met)
     names = np.array([STATUS_NAMES[int(x)] for x in status], dtype=object)
