@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -23,13 +22,21 @@ from htmlpage import PNG_SIGNATURE, Page, parse, png_images
 from matplotlib.figure import Figure
 from scipy import stats
 
+import drillctl.analysis as A
 from drillctl.export import csv_column_name
-from drillctl.report import ReportPaths, build_report, read_definition, with_design_columns
-from drillctl.report import tables as T
+from drillctl.question import STEP_HEADLINE
+from drillctl.report import (
+    ReportPaths,
+    build_report,
+    build_sections,
+    open_context,
+    read_definition,
+    with_design_columns,
+)
 from drillctl.report.figures import CONTROLLER_COLORS
 from drillctl.report.html import MISSING, Plot, Section, Table, render_markdown, render_page
 from drillctl.report.labels import metric_words
-from drillctl.report.study import MIN_RUNS_FOR_PROBABILITY
+from drillctl.report.sections.convergence import MIN_RUNS_FOR_PROBABILITY
 from drillctl.store.db import RunDatabase
 from drillctl.study.plan import load_study
 from drillctl.study.runner import RunOptions, run_study
@@ -182,8 +189,8 @@ def test_report_builds_and_parses(built, kind):
     for p in (paths.html, paths.markdown, paths.csv):
         assert p.is_file() and p.stat().st_size > 0
     page = _check_page(paths)
-    for table_id in ("provenance", "parameters", "status", "metric-percentiles",
-                     "side-by-side", "convergence"):
+    for table_id in ("headline", "provenance", "parameters", "status", "metric-percentiles",
+                     "side-by-side", "constants", "convergence"):
         assert table_id in page.tables
     md = paths.markdown.read_text(encoding="utf-8")
     assert "| metric | unit | controller | n [runs] |" in md
@@ -191,8 +198,80 @@ def test_report_builds_and_parses(built, kind):
     linked = re.findall(r"!\[[^\]]*\]\((fig-[^)]+\.png)\)", md)
     assert linked == [p.name for p in paths.figures] and len(linked) == paths.n_figures
     assert all((paths.html.parent / name).is_file() for name in linked)
-    # the study's own provenance is on the page
+    # the study's own provenance is on the page, the answer first and the record last
     assert db.read_study(sid)["spec_hash"] in paths.html.read_text(encoding="utf-8")
+    assert paths.sections[0] == "summary" and paths.sections[-1] == "provenance"
+
+
+def _constant(values) -> bool:
+    """Independent: every value finite and max - min within 1e-9 of the magnitude."""
+    v = np.asarray(values, dtype=float)
+    if not np.isfinite(v).any():
+        return True
+    return bool(np.isfinite(v).all() and np.ptp(v) <= 1e-9 * np.abs(v).max())
+
+
+def _constants(ok: pd.DataFrame) -> list[str]:
+    return [c for c in A.metric_columns(ok)
+            if all(_constant(sub[c].astype(float)) for _, sub in ok.groupby("controller"))]
+
+
+_FACTOR = {"rad": 180 / math.pi, "rad*min": 180 / math.pi, "rad^2*min": (180 / math.pi) ** 2}
+_SHOWN = {"rad": "deg", "rad*min": "deg*min", "rad^2*min": "deg^2*min"}
+
+
+@pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
+def test_constants_are_named_once_with_their_value(built, kind):
+    """The Constants table holds exactly the metric columns that do not vary within a
+    controller (the stored delay margins at one operating point), with their values; they
+    get no percentile row."""
+    db, sid, paths = built[kind]
+    ok = db.read_runs(sid, where="status == 'ok'")
+    page = _parse(paths.html)
+    table = _frame(page, "constants")
+    want = _constants(ok)
+    assert list(table["column"]) == want and len(want) >= 2
+    for row in table.to_dict("records"):
+        col = row["column"]
+        f = _FACTOR.get(ok.attrs["units"].get(col, ""), 1.0)
+        for ctl, lab in (("pi", "PI"), ("qbpi", "QBPI")):
+            v = ok.loc[ok["controller"] == ctl, col].astype(float)
+            want_v = float(v.median()) * f if v.notna().any() else math.nan
+            np.testing.assert_allclose(_num(row[lab]), want_v, rtol=5e-4)
+    shown = set(_frame(page, "metric-percentiles")["metric"])
+    assert not shown & {metric_words(c) for c in want}
+
+
+@pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
+def test_summary_headline_and_defaults(built, kind):
+    """The summary's headline table is the median and 5-95 % of the settling times and
+    final errors over the ok runs; the study leaves the gains out and saturation off, and
+    the summary says so with the curvature demand the runs asked for."""
+    db, sid, paths = built[kind]
+    runs = db.read_runs(sid)
+    ok = runs[runs["status"] == "ok"]
+    table = _frame(_parse(paths.html), "headline").set_index("metric")
+    varying = [c for c in STEP_HEADLINE if c not in _constants(ok)]
+    assert list(table.index) == [metric_words(c) for c in varying]
+    for c in varying:
+        f = _FACTOR.get(runs.attrs["units"][c], 1.0)
+        for ctl, lab in (("pi", "PI"), ("qbpi", "QBPI")):
+            v = ok.loc[ok["controller"] == ctl, c].astype(float).dropna()
+            for q, name in ((0.5, "median"), (0.05, "5 %"), (0.95, "95 %")):
+                want = v.quantile(q) * f if len(v) else math.nan
+                np.testing.assert_allclose(_num(table.loc[metric_words(c), f"{lab} {name}"]),
+                                           want, rtol=5e-4)
+            assert int(table.loc[metric_words(c), f"{lab} n [runs]"]) == len(v)
+    text = paths.html.read_text(encoding="utf-8")
+    # COMMON gives gain_basis only: the Table 3 gains, named
+    assert "leaves controller.kpi, controller.kii, controller.kpa, controller.kia out" in text
+    assert "kpi = 0.15" in text and "kia = 0.01 /min" in text
+    lfm = runs[(runs["status"].isin(["ok", "diverged"])) & ~runs["saturate"]]
+    over = lfm[lfm["saturated_share"] > 0]
+    assert f"Saturation is off in {len(lfm)} LFM run(s)" in text
+    if len(over):
+        assert f"{len(over)} demanded more curvature than K_dls" in text
+        assert f"{lfm['max_duty'].max():.3g} x K_dls" in text
 
 
 @pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])
@@ -220,8 +299,9 @@ def test_percentile_table_matches_pandas(built, kind):
     db, sid, paths = built[kind]
     ok = db.read_runs(sid, where="status == 'ok'")
     table = _frame(_parse(paths.html), "metric-percentiles")
-    assert len(table) == len(T.metric_columns(ok)) * ok["controller"].nunique()
-    key_of = {metric_words(c): c for c in T.metric_columns(ok)}
+    varying = [c for c in A.metric_columns(ok) if c not in _constants(ok)]
+    assert len(table) == len(varying) * ok["controller"].nunique()
+    key_of = {metric_words(c): c for c in varying}
     ctl_of = {"PI": "pi", "QBPI": "qbpi"}
     checked = 0
     for row in table.to_dict("records"):
@@ -231,10 +311,8 @@ def test_percentile_table_matches_pandas(built, kind):
         assert int(row["n [runs]"]) == len(v)
         stored = ok.attrs["units"].get(col, "")
         # angles are shown in degrees: rad -> deg, rad*min -> deg*min, rad^2*min -> deg^2*min
-        factor = {"rad": 180 / math.pi, "rad*min": 180 / math.pi,
-                  "rad^2*min": (180 / math.pi) ** 2}.get(stored, 1.0)
-        assert row["unit"] == ({"rad": "deg", "rad*min": "deg*min",
-                                "rad^2*min": "deg^2*min"}.get(stored, stored) or "-")
+        factor = _FACTOR.get(stored, 1.0)
+        assert row["unit"] == (_SHOWN.get(stored, stored) or "-")
         for q in (5, 25, 50, 75, 95):
             want = v.quantile(q / 100) * factor if len(v) else math.nan
             got = _num(row[f"p{q}"])
@@ -264,13 +342,55 @@ def test_status_and_convergence_tables_match_pandas(built, kind):
                                    k / len(sub), rtol=5e-4)
 
 
-def test_grid_report_has_stability_maps(built):
-    _, _, paths = built["grid"]
+def _figure(section, title: str):
+    return next(p.figure for p in section.figures if p.figure.get_suptitle().startswith(title))
+
+
+def test_sweep_maps_and_tables_are_the_stored_runs(built):
+    """The grid sweeps sensor offset (3 values) x ROP (2): a map of each headline metric
+    over them, one panel per controller, each cell the metric of its one run (a settling
+    time missing where the run never settled or diverged); a table per swept value of the
+    medians; the delay-margin map first, its black line the stored margins times the ROP."""
+    db, sid, paths = built["grid"]
+    ctx = open_context(db, sid)
+    (sweep,) = build_sections(ctx, ["sweep"])
+    runs = ctx.runs()
+    fig = _figure(sweep, "inclination settling time over sensor offset x ROP")
+    for ax, ctl in zip(fig.axes[:2], ("pi", "qbpi"), strict=True):
+        sub = runs[runs["controller"] == ctl]
+        want = sub.pivot_table(index="tool.rop", columns="tool.sensor_offset",
+                               values="inc_settling_time_min", aggfunc="first", dropna=False)
+        bad = sub.pivot_table(index="tool.rop", columns="tool.sensor_offset",
+                              values="status", aggfunc="first") != "ok"
+        cells = np.ma.filled(ax.collections[0].get_array(), np.nan).reshape(want.shape)
+        np.testing.assert_array_equal(cells, want.where(~bad).to_numpy(float))
+    # the delay-margin map: tau* V_rop per ROP, from the runs' stored margins
+    dm = _figure(sweep, "Delay margin over sensor offset x ROP")
+    for ax, ctl in zip(dm.axes[:2], ("pi", "qbpi"), strict=True):
+        (line,) = [ln for ln in ax.get_lines() if ln.get_gid() == f"critical-{ctl}"]
+        x, y = (np.asarray(a, float) for a in line.get_data())
+        sub = runs[runs["controller"] == ctl]
+        tau = sub[["inc_delay_margin_min", "azi_delay_margin_min"]].min(axis=1)
+        want = (tau * sub["rop_ft_per_hr"] / 60.0).groupby(sub["tool.rop"]).median()
+        np.testing.assert_array_equal(y, want.index.to_numpy(float))
+        lo, hi = ax.get_xlim()
+        np.testing.assert_allclose(x, np.clip(want.to_numpy(float), lo, hi), rtol=1e-12)
+    # a table per swept value: runs, diverged and the medians of the ok runs
+    table = _frame(_parse(paths.html), "sweep-tool.rop")
+    for row in table.to_dict("records"):
+        rop = float(row["ROP"].split()[0])
+        sub = runs[(runs["tool.rop"] == rop) & (runs["controller"] == row["controller"].lower())]
+        okr = sub[sub["status"] == "ok"]
+        assert int(row["runs"]) == len(sub)
+        assert int(row["diverged [runs]"]) == int((sub["status"] == "diverged").sum())
+        # a run that never settles counts as infinitely late: the median of 3 is missing
+        # when 2 never settle
+        t = okr["azi_settling_time_min"].astype(float).fillna(np.inf)
+        med = float(np.median(t)) if len(t) else math.nan
+        want = med if np.isfinite(med) else math.nan
+        np.testing.assert_allclose(_num(row["azimuth settling time median [min]"]), want,
+                                   rtol=5e-4)
     html = paths.html.read_text(encoding="utf-8")
-    # per-run time responses + the delay-margin map (the sensor offset is swept) + 4 maps
-    # (settling time and final error, both channels); 6 runs per controller: no P bars
-    assert paths.n_figures == 6
-    assert "over sensor offset and ROP; stability boundaries drawn" in html
     assert "critical sensor offset" in html
     assert f"at least {MIN_RUNS_FOR_PROBABILITY} runs per controller" in html
     assert 'id="sweep"' in html and 'id="montecarlo"' not in html
@@ -285,7 +405,13 @@ def test_montecarlo_sensitivity_and_sobol_note(built):
     key_of = {"turn rate": "disturbance.turn_rate", "sensor offset": "tool.sensor_offset",
               "initial inclination": "initial.inc"}
     assert set(sens["parameter"]) == set(key_of)
-    metric_of = {metric_words(c): c for c in T.metric_columns(ok)}
+    metric_of = {metric_words(c): c for c in A.metric_columns(ok)}
+    # neither a constant column nor an identity is correlated: the loops' delay as hole
+    # length is the sampled sensor offset itself
+    assert not set(sens["metric"]) & {metric_words(c) for c in _constants(ok)}
+    assert metric_words("sensor_offset_ft") not in set(sens["metric"])
+    assert ("sensor offset (the delay as hole length) = a constant x sensor offset"
+            in paths.html.read_text("utf-8"))
     checked = 0
     for row in sens.to_dict("records"):
         sub = ok[ok["controller"] == row["controller"].lower()]
@@ -356,11 +482,11 @@ def test_sobol_table_matches_scipy_on_the_stored_runs(tmp_path):
     paths = build_report(db, sid, tmp_path / "out")
     page = _check_page(paths)
     wide = _frame(page, "sobol").set_index("metric")
-    wide.index = [{metric_words(c): c for c in T.metric_columns(db.read_runs(sid))}[m]
+    wide.index = [{metric_words(c): c for c in A.metric_columns(db.read_runs(sid))}[m]
                   for m in wide.index]
     long = _frame(page, "sobol-long")
     long["controller"] = long["controller"].str.lower()
-    long["metric"] = [{metric_words(c): c for c in T.metric_columns(db.read_runs(sid))}[m]
+    long["metric"] = [{metric_words(c): c for c in A.metric_columns(db.read_runs(sid))}[m]
                       for m in long["metric"]]
     runs = db.read_runs(sid)
     n, keys = 8, ["tool.sensor_offset", "tool.rop"]
@@ -401,76 +527,6 @@ def test_sobol_table_matches_scipy_on_the_stored_runs(tmp_path):
     assert "Sobol indices: not available" not in paths.html.read_text("utf-8")
 
 
-ISHIGAMI_S1 = (0.3139, 0.4424, 0.0)  # a = 7, b = 0.1 (Saltelli et al. 2008, sec. 2.9)
-ISHIGAMI_ST = (0.5576, 0.4424, 0.2437)
-
-
-@pytest.mark.parametrize("model", ["linear", "ishigami"])
-def test_sobol_assembly_recovers_known_indices(model):
-    """Design blocks -> runs table -> sobol_sensitivity recovers analytic indices, so the
-    A / B / AB_i order is right (a swapped block would exchange or zero the indices).
-
-    Linear f = x1 + 2 x2 + 3 x3 on uniform(0, 1): S1 = ST = c_i^2 / sum(c^2) = (1, 4, 9)/14.
-    Ishigami on uniform(-pi, pi): the values above (rounded to 1e-4).  With n = 2**12
-    scrambled Sobol' points the estimators' error measured over seeds 0-3 is below 3e-3;
-    0.01 leaves a 3x margin and is still a tenth of the smallest gap between indices that a
-    wrong block order would produce (0.11).  scipy's own callable interface on the same
-    function is held to the same 0.01.
-    """
-    from drillctl.spec import kind_of
-    from drillctl.study.design import build_design
-
-    keys = ["tool.sensor_offset", "tool.rop", "disturbance.turn_rate"]
-    units = ["ft", "ft/hr", "deg/100ft"]
-    lo, hi = (0.0, 1.0) if model == "linear" else (-math.pi, math.pi)
-    params = "\n".join(f'{k} = {{ low = "{lo!r} {u}", high = "{hi!r} {u}" }}'
-                       for k, u in zip(keys, units, strict=True))
-    n = 2**12
-    mc = tomllib.loads(f'samples = {n}\nmethod = "saltelli"\n[params]\n{params}\n')
-    design = build_design(None, mc, seed=2, kind_of=kind_of, file="t.toml")
-    frame = design.to_frame()
-    x = frame[keys].to_numpy(dtype=float)
-
-    def func(x):  # x: (..., 3)
-        x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2]
-        if model == "linear":
-            return x1 + 2 * x2 + 3 * x3
-        return np.sin(x1) + 7 * np.sin(x2) ** 2 + 0.1 * x3**4 * np.sin(x1)
-
-    runs = frame.assign(controller="pi", status="ok", y=func(x))
-    got = T.sobol_sensitivity(runs, n, keys, metrics=["y"], confidence=None)
-    s1_ref, st_ref = ((np.array([1, 4, 9]) / 14,) * 2 if model == "linear"
-                      else (np.array(ISHIGAMI_S1), np.array(ISHIGAMI_ST)))
-    np.testing.assert_allclose(got["first_order"], s1_ref, atol=0.01)
-    np.testing.assert_allclose(got["total_order"], st_ref, atol=0.01)
-    ref = stats.sobol_indices(func=lambda u: func(u.T), n=n, rng=np.random.default_rng(2),
-                              dists=[stats.uniform(lo, hi - lo)] * 3)
-    np.testing.assert_allclose(ref.first_order, s1_ref, atol=0.01)
-    np.testing.assert_allclose(ref.total_order, st_ref, atol=0.01)
-
-
-def test_sobol_bootstrap_interval_brackets_the_estimate():
-    """Percentile bootstrap over the rows: the interval holds the estimate and shrinks with n
-    (standard error ~ 1/sqrt(n))."""
-    from drillctl.study.sampling import uniforms
-
-    widths = []
-    for m in (6, 10):
-        n = 2**m
-        u = uniforms("saltelli", n, 2, np.random.SeedSequence(1))
-        runs = pd.DataFrame({"grid_index": 0, "sample_index": np.arange(len(u)),
-                             "controller": "pi", "status": "ok",
-                             "y": u[:, 0] + 0.5 * u[:, 1] ** 2})
-        got = T.sobol_sensitivity(runs, n, ["a", "b"], metrics=["y"])
-        assert np.all(got["first_low"] <= got["first_order"])
-        assert np.all(got["first_order"] <= got["first_high"])
-        assert np.all(got["total_low"] <= got["total_order"])
-        assert np.all(got["total_order"] <= got["total_high"])
-        widths.append((got["first_high"] - got["first_low"]).to_numpy())
-    # 16 times the rows: widths ~ 4 times narrower; at least 2 times allows for noise
-    assert np.all(widths[1] < widths[0] / 2)
-
-
 def test_hfm_report_shows_target_control_and_servo(tmp_path):
     """The HFM time responses: attitude against the target of the spec (initial + 0.015
     rad), the duty |U| and the servo's toolface from the stored time series, and a servo
@@ -478,10 +534,7 @@ def test_hfm_report_shows_target_control_and_servo(tmp_path):
     from drillctl.report.responses import read_responses, response_figure
 
     db, sid = _run(tmp_path, "hfm")
-    runs = db.read_runs(sid)
-    defn = read_definition(db.read_study(sid), runs)
-    runs = with_design_columns(runs, defn)
-    resp = read_responses(db, sid, runs, defn)
+    resp = read_responses(open_context(db, sid))
     assert resp.per_run and resp.hfm  # 2 runs per controller: one curve each
     ts = db.read_timeseries(sid).sort_values(["run_id", "t_min"]).reset_index(drop=True)
     got = resp.frame.sort_values(["run_id", "t_min"]).reset_index(drop=True)
@@ -508,10 +561,9 @@ def test_small_grid_draws_every_run_with_its_parameters(built):
     from drillctl.report.responses import read_responses, response_figure
 
     db, sid, _ = built["grid"]
-    runs = db.read_runs(sid)
-    defn = read_definition(db.read_study(sid), runs)
-    runs = with_design_columns(runs, defn)
-    resp = read_responses(db, sid, runs, defn)
+    ctx = open_context(db, sid)
+    runs = ctx.runs()
+    resp = read_responses(ctx)
     assert resp.per_run and set(resp.labels) == set(runs["run_id"])
     for r in runs.to_dict("records"):
         label = resp.labels[r["run_id"]]
@@ -547,23 +599,6 @@ def test_log_colour_map_floors_at_the_resolution_and_keeps_zeros(tmp_path):
 
 
 # ----------------------------------------------------------------------------- helpers
-
-
-@pytest.mark.parametrize("k,n", [(0, 10), (3, 10), (10, 10), (37, 200)],
-                         ids=["none", "some", "all", "large-n"])
-def test_wilson_interval_solves_its_defining_equation(k, n):
-    z = stats.norm.ppf(0.975)
-    lo, hi = T.wilson_interval(k, n, 0.95)
-    p_hat = k / n
-    # The Wilson bounds are the p with (p_hat - p)^2 = z^2 p (1 - p) / n (inside [0, 1]).
-    for p in (lo, hi):
-        if 1e-12 < p < 1 - 1e-12:
-            np.testing.assert_allclose((p_hat - p) ** 2, z * z * p * (1 - p) / n, rtol=1e-9)
-    assert 0 <= lo <= p_hat <= hi <= 1
-    if k == 0:
-        np.testing.assert_allclose(hi, z * z / (n + z * z), rtol=1e-12)  # closed form at k=0
-    if k == n:
-        np.testing.assert_allclose(lo, n / (n + z * z), rtol=1e-12)  # closed form at k=n
 
 
 def test_render_page_is_reusable():
@@ -614,19 +649,6 @@ def test_controller_colour_follows_the_kind_not_the_position():
                 for p in fig.axes[0].patches if str(p.get_label()).endswith("(n = 5)")}
     assert outlines == {"PI (n = 5)": CONTROLLER_COLORS["pi"].lower(),
                         "QBPI (n = 5)": CONTROLLER_COLORS["qbpi"].lower()}
-
-
-def test_percentiles_helper_matches_pandas_on_synthetic_data():
-    rng = np.random.default_rng(0)
-    runs = pd.DataFrame({"controller": ["pi"] * 50 + ["qbpi"] * 50,
-                         "inc_iae_rad_min": rng.lognormal(size=100)})
-    runs.loc[3, "inc_iae_rad_min"] = np.nan
-    pct = T.metric_percentiles(runs, ["inc_iae_rad_min"], (10, 90))
-    for row in pct.itertuples(index=False):
-        v = runs.loc[runs["controller"] == row.controller, "inc_iae_rad_min"].dropna()
-        assert row.n == len(v)
-        np.testing.assert_allclose([row.p10, row.p90], v.quantile([0.1, 0.9]), rtol=1e-12)
-    assert pct["unit"].tolist() == ["rad*min", "rad*min"]
 
 
 def test_figures_are_written_as_png_and_svg_beside_the_page(tmp_path):

@@ -13,7 +13,7 @@ import pytest
 from browser import check_report_page, chromium
 from reportstudies import run_text, swept_reports
 
-from drillctl.report import read_definition, with_design_columns
+from drillctl.report import open_context, read_definition, with_design_columns
 from drillctl.report.domains import (
     MARGIN_PANELS,
     attitude_figure,
@@ -141,7 +141,7 @@ def test_predictor_margins_are_drawn_over_the_swept_delay(studies):
     keys = domain_keys(runs)
     assert keys == ["controller.predictor"]
     assert margin_axis(runs, defn) == ("tool.delay", "min")
-    sec = domain_section(db, sid, runs, defn)
+    sec = domain_section(open_context(db, sid))
     assert len(sec.figures) == 1  # no time series stored: no attitude figure
     assert _check_margin_points(sec.figures[0].figure, runs, "tool.delay", keys) == 4 * 2
 
@@ -155,7 +155,7 @@ tool.rop = ["100 ft/hr", "200 ft/hr"]
     defn = read_definition(db.read_study(sid), runs)
     runs = with_design_columns(runs, defn)
     assert domain_keys(runs) == []
-    assert domain_section(db, sid, runs, defn) is None
+    assert domain_section(open_context(db, sid)) is None
 
 
 @pytest.mark.skipif(chromium() is None, reason="no Chromium on PATH")

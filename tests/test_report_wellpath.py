@@ -16,8 +16,9 @@ import pytest
 from browser import check_report_page, chromium
 from reportstudies import run_text, swept_reports
 
-from drillctl.report import build_report
+from drillctl.report import build_report, open_context
 from drillctl.report.responses import read_responses
+from drillctl.report.sections.wellpath import wellpath_section
 from drillctl.report.wellpath import (
     COURSE_FT,
     GRID_STEP_FT,
@@ -25,7 +26,6 @@ from drillctl.report.wellpath import (
     depth_figure,
     position_figure,
     read_wellpath,
-    wellpath_section,
 )
 
 BUILD_DEG_PER_100FT = 3.0  # the plan's build between 0 and 500 ft (stations below)
@@ -89,7 +89,7 @@ def _lines(fig, prefix: str, ax_index: int = 0) -> dict:
 
 def test_vertical_section_and_plan_view_are_the_stored_positions(studies):
     db, sid, runs, defn, _ = studies["grid"]
-    data = read_wellpath(db, sid, runs, defn)
+    data = read_wellpath(open_context(db, sid))
     assert data.per_run and np.isclose(np.degrees(data.vs_azi_rad), 90.0)
     fig = position_figure(data)
     ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist())
@@ -123,7 +123,7 @@ def _dogleg_rad(i1, a1, i2, a2):
 
 def test_dls_along_the_hole_is_the_dogleg_over_the_recorded_attitude(studies):
     db, sid, runs, defn, _ = studies["grid"]
-    data = read_wellpath(db, sid, runs, defn)
+    data = read_wellpath(open_context(db, sid))
     fig = depth_figure(data, "dls")
     ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist())
     lines = _lines(fig, "run-")
@@ -147,7 +147,7 @@ def test_dls_along_the_hole_is_the_dogleg_over_the_recorded_attitude(studies):
 
 def test_envelopes_and_ecdf_are_the_stored_runs(studies):
     db, sid, runs, defn, paths = studies["mc"]
-    data = read_wellpath(db, sid, runs, defn)
+    data = read_wellpath(open_context(db, sid))
     assert not data.per_run
     fig = depth_figure(data, "distance")
     ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist())
@@ -166,7 +166,7 @@ def test_envelopes_and_ecdf_are_the_stored_runs(studies):
         np.testing.assert_allclose(med, np.nanmedian(vals, axis=0), rtol=1e-12, atol=1e-12)
     page = paths.html.read_text(encoding="utf-8")
     assert 'id="wellpath"' in page and "ECDF per controller" in page
-    sec = wellpath_section(db, sid, runs, defn)
+    sec = wellpath_section(open_context(db, sid))
     ecdf = next(p.figure for p in sec.figures if p.figure.get_suptitle().startswith(
         "Distance to the plan per run"))
     for ax, col in zip(ecdf.axes[:2], ("max_plan_distance_ft", "final_plan_distance_ft"),
@@ -181,7 +181,7 @@ def test_envelopes_and_ecdf_are_the_stored_runs(studies):
 
 def test_time_responses_follow_the_plan_reference(studies):
     db, sid, runs, defn, _ = studies["grid"]
-    resp = read_responses(db, sid, runs, defn)
+    resp = read_responses(open_context(db, sid))
     assert resp.plan and "well plan" in resp.text
     ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist()).sort_values(
         ["run_id", "t_min"])

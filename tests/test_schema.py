@@ -113,14 +113,19 @@ def test_schema_matches_what_metrics_and_margins_compute():
     metrics = {c.name: c.unit for c in schema.by_role("metric")}
     assert metrics == {**{f"{ch}_{k}": u for ch in ("inc", "azi")
                           for k, u in METRIC_UNITS.items()}, "saturated_share": "",
-                       **PLAN_METRIC_UNITS}
+                       "max_duty": "", **PLAN_METRIC_UNITS}
     assert {c.name: c.unit for c in schema.by_role("margin")} == MARGIN_COLUMNS
     names = [c.name for c in schema.RUNS]
     assert len(names) == len(set(names))
-    from drillctl.cli import DEFAULT_SHOW
+    from drillctl.question import PLAN_HEADLINE, STEP_HEADLINE, StudyQuestion
     from drillctl.stability.study import STABILITY_UNITS
 
-    assert set(DEFAULT_SHOW) <= set(names)
+    # every column `runs show` picks for a study's question is declared
+    for plan in (False, True):
+        q = StudyQuestion(plan=plan, model="lfm", saturation_off=True,
+                          headline=PLAN_HEADLINE if plan else STEP_HEADLINE)
+        every = ["run_id", "controller", "status", *q.headline, "max_duty"]
+        assert q.show_columns(names) == every
     assert {c.name: c.unit for c in schema.STABILITY if c.name in STABILITY_UNITS} == \
         STABILITY_UNITS
     assert set(STABILITY_UNITS) <= {c.name for c in schema.STABILITY}

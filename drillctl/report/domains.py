@@ -26,11 +26,12 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from ..analysis import controller_order
 from . import figures as F
-from . import tables as T
+from .context import ReportContext
 from .definition import StudyDefinition
 from .html import Plot, Section
-from .labels import display_unit, header, key_words, value_text
+from .labels import controller_words, display_unit, header, key_words, value_text
 
 __all__ = ["ATTITUDE_MAX_RUNS", "MARGIN_PANELS", "domain_keys", "domain_section",
            "margin_axis", "margin_figure", "margin_points"]
@@ -109,7 +110,7 @@ def _combo_words(keys: list[str], combo) -> str:
 def _group_label(key_vals: tuple, keys: list[str]) -> str:
     *vals, kind = key_vals
     parts = _combo_words(keys, vals)
-    return F.CONTROLLER_LABELS.get(kind, kind) + (", " + parts if parts else "")
+    return controller_words(kind) + (", " + parts if parts else "")
 
 
 def _style_of(keys: list[str], runs: pd.DataFrame) -> dict:
@@ -132,7 +133,7 @@ def margin_figure(runs: pd.DataFrame, x: str, x_label: str, keys: list[str],
         for c, (col, name, ylab) in enumerate(row):
             ax = axes[r, c]
             pts = margin_points(runs, x, col, keys)
-            kinds = T.group_keys(runs)
+            kinds = controller_order(runs)
             groups = sorted(pts.groupby([*keys, "controller"], sort=False),
                             key=lambda g: (list(style).index(tuple(map(str, g[0][:-1]))),
                                            kinds.index(g[0][-1])))
@@ -193,7 +194,7 @@ def attitude_figure(ts: pd.DataFrame, sel: pd.DataFrame, keys: list[str],
     Curves are drawn widest for the lowest ROP and narrower on top, so curves that coincide
     (a controller invariant to the ROP) stay visible as nested lines.
     """
-    kinds = T.group_keys(sel)
+    kinds = controller_order(sel)
     combos = list(_style_of(keys, sel))
     rows = [(k, ch) for k in kinds for ch in ("inc", "azi")]
     fig, axes = F.new_figure(len(rows), len(combos), width_in=5.6 * len(combos) + 0.6,
@@ -223,7 +224,7 @@ def attitude_figure(ts: pd.DataFrame, sel: pd.DataFrame, keys: list[str],
                 ax.axhline(target_deg[0 if ch == "inc" else 1], color="0.3", ls=":", lw=1.0)
             what = _combo_words(keys, combo)
             name = "inclination" if ch == "inc" else "azimuth"
-            ax.set_title(f"{F.CONTROLLER_LABELS.get(kind, kind)}, {what}: {name}",
+            ax.set_title(f"{controller_words(kind)}, {what}: {name}",
                          color=F.controller_color(kind), fontsize="medium")
             ax.set_ylabel(f"{name} [deg]")
             ax.grid(alpha=0.3)
@@ -240,12 +241,17 @@ def attitude_figure(ts: pd.DataFrame, sel: pd.DataFrame, keys: list[str],
     return fig
 
 
-def domain_section(db, study_id: str, runs: pd.DataFrame,
-                   defn: StudyDefinition) -> Section | None:
+def domain_section(ctx: ReportContext) -> Section | None:
     """The domain / predictor section (None for a study that sweeps neither)."""
-    keys = domain_keys(runs)
-    if not keys or not len(runs):
+    defn = ctx.definition
+    keys = domain_keys(ctx.runs(list(dict.fromkeys(n for v in DOMAIN_COLUMNS.values()
+                                                    for n in v))))
+    if not keys or not ctx.n_runs:
         return None
+    cols = ["run_id", "point_index", "sample_index", "controller", "status", "rop_ft_per_hr",
+            *keys, *DELAY_KEYS, *OWN_DELAY.values(),
+            *(c for row in MARGIN_PANELS for c, _, _ in row)]
+    runs = ctx.runs(cols)
     figs, paras = [], []
     what = " and ".join(key_words(k) for k in keys)
     axis = margin_axis(runs, defn)
@@ -270,9 +276,8 @@ def domain_section(db, study_id: str, runs: pd.DataFrame,
             + (f"{n_inf} loop margin(s) without a finite value are not drawn."
                if n_inf else ""))
     sel = _attitude_runs(runs)
-    ts = db.read_timeseries(study_id, run_ids=sel["run_id"].tolist()) if len(sel) else None
+    ts = ctx.timeseries(sel["run_id"].tolist()) if len(sel) else None
     if ts is not None and not ts.empty and "md_ft" in ts:
-        ts = ts.sort_values(["run_id", "t_min"])
         sel = sel[sel["run_id"].astype(str).isin(set(ts["run_id"].astype(str)))]
         target = None
         if defn.target_inc_rad is not None and defn.plan is None:
@@ -295,4 +300,4 @@ def domain_section(db, study_id: str, runs: pd.DataFrame,
                "runs table holds)." if len(rops) == 1 else ""))
     if not figs:
         return None
-    return Section(f"Controller {what}", paragraphs=paras, figures=figs, anchor="domains")
+    return Section(f"Controller {what}", paragraphs=paras, figures=figs)

@@ -8,15 +8,22 @@ header and axis carries its unit.
 * :func:`metric_words` -- ``inc_final_abs_error_rad`` -> ``inclination |final error|``;
 * :func:`display_unit` -- stored unit -> (shown unit, factor): ``rad`` -> ``deg``;
 * :func:`key_words` -- ``tool.sensor_offset`` -> ``sensor offset``;
-* :func:`value_text` -- a design value with its unit, radians shown in degrees.
+* :func:`value_text` -- a design value with its unit, radians shown in degrees;
+* :func:`controller_words` -- ``qbpi`` -> ``QBPI``;
+* :func:`shown_metric` / :func:`metric_header` -- a metric column's words, shown unit and
+  factor from its stored unit; its header ``words [unit]``.
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["DISPLAY_UNITS", "column_words", "display_unit", "header", "key_words", "metric_words",
-           "value_text"]
+__all__ = ["CONTROLLER_LABELS", "DISPLAY_UNITS", "column_words", "controller_words",
+           "display_unit", "header", "key_words", "metric_header", "metric_words",
+           "shown_metric", "value_text"]
+
+#: How each controller kind is named in tables and legends.
+CONTROLLER_LABELS = {"pi": "PI", "qbpi": "QBPI"}
 
 CHANNEL_WORDS = {"inc": "inclination", "azi": "azimuth"}
 #: Metric name (after the channel prefix) -> words.
@@ -37,6 +44,7 @@ METRIC_WORDS = {
     "delay_margin_ft": "delay margin as hole length",
 }
 _OTHER_WORDS = {"saturated_share": "saturated share", "loops_stable": "both loops stable",
+                "max_duty": "max curvature demand / K_dls",
                 "sensor_offset_ft": "sensor offset (the delay as hole length)",
                 "max_plan_distance_ft": "max distance to plan",
                 "final_plan_distance_ft": "final distance to plan",
@@ -118,3 +126,22 @@ def value_text(value: object, unit: str) -> str:
         text = f"{float(value) * f:.4g}"
         return f"{text} {shown}".strip()
     return str(value)
+
+
+def controller_words(kind: str) -> str:
+    """A controller kind as shown: ``pi`` -> ``PI`` (an unknown kind as it is)."""
+    return CONTROLLER_LABELS.get(str(kind), str(kind))
+
+
+def shown_metric(column: str, units: dict[str, str] | None = None) -> tuple[str, str, float]:
+    """(words, shown unit, factor from the stored value) of a metric column."""
+    from ..analysis import metric_unit
+
+    unit, f = display_unit(metric_unit(column, units))
+    return metric_words(column), unit, f
+
+
+def metric_header(column: str, units: dict[str, str] | None = None) -> str:
+    """``words [shown unit]`` of a metric column."""
+    words, unit, _ = shown_metric(column, units)
+    return header(words, unit)

@@ -15,9 +15,9 @@ from collections.abc import Callable, Iterator
 
 import pandas as pd
 
-from .labels import column_words, header
+from .labels import CONTROLLER_LABELS, column_words, header
 
-__all__ = ["HOLDS", "NOT_APPLICABLE", "NOT_HOLDS", "READING_TITLES", "headline",
+__all__ = ["HOLDS", "NOT_APPLICABLE", "NOT_HOLDS", "READING_TITLES", "demand_text", "headline",
            "measured_rows", "measured_tables", "verdict_text"]
 
 #: Verdict texts of the summary and the claim sections.
@@ -32,11 +32,30 @@ READING_TITLES = {"physical": "physical units", "per-a": "per-a reading"}
 
 
 def verdict_text(claim, reading: str) -> str:
-    """``"holds"`` / ``"does not hold"`` from the claim's flag, or why there is none."""
+    """``"holds"`` / ``"does not hold"`` from the claim's flag, or why there is none; a
+    reading whose runs demanded more curvature than K_dls says how much
+    (:func:`demand_text`)."""
     names = [r.reading for r in claim.readings]
     if reading not in names:
         return NOT_APPLICABLE.get(claim.id, "n/a: not measured under this reading")
-    return HOLDS if claim.reading(reading).holds else NOT_HOLDS
+    verdict = HOLDS if claim.reading(reading).holds else NOT_HOLDS
+    demand = demand_text(claim.reading(reading).measured)
+    return f"{verdict} ({demand})" if demand else verdict
+
+
+def demand_text(measured: dict) -> str:
+    """The largest curvature demand of each controller of a measured reading
+    (``measured[kind]["max_duty"]``, U_dls / K_dls) when one exceeds 1, else ``""``:
+    ``"curvature demand up to PI 27.7 x K_dls (diverging), QBPI 0.645 x K_dls;
+    saturation off"``."""
+    duties = {k: v["max_duty"] for k, v in measured.items()
+              if isinstance(v, dict) and v.get("max_duty") is not None}
+    if not duties or max(duties.values()) <= 1.0:
+        return ""
+    parts = [f"{CONTROLLER_LABELS.get(k, k)} {d:.3g} x K_dls"
+             + (" (diverging)" if measured[k].get("status") == "diverged" else "")
+             for k, d in duties.items()]
+    return "curvature demand up to " + ", ".join(parts) + "; saturation off"
 
 
 # ----------------------------------------------------------------------------- tables

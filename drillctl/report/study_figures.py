@@ -20,14 +20,15 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from ..analysis import controller_order
 from .figures import (
     BOUNDARY_COLORS,
-    CONTROLLER_LABELS,
     boundary_segments,
     cell_edges,
     controller_color,
     new_figure,
 )
+from .labels import CONTROLLER_LABELS
 
 __all__ = ["critical_offsets", "delay_margin_map_figure", "sobol_bars_figure"]
 
@@ -55,63 +56,107 @@ def critical_offsets(runs: pd.DataFrame, y: str) -> pd.DataFrame:
     return out.reset_index()
 
 
+#: Cell colours of the outcome map (a delay margin constant over the map).
+OUTCOME_COLORS = {"converged": "#4daf4a", "bounded": "#fee08b", "diverged": "#d73027"}
+_OUTCOME_WORDS = {"converged": "converged (2 % band)", "bounded": "bounded, not converged",
+                  "diverged": "diverged"}
+
+
+def _outcome(df: pd.DataFrame) -> np.ndarray:
+    """0 converged, 1 bounded, 2 diverged per run (``_conv`` absent: 1 for every ok run)."""
+    div = df["status"].astype(str).to_numpy() != "ok"
+    conv = df["_conv"].to_numpy(bool) if "_conv" in df else np.zeros(len(df), bool)
+    return np.where(div, 2.0, np.where(conv, 0.0, 1.0))
+
+
 def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label: str,
                             y_factor: float = 1.0, title: str = "") -> Figure:
-    """Map of the stored delay margin over sensor offset x ``y``, one panel per controller.
+    """The stored delay margin over sensor offset x ``y``, one panel per controller, with
+    the analytic critical sensor offset ``tau* V_rop`` (black line with dots) over what the
+    simulated runs did.
 
-    Colours: min(tau*_inc, tau*_azi) [min] of each cell's runs (median).  Red dashed
-    staircase: the simulated boundary (cells where at least half the runs diverged on one
-    side); black line with dots: the analytic critical sensor offset ``tau* V_rop``.  Where
-    theory and simulation agree the black line runs along the red staircase.
+    When the margin varies over the map, the colours are min(tau*_inc, tau*_azi) [min] of
+    each cell's runs (median) and the red dashed staircase is the simulated boundary (cells
+    where at least half the runs diverged on one side).  When it is the same in every run of
+    a controller (the margin does not depend on the swept keys: a colour map would be one
+    colour), the cells show the runs' outcome instead (converged, bounded, diverged: the
+    most common in the cell), the margin is in the panel title, and the black line shows
+    where theory puts the limit.  The legend lists only what is drawn.
 
     Parameters
     ----------
     runs : DataFrame
         The runs table with ``controller``, ``tool.sensor_offset`` [ft], ``y``,
-        ``status``, ``rop_ft_per_hr`` and the delay-margin columns.
+        ``status``, ``rop_ft_per_hr`` and the delay-margin columns; a boolean ``_conv``
+        column (converged runs) for the outcome colours of a study with a target.
     y_factor : float
         Multiplies ``y`` for display (radians to degrees).
     """
-    kinds = [k for k in ("pi", "qbpi") if k in set(runs["controller"])]
+    from ..analysis import CONSTANT_RTOL, relative_spread
+
+    kinds = controller_order(runs)
     fig, axes = new_figure(1, len(kinds), width_in=5.4 * len(kinds) + 0.8, height_in=4.6)
     df = runs.copy()
     df[y] = pd.to_numeric(df[y]) * y_factor
     df["_tau"] = df[list(MARGIN_COLUMNS)].min(axis=1)
     df["_div"] = (df["status"].astype(str) != "ok").astype(float)
+    df["_outcome"] = _outcome(df)
     crit = critical_offsets(df, y)
     fin = df["_tau"].to_numpy(dtype=float)
     fin = fin[np.isfinite(fin)]
     vmax = float(fin.max()) if fin.size else 1.0
+    constant = all(relative_spread(df.loc[df["controller"] == k, "_tau"]) < CONSTANT_RTOL
+                   for k in kinds)
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d9d9d9")
+    outcome_cmap = matplotlib.colors.ListedColormap(list(OUTCOME_COLORS.values()))
     mesh = None
+    seen: set[str] = set()
     for ax, kind in zip(axes[0], kinds, strict=True):
         sub = df[df["controller"] == kind]
-        z = sub.pivot_table(index=y, columns=OFFSET_KEY, values="_tau", aggfunc="median")
+        value = "_outcome" if constant else "_tau"
+        how = (lambda v: v.round().mode().min()) if constant else "median"
+        z = sub.pivot_table(index=y, columns=OFFSET_KEY, values=value, aggfunc=how)
         xs, ys = np.asarray(z.columns, float), np.asarray(z.index, float)
         xe, ye = cell_edges(xs), cell_edges(ys)
-        mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z.to_numpy(float)), cmap=cmap,
-                             vmin=0.0, vmax=vmax, shading="flat")
-        div = sub.pivot_table(index=y, columns=OFFSET_KEY, values="_div", aggfunc="mean")
-        div = div.reindex(index=z.index, columns=z.columns).to_numpy(float)
-        for (x0, y0), (x1, y1) in boundary_segments(xe, ye, div >= 0.5):
-            ax.plot([x0, x1], [y0, y1], color=BOUNDARY_COLORS["diverged"], lw=2.6, ls="--",
-                    zorder=4)
+        data = np.ma.masked_invalid(z.to_numpy(float))
+        if constant:
+            ax.pcolormesh(xe, ye, data, cmap=outcome_cmap, vmin=-0.5, vmax=2.5,
+                          shading="flat")
+            seen |= {list(OUTCOME_COLORS)[int(v)] for v in np.unique(data.compressed())}
+            tau = float(sub["_tau"].median())
+            name = f"{CONTROLLER_LABELS.get(kind, kind)}: τ* = {tau:.3g} min in every run"
+        else:
+            mesh = ax.pcolormesh(xe, ye, data, cmap=cmap, vmin=0.0, vmax=vmax,
+                                 shading="flat")
+            name = CONTROLLER_LABELS.get(kind, kind)
+            if np.ma.getmaskarray(data).any():
+                seen.add("no margin")
+            div = sub.pivot_table(index=y, columns=OFFSET_KEY, values="_div", aggfunc="mean")
+            div = div.reindex(index=z.index, columns=z.columns).to_numpy(float)
+            for (x0, y0), (x1, y1) in boundary_segments(xe, ye, div >= 0.5):
+                ax.plot([x0, x1], [y0, y1], color=BOUNDARY_COLORS["diverged"], lw=2.6,
+                        ls="--", zorder=4)
+                seen.add("boundary")
         c = crit[crit["controller"] == kind]
         ax.plot(np.clip(c["critical_offset_ft"], xe[0], xe[-1]), c[y], color="black",
-                marker="o", ms=4, lw=1.8, zorder=5)
+                marker="o", ms=4, lw=1.8, zorder=5, gid=f"critical-{kind}")
         ax.set_xlim(xe[0], xe[-1])
         ax.set_ylim(ye[0], ye[-1])
         ax.set_xlabel(x_label)
         ax.set_ylabel(y_label)
-        ax.set_title(CONTROLLER_LABELS.get(kind, kind), color=controller_color(kind),
-                     fontweight="bold")
+        ax.set_title(name, color=controller_color(kind), fontweight="bold",
+                     fontsize="medium")
     handles = [Line2D([], [], color="black", marker="o", ms=4, lw=1.8,
-                      label="analytic critical offset τ* V_rop (eq 72)"),
-               Line2D([], [], color=BOUNDARY_COLORS["diverged"], lw=2.6, ls="--",
-                      label="simulated: bounded / diverged boundary"),
-               Patch(color="#d9d9d9", label="no finite margin")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize="small",
-               frameon=False)
+                      label="analytic critical offset τ* V_rop (eq 72)")]
+    if "boundary" in seen:
+        handles.append(Line2D([], [], color=BOUNDARY_COLORS["diverged"], lw=2.6, ls="--",
+                              label="simulated: bounded / diverged boundary"))
+    if "no margin" in seen:
+        handles.append(Patch(color="#d9d9d9", label="no finite margin"))
+    handles += [Patch(color=c, label=f"cell: {_OUTCOME_WORDS[k]}")
+                for k, c in OUTCOME_COLORS.items() if k in seen]
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(4, len(handles)),
+               fontsize="small", frameon=False)
     if mesh is not None:
         cb = fig.colorbar(mesh, ax=list(axes[0]), shrink=0.9)
         cb.set_label("delay margin min(τ*_inc, τ*_azi) [min]")
@@ -134,8 +179,7 @@ def sobol_bars_figure(sob: pd.DataFrame, metrics: Sequence[tuple[str, str]],
     nc = 2
     nr = max(1, -(-len(metrics) // nc))
     fig, axes = new_figure(nr, nc, width_in=11.5, height_in=2.9 * nr + 0.8)
-    kinds = [k for k in ("pi", "qbpi") if k in set(sob["controller"])]
-    kinds += sorted(set(sob["controller"]) - set(kinds))
+    kinds = controller_order(sob)
     nb = 2 * len(kinds)
     w = 0.8 / nb
     x = np.arange(len(parameters))

@@ -1,0 +1,177 @@
+"""The sections that say what a study is: summary, design, status, constants, provenance.
+
+Each is a section builder of :mod:`drillctl.report.registry`: ``build(ctx) -> Section |
+None``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from ... import analysis as A
+from .. import text
+from ..context import ReportContext
+from ..html import Section, Table
+from ..labels import controller_words, display_unit, key_words, shown_metric
+
+__all__ = ["constants_section", "incomplete_section", "parameter_section",
+           "provenance_section", "status_section", "summary_section"]
+
+
+def incomplete_section(ctx: ReportContext) -> Section | None:
+    """Said on top when the study holds fewer runs than it planned."""
+    if ctx.done.complete:
+        return None
+    return Section("Incomplete study", paragraphs=(
+        f"This report covers only part of the study: {ctx.done.summary()}. Run the study's "
+        "`drillctl sweep` again to complete it.",))
+
+
+def headline_table(ctx: ReportContext) -> pd.DataFrame:
+    """Median and 5-95 % of each headline metric per controller, over the ok runs."""
+    ok = ctx.runs(["controller", *ctx.headline], ok=True)
+    pct = A.grouped_percentiles(ok, ctx.headline, "controller", ctx.controllers,
+                                (5.0, 50.0, 95.0))
+    out = pd.DataFrame({"metric": [shown_metric(m, ctx.units)[0] for m in ctx.headline],
+                        "unit": [shown_metric(m, ctx.units)[1] or "-" for m in ctx.headline]})
+    for k in ctx.controllers:
+        sel = pct[pct["group"] == k].set_index("column").reindex(ctx.headline)
+        f = np.array([shown_metric(m, ctx.units)[2] for m in ctx.headline])
+        lab = controller_words(k)
+        out[f"{lab} median"] = sel["p50"].to_numpy(float) * f
+        out[f"{lab} 5 %"] = sel["p5"].to_numpy(float) * f
+        out[f"{lab} 95 %"] = sel["p95"].to_numpy(float) * f
+        out[f"{lab} n [runs]"] = sel["n"].fillna(0).astype(int).to_numpy()
+    return out
+
+
+def demand_sentence(ctx: ReportContext) -> str | None:
+    """The curvature demand of the runs without saturation (None: every run clipped)."""
+    d = A.curvature_demand(ctx.runs(A.DEMAND_COLUMNS))
+    if d is None:
+        return None
+    return text.demand_text(d.n_unclipped, d.n_over, d.n_over_diverged, d.max_duty,
+                            d.run_id, d.status)
+
+
+def summary_section(ctx: ReportContext) -> Section:
+    """What the study asks, what it stored, its headline answer, and the defaults it ran."""
+    defn = ctx.definition
+    model = ", ".join(sorted(map(str, pd.unique(ctx.runs(["model"])["model"].dropna()))))
+    paras = [text.runs_text(ctx.study_id, model or "?", ctx.n_runs, ctx.done.planned,
+                            dict(ctx.done.by_status)),
+             text.design_text(defn.n_grid, defn.n_samples, defn.method,
+                              [key_words(k) for k in defn.keys("swept")],
+                              [key_words(k) for k in defn.keys("sampled")]),
+             text.PLAN_QUESTION if ctx.question.plan else text.STEP_QUESTION]
+    tables = []
+    if ctx.headline:
+        pooled = [key_words(k) for k in defn.keys("swept") + defn.keys("sampled")
+                  if k != "controller.kind"]
+        over = f", pooled over {', '.join(pooled)}" if pooled else ""
+        tables.append(Table(headline_table(ctx), caption="Headline metrics per controller "
+                            f"(ok runs{over}: median and 5-95 %, in the row's unit)",
+                            table_id="headline"))
+    else:
+        paras.append("Every headline metric is constant over the study or has no finite "
+                     "value (see Constants).")
+    if int(ctx.done.by_status.get("diverged", 0)):
+        paras.append(text.DIVERGED_LEFT_OUT
+                     + (text.DIVERGED_PLAN if ctx.question.plan else ""))
+    paras += ctx.question.defaults_said()
+    demand = demand_sentence(ctx)
+    if demand:
+        paras.append(demand)
+    return Section("Summary", paragraphs=paras, tables=tables)
+
+
+def parameter_section(ctx: ReportContext) -> Section:
+    """The design's parameters: role, unit, range, definition in the study file."""
+    defn = ctx.definition
+    rows = []
+    for p in defn.parameters:
+        col = ctx.runs([p.key])[p.key] if ctx.has(p.key) else pd.Series(dtype=object)
+        num = pd.to_numeric(col, errors="coerce")
+        is_num = num.notna().all() and len(col) > 0
+        unit, f = display_unit(p.unit)
+        rows.append({
+            "parameter": key_words(p.key), "key": p.key, "role": p.role,
+            "unit": unit or "-",
+            "distinct values": int(col.nunique()),
+            "min": float(num.min()) * f if is_num else math.nan,
+            "max": float(num.max()) * f if is_num else math.nan,
+            "definition": p.definition or (", ".join(map(str, pd.unique(col)[:8]))
+                                           if not is_num else ""),
+        })
+    paras = [f"{defn.n_grid} grid point(s) x {defn.n_samples} Monte Carlo sample(s)"
+             + (f" (method {defn.method})." if defn.method else ".")
+             + " Min and max in the unit of the row (angles in degrees); the definition as "
+               "written in the study file."]
+    if defn.note:
+        paras.append("Note: " + defn.note)
+    if not rows:
+        paras.append("The study varies no parameter (a single scenario).")
+        return Section("Parameter space", paragraphs=paras)
+    df = pd.DataFrame(rows, columns=["parameter", "key", "role", "unit", "distinct values",
+                                     "min", "max", "definition"])
+    return Section("Parameter space", paragraphs=paras,
+                   tables=(Table(df, caption="Design parameters", table_id="parameters"),))
+
+
+def status_section(ctx: ReportContext) -> Section:
+    """Runs per controller and status; the messages of failed runs."""
+    runs = ctx.runs(["controller", "status", "message"])
+    counts = A.status_counts(runs)
+    counts.index = [controller_words(k) for k in counts.index]
+    counts.index.name = "controller"
+    counts.columns = [f"{c} [runs]" for c in counts.columns]
+    tables = [Table(counts, caption="Runs by controller and status", table_id="status")]
+    bad = runs[runs["status"].astype(str) == "failed"]
+    if len(bad):
+        msgs = bad.groupby("message").size().rename("runs").reset_index()
+        tables.append(Table(msgs.sort_values("runs", ascending=False),
+                            caption="Messages of failed runs", table_id="failures"))
+    return Section("Runs by status", paragraphs=(text.STATUS,), tables=tables)
+
+
+def constants_section(ctx: ReportContext) -> Section | None:
+    """The metric columns constant within every controller, named once with their value."""
+    if not ctx.constants:
+        return None
+    rows = []
+    for col, values in ctx.constants.items():
+        words, unit, f = shown_metric(col, ctx.units)
+        row = {"quantity": words, "column": col, "unit": unit or "-"}
+        for k in ctx.controllers:
+            row[controller_words(k)] = values.get(k, math.nan) * f
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    return Section("Constants", paragraphs=(text.CONSTANTS,),
+                   tables=(Table(df, caption="Constant over the ok runs of each controller "
+                                 "(in the row's unit)", table_id="constants"),))
+
+
+def _record_value(v) -> str:
+    if isinstance(v, dict):
+        return ", ".join(f"{a} = {b}" for a, b in v.items()) or "(none)"
+    if isinstance(v, list):
+        return ", ".join(map(str, v))
+    return "" if v is None else str(v)
+
+
+def provenance_section(ctx: ReportContext) -> Section:
+    """The study record (how, where and with what it was run) and its spec text."""
+    rows = [{"field": k.replace("_", " "), "value": _record_value(v)}
+            for k, v in ctx.record.items()
+            if k not in ("spec_text", "study_id", "spec_effective")]
+    return Section(
+        "Provenance",
+        paragraphs=("The study record as stored with the runs, and the study file as it was "
+                    "swept (its --set overrides are listed in the record).",),
+        tables=(Table(pd.DataFrame(rows, columns=["field", "value"]),
+                      caption="Study record", table_id="provenance"),),
+        preformatted=(ctx.record.get("spec_text") or "(no spec text stored)",),
+    )
