@@ -24,16 +24,16 @@ from rich.markup import escape
 from rich.table import Table
 
 from .errors import DrillctlError, SpecError, StoreError
+from .terminal import print_json as _print_json
 from .terminal import (
-    default_show_columns,
+    render_demand,
     render_domains,
     render_frame,
     render_margin_curve,
+    render_resolved,
     render_stability,
     render_summary,
 )
-from .terminal import fmt_value as _fmt
-from .terminal import print_json as _print_json
 
 
 def _no_flag_metavars() -> None:
@@ -186,15 +186,10 @@ def validate(
     if as_json:
         _print_json(info)
         return
-    out.print(f"[bold]{escape(str(file))}[/] is valid.  Resolved scenario "
-              "(internal units: min, rad, ft):")
-    for section, body in resolved.items():
-        if isinstance(body, dict):
-            out.print(f"  [{section}]", markup=False, highlight=False)
-            for k, v in body.items():
-                out.print(f"    {k} = {_fmt(v)}", highlight=False)
-        else:
-            out.print(f"  {section} = {_fmt(body)}", highlight=False)
+    from .question import question_from_raw
+    from .resolved import describe, design_rows
+
+    render_resolved(out, str(file), describe(study.scenario, study.raw))
     if study.design is not None:
         d = study.design
         params = ", ".join(f"{p.key} [{p.unit or '-'}]" for p in d.parameters)
@@ -202,8 +197,10 @@ def validate(
             f"design: {len(d)} runs = {d.n_grid} grid points x {d.n_samples} samples; "
             f"parameters: {params}", markup=False, highlight=False
         )
-        for row in d.head(5):
+        for row in design_rows(d, 5):
             out.print(f"  {row}", markup=False, highlight=False)
+    for note in question_from_raw(study.raw, study.design).defaults_said():
+        out.print(f"note: {note}", markup=False, highlight=False)
 
 
 DbOpt = Annotated[
@@ -327,7 +324,7 @@ def sweep(
                 progress=view,
             )
             ctrl_c.check()  # a SIGINT whose KeyboardInterrupt was lost on its way
-            _print_summary(summary, as_json)
+            _print_summary(summary, as_json, _demand(database, study.study_id))
         except BaseException as exc:
             if not ctrl_c.caused(exc):
                 raise
@@ -340,9 +337,17 @@ def sweep(
     raise typer.Exit(summary.exit_code)
 
 
-def _print_summary(summary, as_json: bool) -> None:
+def _demand(database, study_id: str):
+    """The curvature demand of the study's runs without saturation (None: all clipped)."""
+    from .analysis.runs import DEMAND_COLUMNS, curvature_demand
+
+    return curvature_demand(database.read_runs(study_id, columns=list(DEMAND_COLUMNS)))
+
+
+def _print_summary(summary, as_json: bool, demand=None) -> None:
     if as_json:
-        _print_json(summary.to_dict())
+        _print_json({**summary.to_dict(),
+                     "curvature_demand": None if demand is None else asdict(demand)})
         return
     if summary.healed:
         err.print(summary.healed, highlight=False)
@@ -354,6 +359,8 @@ def _print_summary(summary, as_json: bool) -> None:
         + f"; stored in {Path(summary.db_root).resolve()}",
         highlight=False,
     )
+    if demand is not None:
+        render_demand(err, demand)
 
 
 def _interrupted(study, database, view) -> None:
@@ -407,8 +414,10 @@ def runs_show(
 ) -> None:
     """Show the runs of a study.
 
-    A table shows a narrow default set (run id, design parameters, controller, status, the
-    main metrics); --columns picks others, --format csv or json exports every column."""
+    A table shows the columns of the study's question (run id, design parameters,
+    controller, status; the plan metrics on a plan study, settling times and final errors
+    otherwise; the largest curvature demand when saturation is off); runs not ok are
+    marked *. --columns picks others, --format csv or json exports every column."""
     with _Guard():
         cols = [c.strip() for c in columns.split(",")] if columns else None
         database = _existing_db(db)
@@ -418,24 +427,19 @@ def runs_show(
         except StoreError as exc:  # a bad --where or --columns: the user's input
             raise SpecError(str(exc), key="--where" if where else "--columns") from None
         if cols is None and fmt == "table":
-            df = df[default_show_columns(df, DEFAULT_SHOW, _design_columns(database, study))]
+            df = df[show_columns(database, study, list(df.columns))]
         render_frame(out, err, df, fmt, title=study, limit=limit)
 
 
-def _design_columns(database, study: str) -> list[str]:
-    """The stored columns of a study's design keys, from the spec in its record (none when
-    the record cannot be read back)."""
-    import tomllib
+def show_columns(database, study: str, available: list[str]) -> list[str]:
+    """The default columns of a `runs show` table: those of the study's own question
+    (:meth:`drillctl.question.StudyQuestion.show_columns`: the design's columns, status,
+    plan metrics on a plan study, settling and final errors on a step study); a record that
+    cannot be read back gets the step study's."""
+    from .question import StudyQuestion, stored_question
 
-    from .schema import key_column
-    from .study.stored import stored_design
-
-    try:
-        design = stored_design(database.read_study(study))
-    except (DrillctlError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError):
-        return []
-    return [] if design is None else [key_column(p.key, p.unit).name
-                                      for p in design.parameters]
+    q = stored_question(database.read_study(study)) or StudyQuestion(plan=False, model="lfm")
+    return q.show_columns(available)
 
 
 def _existing_db(db: str | None):
@@ -488,12 +492,6 @@ def _require_study(database, study: str) -> None:
             database.read_study(study)
         except DrillctlError as exc:
             raise SpecError(str(exc), key="STUDY") from None
-
-
-#: The columns a `runs show` table starts from (the design parameters go after run_id);
-#: declared in :data:`drillctl.schema.RUNS`.
-DEFAULT_SHOW = ("run_id", "controller", "status", "inc_settling_time_min",
-                "azi_settling_time_min", "azi_final_abs_error_rad", "azi_delay_margin_min")
 
 
 @app.command()
@@ -574,13 +572,16 @@ def reproduce(
         from .report.reproduction import build_reproduction_report
         from .reproduce import run_reproduction
         from .store.db import RunDatabase, resolve_db_root
+        from .store.status import completeness
 
         def said(name: str, summary) -> None:
             if summary.healed:
                 err.print(summary.healed, highlight=False)
-            err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
-                      f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
-                      highlight=False)
+            done = completeness(database, summary.study_id)  # every stored run, not the new
+            err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored, "
+                      f"{summary.ran} run now): {done.by_status.get('ok', 0)} ok, "
+                      f"{done.by_status.get('diverged', 0)} diverged, "
+                      f"{done.by_status.get('failed', 0)} failed", highlight=False)
 
         database = RunDatabase(resolve_db_root(db))
         run_reproduction(database, jobs, said)

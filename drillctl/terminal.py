@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Sequence
 
 from rich.console import Console
 from rich.markup import escape
@@ -91,18 +90,42 @@ def render_summary(console: Console, summary: dict) -> None:
         console.print(f"note: {note}", highlight=False)
 
 
-def default_show_columns(df, default: Sequence[str], design: Sequence[str] = ()) -> list[str]:
-    """The narrow default columns of a `runs show` table: ``default[0]`` (the run id), the
-    stored columns of the study's design parameters (``design``: ``rop_ft_per_hr`` for
-    ``tool.rop``, :func:`drillctl.schema.key_column`), then ``default[1:]``, each once."""
-    chosen = [c for c in (default[0], *design, *default[1:]) if c in df.columns]
-    return list(dict.fromkeys(chosen))
+def render_resolved(console: Console, file: str, blocks) -> None:
+    """`drillctl validate`: the resolved scenario, section by section, labelled, in the
+    study's units (:func:`drillctl.resolved.describe`)."""
+    console.print(f"{file} is valid. Resolved scenario (in the file's units):",
+                  markup=False, highlight=False)
+    width = max((len(ln.key) for b in blocks for ln in b.lines), default=4)
+    vwidth = min(max((len(ln.value) for b in blocks for ln in b.lines), default=8), 28)
+    for b in blocks:
+        console.print(f"  [{b.title}]", markup=False, highlight=False)
+        for ln in b.lines:
+            help_ = f"   {ln.help}" if ln.help else ""
+            console.print(f"    {ln.key:<{width}} = {ln.value:<{vwidth}}{help_}".rstrip(),
+                          markup=False, highlight=False)
+
+
+def render_demand(console: Console, d) -> None:
+    """The curvature demand of the runs without saturation
+    (:func:`drillctl.analysis.curvature_demand`), one line."""
+    if d.n_over == 0:
+        top = "" if math.isnan(d.max_duty) else f"; largest demand {d.max_duty:.3g} x K_dls"
+        console.print(f"note: saturation is off in {d.n_unclipped} LFM run(s); none demanded "
+                      f"more than K_dls{top}", markup=False, highlight=False)
+        return
+    div = f" ({d.n_over_diverged} diverged)" if d.n_over_diverged else ""
+    console.print(f"note: saturation is off in {d.n_unclipped} LFM run(s): {d.n_over}{div} "
+                  f"demanded more curvature than K_dls; largest recorded demand "
+                  f"{d.max_duty:.3g} x K_dls (run {d.run_id[:10]}, {d.status}); a real tool "
+                  "delivers at most K_dls (controller.saturate = true clips the demand)",
+                  markup=False, highlight=False)
 
 
 def render_frame(console: Console, note: Console, df, fmt: str, title: str,
                  limit: int = 0) -> None:
-    """A frame as a rich table (floats at 4 digits; numbers never folded), CSV with units or
-    JSON at full precision (:mod:`drillctl.export`)."""
+    """A frame as a rich table (floats at 4 digits; numbers never folded; a run whose
+    status is not ok marked ``*``), CSV with units or JSON at full precision
+    (:mod:`drillctl.export`)."""
     from .export import records, to_csv
 
     if fmt == "csv":
@@ -114,22 +137,48 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
         if "run_id" in df.columns:
             df = df.assign(run_id=df["run_id"].str.slice(0, 10))
         shown = df if not limit else df.head(limit)
+        marked = 0
+        if "status" in shown.columns:
+            bad = shown["status"].astype(str).isin(["diverged", "failed"])
+            marked = int(bad.sum())
+            shown = shown.assign(status=shown["status"].astype(str).where(
+                ~bad, shown["status"].astype(str) + "*"))
         cells = [[_cell(v) for v in row] for row in shown.itertuples(index=False)]
+        styles = ["bold red" if str(r[list(shown.columns).index("status")]).endswith("*")
+                  else None for r in cells] if "status" in shown.columns else [None] * len(cells)
         units = df.attrs.get("units", {})
         for j, c in enumerate(df.columns):
             # numbers never fold: the column is at least as wide as its widest cell; long
-            # headers wrap instead
-            width = max((len(r[j]) for r in cells), default=1)
+            # headers wrap at their underscores instead (a name stays readable, whole)
+            width = max([len(r[j]) for r in cells] + [len(p) + 1 for p in str(c).split("_")])
             unit = units.get(c)
-            head = f"{c} \\[{unit}]" if unit and "." in str(c) else escape(str(c))
+            name = _wrapped(str(c), width)
+            head = f"{name} \\[{unit}]" if unit and "." in str(c) else escape(name)
             table.add_column(head, min_width=width, overflow="fold")
-        for r in cells:
-            table.add_row(*r)
+        for r, style in zip(cells, styles, strict=True):
+            table.add_row(*r, style=style)
         console.print(table)
+        if marked:
+            note.print(f"* {marked} run(s) not ok: a diverged run's metrics cover only the "
+                       "records before it left solver.error_bound (its distance to a plan "
+                       "stops growing there); a failed run has none", highlight=False)
         if limit and len(df) > limit:
             note.print(f"({len(df) - limit} more rows: --limit 0 shows all, --format csv exports)")
     else:
         raise SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format")
+
+
+def _wrapped(name: str, width: int) -> str:
+    """A column name on lines of at most ``width`` characters, broken after underscores."""
+    lines, line = [], ""
+    for part in name.split("_"):
+        piece = part if not line else "_" + part
+        if line and len(line) + len(piece) > width:
+            lines.append(line + "_")
+            line = part
+        else:
+            line += piece
+    return "\n".join([*lines, line])
 
 
 def _cell(v: object) -> str:

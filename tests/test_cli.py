@@ -141,7 +141,11 @@ def test_validate_scenario(scenario_file):
     assert result.exit_code == 0
     for section in ("[solver]", "[tool]", "[initial]", "[controller]"):
         assert section in result.stdout
-    assert "kdls_rad_per_ft = 0.00139626" in result.stdout  # 8 deg/100ft, 6 digits
+    # in the file's units, labelled, no reprs; an LFM scenario has no servo or open loop
+    assert re.search(r"^\s+kdls\s+= 8 deg/100ft\s+open-loop curvature capability K_dls$",
+                     result.stdout, re.M)
+    assert "np.float64" not in result.stdout and "((" not in result.stdout
+    assert "[servo]" not in result.stdout and "[openloop]" not in result.stdout
     assert "design" not in result.stdout
 
 
@@ -151,7 +155,11 @@ def test_validate_study(tmp_path):
     result = invoke("validate", p)
     assert result.exit_code == 0
     assert "design: 4 runs = 2 grid points x 2 samples" in result.stdout
-    assert "'controller.kind': 'pi'" in result.stdout and "deg/100ft" in result.stdout
+    first = json.loads(invoke("validate", p, "--json").stdout)["design"]["head"][0]
+    # the first points with their values at 6 significant digits and their units
+    turn = float(first["disturbance.turn_rate"].split()[0])
+    assert (f"point 0 (grid 0, sample 0): controller.kind = pi, disturbance.turn_rate = "
+            f"{turn:.6g} deg/100ft") in result.stdout
     obj = json.loads(invoke("validate", p, "--json").stdout)
     assert obj["design"]["points"] == 4 and len(obj["design"]["head"]) == 4
     assert [h["controller.kind"] for h in obj["design"]["head"]] == ["pi", "pi", "qbpi", "qbpi"]
@@ -220,8 +228,13 @@ def test_sweep_progress_and_summary_non_tty(swept):
     assert lines[0].startswith("tinystudy: 0/4 runs stored (0 before this run)")
     assert any(line.startswith("tinystudy: 4/4 runs") for line in lines)
     m = re.fullmatch(r"tinystudy: 4 runs planned, 0 already stored, 4 run: 4 ok, 0 diverged, "
-                     r"0 failed; ([0-9.]+) s wall; stored in (.+)", lines[-1])
-    assert m, lines[-1]
+                     r"0 failed; ([0-9.]+) s wall; stored in (.+)", lines[-2])
+    assert m, lines[-2]
+    # saturation is off (the default): the summary says how much curvature the runs asked
+    runs = RunDatabase(d / "db").read_runs("tinystudy")
+    assert not runs["saturate"].any() and (runs["saturated_share"] == 0).all()
+    assert lines[-1] == (f"note: saturation is off in 4 LFM run(s); none demanded more than "
+                         f"K_dls; largest demand {runs['max_duty'].max():.3g} x K_dls")
     assert float(m.group(1)) > 0 and m.group(2) == str((d / "db").resolve())
     assert result.stdout == ""
 

@@ -76,7 +76,8 @@ def test_reproduce_reports_without_simulating(paper_db, tmp_path, monkeypatch):
     assert phases == ["measured"]
     assert (out / "reproduction.html").is_file() and len(list(out.glob("fig-*.png"))) == 6
     # the copied database had every run: the measuring step simulated none again
-    assert "paper-fig12-13-per-a: 10 runs (10 already stored)" in res.output
+    # every stored run is counted, not only the ones this run added
+    assert "paper-fig12-13-per-a: 10 runs (10 already stored, 0 run now): 10 ok" in res.output
 
 
 def _parquet(root: Path, dataset: str, study: str) -> pd.DataFrame:

@@ -178,18 +178,26 @@ def test_csv_carries_units_in_the_header(swept):
 def test_default_table_is_narrow_and_has_no_duplicates(swept, monkeypatch):
     root, _ = swept
     df = RunDatabase(root).read_runs("manners")
-    design = cli_module._design_columns(RunDatabase(root), "manners")
-    assert design == ["controller", "rop_ft_per_hr"]  # controller.kind, tool.rop
-    cols = cli_module.default_show_columns(df, cli_module.DEFAULT_SHOW, design)
-    assert cols[:3] == ["run_id", "controller", "rop_ft_per_hr"]
-    assert len(cols) == len(set(cols)) and "status" in cols
+    cols = cli_module.show_columns(RunDatabase(root), "manners", list(df.columns))
+    # run id, the design's columns (controller.kind, tool.rop), status, the step study's
+    # headline metrics (settling times, final errors) and, saturation being off (the
+    # default), the largest curvature demand
+    assert not df["saturate"].any()
+    assert cols == ["run_id", "controller", "rop_ft_per_hr", "status",
+                    "inc_settling_time_min", "azi_settling_time_min",
+                    "inc_final_abs_error_rad", "azi_final_abs_error_rad", "max_duty"]
     buf = io.StringIO()
     monkeypatch.setattr(cli_module, "out", Console(file=buf, width=120, soft_wrap=True))
     res = invoke("runs", "show", "manners", "--db", str(root))
     assert res.exit_code == 0, res.output
     text = buf.getvalue()
     assert max(len(line) for line in text.splitlines()) <= 120
-    assert "rop_ft_per_hr" in text
+    # headers wrap after underscores: each column's header lines read its whole name
+    lines = text.splitlines()
+    head = [ln for ln in lines[lines.index(next(x for x in lines if x.startswith("┏"))) + 1:
+                                 lines.index(next(x for x in lines if x.startswith("┡")))]]
+    parts = [[c.strip() for c in ln.strip("┃").split("┃")] for ln in head]
+    assert ["".join(col) for col in zip(*parts, strict=True)] == cols
     # every number is on one line, whole (not folded over two)
     for v in df["azi_final_abs_error_rad"]:
         assert f"{v:.4g}" in text

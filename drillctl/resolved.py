@@ -1,0 +1,313 @@
+"""The resolved scenario as a reader reads it (``drillctl validate``).
+
+:func:`describe` turns a :class:`~drillctl.scenario.Scenario` into labelled lines, section
+by section, each value in the unit the study file wrote it in (or a drilling unit when the
+file leaves the key at its default: ft, min, deg, deg/100ft, ft/hr), with six significant
+digits and the key's help from :data:`drillctl.spec.fields.SCHEMA`; only the sections the
+model uses (no ``[servo]`` for the LFM, no ``[controller]`` for the open-loop comparison).
+:func:`design_rows` shows the first points of a design the same way.
+
+The table :data:`FIELDS` says which scenario attribute (in its internal unit) each TOML key
+resolves to.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .scenario import Scenario
+
+__all__ = ["Block", "FIELDS", "Line", "describe", "design_rows", "number_text"]
+
+#: The shown unit of a quantity kind the file does not write.
+DEFAULT_UNITS = {"time": "min", "angle": "deg", "length": "ft", "curvature": "deg/100ft",
+                 "speed": "ft/hr", "angular_rate": "deg/s"}
+
+#: (section, TOML key) -> (scenario part, attribute, internal unit; "" for a plain value).
+FIELDS: dict[tuple[str, str], tuple[str, str, str]] = {
+    ("solver", "duration"): ("solver", "duration_min", "min"),
+    ("solver", "step"): ("solver", "step_min", "min"),
+    ("solver", "tolerance"): ("solver", "tolerance_rad", "rad"),
+    ("solver", "record_every"): ("solver", "record_every_min", "min"),
+    ("solver", "error_bound"): ("solver", "error_bound_rad", "rad"),
+    ("solver", "servo_step"): ("solver", "servo_step_s", "s"),
+    ("tool", "kdls"): ("tool", "kdls_rad_per_ft", "rad/ft"),
+    ("tool", "sensor_offset"): ("tool", "sensor_offset_ft", "ft"),
+    ("initial", "inc"): ("initial", "inc_rad", "rad"),
+    ("initial", "azi"): ("initial", "azi_rad", "rad"),
+    ("initial", "md"): ("start", "md_ft", "ft"),
+    ("initial", "tvd"): ("start", "tvd_ft", "ft"),
+    ("initial", "north"): ("start", "north_ft", "ft"),
+    ("initial", "east"): ("start", "east_ft", "ft"),
+    ("target", "inc"): ("target", "inc_rad", "rad"),
+    ("target", "azi"): ("target", "azi_rad", "rad"),
+    ("disturbance", "drop_rate"): ("disturbance", "drop_rate_rad_per_ft", "rad/ft"),
+    ("disturbance", "turn_rate"): ("disturbance", "turn_rate_rad_per_ft", "rad/ft"),
+    ("controller", "kind"): ("controller", "kind", ""),
+    ("controller", "compensator"): ("controller", "compensator", ""),
+    ("controller", "kpi"): ("controller", "kpi", ""),
+    ("controller", "kpa"): ("controller", "kpa", ""),
+    ("controller", "saturate"): ("controller", "saturate", ""),
+    ("controller", "antiwindup"): ("controller", "antiwindup", ""),
+    ("controller", "gain_basis"): ("controller", "gain_basis", ""),
+    ("controller", "domain"): ("controller", "domain", ""),
+    ("controller", "predictor"): ("controller", "predictor", ""),
+    ("controller", "predictor_kdls_scale"): ("controller", "predictor_kdls_scale", ""),
+    ("controller", "predictor_delay_scale"): ("controller", "predictor_delay_scale", ""),
+    ("servo", "ta"): ("servo", "ta_s", "s"),
+    ("servo", "kp"): ("servo", "kp_per_s", "1/s"),
+    ("servo", "kvp"): ("servo", "kvp", ""),
+    ("servo", "kvi"): ("servo", "kvi_per_s", "1/s"),
+    ("servo", "cycle"): ("servo", "cycle_s", "s"),
+    ("servo", "nutate_rate"): ("servo", "nutate_rate_rad_per_s", "rad/s"),
+    ("servo", "cycle_mode"): ("servo", "cycle_mode", ""),
+    ("survey", "interval"): ("survey", "interval_ft", "ft"),
+    ("survey", "inc_noise"): ("survey", "inc_noise_rad", "rad"),
+    ("survey", "azi_noise"): ("survey", "azi_noise_rad", "rad"),
+    ("survey", "inc_bias"): ("survey", "inc_bias_rad", "rad"),
+    ("survey", "azi_bias"): ("survey", "azi_bias_rad", "rad"),
+    ("openloop", "u_inc"): ("openloop", "u_inc", ""),
+    ("openloop", "u_azi"): ("openloop", "u_azi", ""),
+}
+
+#: Sections shown per model, in order.
+MODEL_SECTIONS = {
+    "lfm": ("solver", "tool", "initial", "target", "plan", "survey", "disturbance",
+            "controller"),
+    "hfm": ("solver", "tool", "initial", "target", "plan", "survey", "disturbance",
+            "controller", "servo"),
+    "openloop": ("solver", "tool", "initial", "disturbance", "openloop"),
+}
+_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+@dataclass(frozen=True)
+class Line:
+    """One resolved key: its name, its value with unit, what it is."""
+
+    key: str
+    value: str
+    help: str = ""
+
+
+@dataclass(frozen=True)
+class Block:
+    """A section of the resolved scenario."""
+
+    title: str
+    lines: tuple[Line, ...]
+
+
+def number_text(x: float) -> str:
+    """Six significant digits, no trailing zeros (``0.00139626``, ``800``, ``-1.5e-07``)."""
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return str(x)
+    if math.isnan(x):
+        return "–"
+    return f"{float(x):.6g}"
+
+
+def _written_unit(raw: Mapping[str, Any], section: str, key: str) -> str | None:
+    value = raw.get(section, {}).get(key) if isinstance(raw.get(section), Mapping) else None
+    if isinstance(value, str):
+        m = _NUMBER.match(value)
+        if m and m.group(2):
+            return m.group(2)
+    return None
+
+
+def _shown_unit(raw, section: str, key: str, kind: str, field_unit: str | None) -> str:
+    return (_written_unit(raw, section, key) or field_unit
+            or DEFAULT_UNITS.get(kind, ""))
+
+
+def _help(section: str, key: str) -> str:
+    from .spec.fields import SCHEMA
+
+    f = SCHEMA.get(section, {}).get(key)
+    return "" if f is None else re.sub(r',? e\.g\. "[^"]*"', "", f.help).strip()
+
+
+def _quantity(value: float, internal: str, unit: str) -> str:
+    from .units import unit_factor
+
+    if not internal:
+        return number_text(value) if not isinstance(value, str) else value
+    if value is None:
+        return "–"
+    return f"{number_text(value * unit_factor(internal, unit))} {unit}"
+
+
+def _line(scenario: Scenario, raw, section: str, key: str) -> Line:
+    from .spec.fields import SCHEMA
+
+    part, attr, internal = FIELDS[section, key]
+    value = getattr(getattr(scenario, part), attr)
+    field = SCHEMA[section][key]
+    unit = _shown_unit(raw, section, key, field.kind, field.unit) if internal else ""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, str):
+        text = value
+    else:
+        text = _quantity(value, internal, unit)
+    return Line(key, text, _help(section, key))
+
+
+def _tool(s: Scenario, raw) -> list[Line]:
+    from .units import unit_factor
+
+    t = s.tool
+    out = [_line(s, raw, "tool", "kdls")]
+    rop_unit = _written_unit(raw, "tool", "rop") or DEFAULT_UNITS["speed"]
+    if isinstance(raw.get("tool", {}).get("rop"), list):
+        rop_unit = DEFAULT_UNITS["speed"]
+    f = unit_factor("ft/min", rop_unit)
+    if len(t.rop_schedule) == 1:
+        rop = f"{number_text(t.rop_schedule[0][1] * f)} {rop_unit}"
+    else:
+        rop = ", ".join(f"from {number_text(t0)} min: {number_text(v * f)} {rop_unit}"
+                        for t0, v in t.rop_schedule)
+    out.append(Line("rop", rop, "rate of penetration" + (" (a schedule)" if len(
+        t.rop_schedule) > 1 else "")))
+    out.append(_line(s, raw, "tool", "sensor_offset"))
+    if t.delay_min is None:
+        out.append(Line("delay", f"{number_text(t.delay0_min)} min at t = 0",
+                        "follows the ROP: sensor_offset / rop (eq 72)"))
+    else:
+        out.append(Line("delay", f"{number_text(t.delay_min)} min", "fixed measurement delay"))
+    return out
+
+
+def _plan(s: Scenario) -> list[Line]:
+    p = s.plan
+    md = p.md_ft
+    out = [Line("stations", f"{len(md)} from {number_text(md[0])} ft to {number_text(md[-1])} "
+                            "ft MD", "the plan's stations (drillctl plan lists it)"),
+           Line("look_ahead", f"{number_text(p.look_ahead_ft)} ft",
+                "the reference is the plan at the bit's MD + look-ahead")]
+    if not math.isnan(p.tie_md_ft):
+        out.append(Line("tie_in", f"MD {number_text(p.tie_md_ft)} ft at (TVD, N, E) = "
+                        + ", ".join(f"{number_text(v)} ft" for v in p.tie_pos_ft),
+                        "where the plan is placed in space"))
+    return out
+
+
+def _disturbance(s: Scenario, raw) -> list[Line]:
+    from .units import unit_factor
+
+    d = s.disturbance
+    out = [_line(s, raw, "disturbance", "drop_rate"), _line(s, raw, "disturbance", "turn_rate")]
+    f = unit_factor("rad/ft", "deg/100ft")
+    for st in d.steps:
+        out.append(Line("step", f"from {number_text(st.t_min)} min: drop rate "
+                        f"{number_text(st.drop_rate_rad_per_ft * f)} deg/100ft, turn rate "
+                        f"{number_text(st.turn_rate_rad_per_ft * f)} deg/100ft",
+                        "formation change"))
+    if d.random is not None:
+        r = d.random
+        out.append(Line("random", f"every {number_text(r.interval_ft)} ft: drop rate std "
+                        f"{number_text(r.drop_std_rad_per_ft * f)} deg/100ft, turn rate std "
+                        f"{number_text(r.turn_std_rad_per_ft * f)} deg/100ft",
+                        "random formation (new draws along the hole)"))
+    return out
+
+
+def _controller(s: Scenario, raw) -> list[Line]:
+    c = s.controller
+    keys = ["kind", "compensator", "kpi", "kii", "kpa", "kia", "gain_basis", "domain",
+            "saturate", "antiwindup", "predictor"]
+    if c.predictor != "none":
+        keys += ["predictor_kdls_scale", "predictor_delay_scale"]
+    out = []
+    per = "1/ft" if c.domain == "depth" else "1/min"
+    for k in keys:
+        if k in ("kii", "kia"):
+            attr = f"{k}_per_ft" if c.domain == "depth" else f"{k}_per_min"
+            out.append(Line(k, f"{number_text(getattr(c, attr))} {per}",
+                            _help("controller", k).split(" (")[0]))
+        else:
+            out.append(_line(s, raw, "controller", k))
+    return out
+
+
+def _initial(s: Scenario, raw) -> list[Line]:
+    out = [_line(s, raw, "initial", "inc"), _line(s, raw, "initial", "azi")]
+    for k in ("md", "tvd", "north", "east"):
+        out.append(_line(s, raw, "initial", k))
+    return out
+
+
+def describe(scenario: Scenario, raw: Mapping[str, Any]) -> list[Block]:
+    """The resolved scenario, section by section (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario of a study (or a scenario file's).
+    raw : mapping
+        The parsed file (``--set`` overrides applied): which units it wrote.
+    """
+    s = scenario
+    blocks = [Block("study", (Line("name", s.name), Line("model", s.model),
+                              Line("seed", str(s.seed))))]
+    for section in MODEL_SECTIONS.get(s.model, MODEL_SECTIONS["lfm"]):
+        if section == "solver":
+            keys = ["duration", "step", "record_every", "error_bound"]
+            auto = s.solver.tolerance_rad is not None
+            if auto:
+                keys.insert(2, "tolerance")
+            if s.model == "hfm":
+                keys.append("servo_step")
+            lines = [_line(s, raw, "solver", k) for k in keys]
+            if auto:
+                lines[1] = Line("step", f"auto ({lines[1].value} at the base scenario)",
+                                "RK4 step chosen for the tolerance")
+        elif section == "tool":
+            lines = _tool(s, raw)
+        elif section == "initial":
+            lines = _initial(s, raw)
+        elif section == "target":
+            if s.plan is not None:
+                continue
+            lines = [_line(s, raw, "target", "inc"), _line(s, raw, "target", "azi")]
+        elif section == "plan":
+            if s.plan is None:
+                continue
+            lines = _plan(s)
+        elif section == "survey":
+            if s.survey is None:
+                continue
+            lines = [_line(s, raw, "survey", k) for k in
+                     ("interval", "inc_noise", "azi_noise", "inc_bias", "azi_bias")]
+        elif section == "disturbance":
+            lines = _disturbance(s, raw)
+        elif section == "controller":
+            lines = _controller(s, raw)
+        else:
+            lines = [_line(s, raw, section, k) for (sec, k) in FIELDS if sec == section]
+        blocks.append(Block(section, tuple(lines)))
+    return blocks
+
+
+def design_rows(design, k: int = 5) -> list[str]:
+    """The first ``k`` points of a design, one line each: ``point 0 (grid 0, sample 0):
+    controller.kind = pi, tool.rop = 115 ft/hr`` (six significant digits)."""
+    out = []
+    for row in design.head(k):
+        parts = []
+        for p in design.parameters:
+            v = row[p.key]
+            m = _NUMBER.match(v) if isinstance(v, str) else None
+            if m:
+                v = f"{number_text(float(m.group(1)))} {m.group(2)}".strip()
+            elif isinstance(v, float):
+                v = number_text(v)
+            parts.append(f"{p.key} = {v}")
+        out.append(f"point {row['index']} (grid {row['grid_index']}, sample "
+                   f"{row['sample_index']}): " + ", ".join(parts))
+    return out
