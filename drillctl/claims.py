@@ -248,8 +248,9 @@ def claim_c3(data: PaperData) -> Claim:
         "QBPI: both channels converged (2 % band) with settling <= 72 min; PI: not converged "
         "and oscillating",
         tuple(readings),
-        ("Under the per-a reading the demanded curvature exceeds K_dls (saturation is off, as "
-         "in the paper): see max_duty.",),
+        ("Saturation is off, as in the paper: max_duty is each run's largest curvature "
+         "demand U_dls / K_dls, above 1 where it asks more than the tool delivers (the "
+         "verdicts say so).",),
     )
 
 

@@ -89,7 +89,14 @@ def test_summary_verdicts_are_the_claims_flags(built, measured, reading):
         if want is None:  # a claim measured under the other reading only says so
             assert shown.startswith("n/a"), (c.id, shown)
         else:
-            assert shown == want, (c.id, shown)
+            # the verdict, with the curvature demand when a run asked more than K_dls
+            assert shown.split(" (")[0] == want, (c.id, shown)
+            duty = [v.get("max_duty") for v in c.reading(reading).measured.values()
+                    if isinstance(v, dict) and v.get("max_duty") is not None]
+            over = bool(duty) and max(duty) > 1.0
+            assert ("curvature demand up to" in shown) is over, (c.id, shown)
+            if over:
+                assert f"{max(duty):.3g} x K_dls" in shown
         assert v[READING_COLUMNS[reading]] == shown  # the returned table is the shown one
         assert rows[c.id]["paper's statement"] == c.statement
 
