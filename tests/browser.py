@@ -33,6 +33,9 @@ window.addEventListener("load", () => {
     height: document.documentElement.scrollHeight,
     images: imgs.length,
     broken: imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.alt),
+    empty: Array.from(document.querySelectorAll("section"))
+      .filter(s => !s.querySelector("p, table, img, pre") || s.innerText.trim().length < 40)
+      .map(s => s.id),
   };
   const pre = document.createElement("pre");
   pre.id = "browser-probe";
@@ -65,7 +68,8 @@ def _run(args: list[str]) -> str:
 
 def check_page(html: Path, width_px: int = WIDTH_PX) -> dict:
     """What the browser measured on ``html``: ``scroll_width``, ``inner_width``, ``height``,
-    ``images`` and ``broken`` (alt texts of images that did not load)."""
+    ``images``, ``broken`` (alt texts of images that did not load) and ``empty`` (ids of
+    sections with no paragraph, table, figure or preformatted text under their heading)."""
     html = Path(html)
     probe = html.with_name(html.stem + ".probe.html")
     text = html.read_text(encoding="utf-8")
@@ -98,9 +102,10 @@ SCREENSHOTS = Path(__file__).resolve().parent.parent / "reports" / "screenshots"
 
 def check_report_page(html: Path, n_figures: int, name: str) -> tuple[dict, Path]:
     """Assert a report page lays out in the browser (no horizontal overflow of the body,
-    ``n_figures`` images, none broken) and keep a screenshot ``SCREENSHOTS/<name>.png``;
-    returns the page measurements and the screenshot's path."""
+    ``n_figures`` images, none broken, no section without content) and keep a screenshot
+    ``SCREENSHOTS/<name>.png``; returns the page measurements and the screenshot's path."""
     got = check_page(html)
     assert got["scroll_width"] <= got["inner_width"], got
     assert got["images"] == n_figures and got["broken"] == [], got
+    assert got["empty"] == [], got
     return got, screenshot(html, SCREENSHOTS / f"{name}.png", got["height"])

@@ -708,3 +708,8 @@ def test_wide_table_scrolls_inside_its_box(tmp_path):
     assert got["scroll_width"] <= got["inner_width"], got
     page.write_text(text.replace("overflow-x: auto", "overflow-x: visible"), encoding="utf-8")
     assert check_page(page)["scroll_width"] > got["inner_width"]
+    assert got["empty"] == []
+    # a section with a heading and nothing under it is found (the check can fail)
+    page.write_text(render_page("t", [Section("full", paragraphs=("x" * 50,)),
+                                      Section("nothing", anchor="nothing")]), encoding="utf-8")
+    assert check_page(page)["empty"] == ["nothing"]

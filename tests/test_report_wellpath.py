@@ -24,8 +24,10 @@ from drillctl.report.wellpath import (
     GRID_STEP_FT,
     MIN_SHARE,
     depth_figure,
+    offset_figure,
     position_figure,
     read_wellpath,
+    vertical_exaggeration,
 )
 
 BUILD_DEG_PER_100FT = 3.0  # the plan's build between 0 and 500 ft (stations below)
@@ -62,8 +64,14 @@ kia = "0.01 /min"
 controller.kind = ["pi", "qbpi"]
 """
 
+#: The grid's MWD stations (a 4-minute hold at 150 ft/hr: far inside the loop's margin).
+SURVEY_FT = 10.0
+
 STUDIES = {
-    "grid": '[study]\nname = "t-plan-grid"\nseed = 2\n' + BASE,
+    "grid": '[study]\nname = "t-plan-grid"\nseed = 2\n' + BASE + f"""
+[survey]
+interval = "{SURVEY_FT:g} ft"
+""",
     # 20 samples per controller: at SMALL_GRID_RUNS, so drawn as envelopes.
     "mc": '[study]\nname = "t-plan-mc"\nseed = 4\n' + BASE + """
 [montecarlo]
@@ -208,8 +216,87 @@ def test_reports_without_a_plan_show_no_well_path(studies, tmp_path):
     assert 'id="wellpath"' in planned and 'id="wellpath-runs"' in planned
 
 
+def test_offsets_from_the_plan_are_the_stored_distance_resolved(studies):
+    """The high/low and left/right offsets drawn for each run: their root sum of squares is
+    the kernel's stored distance to the plan (computed apart from the report, on the
+    plan's arcs), and the view down the plan draws the same two offsets."""
+    db, sid, runs, defn, _ = studies["grid"]
+    data = read_wellpath(open_context(db, sid))
+    fig = offset_figure(data)
+    ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist())
+    high, right, down = (_lines(fig, "run-", i) for i in range(3))
+    for rid, sub in ts.sort_values("t_min").groupby("run_id"):
+        md, hs = (np.asarray(a, float) for a in high[f"run-{rid}"].get_data())
+        _, rt = (np.asarray(a, float) for a in right[f"run-{rid}"].get_data())
+        np.testing.assert_array_equal(md, sub["md_ft"].to_numpy())
+        # 1e-6 ft: the distance on the arcs against the offsets in the frame at the
+        # nearest point, both in float64 over 500 ft of hole
+        np.testing.assert_allclose(np.hypot(hs, rt), sub["plan_distance_ft"], rtol=0,
+                                   atol=1e-6)
+        x, y = (np.asarray(a, float) for a in down[f"run-{rid}"].get_data())
+        np.testing.assert_array_equal(x, rt)
+        np.testing.assert_array_equal(y, hs)
+
+
+def test_plan_view_marks_landmarks_depths_and_survey_stations(studies):
+    """The build from the first station (20 deg, not vertical: no kick-off) ends at 500 ft;
+    the survey stations are every SURVEY_FT from the start while the sensor (5 ft behind
+    the bit) passed them, drawn at the run's recorded position there."""
+    db, sid, runs, defn, _ = studies["grid"]
+    data = read_wellpath(open_context(db, sid))
+    assert [(lm.md_ft, lm.short) for lm in data.landmarks] == [(0.0, "SOB"), (500.0, "EOB")]
+    fig = position_figure(data)
+    texts = {t.get_text() for t in fig.axes[0].texts}
+    assert "EOB 500 ft" in texts and "SOB 0 ft" in texts
+    ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist())
+    for rid, sub in ts.sort_values("t_min").groupby("run_id"):
+        st = data.stations[data.stations["run_id"] == rid]
+        end = sub["md_ft"].max() - 5.0
+        np.testing.assert_allclose(st["md_ft"], np.arange(0.0, end + 1e-9, SURVEY_FT),
+                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(st["east_ft"], np.interp(st["md_ft"], sub["md_ft"],
+                                                            sub["east_ft"]), rtol=1e-12)
+    marks = {ln.get_gid() for ln in fig.axes[1].get_lines()}
+    assert {"stations-pi", "stations-qbpi", "plan-md-ticks"} <= marks
+    # at true scale: this hole spans more depth than displacement
+    assert fig.axes[0].get_title() == "Vertical section (true scale)"
+
+
+def test_vertical_exaggeration_only_where_a_lateral_would_flatten():
+    assert vertical_exaggeration([0.0, 1000.0], [1000.0, 3000.0]) == 1.0
+    # 3000 ft of lateral within 200 ft of TVD: x15 would square it, shown as x10
+    assert vertical_exaggeration([0.0, 3000.0], [5000.0, 5200.0]) == 10.0
+    assert vertical_exaggeration([0.0, 3000.0], [5000.0, 5500.0]) == 5.0
+
+
+def test_responses_of_a_plan_study_are_over_measured_depth(studies):
+    """Over MD the plan's reference is one curve for every run: on the build it is the
+    plan's inclination at the bit + look-ahead, 20 deg + 3 deg/100 ft x (MD + 20 ft)."""
+    db, sid, runs, defn, paths = studies["mc"]
+    resp = read_responses(open_context(db, sid))
+    assert resp.plan and not resp.per_run and resp.x_label == "measured depth [ft]"
+    ref = resp.reference
+    build = ref["x"] + LOOK_AHEAD_FT < 500.0
+    np.testing.assert_allclose(ref.loc[build, "r_inc_deg"],
+                               20.0 + BUILD_DEG_PER_100FT * (ref.loc[build, "x"]
+                                                             + LOOK_AHEAD_FT) / 100.0,
+                               atol=1e-9)
+    # the envelopes are on a depth grid every 10 ft, each run's last record above it
+    ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist())
+    f = resp.frame
+    for rid, sub in list(f.groupby("run_id"))[:3]:
+        rec = ts[ts["run_id"] == rid].sort_values("t_min")
+        np.testing.assert_allclose(np.diff(sub["x"]), 10.0)
+        at = np.searchsorted(rec["md_ft"].to_numpy(), sub["x"].to_numpy(), side="right") - 1
+        np.testing.assert_allclose(sub["inc_deg"], np.degrees(rec["inc_rad"].to_numpy()[at]),
+                                   rtol=1e-12)
+    assert "Responses over measured depth" in paths.html.read_text(encoding="utf-8")
+
+
 @pytest.mark.skipif(chromium() is None, reason="no Chromium on PATH")
-def test_plan_report_in_a_headless_browser(studies):
-    """The Monte Carlo plan report as a browser lays it out (no overflow, every image)."""
-    _, sid, _, _, paths = studies["mc"]
+@pytest.mark.parametrize("kind", ["grid", "mc"])
+def test_plan_report_in_a_headless_browser(studies, kind):
+    """The plan reports as a browser lays them out (no overflow, every image, no empty
+    section): run by run with survey stations, and as envelopes."""
+    _, sid, _, _, paths = studies[kind]
     check_report_page(paths.html, paths.n_figures, f"report-{sid}")

@@ -31,14 +31,14 @@ __all__ = ["frame_at", "plan_offsets"]
 
 
 def frame_at(inc_rad, azi_rad) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The unit tangent t, high-side h and right r [m, 3] (TVD, N, E) at attitudes."""
-    i = np.atleast_1d(np.asarray(inc_rad, dtype=float))
-    a = np.atleast_1d(np.asarray(azi_rad, dtype=float))
-    ci, si, ca, sa = np.cos(i), np.sin(i), np.cos(a), np.sin(a)
-    t = np.stack([ci, si * ca, si * sa], axis=-1)
-    h = np.stack([-si, ci * ca, ci * sa], axis=-1)
-    r = np.stack([np.zeros_like(a), -sa, ca], axis=-1)
-    return t, h, r
+    """The unit tangent t, high-side h and right r [m, 3] in (TVD, N, E) at attitudes: the
+    borehole frame of :func:`drillctl.wellpath.uncertainty.ellipsoid.hla_rotation` (its
+    lateral is the right), reordered from (north, east, vertical)."""
+    from .uncertainty.ellipsoid import hla_rotation
+
+    rows = hla_rotation(np.atleast_1d(np.asarray(inc_rad, dtype=float)),
+                        np.atleast_1d(np.asarray(azi_rad, dtype=float)))[..., [2, 0, 1]]
+    return rows[:, 2], rows[:, 0], rows[:, 1]
 
 
 def plan_offsets(points_ft, plan: WellPlan) -> dict[str, np.ndarray]:
