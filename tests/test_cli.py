@@ -368,3 +368,80 @@ def test_sweep_refuses_a_stability_only_file(tmp_path):
     assert f"drillctl stability {file}" in " ".join(res.output.split())
     assert "Traceback" not in res.output and not db.exists()
     assert CliRunner().invoke(app, ["stability", str(file), "--json"]).exit_code == 0
+
+
+# ------------------------------------------------------------------- what a study relies on
+
+#: PI with the Table 3 gains (left out: the defaults) under both readings, saturation off
+#: (the default): per-a has a 2.8 min delay margin against a 4.5 min delay, so it grows
+#: until it leaves the error bound, demanding ever more curvature.
+RELIES = tiny_scenario("relies", 5, controller=False).replace(
+    'duration = "50 min"', 'duration = "100 min"') + """
+[controller]
+kind = "pi"
+
+[sweep]
+controller.gain_basis = ["physical", "per-a"]
+"""
+
+
+@pytest.fixture(scope="module")
+def relies(tmp_path_factory):
+    d = tmp_path_factory.mktemp("relies")
+    (d / "study.toml").write_text(RELIES)
+    result = invoke("sweep", d / "study.toml", "--db", d / "db", "--jobs", "1", "--json")
+    return d, result
+
+
+def test_sweep_says_how_much_curvature_the_unclipped_runs_demanded(relies):
+    d, result = relies
+    assert result.exit_code == 0, result.output
+    demand = json.loads(result.stdout)["curvature_demand"]
+    runs = RunDatabase(d / "db").read_runs("relies")
+    over = runs[runs["saturated_share"] > 0]
+    assert demand["n_unclipped"] == 2 and demand["n_over"] == len(over) >= 1
+    assert demand["max_duty"] == runs["max_duty"].max() > 1.0
+    top = runs.loc[runs["max_duty"].idxmax()]
+    assert (demand["run_id"], demand["status"]) == (top["run_id"], top["status"])
+
+
+def test_runs_show_marks_a_diverged_run(relies):
+    d, _ = relies
+    runs = RunDatabase(d / "db").read_runs("relies")
+    assert set(runs["status"]) == {"ok", "diverged"}
+    res = invoke("runs", "show", "relies", "--db", d / "db")
+    assert res.exit_code == 0, res.output
+    rows = [ln for ln in res.stdout.splitlines() if ln.startswith("│")]
+    for r in runs.to_dict("records"):
+        (row,) = [ln for ln in rows if r["run_id"][:10] in ln]
+        assert ("diverged*" in row) == (r["status"] == "diverged")
+    assert "* 1 run(s) not ok: a diverged run's metrics cover only the records" in res.stderr
+    # saturation off: the largest demand is a default column (headers wrap after "_")
+    lines = res.stdout.splitlines()
+    top = next(i for i, ln in enumerate(lines) if ln.startswith("┏"))
+    bottom = next(i for i, ln in enumerate(lines) if ln.startswith("┡"))
+    cells = [[c.strip() for c in ln.strip("┃").split("┃")] for ln in lines[top + 1:bottom]]
+    assert ["".join(col) for col in zip(*cells, strict=True)] == [
+        "run_id", "gain_basis", "controller", "status", "inc_settling_time_min",
+        "azi_settling_time_min", "inc_final_abs_error_rad", "azi_final_abs_error_rad",
+        "max_duty"]
+
+
+def test_validate_says_which_defaults_the_study_runs(tmp_path):
+    p = tmp_path / "relies.toml"
+    p.write_text(RELIES)
+    res = invoke("validate", p)
+    assert res.exit_code == 0, res.output
+    notes = [ln for ln in res.stdout.splitlines() if ln.startswith("note: ")]
+    assert len(notes) == 2
+    assert notes[0].startswith("note: The study leaves controller.kpi, controller.kii, "
+                               "controller.kpa, controller.kia out: it runs the paper's "
+                               "Table 3 gains (kpi = 0.15, kii = 0.01 /min, kpa = 0.13, "
+                               "kia = 0.01 /min) under the gain bases the design varies")
+    assert notes[1].startswith("note: controller.saturate is false (the default)")
+    # an HFM scenario shows its servo, an LFM one does not
+    hfm = tmp_path / "hfm.toml"
+    hfm.write_text(tiny_scenario("hfm", 1).replace('seed = 1', 'seed = 1\nmodel = "hfm"'))
+    out = invoke("validate", hfm).stdout
+    assert "[servo]" in out and re.search(r"^\s+ta\s+= 0\.05 s\s+actuator lag T_a$", out, re.M)
+    assert "[servo]" not in res.stdout
