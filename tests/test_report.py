@@ -256,12 +256,20 @@ def test_summary_headline_and_defaults(built, kind):
     for c in varying:
         f = _FACTOR.get(runs.attrs["units"][c], 1.0)
         for ctl, lab in (("pi", "PI"), ("qbpi", "QBPI")):
-            v = ok.loc[ok["controller"] == ctl, c].astype(float).dropna()
+            v = ok.loc[ok["controller"] == ctl, c].astype(float)
+            # a run that never settled is infinitely late: sorted last, a quantile that
+            # falls among them (or between the last settled one and them) is missing
+            srt = np.sort(v.fillna(np.inf).to_numpy()) if "settling" in c else \
+                np.sort(v.dropna().to_numpy())
             for q, name in ((0.5, "median"), (0.05, "5 %"), (0.95, "95 %")):
-                want = v.quantile(q) * f if len(v) else math.nan
+                pos = q * (len(srt) - 1)
+                lo, hi = srt[int(math.floor(pos))], srt[int(math.ceil(pos))]
+                want = lo + (hi - lo) * (pos - math.floor(pos)) if np.isfinite(hi) else \
+                    math.nan
                 np.testing.assert_allclose(_num(table.loc[metric_words(c), f"{lab} {name}"]),
-                                           want, rtol=5e-4)
-            assert int(table.loc[metric_words(c), f"{lab} n [runs]"]) == len(v)
+                                           want * f, rtol=5e-4)
+            assert int(table.loc[metric_words(c), f"{lab} finite [runs]"]) == v.notna().sum()
+            assert int(table.loc[metric_words(c), f"{lab} ok [runs]"]) == len(v)
     text = paths.html.read_text(encoding="utf-8")
     # COMMON gives gain_basis only: the Table 3 gains, named
     assert "leaves controller.kpi, controller.kii, controller.kpa, controller.kia out" in text

@@ -24,8 +24,8 @@ from ..analysis import controller_order
 from .figures import (
     BOUNDARY_COLORS,
     boundary_segments,
-    cell_edges,
     controller_color,
+    grid_axis,
     new_figure,
 )
 from .labels import CONTROLLER_LABELS
@@ -75,13 +75,15 @@ def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label
     the analytic critical sensor offset ``tau* V_rop`` (black line with dots) over what the
     simulated runs did.
 
-    When the margin varies over the map, the colours are min(tau*_inc, tau*_azi) [min] of
-    each cell's runs (median) and the red dashed staircase is the simulated boundary (cells
-    where at least half the runs diverged on one side).  When it is the same in every run of
-    a controller (the margin does not depend on the swept keys: a colour map would be one
-    colour), the cells show the runs' outcome instead (converged, bounded, diverged: the
-    most common in the cell), the margin is in the panel title, and the black line shows
-    where theory puts the limit.  The legend lists only what is drawn.
+    When the margin varies over a controller's panel, the colours are min(tau*_inc,
+    tau*_azi) [min] of each cell's runs (median) and the red dashed staircase is the
+    simulated boundary (cells where at least half the runs diverged on one side).  When it
+    is the same in every run of the controller (the margin does not depend on the swept
+    keys: a colour map would be one colour), its cells show the runs' outcome instead
+    (converged, bounded, diverged: the most common in the cell), the margin is in the panel
+    title, and the black line shows where theory puts the limit.  A key swept at uneven
+    steps is drawn as equal cells (:func:`~drillctl.report.figures.grid_axis`).  The legend
+    lists only what is drawn.
 
     Parameters
     ----------
@@ -105,21 +107,24 @@ def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label
     fin = df["_tau"].to_numpy(dtype=float)
     fin = fin[np.isfinite(fin)]
     vmax = float(fin.max()) if fin.size else 1.0
-    constant = all(relative_spread(df.loc[df["controller"] == k, "_tau"]) < CONSTANT_RTOL
-                   for k in kinds)
+    constant = {k: relative_spread(df.loc[df["controller"] == k, "_tau"]) < CONSTANT_RTOL
+                for k in kinds}
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d9d9d9")
     outcome_cmap = matplotlib.colors.ListedColormap(list(OUTCOME_COLORS.values()))
     mesh = None
     seen: set[str] = set()
     for ax, kind in zip(axes[0], kinds, strict=True):
         sub = df[df["controller"] == kind]
-        value = "_outcome" if constant else "_tau"
-        how = (lambda v: v.round().mode().min()) if constant else "median"
+        value = "_outcome" if constant[kind] else "_tau"
+        how = (lambda v: v.round().mode().min()) if constant[kind] else "median"
         z = sub.pivot_table(index=y, columns=OFFSET_KEY, values=value, aggfunc=how)
-        xs, ys = np.asarray(z.columns, float), np.asarray(z.index, float)
-        xe, ye = cell_edges(xs), cell_edges(ys)
+        xs, xe, x_ticks = grid_axis(z.columns)
+        ys, ye, y_ticks = grid_axis(z.index)
         data = np.ma.masked_invalid(z.to_numpy(float))
-        if constant:
+        for ticks, pos, axis in ((x_ticks, xs, ax.xaxis), (y_ticks, ys, ax.yaxis)):
+            if ticks is not None:
+                axis.set_ticks(pos, ticks)
+        if constant[kind]:
             ax.pcolormesh(xe, ye, data, cmap=outcome_cmap, vmin=-0.5, vmax=2.5,
                           shading="flat")
             seen |= {list(OUTCOME_COLORS)[int(v)] for v in np.unique(data.compressed())}
@@ -138,8 +143,11 @@ def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label
                         ls="--", zorder=4)
                 seen.add("boundary")
         c = crit[crit["controller"] == kind]
-        ax.plot(np.clip(c["critical_offset_ft"], xe[0], xe[-1]), c[y], color="black",
-                marker="o", ms=4, lw=1.8, zorder=5, gid=f"critical-{kind}")
+        # in the axes' positions (a key at uneven steps is drawn as equal cells)
+        cx = np.interp(c["critical_offset_ft"], np.asarray(z.columns, float), xs)
+        cy = np.interp(c[y], np.asarray(z.index, float), ys)
+        ax.plot(np.clip(cx, xe[0], xe[-1]), cy, color="black", marker="o", ms=4, lw=1.8,
+                zorder=5, gid=f"critical-{kind}")
         ax.set_xlim(xe[0], xe[-1])
         ax.set_ylim(ye[0], ye[-1])
         ax.set_xlabel(x_label)

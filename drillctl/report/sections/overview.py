@@ -30,21 +30,44 @@ def incomplete_section(ctx: ReportContext) -> Section | None:
         "`drillctl sweep` again to complete it.",))
 
 
+#: Headline metrics whose missing value means "never" (a run that never settles).
+NEVER = ("inc_settling_time_min", "azi_settling_time_min")
+_NEVER_VALUE = 1e300
+
+
+def _percentiles_never(values, never: bool) -> tuple[float, float, float, int]:
+    """(p5, median, p95, finite count) over the ok runs; with ``never`` a missing value is
+    +inf (the run never got there), and a percentile that is not finite is NaN."""
+    v = pd.to_numeric(pd.Series(values), errors="coerce").to_numpy(float)
+    n = int(np.isfinite(v).sum())
+    # "never" as a finite stand-in far above any time (numpy's interpolation would make
+    # 0 x inf = NaN of an order statistic that is finite); anything that reaches up
+    # towards it is a percentile among the runs that never settled
+    v = np.where(np.isnan(v), _NEVER_VALUE, v) if never else v[np.isfinite(v)]
+    if not v.size:
+        return math.nan, math.nan, math.nan, n
+    q = np.percentile(v, (5.0, 50.0, 95.0))
+    q = np.where(q < _NEVER_VALUE * 1e-6, q, np.nan)
+    return float(q[0]), float(q[1]), float(q[2]), n
+
+
 def headline_table(ctx: ReportContext) -> pd.DataFrame:
-    """Median and 5-95 % of each headline metric per controller, over the ok runs."""
+    """Median and 5-95 % of each headline metric per controller, over the ok runs (a run
+    that never settled counts as infinitely late: a percentile beyond the runs that
+    settled is missing)."""
     ok = ctx.runs(["controller", *ctx.headline], ok=True)
-    pct = A.grouped_percentiles(ok, ctx.headline, "controller", ctx.controllers,
-                                (5.0, 50.0, 95.0))
     out = pd.DataFrame({"metric": [shown_metric(m, ctx.units)[0] for m in ctx.headline],
                         "unit": [shown_metric(m, ctx.units)[1] or "-" for m in ctx.headline]})
     for k in ctx.controllers:
-        sel = pct[pct["group"] == k].set_index("column").reindex(ctx.headline)
+        sub = ok[ok["controller"] == k]
+        rows = [_percentiles_never(sub[m], m in NEVER) for m in ctx.headline]
         f = np.array([shown_metric(m, ctx.units)[2] for m in ctx.headline])
         lab = controller_words(k)
-        out[f"{lab} median"] = sel["p50"].to_numpy(float) * f
-        out[f"{lab} 5 %"] = sel["p5"].to_numpy(float) * f
-        out[f"{lab} 95 %"] = sel["p95"].to_numpy(float) * f
-        out[f"{lab} n [runs]"] = sel["n"].fillna(0).astype(int).to_numpy()
+        out[f"{lab} median"] = np.array([r[1] for r in rows]) * f
+        out[f"{lab} 5 %"] = np.array([r[0] for r in rows]) * f
+        out[f"{lab} 95 %"] = np.array([r[2] for r in rows]) * f
+        out[f"{lab} finite [runs]"] = [r[3] for r in rows]
+        out[f"{lab} ok [runs]"] = len(sub)
     return out
 
 
@@ -72,9 +95,12 @@ def summary_section(ctx: ReportContext) -> Section:
         pooled = [key_words(k) for k in defn.keys("swept") + defn.keys("sampled")
                   if k != "controller.kind"]
         over = f", pooled over {', '.join(pooled)}" if pooled else ""
+        never = any(m in NEVER for m in ctx.headline)
         tables.append(Table(headline_table(ctx), caption="Headline metrics per controller "
-                            f"(ok runs{over}: median and 5-95 %, in the row's unit)",
-                            table_id="headline"))
+                            f"(ok runs{over}: median and 5-95 %, in the row's unit"
+                            + ("; a run that never settled counts as infinitely late, – : a "
+                               "percentile beyond the runs that settled" if never else "")
+                            + ")", table_id="headline"))
     else:
         paras.append("Every headline metric is constant over the study or has no finite "
                      "value (see Constants).")
