@@ -284,6 +284,11 @@ def describe(scenario: Scenario, raw: Mapping[str, Any]) -> list[Block]:
                 continue
             lines = [_line(s, raw, "survey", k) for k in
                      ("interval", "inc_noise", "azi_noise", "inc_bias", "azi_bias")]
+            model = (raw.get("survey", {}).get("error_model") or {}).get("model")
+            if model:
+                lines.append(Line("error_model", str(model), "the survey error model "
+                                  "(drillctl plan lists its uncertainty; not drawn into the "
+                                  "runs)"))
         elif section == "disturbance":
             lines = _disturbance(s, raw)
         elif section == "controller":
