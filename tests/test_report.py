@@ -589,7 +589,7 @@ def test_small_grid_draws_every_run_with_its_parameters(built):
 def test_log_colour_map_floors_at_the_resolution_and_keeps_zeros(tmp_path):
     """Values below the floor are drawn at the floor colour, exact zeros in the 'under'
     colour (white), not at the smallest positive value."""
-    from drillctl.report.figures import sweep_map_figure
+    from drillctl.report.sweep_figures import sweep_map_figure
 
     vals = np.array([0.0, 1e-15, 1e-3, 1e-1])
     runs = pd.DataFrame({"controller": "pi", "x": [0.0, 1.0, 0.0, 1.0],
@@ -627,7 +627,7 @@ def test_render_page_is_reusable():
 
 
 def test_boundary_segments_follow_cell_edges():
-    from drillctl.report.figures import boundary_segments
+    from drillctl.report.sweep_figures import boundary_segments
 
     xe, ye = np.array([0.0, 1.0, 2.0]), np.array([0.0, 10.0, 20.0])
     inside = np.array([[True, False], [False, False]])  # only the lower-left cell

@@ -19,14 +19,11 @@ from reportstudies import run_text, swept_reports
 from drillctl.report import build_report, open_context
 from drillctl.report.responses import read_responses
 from drillctl.report.sections.wellpath import wellpath_section
-from drillctl.report.wellpath import (
-    COURSE_FT,
-    GRID_STEP_FT,
-    MIN_SHARE,
+from drillctl.report.wellpath import COURSE_FT, GRID_STEP_FT, MIN_SHARE, read_wellpath
+from drillctl.report.wellpath_figures import (
     depth_figure,
     offset_figure,
     position_figure,
-    read_wellpath,
     vertical_exaggeration,
 )
 

@@ -21,14 +21,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ..analysis import controller_order
-from .figures import (
-    BOUNDARY_COLORS,
-    boundary_segments,
-    controller_color,
-    grid_axis,
-    new_figure,
-)
+from .figures import BOUNDARY_COLORS, controller_color, new_figure
 from .labels import CONTROLLER_LABELS
+from .sweep_figures import boundary_segments, grid_axis
 
 __all__ = ["critical_offsets", "delay_margin_map_figure", "sobol_bars_figure"]
 
@@ -82,7 +77,7 @@ def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label
     keys: a colour map would be one colour), its cells show the runs' outcome instead
     (converged, bounded, diverged: the most common in the cell), the margin is in the panel
     title, and the black line shows where theory puts the limit.  A key swept at uneven
-    steps is drawn as equal cells (:func:`~drillctl.report.figures.grid_axis`).  The legend
+    steps is drawn as equal cells (:func:`~drillctl.report.sweep_figures.grid_axis`).  The legend
     lists only what is drawn.
 
     Parameters
@@ -143,9 +138,12 @@ def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label
                         ls="--", zorder=4)
                 seen.add("boundary")
         c = crit[crit["controller"] == kind]
-        # in the axes' positions (a key at uneven steps is drawn as equal cells)
-        cx = np.interp(c["critical_offset_ft"], np.asarray(z.columns, float), xs)
-        cy = np.interp(c[y], np.asarray(z.index, float), ys)
+        # in the axes' positions (a key at uneven steps is drawn as equal cells, where a
+        # value between two steps is placed between their cells)
+        cx = c["critical_offset_ft"].to_numpy(float) if x_ticks is None else np.interp(
+            c["critical_offset_ft"], np.asarray(z.columns, float), xs)
+        cy = c[y].to_numpy(float) if y_ticks is None else np.interp(
+            c[y], np.asarray(z.index, float), ys)
         ax.plot(np.clip(cx, xe[0], xe[-1]), cy, color="black", marker="o", ms=4, lw=1.8,
                 zorder=5, gid=f"critical-{kind}")
         ax.set_xlim(xe[0], xe[-1])
@@ -181,7 +179,7 @@ def sobol_bars_figure(sob: pd.DataFrame, metrics: Sequence[tuple[str, str]],
     Parameters
     ----------
     sob : DataFrame
-        :func:`drillctl.report.tables.sobol_sensitivity` (one grid point per controller).
+        :func:`drillctl.analysis.sobol_sensitivity` (one grid point per controller).
     metrics, parameters : sequence of (key, label)
     """
     nc = 2

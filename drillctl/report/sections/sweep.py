@@ -21,7 +21,6 @@ import pandas as pd
 
 from ... import analysis as A
 from ..context import ReportContext
-from ..figures import sweep_line_figure, sweep_map_figure
 from ..html import Plot, Section, Table
 from ..labels import (
     controller_words,
@@ -33,6 +32,7 @@ from ..labels import (
     value_text,
 )
 from ..study_figures import MARGIN_COLUMNS, OFFSET_KEY, delay_margin_map_figure
+from ..sweep_figures import sweep_line_figure, sweep_map_figure
 
 __all__ = ["MAX_FACETS", "METRIC_RESOLUTION", "sweep_section", "sweep_tables"]
 

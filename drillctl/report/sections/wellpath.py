@@ -1,5 +1,5 @@
-"""Well path: plan vs drilled, offsets from the plan, distance, DLS (figures of
-:mod:`drillctl.report.wellpath`)."""
+"""Well path: plan vs drilled, offsets from the plan, distance, DLS (the data of
+:mod:`drillctl.report.wellpath`, the figures of :mod:`drillctl.report.wellpath_figures`)."""
 
 from __future__ import annotations
 
@@ -10,15 +10,8 @@ from .. import figures as F
 from ..context import ReportContext
 from ..html import Plot, Section, Table
 from ..labels import controller_words, header, metric_words
-from ..wellpath import (
-    COURSE_FT,
-    GRID_STEP_FT,
-    RUN_COLUMNS,
-    depth_figure,
-    offset_figure,
-    position_figure,
-    read_wellpath,
-)
+from ..wellpath import COURSE_FT, GRID_STEP_FT, RUN_COLUMNS, read_wellpath
+from ..wellpath_figures import depth_figure, offset_figure, position_figure
 
 __all__ = ["wellpath_section"]
 
