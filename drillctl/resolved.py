@@ -3,12 +3,12 @@
 :func:`describe` turns a :class:`~drillctl.scenario.Scenario` into labelled lines, section
 by section, each value in the unit the study file wrote it in (or a drilling unit when the
 file leaves the key at its default: ft, min, deg, deg/100ft, ft/hr), with six significant
-digits and the key's help from :data:`drillctl.spec.fields.SCHEMA`; only the sections the
+digits and the key's help; only the sections the
 model uses (no ``[servo]`` for the LFM, no ``[controller]`` for the open-loop comparison).
 :func:`design_rows` shows the first points of a design the same way.
 
-The table :data:`FIELDS` says which scenario attribute (in its internal unit) each TOML key
-resolves to.
+Which scenario attribute holds each key, in which unit, and what it is, is read from the
+parameter declarations (:data:`drillctl.parameters.PARAMS`).
 """
 
 from __future__ import annotations
@@ -21,58 +21,12 @@ from typing import Any
 
 from .scenario import Scenario
 
-__all__ = ["Block", "FIELDS", "Line", "describe", "design_rows", "number_text"]
+__all__ = ["Block", "Line", "describe", "design_rows", "number_text"]
 
-#: The shown unit of a quantity kind the file does not write.
-DEFAULT_UNITS = {"time": "min", "angle": "deg", "length": "ft", "curvature": "deg/100ft",
-                 "speed": "ft/hr", "angular_rate": "deg/s"}
-
-#: (section, TOML key) -> (scenario part, attribute, internal unit; "" for a plain value).
-FIELDS: dict[tuple[str, str], tuple[str, str, str]] = {
-    ("solver", "duration"): ("solver", "duration_min", "min"),
-    ("solver", "step"): ("solver", "step_min", "min"),
-    ("solver", "tolerance"): ("solver", "tolerance_rad", "rad"),
-    ("solver", "record_every"): ("solver", "record_every_min", "min"),
-    ("solver", "error_bound"): ("solver", "error_bound_rad", "rad"),
-    ("solver", "servo_step"): ("solver", "servo_step_s", "s"),
-    ("tool", "kdls"): ("tool", "kdls_rad_per_ft", "rad/ft"),
-    ("tool", "sensor_offset"): ("tool", "sensor_offset_ft", "ft"),
-    ("initial", "inc"): ("initial", "inc_rad", "rad"),
-    ("initial", "azi"): ("initial", "azi_rad", "rad"),
-    ("initial", "md"): ("start", "md_ft", "ft"),
-    ("initial", "tvd"): ("start", "tvd_ft", "ft"),
-    ("initial", "north"): ("start", "north_ft", "ft"),
-    ("initial", "east"): ("start", "east_ft", "ft"),
-    ("target", "inc"): ("target", "inc_rad", "rad"),
-    ("target", "azi"): ("target", "azi_rad", "rad"),
-    ("disturbance", "drop_rate"): ("disturbance", "drop_rate_rad_per_ft", "rad/ft"),
-    ("disturbance", "turn_rate"): ("disturbance", "turn_rate_rad_per_ft", "rad/ft"),
-    ("controller", "kind"): ("controller", "kind", ""),
-    ("controller", "compensator"): ("controller", "compensator", ""),
-    ("controller", "kpi"): ("controller", "kpi", ""),
-    ("controller", "kpa"): ("controller", "kpa", ""),
-    ("controller", "saturate"): ("controller", "saturate", ""),
-    ("controller", "antiwindup"): ("controller", "antiwindup", ""),
-    ("controller", "gain_basis"): ("controller", "gain_basis", ""),
-    ("controller", "domain"): ("controller", "domain", ""),
-    ("controller", "predictor"): ("controller", "predictor", ""),
-    ("controller", "predictor_kdls_scale"): ("controller", "predictor_kdls_scale", ""),
-    ("controller", "predictor_delay_scale"): ("controller", "predictor_delay_scale", ""),
-    ("servo", "ta"): ("servo", "ta_s", "s"),
-    ("servo", "kp"): ("servo", "kp_per_s", "1/s"),
-    ("servo", "kvp"): ("servo", "kvp", ""),
-    ("servo", "kvi"): ("servo", "kvi_per_s", "1/s"),
-    ("servo", "cycle"): ("servo", "cycle_s", "s"),
-    ("servo", "nutate_rate"): ("servo", "nutate_rate_rad_per_s", "rad/s"),
-    ("servo", "cycle_mode"): ("servo", "cycle_mode", ""),
-    ("survey", "interval"): ("survey", "interval_ft", "ft"),
-    ("survey", "inc_noise"): ("survey", "inc_noise_rad", "rad"),
-    ("survey", "azi_noise"): ("survey", "azi_noise_rad", "rad"),
-    ("survey", "inc_bias"): ("survey", "inc_bias_rad", "rad"),
-    ("survey", "azi_bias"): ("survey", "azi_bias_rad", "rad"),
-    ("openloop", "u_inc"): ("openloop", "u_inc", ""),
-    ("openloop", "u_azi"): ("openloop", "u_azi", ""),
-}
+#: The shown unit of a quantity kind the file does not write (others: the declared unit,
+#: e.g. the servo's seconds).
+DEFAULT_UNITS = {"angle": "deg", "length": "ft", "curvature": "deg/100ft", "speed": "ft/hr",
+                 "angular_rate": "deg/s"}
 
 #: Sections shown per model, in order.
 MODEL_SECTIONS = {
@@ -120,41 +74,35 @@ def _written_unit(raw: Mapping[str, Any], section: str, key: str) -> str | None:
     return None
 
 
-def _shown_unit(raw, section: str, key: str, kind: str, field_unit: str | None) -> str:
-    return (_written_unit(raw, section, key) or field_unit
-            or DEFAULT_UNITS.get(kind, ""))
-
-
 def _help(section: str, key: str) -> str:
-    from .spec.fields import SCHEMA
+    from .parameters import PARAMS
 
-    f = SCHEMA.get(section, {}).get(key)
-    return "" if f is None else re.sub(r',? e\.g\. "[^"]*"', "", f.help).strip()
+    p = PARAMS.get(f"{section}.{key}")
+    return "" if p is None else re.sub(r',? e\.g\. "[^"]*"', "", p.help).strip()
 
 
 def _quantity(value: float, internal: str, unit: str) -> str:
     from .units import unit_factor
 
-    if not internal:
-        return number_text(value) if not isinstance(value, str) else value
     if value is None:
         return "–"
     return f"{number_text(value * unit_factor(internal, unit))} {unit}"
 
 
 def _line(scenario: Scenario, raw, section: str, key: str) -> Line:
-    from .spec.fields import SCHEMA
+    """One key as declared (:func:`drillctl.parameters.param`): its scenario attribute in
+    the unit the file wrote (or :data:`DEFAULT_UNITS` of its kind, or its declared unit)."""
+    from .parameters import attr_of, param
 
-    part, attr, internal = FIELDS[section, key]
-    value = getattr(getattr(scenario, part), attr)
-    field = SCHEMA[section][key]
-    unit = _shown_unit(raw, section, key, field.kind, field.unit) if internal else ""
+    p = param(f"{section}.{key}")
+    value = attr_of(scenario, p.attr)
     if isinstance(value, bool):
         text = "true" if value else "false"
-    elif isinstance(value, str):
-        text = value
+    elif isinstance(value, str) or not p.unit:
+        text = number_text(value) if isinstance(value, float) else str(value)
     else:
-        text = _quantity(value, internal, unit)
+        unit = _written_unit(raw, section, key) or DEFAULT_UNITS.get(p.kind, p.unit)
+        text = _quantity(value, p.unit, unit)
     return Line(key, text, _help(section, key))
 
 
@@ -224,11 +172,11 @@ def _controller(s: Scenario, raw) -> list[Line]:
     if c.predictor != "none":
         keys += ["predictor_kdls_scale", "predictor_delay_scale"]
     out = []
-    per = "1/ft" if c.domain == "depth" else "1/min"
+    per = "1/ft" if c.domain == "depth" else "1/min"  # the kernel's unit of the domain
     for k in keys:
         if k in ("kii", "kia"):
-            attr = f"{k}_per_ft" if c.domain == "depth" else f"{k}_per_min"
-            out.append(Line(k, f"{number_text(getattr(c, attr))} {per}",
+            value = getattr(c, f"{k}_internal")
+            out.append(Line(k, f"{number_text(value)} {per}",
                             _help("controller", k).split(" (")[0]))
         else:
             out.append(_line(s, raw, "controller", k))
@@ -294,7 +242,9 @@ def describe(scenario: Scenario, raw: Mapping[str, Any]) -> list[Block]:
         elif section == "controller":
             lines = _controller(s, raw)
         else:
-            lines = [_line(s, raw, section, k) for (sec, k) in FIELDS if sec == section]
+            from .parameters import section as declared
+
+            lines = [_line(s, raw, section, k) for k in declared(section)]
         blocks.append(Block(section, tuple(lines)))
     return blocks
 

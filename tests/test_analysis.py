@@ -173,6 +173,13 @@ def test_identities_are_found_and_near_identities_are_not():
     inv = A.find_identity(df, "per_rop", [], ["rop"], by="g")
     assert inv is not None and inv.power == -1 and inv.factors["pi"] == pytest.approx(3.0)
     assert A.find_identity(df, "noisy", ["margin_min"], ["rop"], by="g") is None
+    # another column times a constant: the margin in feet at one ROP
+    one_rop = df.assign(margin_min=df["margin_min"] * (1 + df["rop"] / 300.0))
+    one_rop["margin_ft"] = one_rop["margin_min"] * 150.0 / 60.0
+    same = A.find_identity(one_rop, "margin_ft", ["margin_min"], [], by="g")
+    assert (same.other, same.parameter, same.power) == ("margin_min", "", 0)
+    assert same.factors == {"pi": pytest.approx(2.5, rel=1e-12),
+                            "qbpi": pytest.approx(2.5, rel=1e-12)}
     # a parameter that does not vary makes nothing an identity
     assert A.find_identity(df.assign(rop=150.0), "margin_ft", [], ["rop"], by="g") is None
 

@@ -414,11 +414,13 @@ def test_montecarlo_sensitivity_and_sobol_note(built):
               "initial inclination": "initial.inc"}
     assert set(sens["parameter"]) == set(key_of)
     metric_of = {metric_words(c): c for c in A.metric_columns(ok)}
-    # neither a constant column nor an identity is correlated: the loops' delay as hole
-    # length is the sampled sensor offset itself
+    # neither a constant column nor an identity is correlated: at the one ROP of the study
+    # the azimuth margin as hole length is the margin in minutes times a constant
     assert not set(sens["metric"]) & {metric_words(c) for c in _constants(ok)}
-    assert metric_words("sensor_offset_ft") not in set(sens["metric"])
-    assert ("sensor offset (the delay as hole length) = a constant x sensor offset"
+    ratio = ok["azi_delay_margin_ft"] / ok["azi_delay_margin_min"]
+    assert np.ptp(ratio) <= 1e-12 * ratio.max() and "azi_delay_margin_ft" not in _constants(ok)
+    assert metric_words("azi_delay_margin_ft") not in set(sens["metric"])
+    assert ("azimuth delay margin as hole length = a constant x azimuth delay margin"
             in paths.html.read_text("utf-8"))
     checked = 0
     for row in sens.to_dict("records"):

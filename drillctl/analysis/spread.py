@@ -8,7 +8,9 @@ correlations of it describe round-off, so a report names it once with its value.
 An *identity* is a column that is another column (or a constant) times a power of a design
 parameter, exactly, within every group of runs: the delay margin as a length of hole is
 the margin in minutes times the ROP, the loops' delay as a length is the sensor offset.
-Its correlation with that parameter is 1 by construction and says nothing about the model.
+Its correlation with that parameter is 1 by construction and says nothing about the model;
+a column that is another times a constant (the margin in feet at one ROP) repeats the
+other's correlations.
 """
 
 from __future__ import annotations
@@ -84,7 +86,8 @@ def constant_columns(frame: pd.DataFrame, columns: Sequence[str], by: str | None
 @dataclass(frozen=True)
 class Identity:
     """``column = factor * other * parameter**power`` within every group (``other`` empty:
-    ``column = factor * parameter**power``); ``factor`` is per group."""
+    ``column = factor * parameter**power``; ``power`` 0 and ``parameter`` empty:
+    ``column = factor * other``); ``factor`` is per group."""
 
     column: str
     other: str
@@ -96,9 +99,9 @@ class Identity:
 def find_identity(frame: pd.DataFrame, column: str, others: Sequence[str],
                   parameters: Sequence[str], by: str | None = None,
                   rtol: float = CONSTANT_RTOL) -> Identity | None:
-    """The first identity ``column = c * other * parameter**(+-1)`` that holds in every
-    group (constant ``c`` per group to ``rtol``), trying a constant ``other`` first; None
-    when there is none.
+    """The first identity ``column = c * other * parameter**(+-1)`` or ``column = c *
+    other`` that holds in every group (constant ``c`` per group to ``rtol``), trying a
+    constant ``other`` first; None when there is none.
 
     Only rows where every factor is finite and non-zero count, and each group needs
     :data:`MIN_IDENTITY_ROWS` of them and a parameter that varies in it (a constant
@@ -109,21 +112,24 @@ def find_identity(frame: pd.DataFrame, column: str, others: Sequence[str],
     y = _floats(frame[column])
     for other in ("", *[o for o in others if o != column]):
         q = _floats(frame[other]) if other else np.ones(len(frame))
-        for p in parameters:
-            x = _floats(frame[p])
-            for power in (1, -1):
-                factors = {}
-                for g in groups:
-                    sel = keys == g
-                    xs, qs, ys = x[sel], q[sel], y[sel]
-                    ok = (np.isfinite(xs) & np.isfinite(qs) & np.isfinite(ys) & (xs != 0)
-                          & (qs != 0))
-                    if ok.sum() < MIN_IDENTITY_ROWS or not relative_spread(xs[ok]) > rtol:
-                        break
-                    ratio = ys[ok] / (qs[ok] * xs[ok] ** power)
-                    if not relative_spread(ratio) < rtol:
-                        break
-                    factors[g] = float(np.median(ratio))
-                else:
-                    return Identity(column, other, p, power, factors)
+        # another column times a constant (no parameter) first, then times a parameter
+        tries = [("", 0)] if other else []
+        tries += [(p, power) for p in parameters for power in (1, -1)]
+        for p, power in tries:
+            x = _floats(frame[p]) if p else np.full(len(frame), 2.0)
+            factors = {}
+            for g in groups:
+                sel = keys == g
+                xs, qs, ys = x[sel], q[sel], y[sel]
+                ok = (np.isfinite(xs) & np.isfinite(qs) & np.isfinite(ys) & (xs != 0)
+                      & (qs != 0))
+                flat = bool(p) and not relative_spread(xs[ok]) > rtol
+                if ok.sum() < MIN_IDENTITY_ROWS or flat:
+                    break
+                ratio = ys[ok] / (qs[ok] * xs[ok] ** power)
+                if not relative_spread(ratio) < rtol:
+                    break
+                factors[g] = float(np.median(ratio))
+            else:
+                return Identity(column, other, p, power, factors)
     return None

@@ -45,7 +45,6 @@ METRIC_WORDS = {
 }
 _OTHER_WORDS = {"saturated_share": "saturated share", "loops_stable": "both loops stable",
                 "max_duty": "max curvature demand / K_dls",
-                "sensor_offset_ft": "sensor offset (the delay as hole length)",
                 "max_plan_distance_ft": "max distance to plan",
                 "final_plan_distance_ft": "final distance to plan",
                 "max_dls_deg_per_100ft": "max DLS over 100 ft",

@@ -44,7 +44,10 @@ def identities(ctx: ReportContext, metrics: list[str], parameters: list[str]
     sub = ctx.sample(IDENTITY_SAMPLE, columns=[*others, *parameters])
     out = {}
     for m in metrics:
-        ident = A.find_identity(sub, m, [o for o in others if o not in out], parameters,
+        # only a column listed before it (the margin in minutes before the one in feet):
+        # of a pair of columns proportional to each other, the first is kept
+        before = others[:others.index(m)] if m in others else others
+        ident = A.find_identity(sub, m, [o for o in before if o not in out], parameters,
                                 by="controller")
         if ident is not None:
             out[m] = ident
@@ -52,6 +55,8 @@ def identities(ctx: ReportContext, metrics: list[str], parameters: list[str]
 
 
 def _identity_words(ident: A.Identity) -> str:
+    if ident.power == 0:
+        return f"{metric_words(ident.column)} = a constant x {metric_words(ident.other)}"
     power = "" if ident.power == 1 else "^-1"
     of = f"{metric_words(ident.other)} x " if ident.other else "a constant x "
     return f"{metric_words(ident.column)} = {of}{key_words(ident.parameter)}{power}"
@@ -107,8 +112,8 @@ def _spearman(ctx: ReportContext, ok: pd.DataFrame, sampled: list[str]
     paras = [text.SPEARMAN]
     if ident:
         paras.append("Left out of the correlations as identities (exact within every "
-                      "controller, so their correlation with the parameter is 1 by "
-                      "construction): " + "; ".join(_identity_words(i)
+                      "controller: a correlation with the parameter of 1 by construction, "
+                      "or the other column's correlations again): " + "; ".join(_identity_words(i)
                                                     for i in ident.values()) + ".")
     return tables, paras
 
