@@ -114,10 +114,11 @@ def render_demand(console: Console, d) -> None:
                       f"more than K_dls{top}", markup=False, highlight=False)
         return
     div = f" ({d.n_over_diverged} diverged)" if d.n_over_diverged else ""
+    top = ("largest demand not stored (an older format)" if math.isnan(d.max_duty) else
+           f"largest recorded demand {d.max_duty:.3g} x K_dls (run {d.run_id}, {d.status})")
     console.print(f"note: saturation is off in {d.n_unclipped} LFM run(s): {d.n_over}{div} "
-                  f"demanded more curvature than K_dls; largest recorded demand "
-                  f"{d.max_duty:.3g} x K_dls (run {d.run_id[:10]}, {d.status}); a real tool "
-                  "delivers at most K_dls (controller.saturate = true clips the demand)",
+                  f"demanded more curvature than K_dls; {top}; a real tool delivers at most "
+                  "K_dls (controller.saturate = true clips the demand)",
                   markup=False, highlight=False)
 
 
@@ -134,8 +135,6 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
         print_json(records(df))
     elif fmt == "table":
         table = Table(title=f"{title} ({len(df)} rows)")
-        if "run_id" in df.columns:
-            df = df.assign(run_id=df["run_id"].str.slice(0, 10))
         shown = df if not limit else df.head(limit)
         marked = 0
         if "status" in shown.columns:
@@ -147,14 +146,18 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
         styles = ["bold red" if str(r[list(shown.columns).index("status")]).endswith("*")
                   else None for r in cells] if "status" in shown.columns else [None] * len(cells)
         units = df.attrs.get("units", {})
-        for j, c in enumerate(df.columns):
-            # numbers never fold: the column is at least as wide as its widest cell; long
-            # headers wrap at their underscores instead (a name stays readable, whole)
-            width = max([len(r[j]) for r in cells] + [len(p) + 1 for p in str(c).split("_")])
+        names = [str(c) for c in df.columns]
+        # numbers never fold: a column is at least as wide as its widest cell (whole run
+        # ids, to copy); long headers wrap instead, the longest first, to about half their
+        # length (after an underscore where one falls in the line), as far as the table
+        # needs to fit the terminal
+        widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(names))]
+        caps = _header_caps(widths, [len(h) for h in names], console.width)
+        for c, name, width, cap in zip(df.columns, names, widths, caps, strict=True):
             unit = units.get(c)
-            name = _wrapped(str(c), width)
-            head = f"{name} \\[{unit}]" if unit and "." in str(c) else escape(name)
-            table.add_column(head, min_width=width, overflow="fold")
+            text = _wrapped(name, cap) if cap is not None and cap < len(name) else name
+            head = f"{text} \\[{unit}]" if unit and "." in name else escape(text)
+            table.add_column(head, min_width=width, overflow="fold", max_width=cap)
         for r, style in zip(cells, styles, strict=True):
             table.add_row(*r, style=style)
         console.print(table)
@@ -168,8 +171,25 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
         raise SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format")
 
 
+def _header_caps(cells: list[int], heads: list[int], width: int | None) -> list[int | None]:
+    """Column widths that fold the longest headers first (each onto two lines at most, never
+    narrower than its cells) until a table of ``cells``/``heads`` widths fits ``width``
+    columns; None: no cap."""
+    caps = [max(c, h) for c, h in zip(cells, heads, strict=True)]
+    floor = [max(c, -(-h // 2)) for c, h in zip(cells, heads, strict=True)]
+    if width is None:
+        return [None] * len(caps)
+    for k in sorted(range(len(caps)), key=lambda i: -heads[i]):
+        excess = sum(caps) + 3 * len(caps) + 1 - width
+        if excess <= 0:
+            break
+        caps[k] -= min(excess, caps[k] - floor[k])
+    return caps
+
+
 def _wrapped(name: str, width: int) -> str:
-    """A column name on lines of at most ``width`` characters, broken after underscores."""
+    """A column name on lines of at most ``width`` characters, broken after underscores (a
+    part longer than the line folds)."""
     lines, line = [], ""
     for part in name.split("_"):
         piece = part if not line else "_" + part

@@ -98,9 +98,11 @@ def demand_text(n_unclipped: int, n_over: int, n_over_diverged: int, max_duty: f
         return (f"Saturation is off in {n_unclipped} LFM run(s) and none demanded more "
                 f"curvature than K_dls{top}.")
     div = f", {n_over_diverged} of them diverged" if n_over_diverged else ""
+    top = ("Their largest demand is not stored (runs of an older drillctl's format)"
+           if math.isnan(max_duty) else
+           f"The largest recorded demand is {max_duty:.3g} x K_dls (run {run_id}, {status})")
     return (f"Saturation is off in {n_unclipped} LFM run(s): {n_over} demanded more curvature "
-            f"than K_dls at some step{div}. The largest recorded demand is {max_duty:.3g} x "
-            f"K_dls (run {run_id[:12]}, {status}): a real tool delivers at most K_dls, so "
+            f"than K_dls at some step{div}. {top}: a real tool delivers at most K_dls, so "
             "these runs show what the controller asked, not what a tool would drill.")
 
 

@@ -149,7 +149,7 @@ def parameter_section(ctx: ReportContext) -> Section:
 
 def status_section(ctx: ReportContext) -> Section:
     """Runs per controller and status; the messages of failed runs."""
-    runs = ctx.runs(["controller", "status", "message"])
+    runs = ctx.runs(["run_id", "controller", "status", "message"])
     counts = A.status_counts(runs)
     counts.index = [controller_words(k) for k in counts.index]
     counts.index.name = "controller"
@@ -157,7 +157,8 @@ def status_section(ctx: ReportContext) -> Section:
     tables = [Table(counts, caption="Runs by controller and status", table_id="status")]
     bad = runs[runs["status"].astype(str) == "failed"]
     if len(bad):
-        msgs = bad.groupby("message").size().rename("runs").reset_index()
+        msgs = bad.groupby("message")["run_id"].agg(["size", "first"]).reset_index()
+        msgs.columns = ["message", "runs", "first run id"]  # the whole id, to copy
         tables.append(Table(msgs.sort_values("runs", ascending=False),
                             caption="Messages of failed runs", table_id="failures"))
     return Section("Runs by status", paragraphs=(text.STATUS,), tables=tables)
