@@ -55,9 +55,12 @@ before versions were recorded.  The versions:
     here (the parameters in the order of :mod:`drillctl.parameters`).
 ``3``
     The runs columns of the loops as they run, :data:`RUN_MARGINS` (``*_run_*``: surveys
-    sampled and held, position guidance, worst along the run).  Older parts read them as
-    null (they depend on the ROP schedule and the plan, which the runs table does not hold,
-    so they are not derived); ``drillctl sweep --fresh`` computes them.
+    sampled and held, position guidance, worst along the run), and ``max_duty`` (each run's
+    largest recorded curvature demand U_dls / K_dls).  Older parts read them as null: the
+    loops as they run depend on the ROP schedule and the plan, which the runs table does not
+    hold, so they are not derived, and ``drillctl sweep --fresh`` computes them; the older
+    runs table did not keep the demand (their stored time series do, as
+    ``dls_deg_per_100ft``).
 
 The layout evolves additively, and every change is declared here so that a part of any
 version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
@@ -239,6 +242,9 @@ METRICS: tuple[Column, ...] = tuple(
     for ch in ("inc", "azi") for name, unit in METRIC_UNITS.items()
 ) + (_c("saturated_share", _F, "", "metric",
         "share of steps (LFM) or cycles (HFM) with a saturated curvature demand"),
+     _c("max_duty", _F, "", "metric",
+        "largest recorded curvature demand U_dls / K_dls (above 1: more than the tool "
+        "delivers, saturation off; null: a part of format 2 or older)", since=3),
      ) + tuple(_null(name, _F, unit, "metric", help) for (name, unit), help in zip(
          PLAN_METRIC_UNITS.items(), (
              "largest 3-D distance from the bit to the plan over the records (null: no plan)",

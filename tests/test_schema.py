@@ -117,7 +117,7 @@ def test_schema_matches_what_metrics_and_margins_compute():
     metrics = {c.name: c.unit for c in schema.by_role("metric")}
     assert metrics == {**{f"{ch}_{k}": u for ch in ("inc", "azi")
                           for k, u in METRIC_UNITS.items()}, "saturated_share": "",
-                       **PLAN_METRIC_UNITS}
+                       "max_duty": "", **PLAN_METRIC_UNITS}
     from drillctl.spec import load_scenario
     from drillctl.stability.run_margins import margin_columns
 
@@ -129,11 +129,16 @@ def test_schema_matches_what_metrics_and_margins_compute():
     assert {c.name: c.unit for c in schema.by_role("margin")} == declared
     names = [c.name for c in schema.RUNS]
     assert len(names) == len(set(names))
-    from drillctl.cli import DEFAULT_SHOW
+    from drillctl.question import PLAN_HEADLINE, STEP_HEADLINE, StudyQuestion
     from drillctl.scenario import StabilitySpec
     from drillctl.stability.study import STABILITY_UNITS, study_stability_frame
 
-    assert set(DEFAULT_SHOW) <= set(names)
+    # every column `runs show` picks for a study's question is declared
+    for plan in (False, True):
+        q = StudyQuestion(plan=plan, model="lfm", saturation_off=True,
+                          headline=PLAN_HEADLINE if plan else STEP_HEADLINE)
+        every = ["run_id", "controller", "status", *q.headline, "max_duty"]
+        assert q.show_columns(names) == every
     frame = study_stability_frame(scen, StabilitySpec())
     assert list(frame.columns) == [c.name for c in schema.STUDY_STABILITY]
     assert set(STABILITY_UNITS) == set(frame.select_dtypes("number").columns)

@@ -180,8 +180,8 @@ def test_db_check_exits_1_and_repair_quarantines_without_simulating(aged):
 
 def test_db_upgrade_leaves_what_needs_simulating_and_says_so(aged):
     """Old-layout parts cannot be rewritten without simulating: db upgrade rewrites the rest
-    of the study (format version 1 to 2), leaves them as they are, names them and the way
-    out, and exits 1; a study another process writes is skipped, said so."""
+    of the study (format version 1 to this drillctl's), leaves them as they are, names them
+    and the way out, and exits 1; a study another process writes is skipped, said so."""
     db, heal, _, _ = aged
     old = {p: p.read_bytes() for p in parts(db, "heal") if version(p) == 0}
     assert len(old) == 4
@@ -320,18 +320,18 @@ def killed(tmp_path_factory):
 
 @pytest.mark.parametrize("then", ["db upgrade", "sweep"])
 def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
-    """After the kill (:func:`killed`) every file is whole, in version 1 or 2, with its rows
-    and values (in the current format's columns once rewritten), and drillctl reads what it read
-    before (a reader meets the database in the state the kill froze); the next `db
-    upgrade` (or sweep) finishes it: every file in the current version with its rows and values,
-    nothing lost or duplicated, nothing recomputed."""
+    """After the kill (:func:`killed`) every file is whole, in version 1 or today's, with its rows
+    and values (in the current format's columns once rewritten), and drillctl reads what it
+    read before (a reader meets the database in the state the kill froze); the next `db
+    upgrade` (or sweep) finishes it: every file in this drillctl's format with its rows and
+    values, nothing lost or duplicated, nothing recomputed."""
     src, f, before, runs = killed
     db = tmp_path / "db"
     shutil.copytree(src, db)
     files = [db / rel for rel in before]
     versions = [version(p) for p in files]  # every file whole (its footer reads) ...
     assert set(versions) == {1, NOW}, versions  # ... in its old version or in the new one
-    for p in files:  # the rows and values as stored, in format 1 or as the current format has them
+    for p in files:  # the rows and values as stored, in format 1 or as today's has them
         old = before[p.relative_to(db)]
         assert (same(data(p), old) or same(data(p), in_current_format(old, dataset_of(p)))
                 or p.name == "study.parquet"), p
