@@ -6,8 +6,10 @@ line, as :meth:`drillctl.study.plan.Plan.run_ids_all` gave them at commit f76174
 parameters were declared in ``drillctl/parameters.py``).  A run id hashes the resolved
 scenario of the run's group, its continuous design values in internal units and its seed
 (:mod:`drillctl.study.plan`): a change in any of them, or in how the spec resolves a file,
-changes the ids and makes every stored run look new.  Ids are strings of hashed bytes: the
-same on every CPU.
+changes the ids and makes every stored run look new.  Ids are strings of hashed bytes, the
+same on every CPU where the hashed values have the same bits: unit conversions and uniform
+draws always do; normal, lognormal and truncnormal draws (``ndtri``, ``exp``) do wherever the
+C library rounds them alike (tests/README.md).
 """
 
 from __future__ import annotations
