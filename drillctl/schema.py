@@ -74,13 +74,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-
-import pyarrow as pa
+from typing import TYPE_CHECKING
 
 from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import STORED
+
+if TYPE_CHECKING:  # pyarrow is imported where a column's type is asked for (arrow_type)
+    import pyarrow as pa
 
 __all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS", "ROLES", "STABILITY",
            "STUDY_STABILITY", "TABLES", "TIMESERIES", "Column", "Derived", "Removed", "Retyped",
@@ -91,13 +93,15 @@ FORMAT_VERSION = 3
 
 ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
          "stability")
+#: Column dtype name -> the pyarrow type factory (called on first use: commands that only
+#: read a study file import no pyarrow).
 _TYPES = {
-    "string": pa.string(),
-    "large_string": pa.large_string(),
-    "int8": pa.int8(),
-    "int64": pa.int64(),
-    "float64": pa.float64(),
-    "bool": pa.bool_(),
+    "string": "string",
+    "large_string": "large_string",
+    "int8": "int8",
+    "int64": "int64",
+    "float64": "float64",
+    "bool": "bool_",
 }
 
 
@@ -191,12 +195,14 @@ class Column:
 
     @property
     def arrow_type(self) -> pa.DataType:
-        return _TYPES[self.dtype]
+        return arrow_type(self.dtype)
 
 
 def arrow_type(dtype: str) -> pa.DataType:
     """The Arrow type of a :attr:`Column.dtype` name."""
-    return _TYPES[dtype]
+    import pyarrow as pa
+
+    return getattr(pa, _TYPES[dtype])()
 
 
 def _c(name, dtype, unit, role, help="", key="", **kw):  # noqa: A002 - numpydoc name

@@ -24,6 +24,8 @@ from typer.testing import CliRunner
 
 import drillctl.study.worker as worker_mod
 from drillctl.cli import app
+from drillctl.report.context import open_context
+from drillctl.report.sections.overview import status_section
 from drillctl.store.db import RunDatabase
 from drillctl.study.plan import load_study, make_plan
 from drillctl.study.runner import RunOptions, run_study
@@ -317,9 +319,8 @@ def test_failed_run_is_recorded_and_campaign_goes_on(tmp_path, monkeypatch):
     shown = CliRunner().invoke(app, ["runs", "show", "camp", "--db", str(db), "--where",
                                      "status != 'ok'", "--columns", "run_id,status,message"])
     assert shown.exit_code == 0 and all(r in shown.stdout for r in failed["run_id"])
-    from drillctl.report.study import _status_section
-
-    table = _status_section(runs).tables[1].frame
+    section = status_section(open_context(RunDatabase(db), "camp"))
+    table = next(t.frame for t in section.tables if t.table_id == "failures")
     assert table["first run id"].iloc[0] in set(failed["run_id"])
     # a rerun retries nothing (failed runs are stored results) and still reports success
     again = sweep(path, "--db", db, "--jobs", "1")
