@@ -60,12 +60,14 @@ before versions were recorded.  The versions:
     here (the parameters in the order of :mod:`drillctl.parameters`).
 ``3``
     The runs columns of the loops as they run, :data:`RUN_MARGINS` (``*_run_*``: surveys
-    sampled and held, position guidance, worst along the run).  Older parts read them as
-    null (they depend on the ROP schedule and the plan, which the runs table does not hold,
-    so they are not derived); ``drillctl sweep --fresh`` computes them.  The runs columns
-    ``accepted`` and ``failed_criteria`` (``[criteria]``); an older part derives them from
-    its ``status`` (accepted when ok: it had no criteria).  The ``tunings`` dataset
-    (:data:`TUNING`, ``drillctl tune``).
+    sampled and held, position guidance, worst along the run), and ``max_duty`` (each run's
+    largest recorded curvature demand U_dls / K_dls).  Older parts read them as null: the
+    loops as they run depend on the ROP schedule and the plan, which the runs table does not
+    hold, so they are not derived, and ``drillctl sweep --fresh`` computes them; the older
+    runs table did not keep the demand (their stored time series do, as
+    ``dls_deg_per_100ft``).  The runs columns ``accepted`` and ``failed_criteria``
+    (``[criteria]``); an older part derives them from its ``status`` (accepted when ok: it
+    had no criteria).  The ``tunings`` dataset (:data:`TUNING`, ``drillctl tune``).
 
 The layout evolves additively, and every change is declared here so that a part of any
 version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
@@ -80,13 +82,15 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-
-import pyarrow as pa
+from typing import TYPE_CHECKING
 
 from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import PARAMS, STORED, value_columns
+
+if TYPE_CHECKING:  # pyarrow is imported where a column's type is asked for (arrow_type)
+    import pyarrow as pa
 
 __all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS", "ROLES", "STABILITY",
            "STUDY_STABILITY", "TABLES", "TIMESERIES", "TUNING", "Column", "Derived", "Removed",
@@ -97,13 +101,15 @@ FORMAT_VERSION = 3
 
 ROLES = ("index", "parameter", "metric", "margin", "acceptance", "status", "provenance",
          "signal", "stability", "tuning")
+#: Column dtype name -> the pyarrow type factory (called on first use: commands that only
+#: read a study file import no pyarrow).
 _TYPES = {
-    "string": pa.string(),
-    "large_string": pa.large_string(),
-    "int8": pa.int8(),
-    "int64": pa.int64(),
-    "float64": pa.float64(),
-    "bool": pa.bool_(),
+    "string": "string",
+    "large_string": "large_string",
+    "int8": "int8",
+    "int64": "int64",
+    "float64": "float64",
+    "bool": "bool_",
 }
 
 
@@ -197,12 +203,14 @@ class Column:
 
     @property
     def arrow_type(self) -> pa.DataType:
-        return _TYPES[self.dtype]
+        return arrow_type(self.dtype)
 
 
 def arrow_type(dtype: str) -> pa.DataType:
     """The Arrow type of a :attr:`Column.dtype` name."""
-    return _TYPES[dtype]
+    import pyarrow as pa
+
+    return getattr(pa, _TYPES[dtype])()
 
 
 def _c(name, dtype, unit, role, help="", key="", **kw):  # noqa: A002 - numpydoc name
@@ -248,6 +256,9 @@ METRICS: tuple[Column, ...] = tuple(
     for ch in ("inc", "azi") for name, unit in METRIC_UNITS.items()
 ) + (_c("saturated_share", _F, "", "metric",
         "share of steps (LFM) or cycles (HFM) with a saturated curvature demand"),
+     _c("max_duty", _F, "", "metric",
+        "largest recorded curvature demand U_dls / K_dls (above 1: more than the tool "
+        "delivers, saturation off; null: a part of format 2 or older)", since=3),
      ) + tuple(_null(name, _F, unit, "metric", help) for (name, unit), help in zip(
          PLAN_METRIC_UNITS.items(), (
              "largest 3-D distance from the bit to the plan over the records (null: no plan)",
@@ -492,16 +503,11 @@ def key_column(key: str, unit: str | None = None) -> Column:
     """
     cols = KEY_COLUMNS[key]
     if len(cols) > 1 and unit:
-        import pint
-
-        from .units import unit_factor
+        from .units import same_dimension
 
         for c in cols:
-            try:
-                unit_factor(unit, c.unit)
-            except pint.DimensionalityError:
-                continue
-            return c
+            if same_dimension(unit, c.unit):
+                return c
     return cols[0]
 
 

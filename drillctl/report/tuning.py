@@ -250,6 +250,16 @@ def tuning_section(root: str | Path, study_id: str) -> Section:
     return Section("Tuning", paragraphs=paras, tables=tables, figures=figs, anchor="tuning")
 
 
+def study_tuning_section(ctx) -> Section | None:
+    """The tuning of a swept study as its report's section (a
+    :data:`drillctl.report.registry.SECTIONS` builder): None when it was never tuned."""
+    from ..store.tunings import has_tuning
+
+    if not has_tuning(ctx.db.root, ctx.study_id):
+        return None
+    return tuning_section(ctx.db.root, ctx.study_id)
+
+
 def build_tuning_report(root: str | Path, study_id: str, out_dir: Path):
     """Write the report of a tuning alone (``report.html``, ``summary.md``, the figures,
     and ``candidates.csv``: the stored candidates)."""
