@@ -62,10 +62,11 @@ Implementation (SIMD over runs)
 The kernel integrates ``LANES`` runs side by side in one scratch array; the vector parts
 (the right-hand side, the RK4 stages, the position) and that layout are in
 :mod:`.lfm_simd`, the delayed measurement from the stored history in :mod:`.lfm_history`.
-The driver here calls, at every step, the per-step pieces of :mod:`.lfm_steps` (history,
-schedules, measurements, plan reference, divergence) around the vector stages; the chunk
-loading and records are in :mod:`.lfm_lanes`.  The driver is compiled with the pipeline of
-:mod:`.lfm_pipeline` so that the inlined pieces cost no reference counting.
+The driver here runs, at every step, the scalar loops over the lanes (schedules, the
+measurements, survey stations, divergence) around the vector stages, and inlines the
+call-free pieces of :mod:`.lfm_steps` (history writes, plan reference); the chunk loading
+and records are in :mod:`.lfm_lanes`.  The split follows what numba's standard pipeline
+compiles without reference counting in the step loop (see :mod:`.lfm_steps`).
 
 Per-lane work that does not vectorise (segment pointers of the piecewise-constant ROP and
 formation schedules, the delayed-measurement gathers from the stored history with per-lane
@@ -89,30 +90,71 @@ import numpy as np
 from numba import njit
 
 from . import layout as L
-from .lfm_lanes import lane_arrays, load_chunk, record_lanes
-from .lfm_pipeline import KernelCompiler
+from .control import sensor_time_min
+from .lfm_history import (
+    measure,
+    measure_model,
+    take_station,
+    weighted,
+    weighted_model,
+)
+from .lfm_lanes import (
+    advance,
+    lane_arrays,
+    load_chunk,
+    md_at,
+    record_lanes,
+    restart_lane,
+    schedules,
+)
 from .lfm_simd import (
+    D_POS,
+    D_SERIES,
     JIT,
     LANES,
     N_X,
     RESYNC,
+    X_AZI,
+    X_BIG,
+    X_BIGA,
+    X_EA,
+    X_INC,
+    X_ITF_T,
+    X_ITF_T1,
+    X_ITF_TH,
+    X_MA_T,
+    X_MA_T1,
+    X_MA_TH,
+    X_MD0,
+    X_MI_T,
+    X_MI_T1,
+    X_MI_TH,
+    X_MS_T,
+    X_MS_T1,
+    X_MS_TH,
+    X_NO,
+    X_OK,
+    X_PDA_T,
+    X_PDA_T1,
+    X_PDA_TH,
+    X_PDI_T,
+    X_PDI_T1,
+    X_PDI_TH,
+    X_S,
     X_SATN,
+    X_SIN0,
+    X_TV,
     keep_step_start,
     position_all,
+    redo_exact,
+    redo_position,
     stage1,
     stage234_all,
 )
-from .lfm_steps import (
-    check_lanes,
-    keep_rates,
-    keep_values,
-    measure_ahead,
-    plan_targets,
-    step_start,
-)
+from .lfm_steps import keep_rates, keep_values, plan_targets
 
 
-@njit(pipeline_class=KernelCompiler, **JIT)
+@njit(**JIT)
 def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                        dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n,
                        plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n, survey, survey_n,
@@ -177,34 +219,143 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
         n_live = load_chunk(z, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, pw,
                              prow, kp, ks, smith, filtered, dscale, depth, first, n, params,
                              rop_t_min, rop_ft_per_min, rop_n, survey_n, h)
-        # ---- time steps (the pieces: lfm_steps; the vector stages: lfm_simd) ---------
+        # ---- time steps ----------------------------------------------------------------
         for i in range(n_steps + 1):
             t = i * h
             th = t + 0.5 * h
             t1 = t + h
             keep_values(z, hist, hm, i, i * hm_on, i % RESYNC == 0)
-            step_start(z, hist, hm, i, t, h, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, ks,
-                       smith, filtered, dscale, depth, params, rop_t_min, rop_ft_per_min, rop_n,
-                       dist_t_min, dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n, survey,
-                       survey_n)
+            # scalar part A: schedules, measurement at the step start
+            for o in range(W):
+                r = run[o]
+                if t1 >= nxt[o]:
+                    nxt[o] = schedules(z, o, t, th, t1, kr, kd, rop_t_min[r],
+                                        rop_ft_per_min[r], rop_n[r], dist_t_min[r],
+                                        dist_alpha_rad_per_ft[r], dist_vtr_rad_per_ft[r],
+                                        dist_n[r])
+                md = mode[o]
+                if md == 0:
+                    z[X_MI_T * W + o] = z[X_INC * W + o]
+                    z[X_MA_T * W + o] = z[X_AZI * W + o]
+                    z[X_MS_T * W + o] = z[X_S * W + o]
+                elif md == 1:  # the step end's measurement of the previous step
+                    z[X_MI_T * W + o] = z[X_MI_T1 * W + o]
+                    z[X_MA_T * W + o] = z[X_MA_T1 * W + o]
+                    z[X_MS_T * W + o] = z[X_MS_T1 * W + o]
+                    z[X_PDI_T * W + o] = z[X_PDI_T1 * W + o]
+                    z[X_PDA_T * W + o] = z[X_PDA_T1 * W + o]
+                elif md == 3:
+                    if ks[o] < survey_n[r] and t >= survey[r, ks[o], 0]:
+                        ks[o] = take_station(z, o, i, h, hist, survey[r], survey_n[r], ks[o],
+                                              t, inc0[o], azi0[o])
+                elif live[o]:
+                    tm = sensor_time_min(t, kr[o], fixed[o], params[r, L.D_T], rop_t_min[r],
+                                       rop_ft_per_min[r], depth[o])
+                    # the derivative at t_i is not known yet: intervals up to [i-2, i-1]
+                    a, b, c = measure(tm, i - 1, h, hist, o, inc0[o], azi0[o],
+                                       z[X_SIN0 * W + o])
+                    z[X_MI_T * W + o] = a
+                    z[X_MA_T * W + o] = b
+                    z[X_MS_T * W + o] = c
+                    if smith[o]:
+                        a, b = measure_model(t - dscale[o] * (t - tm), i - 1, h, hm, o)
+                        z[X_PDI_T * W + o] = a
+                        z[X_PDA_T * W + o] = b
+                        if filtered[o]:
+                            z[X_ITF_T * W + o] = 1.0 / (dscale[o] * (t - tm))
             plan_targets(z, th, run, kr, prow, kp, depth, params, rop_t_min, rop_ft_per_min,
                          rop_n, plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n)
+            # vector part 1
             stage1(z, h)
+            # scalar part B: history derivatives, records, measurements at t+h/2, t+h
             keep_rates(z, hist, hm, i, i * hm_on)
             if i % rec_every == 0:
                 record_lanes(rec, i // rec_every, z, run, live, kr, depth, t, rop_t_min,
-                             rop_ft_per_min)
+                              rop_ft_per_min)
             if i == n_steps:
                 break
-            measure_ahead(z, hist, hm, i, th, t1, h, run, live, mode, fixed, inc0, azi0, kr,
-                          cj, cw, pj, pw, smith, filtered, dscale, depth, params, rop_t_min,
-                          rop_ft_per_min, rop_n)
+            for o in range(W):
+                md = mode[o]
+                if md == 1:
+                    if i + cj[o, 1] >= 0:
+                        a, b, c = weighted(hist, i + cj[o, 1], cw[o, 1], o)
+                        z[X_MI_TH * W + o] = a
+                        z[X_MA_TH * W + o] = b
+                        z[X_MS_TH * W + o] = c
+                    if i + cj[o, 2] >= 0:
+                        a, b, c = weighted(hist, i + cj[o, 2], cw[o, 2], o)
+                        z[X_MI_T1 * W + o] = a
+                        z[X_MA_T1 * W + o] = b
+                        z[X_MS_T1 * W + o] = c
+                    if smith[o]:
+                        if i + pj[o, 1] >= 0:
+                            a, b = weighted_model(hm, i + pj[o, 1], pw[o, 1], o)
+                            z[X_PDI_TH * W + o] = a
+                            z[X_PDA_TH * W + o] = b
+                        if i + pj[o, 2] >= 0:
+                            a, b = weighted_model(hm, i + pj[o, 2], pw[o, 2], o)
+                            z[X_PDI_T1 * W + o] = a
+                            z[X_PDA_T1 * W + o] = b
+                elif md == 2 and live[o]:
+                    r = run[o]
+                    sin0 = z[X_SIN0 * W + o]
+                    k = kr[o]
+                    for q in range(2):  # the delayed time found at t + h/2, then at t + h
+                        tq = th if q == 0 else t1
+                        x_mi = X_MI_TH if q == 0 else X_MI_T1
+                        x_ma = X_MA_TH if q == 0 else X_MA_T1
+                        x_ms = X_MS_TH if q == 0 else X_MS_T1
+                        k = advance(k, tq, rop_t_min[r], rop_n[r])
+                        tm = sensor_time_min(tq, k, fixed[o], params[r, L.D_T], rop_t_min[r],
+                                             rop_ft_per_min[r], depth[o])
+                        a, b, c = measure(tm, i, h, hist, o, inc0[o], azi0[o], sin0)
+                        z[x_mi * W + o] = a
+                        z[x_ma * W + o] = b
+                        z[x_ms * W + o] = c
+                        if smith[o]:
+                            a, b = measure_model(tq - dscale[o] * (tq - tm), i, h, hm, o)
+                            z[(X_PDI_TH if q == 0 else X_PDI_T1) * W + o] = a
+                            z[(X_PDA_TH if q == 0 else X_PDA_T1) * W + o] = b
+                            if filtered[o]:
+                                z[(X_ITF_TH if q == 0 else X_ITF_T1) * W + o] = 1.0 / (
+                                    dscale[o] * (tq - tm))
+            # vector part 2
             keep_step_start(z)
             stage234_all(z, h)
             position_all(z, h)
-            n_live = check_lanes(z, rec, status, sat_steps, i, t1, h, rec_every, n_rec, n_live,
-                                 run, live, inc0, azi0, kr, depth, rop_t_min, rop_ft_per_min,
-                                 rop_n)
+            # scalar part C: large increments, divergence
+            for o in range(W):
+                ok = z[X_OK * W + o] > 0.5 and z[X_BIG * W + o] <= D_SERIES
+                if ok and z[X_BIGA * W + o] <= D_POS:
+                    continue
+                if not live[o]:
+                    if not ok:
+                        restart_lane(z, o, inc0[o], azi0[o])
+                    continue
+                if ok:  # only an azimuth increment too large for the series: the position
+                    redo_position(z, o, h)
+                    continue
+                if z[X_BIG * W + o] > D_SERIES:
+                    redo_exact(z, o, h)
+                    if z[X_OK * W + o] > 0.5:
+                        continue
+                r = run[o]
+                status[r] = L.STATUS_DIVERGED
+                sat_steps[r] = int(z[X_SATN * W + o])
+                j = (i + 1) // rec_every
+                if (i + 1) % rec_every == 0 and j < n_rec:
+                    rec[r, j, L.S_T] = t1
+                    rec[r, j, L.S_INC] = z[X_INC * W + o]
+                    rec[r, j, L.S_AZI] = z[X_AZI * W + o]
+                    rec[r, j, L.S_MD] = md_at(t1, advance(kr[o], t1, rop_t_min[r], rop_n[r]),
+                                               z[X_MD0 * W + o], depth[o], rop_t_min[r],
+                                               rop_ft_per_min[r])
+                    rec[r, j, L.S_TVD] = z[X_TV * W + o]
+                    rec[r, j, L.S_NORTH] = z[X_NO * W + o]
+                    rec[r, j, L.S_EAST] = z[X_EA * W + o]
+                live[o] = False
+                n_live -= 1
+                restart_lane(z, o, inc0[o], azi0[o])
             if n_live == 0:
                 break
         for o in range(W):

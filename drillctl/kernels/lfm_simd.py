@@ -343,9 +343,8 @@ def _position(z, o, h, exact):
 def position_all(z, h):
     """Vector part 2c: the position update of every lane, then the sin/cos of the azimuth
     carried to the step end (series) and the largest stage increment of the step (beyond
-    ``D_POS`` :func:`.lfm_steps.check_lanes` redoes the position exactly).  Two loops: one
-    loop with all the stores would exceed what LLVM's dependence analysis takes, and not
-    vectorise."""
+    ``D_POS`` the driver redoes the position exactly).  Two loops: one loop with all the
+    stores would exceed what LLVM's dependence analysis takes, and not vectorise."""
     W = LANES
     for o in range(W):
         _position(z, o, h, False)
