@@ -16,8 +16,10 @@ $(STAMP): pyproject.toml
 
 # Compile the numba kernels into their on-disk cache (__pycache__ beside the sources) now,
 # not at the user's first sweep (and byte-compile the package); again whenever a kernel
-# source changes.
+# source changes.  numba checks a cached function against its own source file only, not
+# against the modules it inlines, so the cache is cleared first.
 $(WARM): $(STAMP) $(wildcard drillctl/kernels/*.py)
+	rm -f drillctl/kernels/__pycache__/*.nbi drillctl/kernels/__pycache__/*.nbc
 	$(BIN)/python -m compileall -q drillctl
 	$(BIN)/python -m drillctl.warm
 	touch $(WARM)

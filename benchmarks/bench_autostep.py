@@ -10,7 +10,12 @@ alternated ``--repeats`` times (medians: the machine is shared):
   rad"`` -- target: auto at least 5x faster end to end;
 * the steps the rule chose (how many runs each), and the attitude error of the auto step
   measured against the independent reference (tests/reference.py) on a sample of runs --
-  target: below the tolerance.
+  target: below the tolerance;
+* the runs whose events the kernel makes exact (tests/stepsize_cases.py ``EVENT_CASES``:
+  surveys with saturation and anti-windup, a depth-domain QBPI following a plan, a
+  saturated run with anti-windup, schedules with an end depth): CPU time of 64 runs at the
+  auto step against the fixed 0.01 min, interleaved -- target: auto not slower; and each
+  run's error against tests/reference_events.py -- target: below the tolerance.
 
 Prints a table and writes ``benchmarks/results_autostep.json``.  Run:
 ``.venv/bin/python benchmarks/bench_autostep.py [--runs N] [--sample K]``.
@@ -74,6 +79,45 @@ def measured_errors(study, k: int) -> list[float]:
     return out
 
 
+def event_runs(n_runs: int = 64, repeats: int = 3) -> dict:
+    """The event runs: CPU of ``n_runs`` copies at the auto step and at the fixed 0.01 min
+    (the best of ``repeats`` interleaved calls) and the auto step's error against the
+    event reference."""
+    import dataclasses
+
+    from reference_events import reference_events
+    from stepsize_cases import EVENT_CASES
+
+    from drillctl import stepsize
+    from drillctl.scenario import Solver
+    from drillctl.simulate import simulate_batch
+
+    out = {}
+    for name, raw in EVENT_CASES.items():
+        auto = stepsize.resolve(raw)
+        sv = auto.solver
+        fixed = dataclasses.replace(auto, solver=Solver(sv.duration_min, 0.01,
+                                                        sv.record_every_min,
+                                                        until_md_ft=sv.until_md_ft))
+        best = {"auto": np.inf, "fixed": np.inf}
+        for s in (auto, fixed):
+            simulate_batch([s] * 8)  # compile or load the cache
+        for _ in range(repeats):
+            for mode, s in (("auto", auto), ("fixed", fixed)):
+                c0 = time.process_time()
+                simulate_batch([s] * n_runs)
+                best[mode] = min(best[mode], time.process_time() - c0)
+        rec = simulate(auto).rec[0]
+        t = rec[np.isfinite(rec[:, L.S_T]), L.S_T]
+        ref = reference_events(auto, t)
+        err = max(np.abs(rec[: t.size, L.S_INC] - ref["inc_rad"]).max(),
+                  np.abs(rec[: t.size, L.S_AZI] - ref["azi_rad"]).max())
+        out[name] = {"step_min": sv.step_min, "error_rad": float(err),
+                     "tolerance_rad": sv.tolerance_rad, "auto_cpu_s": best["auto"],
+                     "fixed_cpu_s": best["fixed"], "fixed_over_auto": best["fixed"] / best["auto"]}
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=4000)
@@ -110,6 +154,7 @@ def main(argv: list[str] | None = None) -> dict:
         errs = measured_errors(studies["auto"], args.sample)
     out["auto_errors_rad"] = errs
     out["speedup"] = statistics.median(out["speedup_pairs"])
+    out["event_runs"] = ev = event_runs()
     rows = [
         (f"fixed 0.01 min, {args.runs:,} runs, jobs={args.jobs}: wall [s], median",
          f"{out['fixed_wall_s']:.2f}", "info", None),
@@ -125,6 +170,14 @@ def main(argv: list[str] | None = None) -> dict:
         (f"auto: max error of {len(errs)} runs vs reference [rad]", f"{max(errs):.2e}",
          f"<= {TOLERANCE}", max(errs) <= float(TOLERANCE.split()[0])),
     ]
+    for name, r in ev.items():
+        rows += [
+            (f"{name}: step {r['step_min']:g} min, error / tolerance",
+             f"{r['error_rad'] / r['tolerance_rad']:.2g}", "<= 1",
+             r["error_rad"] <= r["tolerance_rad"]),
+            (f"{name}: CPU fixed 0.01 min / auto, 64 runs", f"{r['fixed_over_auto']:.1f}x",
+             ">= 1x", r["fixed_over_auto"] >= 1.0),
+        ]
     print("auto-step benchmark: Table 3 Monte Carlo (ROP, drop rate per run), 400 min, "
           "record every 4 min")
     print_rows(rows, value_width=12, target_width=12, header=False)

@@ -114,6 +114,7 @@ class Packed:
     plan_md_ft: np.ndarray
     plan_inc_rad: np.ndarray
     plan_azi_rad: np.ndarray
+    plan_geom: np.ndarray
     plan_n: np.ndarray
     survey: np.ndarray
     survey_n: np.ndarray
@@ -126,21 +127,21 @@ class Packed:
         """The kernel's array arguments, in the order of the kernels' signatures."""
         return (self.params, self.rop_t_min, self.rop_ft_per_min, self.rop_n, self.dist_t_min,
                 self.dist_alpha_rad_per_ft, self.dist_vtr_rad_per_ft, self.dist_n,
-                self.plan_md_ft, self.plan_inc_rad, self.plan_azi_rad, self.plan_n,
-                self.survey, self.survey_n)
+                self.plan_md_ft, self.plan_inc_rad, self.plan_azi_rad, self.plan_geom,
+                self.plan_n, self.survey, self.survey_n)
 
     def take(self, rows) -> Packed:
         """The runs at ``rows`` (index array), as new arrays; the plan tables (shared by the
         batch, rows named by each run's params column PLAN) kept whole."""
         a = self.arrays
-        return Packed(*(x[rows] for x in a[:8]), *(x.copy() for x in a[8:12]),
-                      *(x[rows] for x in a[12:]))
+        return Packed(*(x[rows] for x in a[:8]), *(x.copy() for x in a[8:13]),
+                      *(x[rows] for x in a[13:]))
 
 
 def slice_runs(arrays: tuple[np.ndarray, ...], sl) -> tuple[np.ndarray, ...]:
     """:attr:`Packed.arrays` of the runs ``sl`` (a slice): the per-run arrays sliced, the
     plan tables (shared by the batch, rows named by params) whole."""
-    return (*(x[sl] for x in arrays[:8]), *arrays[8:12], *(x[sl] for x in arrays[12:]))
+    return (*(x[sl] for x in arrays[:8]), *arrays[8:13], *(x[sl] for x in arrays[13:]))
 
 
 def survey_stations(scen: Scenario) -> np.ndarray:
@@ -189,22 +190,26 @@ def _plan_tables(scenarios: Sequence[Scenario], params: np.ndarray):
     params[:, L.PLAN] = -1.0
     params[:, L.LOOK_AHEAD] = 0.0
     params[:, L.PLAN_AZI_SHIFT] = 0.0
+    params[:, L.GUIDANCE] = L.GUIDE_ATTITUDE
     rows: dict = {}
     for s in scenarios:
         if s.plan is not None and s.plan not in rows:
             rows[s.plan] = len(rows)
     if not rows:
-        return np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1, np.int64)
-    from .wellpath.plan import table  # only with a plan (it reads units: pint)
+        return (np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)),
+                np.zeros((1, 2, L.N_GEOM)), np.zeros(1, np.int64))
+    from .wellpath.plan import table, table_geometry  # only with a plan (pint)
 
     tabs = [table(p) for p in rows]
     q = max(t[0].size for t in tabs)
     md = np.full((len(tabs), q), np.inf)
     inc = np.zeros((len(tabs), q))
     azi = np.zeros((len(tabs), q))
+    geom = np.zeros((len(tabs), q, L.N_GEOM))
     cnt = np.zeros(len(tabs), dtype=np.int64)
-    for j, (m, i_, a) in enumerate(tabs):
+    for j, ((m, i_, a), p) in enumerate(zip(tabs, rows, strict=True)):
         md[j, : m.size], inc[j, : m.size], azi[j, : m.size] = m, i_, a
+        geom[j, : m.size] = table_geometry(p, m)
         cnt[j] = m.size
     for i, s in enumerate(scenarios):
         if s.plan is None:
@@ -218,7 +223,11 @@ def _plan_tables(scenarios: Sequence[Scenario], params: np.ndarray):
         a_ref = np.interp(s.start.md_ft + look, m, a)
         params[i, L.PLAN_AZI_SHIFT] = 2.0 * math.pi * round((s.initial.azi_rad - a_ref)
                                                             / (2.0 * math.pi))
-    return md, inc, azi, cnt
+        if s.plan.guidance == "position":
+            params[i, L.GUIDANCE] = L.GUIDE_POSITION
+            params[i, L.CONV_LEN] = s.plan.convergence_length_ft
+            params[i, L.MAX_INTERCEPT] = s.plan.max_intercept_rad
+    return md, inc, azi, geom, cnt
 
 
 def stack(packs: Sequence[Packed]) -> Packed:
@@ -230,10 +239,10 @@ def stack(packs: Sequence[Packed]) -> Packed:
         out[:, : a.shape[1]] = a
         return out
 
-    def widen3(a, k):
+    def widen3(a, k, fill=np.inf):
         if a.shape[1] == k:
             return a
-        out = np.full((a.shape[0], k, a.shape[2]), np.inf)
+        out = np.full((a.shape[0], k, a.shape[2]), fill)
         out[:, : a.shape[1]] = a
         return out
 
@@ -261,6 +270,7 @@ def stack(packs: Sequence[Packed]) -> Packed:
         np.concatenate([widen(p.plan_md_ft, qk, np.inf) for p in packs]),
         np.concatenate([widen(p.plan_inc_rad, qk, 0.0) for p in packs]),
         np.concatenate([widen(p.plan_azi_rad, qk, 0.0) for p in packs]),
+        np.concatenate([widen3(p.plan_geom, qk, 0.0) for p in packs]),
         np.concatenate([p.plan_n for p in packs]),
         np.concatenate([widen3(p.survey, sk) for p in packs]),
         np.concatenate([p.survey_n for p in packs]),
@@ -298,6 +308,8 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
         p[L.SAT] = float(c.saturate)
         p[L.AW] = float(c.antiwindup == "conditional")
         p[L.ERR_BOUND] = s.solver.error_bound_rad
+        p[L.EVENTS] = 0.0 if s.solver.tolerance_rad is None else 1.0
+        p[L.UNTIL_MD] = np.nan if s.solver.until_md_ft is None else s.solver.until_md_ft
         p[L.TA_S], p[L.KP_S], p[L.KVP], p[L.KVI_S] = sv.ta_s, sv.kp_per_s, sv.kvp, sv.kvi_per_s
         p[L.CYCLE_S], p[L.NUTATE_S] = sv.cycle_s, sv.nutate_rate_rad_per_s
         p[L.U_INC_OL], p[L.U_AZI_OL] = s.openloop.u_inc, s.openloop.u_azi

@@ -14,6 +14,12 @@ if TYPE_CHECKING:  # not at run time: drillctl.wellpath.plan reads units (pint)
     from .wellpath.plan import WellPlan
     from .wellpath.survey import Survey
 
+#: Field metadata key (:func:`drillctl.store.ids.run_id`): a field whose value equals
+#: ``metadata[HASH_OMIT]`` is left out of the run id.  For a field added to a scenario part,
+#: at the value that keeps what the part meant before the field existed, so that the runs
+#: that do not use it keep their ids.
+HASH_OMIT = "hash_omit"
+
 MODELS = ("lfm", "hfm", "openloop")
 CONTROLLER_KINDS = ("pi", "qbpi")
 COMPENSATORS = ("none", "quasi-bilinear", "exact")
@@ -43,6 +49,10 @@ class Solver:
         A run whose attitude error exceeds this bound [rad] is marked diverged.
     servo_step_s : float
         HFM only: fixed step of the toolface servo [s].
+    until_md_ft : float or None
+        The run ends when the bit reaches this measured depth [ft] (``duration_min`` stays
+        a cap); None: it ends at ``duration_min``.  Keyword-only; left out of the run id
+        when None (runs without it keep the ids they had before it existed).
     tolerance_rad : None
         A fixed step has no tolerance (:class:`AutoSolver` has one).
     """
@@ -52,6 +62,7 @@ class Solver:
     record_every_min: float = 0.5
     error_bound_rad: float = 1.0
     servo_step_s: float = 1e-3
+    until_md_ft: float | None = field(default=None, kw_only=True, metadata={HASH_OMIT: None})
 
     @property
     def tolerance_rad(self) -> float | None:
@@ -72,9 +83,14 @@ class AutoSolver(Solver):
     tolerance_rad : float
         The global attitude error [rad] the chosen ``step_min`` keeps below
         (:mod:`drillctl.stepsize`).  Other attributes as :class:`Solver`.
+    rule_version : int
+        The version of the step rule and of the kernel's exact events that choose and run
+        the step (docs/solver.md); in the run id, so that runs of an older rule are not
+        mistaken for runs of this one.  2: events stepped onto or located.
     """
 
     tolerance_rad: float = 1e-6
+    rule_version: int = 2
 
 
 @dataclass(frozen=True)

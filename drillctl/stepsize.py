@@ -2,8 +2,8 @@
 
 :func:`resolve` turns a scenario whose solver asks for ``"auto"`` into one whose solver
 holds the chosen fixed step (``Solver.step_min``) and the tolerance it was chosen for
-(``Solver.tolerance_rad``); the kernels are unchanged, they still integrate at a fixed
-step.  The rule is worked out for every run from the run's time scales, so that the
+(``Solver.tolerance_rad``); the kernel integrates at that step and makes the run's events
+exact (below).  The rule is worked out for every run from the run's time scales, so that the
 *global* attitude error (the largest difference, over the run and both channels, between
 the kernel's attitude and the exact solution of the delayed closed loop) stays below the
 tolerance: in the spec layer for one scenario (:func:`resolve`), and by a study's workers
@@ -16,7 +16,14 @@ The step is the largest ``h = record_every / 2**k`` (k = 0, 1, ...; so ``record_
 stays a whole multiple of the step and runs with similar time scales share a step, which
 is what lets a study batch them) with ``h <= duration``, ``h <= tau_min`` when there is a
 delay (the kernel's fourth-order constant-delay mode needs a delay of at least one step)
-and an error estimate ``E(h) = E_rk4 + E_kink + E_break <= tolerance``:
+and an error estimate ``E(h) = E_rk4 + E_image <= tolerance``.
+
+The kernel makes the run's events exact (``layout.EVENTS``, :mod:`drillctl.kernels.
+lfm_events`): it steps onto the known ones (survey station take times, ROP and formation
+changes, the plan stations, the delay's first kink at t = tau, the end depth) and locates
+the switches of saturation and of the conditional anti-windup, so that no RK4 step
+straddles a jump or a kink of the right-hand side.  The step is then chosen by the
+smoothness between events:
 
 * **RK4 truncation.**  Each attitude loop, delay left out, is the PI/QBPI loop on an
   integrator, ``s^2 + K k_p s + K k_i`` (eqs 63-71): ``K = g V K_dls`` for the inclination
@@ -32,36 +39,18 @@ and an error estimate ``E(h) = E_rk4 + E_kink + E_break <= tolerance``:
   poles, so ``T`` keeps the estimate an upper bound without a delay-margin computation),
   ``A`` the amplitude the loop is moved by (``|r - x0|`` plus the disturbance rate over the
   bandwidth, ``d / w``) and ``C`` the calibrated constant :data:`C_RK4`.
-* **The delay's kink.**  The measurement ``x(t - tau)`` leaves the constant history at
-  ``t = tau`` with the slope ``f(0)`` the attitude had at t = 0, so the right-hand side has a
-  kink there of size ``J = K k_p |f(0)|``.  Unless ``tau`` is a whole multiple of ``h`` the
-  step across it commits Simpson's error of a kink, at most ``J h^2 / 24`` (kink in mid
-  step).  Later kinks (at 2 tau, 3 tau, ...) are in higher derivatives and smaller.
-* **Schedule breakpoints.**  A ROP or formation change makes the right-hand side jump by
-  ``Delta f``.  RK4 weighs its stages 1/6, 4/6, 1/6 across a step (Simpson), and the
-  kernel reads the schedules right-continuously at every stage time: a change inside a
-  step costs at most ``h |Delta f| / 3``, and a change on a step end is seen by the last
-  stage of the step before it, ``h |Delta f| / 6`` (measured: 9.4e-5 rad for
-  ``h |Delta f| / 6`` = 9.2e-5 rad), so no step grid avoids it.  The delayed loop's
-  response to that error overshoots it (measured: 1.9 times), so the rule charges
-  ``C_BREAK h (max |Delta f| + sqrt(sum Delta f^2))`` (:data:`C_BREAK` = 1, three times
-  Simpson's bound) over the run's changes: one change counts twice its jump, a few of
-  the same sign about their sum, the many draws of a random formation (every
-  ``interval`` of depth, independent: their errors have random signs and offsets and add
-  like a random walk) about their root-sum-square.  ``Delta f`` for a formation change is
-  ``V |Delta alpha| sin(inc)`` and ``V |Delta V_tr| / sin(inc)`` (eqs 2-3); for a ROP change
-  ``|Delta V|`` times the attitude rate per foot, bounded by its value at t = 0 plus the
-  disturbance's.
-
-* **Saturation.**  When the duty can reach 1 (its value at t = 0 plus the duty that
-  cancels the disturbances, doubled for overshoot), the clip and the conditional
-  anti-windup switch at times nobody knows in advance: the duty's kink and an integrator
-  freezing make errors of first order in ``h``, bounded by a share of ``h`` times the
-  largest attitude rate the tool can make, ``V K_dls / sin(inc)`` (the azimuth's, eq 3):
-  ``E_sat = C_SAT h V K_dls / sin(inc)``
-  (:data:`C_SAT_AW` with conditional anti-windup, :data:`C_SAT` without; calibrated: the
-  kernel's own convergence measured 0.07 and 0.002 of ``h V K_dls``).  So a run that
-  really saturates needs small steps for a tight tolerance (1e-6 rad: ~1e-3 min).
+* **A jump's image in the delayed measurement.**  A ROP or formation change makes the
+  attitude's rate jump by ``Delta f``; the step ends on it, but the stored history keeps
+  only the step grid, and the cubic Hermite read of the interval that holds the change
+  misses the kink by up to about ``Delta f h / 8`` for one step, ``tau`` later.  Through
+  the proportional path ``G = K k_p`` (the larger of the two loops) that is an attitude
+  error of second order, ``C_IMAGE G h^2 (max |Delta f| + sqrt(sum Delta f^2))``
+  (:data:`C_IMAGE`; one change counts twice its jump, a few of the same sign about their
+  sum, the many independent draws of a random formation about their root-sum-square),
+  with a continuous delayed measurement only (without a delay nothing is read from the
+  history).  ``Delta f`` for a formation change is ``V |Delta alpha| sin(inc)`` and
+  ``V |Delta V_tr| / sin(inc)`` (eqs 2-3); for a ROP change ``|Delta V|`` times the attitude
+  rate per foot, bounded by its value at t = 0 plus the disturbance's.
 
 Only the LFM's RK4 step is chosen.  The HFM integrates its attitude with the toolface
 servo at ``solver.servo_step`` (its drilling cycle, not an accuracy, sets that step) and
@@ -89,18 +78,10 @@ TOL_MAX_RAD = 0.1
 #: Calibrated constant of the RK4 truncation estimate (1/120 from the local error of a
 #: mode, times a safety factor; see the module docstring and docs/solver.md).
 C_RK4 = 1.0 / 120.0
-#: Calibrated constant of the delay-kink estimate ``C_KINK J h^2``: Simpson's error of a
-#: kink in mid step is 1/24, which the per-a loops measure; the lightly damped loops of the
-#: physical gains carry it further (measured up to 11 times 1/24), hence 1/2.
-C_KINK = 0.5
-#: Calibrated constant of a breakpoint's estimate ``C_BREAK h |Delta f|``: Simpson's bound
-#: is 1/3; the delayed loop's response to that error overshoots it (measured 1.9 times
-#: the bound on a formation step off the grid), hence 1.
-C_BREAK = 1.0
-#: Share of ``h V K_dls`` a saturating run's error is estimated at, with conditional
-#: anti-windup (measured up to 0.07) and without (measured up to 0.002).
-C_SAT_AW = 0.25
-C_SAT = 0.01
+#: Calibrated constant of a jump's image ``C_IMAGE G h^2 |Delta f|``: the Hermite read's
+#: miss (about 1/8) times an overshoot of the delayed loop (about 2) is 1/4 (measured 0.03
+#: to 0.05 on formation steps and a random formation; docs/solver.md).
+C_IMAGE = 0.25
 #: Most halvings of ``record_every`` tried before giving up (2**-40 of it: far below any
 #: step a tolerance in range needs).
 MAX_HALVINGS = 40
@@ -116,12 +97,10 @@ class TimeScales:
         ``w`` of the inclination and azimuth loops [1/min].
     amplitude_rad : float64 [n, 2]
         ``A`` of the two loops [rad].
-    kink_rad_per_min2 : float64 [n, 2]
-        Jump ``J`` of the slope of the right-hand side at t = tau [rad/min^2].
+    gain_per_min : float64 [n]
+        ``G = K k_p``, the larger of the two loops' proportional gains [1/min].
     delay_min : float64 [n]
         Smallest delay over the run [min] (0: none).
-    delay_fixed : bool [n]
-        The delay is the same at every step (then it can fall on the step grid).
     break_max_rad_per_min : float64 [n]
         Largest jump ``|Delta f|`` of the right-hand side at a schedule change [rad/min]
         (0: no change; a random formation's draws included).
@@ -129,20 +108,15 @@ class TimeScales:
         Sum of the squared jumps, summed in schedule order (ROP changes, then formation
         changes) [rad^2/min^2].
     duration_min : float
-    saturation_rate_rad_per_min : float64 [n]
-        ``C_SAT V K_dls / sin(inc)`` of a run whose duty can reach 1 [rad/min] (0: it
-        cannot).
     """
 
     bandwidth_per_min: np.ndarray
     amplitude_rad: np.ndarray
-    kink_rad_per_min2: np.ndarray
+    gain_per_min: np.ndarray
     delay_min: np.ndarray
-    delay_fixed: np.ndarray
     break_max_rad_per_min: np.ndarray
     break_sumsq: np.ndarray
     duration_min: float
-    saturation_rate_rad_per_min: np.ndarray
 
     def __len__(self) -> int:
         return self.delay_min.shape[0]
@@ -191,7 +165,7 @@ def _scales_rows(packed, duration_min: float) -> TimeScales:
     p = packed.params
     rops, rop_n = packed.rop_ft_per_min, packed.rop_n
     used = np.arange(rops.shape[1]) < rop_n[:, None]
-    v0, vmax = rops[:, 0], np.where(used, rops, -np.inf).max(axis=1)
+    vmax = np.where(used, rops, -np.inf).max(axis=1)
     kd, g = p[:, L.KDLS], p[:, L.GAIN_SCALE]
     kpi, kii, kpa, kia = p[:, L.KPI], p[:, L.KII], p[:, L.KPA], p[:, L.KIA]
     depth = p[:, L.DEPTH_DOMAIN] == 1.0  # integral gains per ft: over time they act as k_i V
@@ -221,20 +195,14 @@ def _scales_rows(packed, duration_min: float) -> TimeScales:
     u_inc = g * kpi * e0[0]
     u_azi = g * kpa * e0[1] * _comp_factor(comp, inc0, inc0) * s0
     duty = np.hypot(u_inc, u_azi)
-    saturate = p[:, L.SAT] > 0.5
-    can_saturate = saturate & (2.0 * (duty + (a_max + v_max) / kd) >= 1.0)
-    sat_rate = np.where(can_saturate, np.where(p[:, L.AW] > 0.5, C_SAT_AW, C_SAT) * (
-        vmax * kd / sin_lo), 0.0)  # the azimuth's rate is V K_dls / sin(inc)
-    clip = saturate & (duty > 1.0)
+    clip = (p[:, L.SAT] > 0.5) & (duty > 1.0)
     u_inc, u_azi = np.where(clip, u_inc / duty, u_inc), np.where(clip, u_azi / duty, u_azi)
     rate_per_ft = (np.abs(kd * u_inc) + np.abs(dist_a[:, 0]) * s0,
                    (np.abs(kd * u_azi) + np.abs(dist_v[:, 0])) / s0)
-    f0 = tuple(v0 * r for r in rate_per_ft)
-    kink = (k_inc * kpi * f0[0], k_azi * kpa * f0[1])
+    gain = np.maximum(k_inc * kpi, k_azi * kpa)
 
     fixed = np.isfinite(p[:, L.DELAY])
     tau = np.where(fixed, p[:, L.DELAY], p[:, L.D_T] / vmax)
-    fixed = fixed | (rop_n == 1)
 
     # schedule changes, in order (ROP changes, then formation changes)
     jump_max, sumsq = np.zeros(len(p)), np.zeros(len(p))
@@ -248,14 +216,8 @@ def _scales_rows(packed, duration_min: float) -> TimeScales:
     for jump in jumps:
         jump_max = np.maximum(jump_max, jump)
         sumsq = sumsq + jump * jump
-    return TimeScales(np.stack(w, axis=1), np.stack(amp, axis=1), np.stack(kink, axis=1),
-                      tau, fixed, jump_max, sumsq, float(duration_min), sat_rate)
-
-
-def _on_grid(t_min, h: float):
-    """Whether a time (the delay) falls on the step grid as the kernel computes it."""
-    i = np.rint(t_min / h)  # half to even, as Python's round
-    return (i * h >= t_min) & (np.abs(i * h - t_min) <= 1e-9 * np.maximum(t_min, h))
+    return TimeScales(np.stack(w, axis=1), np.stack(amp, axis=1), gain, tau, jump_max, sumsq,
+                      float(duration_min))
 
 
 def estimate_error_rad(ts: TimeScales, h: float) -> np.ndarray:
@@ -268,10 +230,9 @@ def estimate_error_rad(ts: TimeScales, h: float) -> np.ndarray:
     w, a = ts.bandwidth_per_min, ts.amplitude_rad
     hw2 = np.square(h * w)
     e_rk = (C_RK4 * a * w * ts.duration_min * np.square(hw2)).max(axis=1)
-    kinked = (ts.delay_min > 0.0) & ~(ts.delay_fixed & _on_grid(ts.delay_min, h))
-    e_kink = np.where(kinked, C_KINK * ts.kink_rad_per_min2.max(axis=1) * h * h, 0.0)
-    e_break = C_BREAK * h * (ts.break_max_rad_per_min + np.sqrt(ts.break_sumsq))
-    return e_rk + e_kink + e_break + ts.saturation_rate_rad_per_min * h
+    e_image = np.where(ts.delay_min > 0.0, C_IMAGE * ts.gain_per_min * (h * h) * (
+        ts.break_max_rad_per_min + np.sqrt(ts.break_sumsq)), 0.0)
+    return e_rk + e_image
 
 
 def choose_step_min(scen: Scenario, tolerance_rad: float) -> float:

@@ -13,7 +13,7 @@ import numpy as np
 
 from drillctl.kernels import layout as L
 from drillctl.scenario import Scenario
-from drillctl.stepsize import C_BREAK, C_KINK, C_RK4, C_SAT, C_SAT_AW, MAX_HALVINGS
+from drillctl.stepsize import C_IMAGE, C_RK4, MAX_HALVINGS
 
 
 @dataclass(frozen=True)
@@ -26,28 +26,22 @@ class TimeScales:
         ``w`` of the inclination and azimuth loops [1/min].
     amplitude_rad : tuple of float
         ``A`` of the two loops [rad].
-    kink_rad_per_min2 : tuple of float
-        Jump ``J`` of the slope of the right-hand side at t = tau [rad/min^2].
+    gain_per_min : float
+        ``G = K k_p``, the larger of the two loops' proportional gains [1/min].
     delay_min : float
         Smallest delay over the run [min] (0: none).
-    delay_fixed : bool
-        The delay is the same at every step (then it can fall on the step grid).
     breaks : tuple of (float, float)
         Schedule changes ``(t_min, |Delta f| [rad/min])`` (a random formation's draws
         included).
     duration_min : float
-    saturation_rate_rad_per_min : float
-        ``C_SAT V K_dls`` of a run whose duty can reach 1 [rad/min] (0: it cannot).
     """
 
     bandwidth_per_min: tuple[float, float]
     amplitude_rad: tuple[float, float]
-    kink_rad_per_min2: tuple[float, float]
+    gain_per_min: float
     delay_min: float
-    delay_fixed: bool
     breaks: tuple[tuple[float, float], ...]
     duration_min: float
-    saturation_rate_rad_per_min: float
 
 
 def _bandwidth(gain_per_min: float, kp: float, ki_per_min: float) -> float:
@@ -132,7 +126,7 @@ def time_scales_row(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
 
 def _scales(p, comp, rop_times, rops, dist_t, dist_a, dist_v, duration_min) -> TimeScales:
     """The rule's reading of a run from plain floats (``p`` indexed by layout columns)."""
-    v0, vmax = rops[0], max(rops)
+    vmax = max(rops)
     kd = p[L.KDLS]
     g = p[L.GAIN_SCALE]
     kpi, kii, kpa, kia = p[L.KPI], p[L.KII], p[L.KPA], p[L.KIA]
@@ -160,23 +154,12 @@ def _scales(p, comp, rop_times, rops, dist_t, dist_a, dist_v, duration_min) -> T
     u_inc = g * kpi * e0[0]
     u_azi = g * kpa * e0[1] * _comp_factor(comp, inc0, inc0) * math.sin(inc0)
     duty = math.hypot(u_inc, u_azi)
-    saturate = p[L.SAT] > 0.5
-    sat_rate = 0.0
-    if saturate and 2.0 * (duty + (a_max + v_max) / kd) >= 1.0:
-        sat_rate = (C_SAT_AW if p[L.AW] > 0.5 else C_SAT) * (
-            vmax * kd / sin_lo)  # the azimuth's rate is V K_dls / sin(inc)
-    if saturate and duty > 1.0:
+    if p[L.SAT] > 0.5 and duty > 1.0:
         u_inc, u_azi = u_inc / duty, u_azi / duty
     rate_per_ft = (abs(kd * u_inc) + abs(alphas[0]) * math.sin(inc0),
                    (abs(kd * u_azi) + abs(vtrs[0])) / math.sin(inc0))
-    f0 = tuple(v0 * r for r in rate_per_ft)
-    kink = (k_inc * kpi * f0[0], k_azi * kpa * f0[1])
 
-    if math.isfinite(p[L.DELAY]):
-        tau, fixed = p[L.DELAY], True
-    else:
-        tau, fixed = p[L.D_T] / vmax, len(rops) == 1
-
+    tau = p[L.DELAY] if math.isfinite(p[L.DELAY]) else p[L.D_T] / vmax
     breaks = []
     for k in range(1, len(rops)):
         jump = abs(rops[k] - rops[k - 1]) * max(
@@ -186,26 +169,19 @@ def _scales(p, comp, rop_times, rops, dist_t, dist_a, dist_v, duration_min) -> T
         jump = max(vmax * abs(alphas[k] - alphas[k - 1]) * sin_hi,
                    vmax * abs(vtrs[k] - vtrs[k - 1]) / sin_lo)
         breaks.append((dist_t[k], jump))
-    return TimeScales(w, amp, kink, tau, fixed, tuple(breaks), duration_min, sat_rate)
-
-
-def _on_grid(t_min: float, h: float) -> bool:
-    """Whether a time (the delay) falls on the step grid as the kernel computes it."""
-    i = round(t_min / h)
-    return i * h >= t_min and abs(i * h - t_min) <= 1e-9 * max(t_min, h)
+    return TimeScales(w, amp, max(k_inc * kpi, k_azi * kpa), tau, tuple(breaks), duration_min)
 
 
 def estimate_error_rad(ts: TimeScales, h: float) -> float:
     """The rule's estimate E(h) of the global attitude error at step ``h`` [rad]."""
     e_rk = max(C_RK4 * a * w * ts.duration_min * (h * w) ** 4
                for a, w in zip(ts.amplitude_rad, ts.bandwidth_per_min, strict=True))
-    e_kink = 0.0
-    if ts.delay_min > 0.0 and not (ts.delay_fixed and _on_grid(ts.delay_min, h)):
-        e_kink = C_KINK * max(ts.kink_rad_per_min2) * h * h
     jumps = [jump for _, jump in ts.breaks]
-    e_break = C_BREAK * h * (max(jumps) + math.sqrt(sum(j * j for j in jumps))) if jumps \
-        else 0.0
-    return e_rk + e_kink + e_break + ts.saturation_rate_rad_per_min * h
+    e_image = 0.0
+    if ts.delay_min > 0.0 and jumps:
+        e_image = C_IMAGE * ts.gain_per_min * (h * h) * (
+            max(jumps) + math.sqrt(sum(j * j for j in jumps)))
+    return e_rk + e_image
 
 
 def choose_step_min(scen: Scenario, tolerance_rad: float) -> float:

@@ -66,7 +66,7 @@ def _assert_same_run(got, ref, i: int) -> None:
         jg, jr = int(pg[L.PLAN]), int(pr[L.PLAN])
         n = int(ref.plan_n[jr])
         assert int(got.plan_n[jg]) == n
-        for name in ("plan_md_ft", "plan_inc_rad", "plan_azi_rad"):
+        for name in ("plan_md_ft", "plan_inc_rad", "plan_azi_rad", "plan_geom"):
             np.testing.assert_array_equal(getattr(got, name)[jg, :n],
                                           getattr(ref, name)[jr, :n],
                                           err_msg=f"point {i}: {name}")

@@ -53,7 +53,7 @@ def test_hfm_through_the_registry_is_the_kernel(scenario):
     rec, status, share = kernel("hfm").run(pk.arrays, sv)
     a = pk.arrays
     ref_rec, ref_status, ref_sat = simulate_hfm_batch(*a[:8], 2.0, sv.servo_step_s, 0.5,
-                                                      plan=a[8:12], survey=a[12:])
+                                                      plan=a[8:13], survey=a[13:])
     np.testing.assert_array_equal(rec, ref_rec)
     np.testing.assert_array_equal(status, ref_status)
     # each run's share is over its own number of drilling cycles: 12 of 10 s, 18 of 7 s

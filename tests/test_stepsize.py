@@ -1,13 +1,17 @@
-"""The automatic step (drillctl.stepsize) against the independent tight-tolerance reference.
+"""The automatic step (drillctl.stepsize) against the independent tight-tolerance references.
 
 For every scenario of a spread (PI/QBPI, both gain bases, the three compensators,
 saturation with and without anti-windup, delays from none to 20 min, depth-based delay of a
-ROP schedule, formation steps on and off the step grid, a random formation, inclinations
+ROP schedule, formation steps off the step grid, a random formation, inclinations
 10-90 deg, tolerances 1e-4 to 1e-8 rad) the step chosen for the tolerance is simulated and
 its attitude compared with tests/reference_schedules.py (DOP853, rtol 1e-11, itself checked
-here against tests/reference.py) on a 1-min record grid.  The assertion is the promise
-itself: the largest attitude error stays below the tolerance.  The reference's own error
-(~1e-10 rad, tests/test_reference.py) is 100x below the tightest tolerance used.
+here against tests/reference.py) on a 1-min record grid.  The runs whose events the kernel
+makes exact (``stepsize_cases.EVENT_CASES``: MWD surveys with saturation and anti-windup, a
+depth-domain QBPI following a plan, a saturated run at 1e-6 rad, schedules and an end
+depth) are compared with tests/reference_events.py, which integrates every event exactly.
+The assertion is the promise itself: the largest attitude error stays below the
+tolerance.  The references' own error (~1e-10 rad, tests/test_reference.py) is 100x below
+the tightest tolerance used.
 
 Each case also checks that the rule did not simply take the smallest step it could: a
 step twice as large is estimated to break the tolerance (or breaks a hard constraint:
@@ -25,42 +29,21 @@ import numpy as np
 import pytest
 import stepsize_scalar
 from reference import reference_lfm
+from reference_events import reference_events
 from reference_schedules import reference_lfm_scheduled
+from stepsize_cases import DEG100, EVENT_CASES, case
 
 from drillctl import stepsize
 from drillctl.kernels import layout as L
 from drillctl.packing import formation_schedule
 from drillctl.scenario import (
-    Attitude,
     AutoSolver,
-    Controller,
-    Disturbance,
     FormationStep,
     RandomFormation,
     Scenario,
     Solver,
-    Tool,
 )
 from drillctl.simulate import simulate
-
-KDLS = math.radians(8.0) / 100.0  # Table 3: 8 deg/100 ft [rad/ft]
-DEG100 = math.radians(1.0) / 100.0  # 1 deg/100 ft [rad/ft]
-
-
-def case(tol, *, inc=15.0, basis="per-a", kind="qbpi", comp=None, delay=None, offset=14.997,
-         rop=((0.0, 200.0),), alpha=1.0, vtr=0.5, steps=(), random=None, sat=False,
-         aw="none", dur=200.0, kp=(0.15, 0.13), ki=(0.01, 0.01), d=(0.015, 0.015)):
-    comp = comp or {"pi": "none", "qbpi": "quasi-bilinear"}[kind]
-    inc0 = math.radians(inc)
-    return Scenario(
-        name="auto", model="lfm", seed=7,
-        solver=AutoSolver(dur, 1.0, 1.0, 1.0, 1e-3, tol),
-        tool=Tool(KDLS, tuple((t, v / 60.0) for t, v in rop), offset, delay),
-        initial=Attitude(inc0, 0.3), target=Attitude(inc0 + d[0], 0.3 + d[1]),
-        disturbance=Disturbance(alpha * DEG100, vtr * DEG100, tuple(steps), random),
-        controller=Controller(kind, comp, kp[0], ki[0], kp[1], ki[1], sat, aw, basis),
-    )
-
 
 CASES = {
     "table3-per-a-qbpi": case(1e-6),
@@ -116,6 +99,30 @@ def test_auto_step_keeps_the_global_error_below_the_tolerance(name):
     if 2 * h <= min(rec, scen.solver.duration_min) and not (
             ts.delay_min[0] > 0.0 and 2 * h > ts.delay_min[0]):
         assert stepsize.estimate_error_rad(ts, 2 * h)[0] > tol
+
+
+@pytest.mark.parametrize("name", list(EVENT_CASES), ids=list(EVENT_CASES))
+def test_auto_step_keeps_its_promise_through_the_events(name):
+    """The events made exact, the step is the smoothness rule's (at least the default fixed
+    0.01 min: no slower than it per simulated minute), and the attitude stays within the
+    tolerance of the reference that integrates every event exactly."""
+    scen = stepsize.resolve(EVENT_CASES[name])
+    tol = scen.solver.tolerance_rad
+    h = scen.solver.step_min
+    res = simulate(scen)
+    rec = res.rec[0]
+    t = rec[np.isfinite(rec[:, L.S_T]), L.S_T]
+    ref = reference_events(scen, t)
+    err = max(np.max(np.abs(rec[: t.size, L.S_INC] - ref["inc_rad"])),
+              np.max(np.abs(rec[: t.size, L.S_AZI] - ref["azi_rad"])))
+    assert str(res.status[0]) == "ok"
+    assert h >= 0.01
+    assert err <= tol, f"{name}: step {h:g} min, error {err:.3g} rad > tolerance {tol:g} rad"
+    if scen.controller.saturate:  # the case exercises located switches
+        assert ref["switches"]
+    if scen.solver.until_md_ft is not None:  # it ended on its end depth
+        assert t[-1] < scen.solver.duration_min
+        assert abs(rec[t.size - 1, L.S_MD] - scen.solver.until_md_ft) < 1e-9
 
 
 def test_scheduled_reference_matches_the_constant_one():

@@ -86,15 +86,27 @@ def sensor_time_min(t, k, fixed_delay, d_t, rop_t, rop_v, depth):
 
 
 @njit(cache=True, inline="always")
+def plan_row(q, k, md, n):
+    """The row of the table ``md`` (first ``n`` entries, increasing) whose interval holds
+    ``q`` (md[k] <= q < md[k + 1], clamped to the table), walked from row ``k``: forward
+    as the bit drills, back for the exact events of the LFM, which go back and forth in
+    time."""
+    while k > 0 and md[k] > q:
+        k -= 1
+    while k + 2 < n and md[k + 1] <= q:
+        k += 1
+    return k
+
+
+@njit(cache=True, inline="always")
 def plan_reference(q, k, md, inc, azi, n):
     """The tabulated plan's attitude at measured depth ``q`` [ft] (the reference).
 
     Linear interpolation between the table rows around ``q`` (:func:`drillctl.wellpath.
     plan.table`; constant before the first and beyond the last row).  ``k`` is the row the
-    previous look-up ended in (depths only increase along a run); returns (k, inc, azi).
+    previous look-up ended in (:func:`plan_row` walks from it); returns (k, inc, azi).
     """
-    while k + 2 < n and md[k + 1] <= q:
-        k += 1
+    k = plan_row(q, k, md, n)
     if q <= md[0]:
         return k, inc[0], azi[0]
     if q >= md[n - 1]:

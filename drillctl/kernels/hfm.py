@@ -89,6 +89,7 @@ def _run_one(
     plan_md,
     plan_inc,
     plan_azi,
+    plan_geom,
     n_plan,
     survey,
     n_surv,
@@ -374,7 +375,8 @@ def _delayed(t_m, t_min, inc, azi, hist_inc, hist_azi, n_hist, hist_dt_min, inc0
 @nb.njit(cache=True, nogil=True)
 def _run_index(
     i, params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n, duration_min, step_s,
-    rec_every, rec, status, sat, plan_md, plan_inc, plan_azi, plan_n, survey, survey_n,
+    rec_every, rec, status, sat, plan_md, plan_inc, plan_azi, plan_geom, plan_n, survey,
+    survey_n,
 ):  # fmt: skip
     """Run ``i`` of the batch into ``rec[i]``, ``status[i]``, ``sat[i]`` (its plan row, or
     row 0 unused)."""
@@ -382,7 +384,7 @@ def _run_index(
     st, sc = _run_one(
         params[i], rop_t[i], rop_v[i], rop_n[i], dist_t[i], dist_a[i], dist_v[i], dist_n[i],
         duration_min, step_s, rec_every, rec[i], plan_md[j], plan_inc[j], plan_azi[j],
-        plan_n[j], survey[i], survey_n[i],
+        plan_geom[j], plan_n[j], survey[i], survey_n[i],
     )  # fmt: skip
     status[i] = st
     sat[i] = sc
@@ -445,7 +447,8 @@ def simulate_hfm_batch(
         Run the batch with numba ``prange`` (off by default: callers parallelise over
         processes).
     plan : tuple, optional
-        (plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n) of :mod:`drillctl.kernels.layout`
+        (plan_md_ft, plan_inc_rad, plan_azi_rad, plan_geom, plan_n) of
+        :mod:`drillctl.kernels.layout`
         (runs with PLAN >= 0 follow their row); None: no plan (PLAN taken as -1).
     survey : tuple, optional
         (survey [n, S, 4], survey_n [n]) of :mod:`drillctl.kernels.layout`; None: every run
@@ -462,7 +465,8 @@ def simulate_hfm_batch(
     """
     params = np.ascontiguousarray(params, dtype=np.float64)
     if plan is None:
-        plan = (np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1, np.int64))
+        plan = (np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)),
+                np.zeros((1, 2, L.N_GEOM)), np.zeros(1, np.int64))
     n = params.shape[0]
     if survey is None:
         survey = (np.zeros((n, 1, 4)), np.zeros(n, np.int64))
@@ -485,8 +489,8 @@ def simulate_hfm_batch(
         rec,
         status,
         sat,
-        *(np.ascontiguousarray(a, dtype=np.float64) for a in plan[:3]),
-        np.ascontiguousarray(plan[3], dtype=np.int64),
+        *(np.ascontiguousarray(a, dtype=np.float64) for a in plan[:4]),
+        np.ascontiguousarray(plan[4], dtype=np.int64),
         np.ascontiguousarray(survey[0], dtype=np.float64),
         np.ascontiguousarray(survey[1], dtype=np.int64),
     )

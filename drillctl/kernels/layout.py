@@ -13,12 +13,16 @@ A batch of ``n`` runs is passed as
 ``dist_n`` int64 [n]
     piecewise-constant formation: drop-rate constant alpha (V_dr = alpha sin(inc)) and
     turn-rate bias V_tr from ``dist_t_min[i, m]`` on (first entry at t = 0).
-``plan_md_ft``, ``plan_inc_rad``, ``plan_azi_rad``  float64 [P, Q]; ``plan_n`` int64 [P]
-    well plans tabulated (:func:`drillctl.wellpath.plan.table`): row ``params[i, PLAN]``
-    (if >= 0) is run i's plan, its first ``plan_n`` entries used.  The attitude reference is
-    the linear interpolation of the table at the bit's measured depth plus ``LOOK_AHEAD``
-    (constant beyond the table's ends), the azimuth plus ``PLAN_AZI_SHIFT``.  A batch
-    without a plan passes one dummy row (P = 1) and PLAN = -1 everywhere.
+``plan_md_ft``, ``plan_inc_rad``, ``plan_azi_rad``  float64 [P, Q]; ``plan_geom`` float64
+[P, Q, N_GEOM]; ``plan_n`` int64 [P]
+    well plans tabulated (:func:`drillctl.wellpath.plan.table`, its geometry
+    :func:`drillctl.wellpath.plan.table_geometry`): row ``params[i, PLAN]`` (if >= 0) is
+    run i's plan, its first ``plan_n`` entries used.  With ``GUIDANCE`` attitude the
+    reference is the linear interpolation of the table at the bit's measured depth plus
+    ``LOOK_AHEAD`` (constant beyond the table's ends), the azimuth plus ``PLAN_AZI_SHIFT``;
+    with position guidance it is the line-of-sight law of :mod:`drillctl.kernels.guidance`
+    on the plan's geometry.  A batch without a plan passes one dummy row (P = 1) and
+    PLAN = -1 everywhere.
 ``survey``  float64 [n, S, 4]; ``survey_n`` int64 [n]
     MWD survey stations of run i (the first ``survey_n[i]``; 0: continuous measurement):
     columns SV_TAKE (time the sensor reaches the station [min]), SV_MEAS (time the bit was
@@ -72,7 +76,25 @@ SMITH_DELAY_SCALE = 32  # the predictor model's delay / the true delay [-]
 PLAN = 33  # row of the plan tables the run follows; -1: none (constant R_INC, R_AZI)
 LOOK_AHEAD = 34  # plan: the reference is read this far ahead of the bit [ft]
 PLAN_AZI_SHIFT = 35  # plan: added to the table's azimuth (a multiple of 2 pi) [rad]
-N_PARAMS = 36
+EVENTS = 36  # 1.0: exact events (step = "auto"): the LFM steps onto or locates them
+GUIDANCE = 37  # plan: GUIDE_ATTITUDE | GUIDE_POSITION
+CONV_LEN = 38  # position guidance: convergence length Delta [ft]
+MAX_INTERCEPT = 39  # position guidance: largest correction angle atan(|e| / Delta) [rad]
+UNTIL_MD = 40  # the run ends when the bit reaches this measured depth [ft]; NaN: no end depth
+N_PARAMS = 41
+
+GUIDE_ATTITUDE = 0
+GUIDE_POSITION = 1
+
+# plan geometry columns (plan_geom [P, Q, N_GEOM]): at each table row, the plan's position,
+# its unit tangent t, high-side h = dt/d(inc) and right r = (dt/d(azi)) / sin(inc) vectors,
+# all in (TVD, north, east), and the measured depth of the next station after the row
+G_TVD, G_NORTH, G_EAST = 0, 1, 2
+G_T = 3  # G_T, G_T + 1, G_T + 2
+G_H = 6
+G_R = 9
+G_NEXT_STATION = 12  # [ft]; +inf after the last station
+N_GEOM = 13
 
 # survey columns
 SV_TAKE, SV_MEAS, SV_DINC, SV_DAZI = range(4)

@@ -86,11 +86,14 @@ or a constant delay shorter than the step), where the delayed time is found per 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 from . import layout as L
 from .control import sensor_time_min
+from .lfm_events import event_step, new_scratch, next_known_event
 from .lfm_history import (
     measure,
     measure_model,
@@ -104,8 +107,10 @@ from .lfm_lanes import (
     load_chunk,
     md_at,
     record_lanes,
+    record_one,
     restart_lane,
     schedules,
+    time_at_drilled,
 )
 from .lfm_simd import (
     D_POS,
@@ -118,6 +123,7 @@ from .lfm_simd import (
     X_BIG,
     X_BIGA,
     X_EA,
+    X_EV,
     X_INC,
     X_ITF_T,
     X_ITF_T1,
@@ -143,6 +149,11 @@ from .lfm_simd import (
     X_S,
     X_SATN,
     X_SIN0,
+    X_SW,
+    X_TEND,
+    X_TEV,
+    X_TK1,
+    X_TK2,
     X_TV,
     keep_step_start,
     position_all,
@@ -157,8 +168,8 @@ from .lfm_steps import keep_rates, keep_values, plan_targets
 @njit(**JIT)
 def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                        dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n,
-                       plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n, survey, survey_n,
-                       step_min, n_steps, rec_every):
+                       plan_md_ft, plan_inc_rad, plan_azi_rad, plan_geom, plan_n, survey,
+                       survey_n, step_min, n_steps, rec_every):
     """Integrate a batch of closed-loop LFM runs (RK4, continuous controller, delay).
 
     Parameters
@@ -168,10 +179,12 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
         Piecewise-constant ROP schedule per run.
     dist_t_min, dist_alpha_rad_per_ft, dist_vtr_rad_per_ft : float64 [n, M]; dist_n : int64 [n]
         Piecewise-constant formation (alpha of V_dr = alpha sin inc, and V_tr).
-    plan_md_ft, plan_inc_rad, plan_azi_rad : float64 [P, Q]; plan_n : int64 [P]
-        Tabulated well plans (row ``params[i, PLAN]``, -1: none): the reference of a run
-        with a plan is the table at the bit's depth + LOOK_AHEAD at each step's midpoint,
-        held over the step (the midpoint rule: second order in h).
+    plan_md_ft, plan_inc_rad, plan_azi_rad : float64 [P, Q]; plan_geom : float64
+    [P, Q, layout.N_GEOM]; plan_n : int64 [P]
+        Tabulated well plans (row ``params[i, PLAN]``, -1: none) and their geometry: the
+        reference of a run with a plan is the table at the bit's depth + LOOK_AHEAD at each
+        step's midpoint, held over the step (the midpoint rule: second order in h), or
+        with ``EVENTS`` at each stage's depth.
     survey : float64 [n, S, 4]; survey_n : int64 [n]
         Survey stations of each run (layout: t_take, t_meas, inc error, azi error); a run
         with ``survey_n > 0`` measures only at stations: from the first step starting at or
@@ -187,7 +200,9 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
     Returns
     -------
     rec : float64 [n, n_steps // rec_every + 1, layout.N_SIGNALS]
-        NaN after divergence.
+        NaN after divergence; a run that ends at its end depth (``UNTIL_MD``) has its last
+        record at the end time, in the row after its last record on the grid, and NaN
+        after it.
     status : int64 [n]
     sat_steps : int64 [n]
         Steps at whose start the demand duty exceeded 1 (saturated, or would have been).
@@ -215,10 +230,30 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
     z = np.zeros(N_X * W)
     (run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, pw, prow, kp, ks, smith,
      filtered, dscale, depth) = lane_arrays(rop_t_min.shape[1])
+    scratch, ev_out = new_scratch()
     for first in range(0, n, W):
         n_live = load_chunk(z, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, pw,
                              prow, kp, ks, smith, filtered, dscale, depth, first, n, params,
                              rop_t_min, rop_ft_per_min, rop_n, survey_n, h)
+        for o in range(W):  # the end time and the first known event of each lane
+            r = run[o]
+            z[X_EV * W + o] = 1.0 if params[r, L.EVENTS] > 0.5 else 0.0
+            z[X_TEND * W + o] = math.inf
+            if math.isfinite(params[r, L.UNTIL_MD]):
+                z[X_TEND * W + o] = time_at_drilled(params[r, L.UNTIL_MD] - z[X_MD0 * W + o],
+                                                    rop_t_min[r], rop_ft_per_min[r],
+                                                    rop_n[r], depth[o])
+            tk = -1.0  # the delay's first kink: the sensor leaves the history before t = 0
+            if mode[o] == 1 or mode[o] == 2:
+                tk = fixed[o] if fixed[o] >= 0.0 else time_at_drilled(
+                    params[r, L.D_T], rop_t_min[r], rop_ft_per_min[r], rop_n[r], depth[o])
+            z[X_TK1 * W + o] = tk
+            z[X_TK2 * W + o] = tk * dscale[o] if smith[o] else -1.0
+            jp = max(prow[o], 0)
+            z[X_TEV * W + o] = next_known_event(
+                z, o, 0.0, mode[o], rop_t_min[r], rop_n[r], depth[o], rop_ft_per_min[r],
+                dist_t_min[r], dist_n[r], survey[r], survey_n[r], ks[o], prow[o],
+                params[r, L.LOOK_AHEAD], plan_md_ft[jp], plan_geom[jp], plan_n[jp])
         # ---- time steps ----------------------------------------------------------------
         for i in range(n_steps + 1):
             t = i * h
@@ -246,7 +281,8 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                     z[X_PDA_T * W + o] = z[X_PDA_T1 * W + o]
                 elif md == 3:
                     if ks[o] < survey_n[r] and t >= survey[r, ks[o], 0]:
-                        ks[o] = take_station(z, o, i, h, hist, survey[r], survey_n[r], ks[o],
+                        # the derivative at t_i is not known yet: intervals up to [i-2, i-1]
+                        ks[o] = take_station(z, o, i - 1, h, hist, survey[r], survey_n[r], ks[o],
                                               t, inc0[o], azi0[o])
                 elif live[o]:
                     tm = sensor_time_min(t, kr[o], fixed[o], params[r, L.D_T], rop_t_min[r],
@@ -263,7 +299,7 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                         z[X_PDA_T * W + o] = b
                         if filtered[o]:
                             z[X_ITF_T * W + o] = 1.0 / (dscale[o] * (t - tm))
-            plan_targets(z, th, run, kr, prow, kp, depth, params, rop_t_min, rop_ft_per_min,
+            plan_targets(z, t, h, run, kr, prow, kp, depth, params, rop_t_min, rop_ft_per_min,
                          rop_n, plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n)
             # vector part 1
             stage1(z, h)
@@ -323,8 +359,33 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
             keep_step_start(z)
             stage234_all(z, h)
             position_all(z, h)
-            # scalar part C: large increments, divergence
+            # scalar part C: exact events, large increments, divergence
             for o in range(W):
+                if live[o] and (z[X_TEV * W + o] <= t1
+                                or z[X_SW * W + o] * z[X_EV * W + o] > 0.5):
+                    r = run[o]
+                    jp = max(prow[o], 0)
+                    ended = event_step(
+                        z, o, i, t, h, hist, hm, mode[o], fixed[o], dscale[o], smith[o],
+                        filtered[o], inc0[o], azi0[o], params[r], rop_t_min[r],
+                        rop_ft_per_min[r], rop_n[r], depth[o], dist_t_min[r],
+                        dist_alpha_rad_per_ft[r], dist_vtr_rad_per_ft[r], dist_n[r], prow[o],
+                        kp, ks, plan_md_ft[jp], plan_inc_rad[jp], plan_azi_rad[jp],
+                        plan_geom[jp], plan_n[jp], survey[r], survey_n[r], scratch, ev_out)
+                    if ended and z[X_OK * W + o] > 0.5:  # the end depth: the last record
+                        t_end = z[X_TEND * W + o]
+                        j = i // rec_every + 1
+                        if j < n_rec:
+                            record_one(rec[r, j], z, o, t_end,
+                                             md_at(t_end, advance(kr[o], t_end, rop_t_min[r],
+                                                                  rop_n[r]),
+                                                   z[X_MD0 * W + o], depth[o], rop_t_min[r],
+                                                   rop_ft_per_min[r]))
+                        sat_steps[r] = int(z[X_SATN * W + o])
+                        live[o] = False
+                        n_live -= 1
+                        restart_lane(z, o, inc0[o], azi0[o])
+                        continue
                 ok = z[X_OK * W + o] > 0.5 and z[X_BIG * W + o] <= D_SERIES
                 if ok and z[X_BIGA * W + o] <= D_POS:
                     continue

@@ -96,13 +96,14 @@ def weighted(hist, j, w, lane):
 
 
 @njit(**JIT)
-def take_station(z, o, i, h, hist, sv, n_sv, k, t, inc0, azi0):
-    """Survey mode: the latest station taken by time t (step i) becomes the measurement of
-    every stage until the next; returns the next station's index."""
+def take_station(z, o, n_avail, h, hist, sv, n_sv, k, t, inc0, azi0):
+    """Survey mode: the latest station taken by time t becomes the measurement of every
+    stage until the next (read from the history's rows up to ``n_avail``); returns the next
+    station's index."""
     W = LANES
     while k + 1 < n_sv and t >= sv[k + 1, 0]:
         k += 1
-    a, b, _ = measure(sv[k, 1], i - 1, h, hist, o, inc0, azi0, z[X_SIN0 * W + o])
+    a, b, _ = measure(sv[k, 1], n_avail, h, hist, o, inc0, azi0, z[X_SIN0 * W + o])
     a += sv[k, 2]
     b += sv[k, 3]
     c = math.sin(a)

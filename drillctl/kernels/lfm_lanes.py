@@ -77,8 +77,12 @@ from .lfm_simd import (
     X_PDI_T1,
     X_PDI_TH,
     X_PI,
-    X_RA,
-    X_RI,
+    X_RA_T,
+    X_RA_T1,
+    X_RA_TH,
+    X_RI_T,
+    X_RI_T1,
+    X_RI_TH,
     X_S,
     X_SA,
     X_SAT,
@@ -148,8 +152,10 @@ def load_chunk(z, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, p
         azi0[o] = p[L.AZI0]
         z[X_BOUND * W + o] = p[L.ERR_BOUND]
         sin0 = math.sin(p[L.INC0])
-        z[X_RI * W + o] = p[L.R_INC]
-        z[X_RA * W + o] = p[L.R_AZI]
+        for x in (X_RI_T, X_RI_TH, X_RI_T1):
+            z[x * W + o] = p[L.R_INC]
+        for x in (X_RA_T, X_RA_TH, X_RA_T1):
+            z[x * W + o] = p[L.R_AZI]
         z[X_G * W + o] = p[L.GAIN_SCALE]
         z[X_KPI * W + o] = p[L.KPI]
         z[X_KII * W + o] = p[L.KII]
@@ -176,7 +182,9 @@ def load_chunk(z, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, p
         fx = p[L.DELAY]
         if not math.isfinite(fx):
             fx = -1.0
-            if nr == 1:
+            if nr == 1 or (p[L.D_T] == 0.0 and p[L.EVENTS] > 0.5):
+                # constant (eq 72); with exact events a zero offset is no delay whatever the
+                # schedule (the general mode would extrapolate the history to the stage)
                 fx = p[L.D_T] / rv[0]
         fixed[o] = fx
         # measurement mode: 0 none, 1 constant delay >= h, 2 general (and the Smith
@@ -238,7 +246,7 @@ def record_lanes(rec, j, z, run, live, kr, depth, t, rop_t, rop_v):
     for o in range(W):
         if live[o]:
             r = run[o]
-            _record(rec[r, j], z, o, t,
+            record_one(rec[r, j], z, o, t,
                     md_at(t, kr[o], z[X_MD0 * W + o], depth[o], rop_t[r],
                            rop_v[r]))
 
@@ -314,7 +322,7 @@ def schedules(z, o, t, th, t1, kr, kd, rt, rv, nr, dt_, da, dv, nd):
 
 
 @njit(**JIT)
-def _record(o_rec, z, o, t, md):
+def record_one(o_rec, z, o, t, md):
     """Write a lane's record at time t (controls after saturation), measured depth md."""
     W = LANES
     duty2 = z[X_DUTY2 * W + o]
@@ -339,6 +347,16 @@ def _record(o_rec, z, o, t, md):
     o_rec[L.S_TVD] = z[X_TV * W + o]
     o_rec[L.S_NORTH] = z[X_NO * W + o]
     o_rec[L.S_EAST] = z[X_EA * W + o]
+
+
+@njit(cache=True)
+def time_at_drilled(d, rop_t, rop_v, rop_n, depth):
+    """The time [min] at which the hole drilled since t = 0 reaches ``d`` [ft] (the inverse
+    of :func:`md_at` less the start depth; ``depth[k]`` drilled at segment k's start)."""
+    k = 0
+    while k + 1 < rop_n and depth[k + 1] <= d:
+        k += 1
+    return rop_t[k] + (d - depth[k]) / rop_v[k]
 
 
 @njit(inline="always", **JIT)

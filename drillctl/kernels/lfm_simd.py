@@ -47,7 +47,7 @@ JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy", "nogil": Tru
 # K1.., K2.., K3.. are the rates of RK4 stages 1, 2, 3 (stages 2 and 3 both at t + h/2).
 (X_INC, X_AZI, X_ZI, X_ZA, X_S, X_C,  # state at the step start, sin/cos of inc
  X_OINC, X_OAZI, X_OZI, X_OZA,  # state at the step start (kept for the scalar redo)
- X_RI, X_RA, X_G, X_KPI, X_KII, X_KPA, X_KIA, X_KDLS,  # controller and tool
+ X_RI_T, X_RA_T, X_G, X_KPI, X_KII, X_KPA, X_KIA, X_KDLS,  # reference at t, controller, tool
  X_CQ, X_CE, X_SAT, X_AW, X_SIN0, X_ISIN0, X_M0,  # flags; sin(inc0), 1/sin(inc0)
  X_V_T, X_A_T, X_B_T,  # ROP, alpha, V_tr at t
  X_V_TH, X_A_TH, X_B_TH,  # ... at t + h/2
@@ -67,7 +67,11 @@ JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy", "nogil": Tru
  X_TV, X_NO, X_EA,  # position at the step start: TVD, north, east [ft]
  X_OTV, X_ONO, X_OEA,  # position at the step start (kept for the scalar redo)
  X_MD0, X_TV0, X_NO0, X_EA0,  # measured depth and position at t = 0
- N_X) = range(100)
+ X_RI_TH, X_RA_TH, X_RI_T1, X_RA_T1,  # reference at t + h/2, t + h
+ X_M1, X_SW,  # mode code of stage 1 (:func:`_rhs`); 1: a later stage had another mode
+ X_EV, X_TEND, X_TEV,  # 1: exact events; the run's end time; the next known event's [min]
+ X_TK1, X_TK2,  # the delayed reads' first kinks (measurement, Smith model) [min]
+ N_X) = range(111)
 
 
 @njit(cache=True, inline="always")
@@ -109,7 +113,8 @@ def _rhs(inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr,
     without predictor: the model states stay 0).
 
     Returns the derivatives of (inc, azi, zi, za), the unsaturated U_inc, U_azi, the
-    demand duty^2 and the derivatives of the Smith model's (inc, azi).
+    demand duty^2, the derivatives of the Smith model's (inc, azi) and the mode code
+    (:func:`mode_code`: which of clip and the two integrator holds are on).
     """
     u_i, u_a, e_i, e_a = control_law(inc_m, azi_m, sin_m, zi, za, r_i, r_a, g, kpi, kii, kpa,
                                      kia, cq, ce, sin0, inv_sin0)
@@ -119,20 +124,39 @@ def _rhs(inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr,
     us_i = u_i / d
     us_a = u_a / d
     hold = clip & (awf > 0.5)
-    q = v if dep > 0.5 else 1.0
-    dzi = 0.0 if hold & (e_i * us_i > 0.0) else e_i * q
-    dza = 0.0 if hold & (e_a * us_a > 0.0) else e_a * q
-    vk = v * kh
-    return (v * (kdls * us_i - alpha * sin_inc), v * (kdls * us_a - vtr) / sin_inc, dzi, dza,
-            u_i, u_a, duty2, vk * us_i, vk * us_a * inv_sin0)
+    hold_i = hold & (e_i * us_i > 0.0)
+    hold_a = hold & (e_a * us_a > 0.0)
+    dinc, dazi, dzi, dza, dpi, dpa = plant(us_i, us_a, e_i, e_a, hold_i, hold_a, sin_inc, v,
+                                            alpha, vtr, kdls, inv_sin0, dep, kh)
+    return dinc, dazi, dzi, dza, u_i, u_a, duty2, dpi, dpa, mode_code(clip, hold_i, hold_a)
 
 
 @njit(inline="always", **JIT)
-def _lane_rhs(z, o, inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr):
+def plant(us_i, us_a, e_i, e_a, hold_i, hold_a, sin_inc, v, alpha, vtr, kdls, inv_sin0, dep,
+           kh):
+    """Eqs (2)-(3) under the applied controls ``us_i``, ``us_a``, the integrators' rates
+    (0 when held) and the Smith model's rates."""
+    q = v if dep > 0.5 else 1.0
+    dzi = 0.0 if hold_i else e_i * q
+    dza = 0.0 if hold_a else e_a * q
+    vk = v * kh
+    return (v * (kdls * us_i - alpha * sin_inc), v * (kdls * us_a - vtr) / sin_inc, dzi, dza,
+            vk * us_i, vk * us_a * inv_sin0)
+
+
+@njit(cache=True, inline="always")
+def mode_code(clip, hold_i, hold_a):
+    """The discrete mode of the right-hand side as one number: 1 (demand clipped) + 2
+    (inclination integrator held) + 4 (azimuth integrator held)."""
+    return (1.0 if clip else 0.0) + (2.0 if hold_i else 0.0) + (4.0 if hold_a else 0.0)
+
+
+@njit(inline="always", **JIT)
+def _lane_rhs(z, o, inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr, r_i, r_a):
     """:func:`_rhs` with the lane's constants read from the scratch array (lane ``o``)."""
     W = LANES
-    return _rhs(inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr,
-                z[X_RI * W + o], z[X_RA * W + o], z[X_G * W + o], z[X_KPI * W + o],
+    return _rhs(inc_m, azi_m, sin_m, zi, za, sin_inc, v, alpha, vtr, r_i, r_a,
+                z[X_G * W + o], z[X_KPI * W + o],
                 z[X_KII * W + o], z[X_KPA * W + o], z[X_KIA * W + o], z[X_KDLS * W + o],
                 z[X_CQ * W + o], z[X_CE * W + o], z[X_SAT * W + o], z[X_AW * W + o],
                 z[X_SIN0 * W + o], z[X_ISIN0 * W + o], z[X_DEP * W + o], z[X_KH * W + o])
@@ -151,11 +175,12 @@ def stage1(z, h):
         # prediction error e_p = y_m - x^(t - tau^) against the filter state w
         ri = mi - pdi - z[X_WI * W + o]
         ra = ma - pda - z[X_WA * W + o]
-        k1i, k1a, k1zi, k1za, u_i, u_a, duty2, k1pi, k1pa = _lane_rhs(
+        k1i, k1a, k1zi, k1za, u_i, u_a, duty2, k1pi, k1pa, m1 = _lane_rhs(
             z, o, mi + ((z[X_PI * W + o] - pdi) + fs * ri),
             ma + ((z[X_PA * W + o] - pda) + fs * ra), z[X_MS_T * W + o],
             z[X_ZI * W + o], z[X_ZA * W + o], z[X_S * W + o], z[X_V_T * W + o],
-            z[X_A_T * W + o], z[X_B_T * W + o])
+            z[X_A_T * W + o], z[X_B_T * W + o], z[X_RI_T * W + o], z[X_RA_T * W + o])
+        z[X_M1 * W + o] = m1
         z[X_K1WI * W + o] = ri * z[X_ITF_T * W + o]
         z[X_K1WA * W + o] = ra * z[X_ITF_T * W + o]
         z[X_K1I * W + o] = k1i
@@ -176,8 +201,9 @@ def _stages234(z, o, h, exact):
     """RK4 stages 2-4 and the update of one lane; ``exact``: exact sin for large increments.
 
     Returns the new state (inc, azi, zi, za), the largest increment used in a series and
-    the new Smith model and filter states (inc, azi each) and the stage-2 and -3 rates
-    (k2i, k2a, k3i, k3a) that :func:`_position` needs.
+    the new Smith model and filter states (inc, azi each), the stage-2 and -3 rates
+    (k2i, k2a, k3i, k3a) that :func:`_position` needs, and 1.0 if a later stage's mode
+    code differs from stage 1's (a switch of clip or hold inside the step), else 0.0.
     """
     W = LANES
     inc = z[X_INC * W + o]
@@ -212,11 +238,12 @@ def _stages234(z, o, h, exact):
     ra = am - pda - (wa + hh * k1wa)
     k2wi = ri * itf_th
     k2wa = ra * itf_th
-    k2i, k2a, k2zi, k2za, _, _, _, k2pi, k2pa = _lane_rhs(
+    k2i, k2a, k2zi, k2za, _, _, _, k2pi, k2pa, m2 = _lane_rhs(
         z, o, im + ((pi_ + hh * k1pi - pdi) + fs * ri),
         am + ((pa + hh * k1pa - pda) + fs * ra), sm,
         zi + hh * z[X_K1ZI * W + o], za + hh * z[X_K1ZA * W + o], s2,
-        z[X_V_TH * W + o], z[X_A_TH * W + o], z[X_B_TH * W + o])
+        z[X_V_TH * W + o], z[X_A_TH * W + o], z[X_B_TH * W + o], z[X_RI_TH * W + o],
+        z[X_RA_TH * W + o])
     # stage 3
     d3 = hh * k2i
     s3 = _stage_sin(s, c, d3, exact)
@@ -227,11 +254,12 @@ def _stages234(z, o, h, exact):
     ra = am - pda - (wa + hh * k2wa)
     k3wi = ri * itf_th
     k3wa = ra * itf_th
-    k3i, k3a, k3zi, k3za, _, _, _, k3pi, k3pa = _lane_rhs(
+    k3i, k3a, k3zi, k3za, _, _, _, k3pi, k3pa, m3 = _lane_rhs(
         z, o, im + ((pi_ + hh * k2pi - pdi) + fs * ri),
         am + ((pa + hh * k2pa - pda) + fs * ra), sm,
         zi + hh * k2zi, za + hh * k2za, s3,
-        z[X_V_TH * W + o], z[X_A_TH * W + o], z[X_B_TH * W + o])
+        z[X_V_TH * W + o], z[X_A_TH * W + o], z[X_B_TH * W + o], z[X_RI_TH * W + o],
+        z[X_RA_TH * W + o])
     # stage 4
     d4 = h * k3i
     s4 = _stage_sin(s, c, d4, exact)
@@ -244,10 +272,11 @@ def _stages234(z, o, h, exact):
     ra = am - pda - (wa + h * k3wa)
     k4wi = ri * z[X_ITF_T1 * W + o]
     k4wa = ra * z[X_ITF_T1 * W + o]
-    k4i, k4a, k4zi, k4za, _, _, _, k4pi, k4pa = _lane_rhs(
+    k4i, k4a, k4zi, k4za, _, _, _, k4pi, k4pa, m4 = _lane_rhs(
         z, o, im + ((pi_ + h * k3pi - pdi) + fs * ri),
         am + ((pa + h * k3pa - pda) + fs * ra), sm, zi + h * k3zi, za + h * k3za, s4,
-        z[X_V_T1 * W + o], z[X_A_T1 * W + o], z[X_B_T1 * W + o])
+        z[X_V_T1 * W + o], z[X_A_T1 * W + o], z[X_B_T1 * W + o], z[X_RI_T1 * W + o],
+        z[X_RA_T1 * W + o])
     w = h / 6.0
     inc_n = inc + w * (k1i + 2.0 * (k2i + k3i) + k4i)
     azi_n = azi + w * (k1a + 2.0 * (k2a + k3a) + k4a)
@@ -258,11 +287,13 @@ def _stages234(z, o, h, exact):
     wi_n = wi + w * (k1wi + 2.0 * (k2wi + k3wi) + k4wi)
     wa_n = wa + w * (k1wa + 2.0 * (k2wa + k3wa) + k4wa)
     big = max(max(abs(d2), abs(d3)), abs(d4))
-    return inc_n, azi_n, zi_n, za_n, big, pi_n, pa_n, wi_n, wa_n, k2i, k2a, k3i, k3a
+    m1 = z[X_M1 * W + o]
+    sw = 1.0 if (m2 != m1) | (m3 != m1) | (m4 != m1) else 0.0
+    return inc_n, azi_n, zi_n, za_n, big, pi_n, pa_n, wi_n, wa_n, k2i, k2a, k3i, k3a, sw
 
 
 @njit(inline="always", **JIT)
-def _finite_ok(inc, azi, zi, za, r_i, r_a, bound):
+def finite_ok(inc, azi, zi, za, r_i, r_a, bound):
     return (math.isfinite(inc) & math.isfinite(azi) & math.isfinite(zi) & math.isfinite(za)
             & (abs(r_i - inc) <= bound) & (abs(r_a - azi) <= bound)
             & (inc > 1e-9) & (inc < math.pi - 1e-9))
@@ -374,7 +405,8 @@ def stage234_all(z, h):
         s = z[X_S * W + o]
         c = z[X_C * W + o]
         (inc_n, azi_n, zi_n, za_n, big, pi_n, pa_n, wi_n, wa_n, k2i, k2a, k3i,
-         k3a) = _stages234(z, o, h, False)
+         k3a, sw) = _stages234(z, o, h, False)
+        z[X_SW * W + o] = sw
         z[X_OPI * W + o] = z[X_PI * W + o]
         z[X_OPA * W + o] = z[X_PA * W + o]
         z[X_PI * W + o] = pi_n
@@ -396,8 +428,8 @@ def stage234_all(z, h):
         z[X_ZI * W + o] = zi_n
         z[X_ZA * W + o] = za_n
         z[X_BIG * W + o] = max(big, abs(dd))
-        z[X_OK * W + o] = 1.0 if _finite_ok(inc_n, azi_n, zi_n, za_n, z[X_RI * W + o],
-                                            z[X_RA * W + o], z[X_BOUND * W + o]) else 0.0
+        z[X_OK * W + o] = 1.0 if finite_ok(inc_n, azi_n, zi_n, za_n, z[X_RI_T1 * W + o],
+                                            z[X_RA_T1 * W + o], z[X_BOUND * W + o]) else 0.0
 
 
 @njit(**JIT)
@@ -414,7 +446,7 @@ def redo_exact(z, o, h):
     z[X_WA * W + o] = z[X_OWA * W + o]
     # the carried sin/cos (what the vector path used) is kept for the stages
     (inc_n, azi_n, zi_n, za_n, _, pi_n, pa_n, wi_n, wa_n, k2i, k2a, k3i,
-     k3a) = _stages234(z, o, h, True)
+     k3a, _) = _stages234(z, o, h, True)
     z[X_PI * W + o] = pi_n
     z[X_PA * W + o] = pa_n
     z[X_WI * W + o] = wi_n
@@ -430,7 +462,7 @@ def redo_exact(z, o, h):
     z[X_K3I * W + o] = k3i
     z[X_K3A * W + o] = k3a
     redo_position(z, o, h)
-    ok = _finite_ok(inc_n, azi_n, zi_n, za_n, z[X_RI * W + o], z[X_RA * W + o],
+    ok = finite_ok(inc_n, azi_n, zi_n, za_n, z[X_RI_T1 * W + o], z[X_RA_T1 * W + o],
                     z[X_BOUND * W + o])
     z[X_OK * W + o] = 1.0 if ok else 0.0
     z[X_BIG * W + o] = 0.0

@@ -31,6 +31,7 @@ from .lfm_simd import (
     X_C,
     X_CA,
     X_DSIN,
+    X_EV,
     X_INC,
     X_K1A,
     X_K1I,
@@ -39,8 +40,12 @@ from .lfm_simd import (
     X_MD0,
     X_PA,
     X_PI,
-    X_RA,
-    X_RI,
+    X_RA_T,
+    X_RA_T1,
+    X_RA_TH,
+    X_RI_T,
+    X_RI_T1,
+    X_RI_TH,
     X_S,
     X_SA,
 )
@@ -67,22 +72,34 @@ def keep_values(z, hist, hm, i, hm_i, resync):
 
 
 @njit(inline="always", **JIT)
-def plan_targets(z, th, run, kr, prow, kp, depth, params, rop_t, rop_v, rop_n, plan_md,
+def plan_targets(z, t, h, run, kr, prow, kp, depth, params, rop_t, rop_v, rop_n, plan_md,
                  plan_inc, plan_azi, plan_n):
     """The references of the lanes that follow a plan: the plan's attitude at the bit's
-    measured depth (+ look-ahead) at th = t + h/2, held over the step."""
+    measured depth (+ look-ahead) at th = t + h/2, held over the step; with exact events
+    (``X_EV``) at t, t + h/2 and t + h, each for its stages."""
     W = LANES
     for o in range(W):
         j = prow[o]
         if j >= 0:
             r = run[o]
-            q = md_at(th, advance(kr[o], th, rop_t[r], rop_n[r]), z[X_MD0 * W + o], depth[o],
-                      rop_t[r], rop_v[r]) + params[r, L.LOOK_AHEAD]
-            k, ri, ra = plan_reference(q, kp[o], plan_md[j], plan_inc[j], plan_azi[j],
-                                       plan_n[j])
-            kp[o] = k
-            z[X_RI * W + o] = ri
-            z[X_RA * W + o] = ra + params[r, L.PLAN_AZI_SHIFT]
+            ev = z[X_EV * W + o] > 0.5
+            for q in range(3 if ev else 1):
+                tq = t + 0.5 * h * (q if ev else 1)
+                md = md_at(tq, advance(kr[o], tq, rop_t[r], rop_n[r]), z[X_MD0 * W + o],
+                           depth[o], rop_t[r], rop_v[r]) + params[r, L.LOOK_AHEAD]
+                k, ri, ra = plan_reference(md, kp[o], plan_md[j], plan_inc[j], plan_azi[j],
+                                           plan_n[j])
+                kp[o] = k
+                ra += params[r, L.PLAN_AZI_SHIFT]
+                if not ev or q == 0:
+                    z[X_RI_T * W + o] = ri
+                    z[X_RA_T * W + o] = ra
+                if not ev or q == 1:
+                    z[X_RI_TH * W + o] = ri
+                    z[X_RA_TH * W + o] = ra
+                if not ev or q == 2:
+                    z[X_RI_T1 * W + o] = ri
+                    z[X_RA_T1 * W + o] = ra
 
 
 @njit(inline="always", **JIT)

@@ -43,7 +43,16 @@ def _lfm_run(arrays, solver):
 
     n_steps, every = lfm_steps(solver)
     rec, status, sat = simulate_lfm_batch(*arrays, solver.step_min, n_steps, every)
-    return rec, status, sat / (n_steps + 1)  # share of the steps (t = 0 included)
+    return rec, status, sat / _steps_run(rec, status, solver.step_min, n_steps)
+
+
+def _steps_run(rec, status, step_min, n_steps):
+    """The steps each run started (t = 0 included): all of them, or for a run that ended at
+    its end depth those up to its last record (a diverged run keeps the full count)."""
+    t_last = np.nanmax(rec[:, :, L.S_T], axis=1, initial=-np.inf)
+    ended = (status == L.STATUS_OK) & (t_last < n_steps * step_min * (1.0 - 1e-12))
+    own = np.floor(np.maximum(t_last, 0.0) / step_min * (1.0 + 1e-12)) + 1.0
+    return np.where(ended, np.minimum(own, n_steps + 1), n_steps + 1)
 
 
 def _lfm_times(solver) -> np.ndarray:
@@ -55,8 +64,8 @@ def _hfm_run(arrays, solver):
     from .hfm import simulate_hfm_batch
 
     rec, status, sat = simulate_hfm_batch(*arrays[:8], solver.duration_min, solver.servo_step_s,
-                                          solver.record_every_min, plan=arrays[8:12],
-                                          survey=arrays[12:])
+                                          solver.record_every_min, plan=arrays[8:13],
+                                          survey=arrays[13:])
     # share of each run's drilling cycles (its own t_cycle: params column CYCLE_S)
     cycles = np.maximum(1.0, np.ceil(solver.duration_min * 60.0 / arrays[0][:, L.CYCLE_S]))
     return rec, status, sat / cycles

@@ -34,7 +34,7 @@ import difflib
 import math
 import re
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import SpecError
+from ..kernels import layout as L
+from ..scenario import HASH_OMIT
 from ..units import parse_quantity
 from . import mincurve as mc
 
@@ -59,7 +61,7 @@ RESAMPLE_COLUMNS = ("md_ft", "inc_deg", "azi_deg", "tvd_ft", "north_ft", "east_f
 
 @dataclass(frozen=True)
 class WellPlan:
-    """Stations of a plan (internal units: ft, rad), its tie-in and look-ahead.
+    """Stations of a plan (internal units: ft, rad), its tie-in, look-ahead and guidance.
 
     Attributes
     ----------
@@ -71,6 +73,18 @@ class WellPlan:
         (TVD, north, east) of the plan at ``tie_md_ft``.
     look_ahead_ft : float
         Distance ahead of the bit at which the reference attitude is read.
+    guidance : {"attitude", "position"}
+        How the attitude reference is made (:mod:`drillctl.wellpath.guidance`):
+        ``attitude``, the plan's attitude at the bit's depth + look-ahead; ``position``,
+        3-D line-of-sight guidance from the position the controller knows.
+    convergence_length_ft : float or None
+        Position guidance: the convergence length Delta [ft] (None with attitude guidance).
+    max_intercept_rad : float or None
+        Position guidance: the largest correction angle atan(|e| / Delta) [rad]
+        (None with attitude guidance).
+
+    The guidance fields are left out of the run id at their attitude-guidance values
+    (``"attitude"``, None): a plan without them keeps the id it had before they existed.
     """
 
     md_ft: tuple[float, ...]
@@ -79,6 +93,9 @@ class WellPlan:
     tie_md_ft: float = math.nan
     tie_pos_ft: tuple[float, float, float] = (0.0, 0.0, 0.0)
     look_ahead_ft: float = 0.0
+    guidance: str = field(default="attitude", metadata={HASH_OMIT: "attitude"})
+    convergence_length_ft: float | None = field(default=None, metadata={HASH_OMIT: None})
+    max_intercept_rad: float | None = field(default=None, metadata={HASH_OMIT: None})
 
     @cached_property
     def stations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -158,6 +175,36 @@ def table(plan: WellPlan, spacing_ft: float = TABLE_SPACING_FT
     q = np.union1d(np.linspace(md[0], md[-1], n + 1), md)
     inc_q, azi_q, _ = plan_at(plan, q)
     return q, inc_q, np.unwrap(azi_q)
+
+
+def table_geometry(plan: WellPlan, md_ft) -> np.ndarray:
+    """The plan's geometry at the rows of a table (:func:`table`) for the kernels' position
+    guidance: position, unit tangent t, high-side h = dt/d(inc), right r = (dt/d(azi)) /
+    sin(inc) and the depth of the next station.
+
+    Parameters
+    ----------
+    md_ft : array_like [m]
+        The table's depths (increasing).
+
+    Returns
+    -------
+    ndarray [m, layout.N_GEOM]
+        Columns ``layout.G_*`` in (TVD, north, east); ``G_NEXT_STATION`` is the measured
+        depth of the first station deeper than the row (+inf beyond the last).
+    """
+    q = np.asarray(md_ft, dtype=float)
+    inc, azi, pos = plan_at(plan, q)
+    si, ci, sa, ca = np.sin(inc), np.cos(inc), np.sin(azi), np.cos(azi)
+    out = np.empty((q.size, L.N_GEOM))
+    out[:, L.G_TVD:L.G_EAST + 1] = pos
+    out[:, L.G_T:L.G_T + 3] = np.stack([ci, si * ca, si * sa], axis=1)
+    out[:, L.G_H:L.G_H + 3] = np.stack([-si, ci * ca, ci * sa], axis=1)
+    out[:, L.G_R:L.G_R + 3] = np.stack([np.zeros_like(sa), -sa, ca], axis=1)
+    st = np.asarray(plan.md_ft)
+    k = np.searchsorted(st, q, side="right")
+    out[:, L.G_NEXT_STATION] = np.where(k < st.size, st[np.minimum(k, st.size - 1)], np.inf)
+    return out
 
 
 def resample(plan: WellPlan, step_ft: float) -> dict[str, np.ndarray]:
