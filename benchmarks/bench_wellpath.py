@@ -3,9 +3,12 @@
 The Table 3 case (studies/paper-table3-lfm.toml: 400 min, 40,000 RK4 steps) as shipped,
 against the same runs following a well plan (a 3 deg/100 ft build and a turn from the
 start, look-ahead 30 ft), and those runs with MWD surveys every 90 ft (0.1 deg / 0.5 deg
-noise): CPU ns per RK4 step per run, compile excluded, the median of REPEATS alternating
-calls (the machine is shared: one call is noise).  Targets: plan following at most 15 %
-over the plain case, surveys and noise at most 10 % more.
+noise), each with attitude guidance and with position guidance (convergence length 300 ft,
+from the continuous measurement or from the stations): CPU ns per RK4 step per run,
+compile excluded, the median of REPEATS alternating calls (the machine is shared: one call
+is noise), and each pair's ratio.  Targets: plan following at most 15 % over the plain
+case, surveys and noise at most 10 % more, position guidance at most 15 % over attitude
+guidance (median of the paired ratios).
 
 Run: ``.venv/bin/python benchmarks/bench_wellpath.py [--runs N]``.
 """
@@ -45,8 +48,12 @@ def variants() -> dict:
                     (i0, i0 + 15 * DEG, i0 + 15 * DEG, i0 + 15 * DEG),
                     (a0, a0, a0 + 10 * DEG, a0 + 10 * DEG), look_ahead_ft=30.0)
     survey = Survey(90.0, 0.1 * DEG, 0.5 * DEG)
+    los = dc.replace(plan, guidance="position", convergence_length_ft=300.0,
+                     max_intercept_rad=10 * DEG)
     return {"plain": s, "plan": dc.replace(s, plan=plan),
-            "survey": dc.replace(s, plan=plan, survey=survey)}
+            "survey": dc.replace(s, plan=plan, survey=survey),
+            "position": dc.replace(s, plan=los),
+            "pos+survey": dc.replace(s, plan=los, survey=survey)}
 
 
 def ns_per_step(scen, n_runs: int) -> callable:
@@ -86,7 +93,14 @@ def main(argv: list[str] | None = None) -> dict:
     more = med["survey"] / med["plan"]
     print(f"surveys and noise over plan following: {100 * (more - 1):+.1f} % "
           f"(target <= +10 %): {'PASS' if more <= 1.10 else 'FAIL'}")
-    return {"ns_per_step": med, "all": times}
+    paired = {}
+    for pos, att in (("position", "plan"), ("pos+survey", "survey")):
+        pairs = [a / b for a, b in zip(times[pos], times[att], strict=True)]
+        paired[pos] = statistics.median(pairs)
+        print(f"position guidance over attitude ({att}): {100 * (paired[pos] - 1):+.1f} % "
+              f"(paired {' '.join(f'{x:.3f}' for x in pairs)}; target <= +15 %): "
+              f"{'PASS' if paired[pos] <= 1.15 else 'FAIL'}")
+    return {"ns_per_step": med, "all": times, "position_over_attitude": paired}
 
 
 if __name__ == "__main__":

@@ -219,10 +219,10 @@ def reference_events(scen, t_eval_min, formation=None, los=None):
         m = state(t_sensor(t)) if t_sensor(t) > 0.0 else y0
         return m[0], m[1]
 
-    def known_position(t):
+    def known_position(t, y):
         """The position the controller knows: minimum curvature over the measured stations
         projected straight to the bit (surveys), or the sensor's position projected over
-        d_t along the measured direction (continuous)."""
+        d_t along the measured direction (continuous; without a delay the bit's own, y)."""
         md_bit = md0 + rop.depth(t)
         if scen.survey is not None:
             k = piece["station"]
@@ -235,7 +235,9 @@ def reference_events(scen, t_eval_min, formation=None, los=None):
                 pos = pos + _mincurve_step(md2 - md, tv, t2)
                 md, tv = md2, t2
             return pos + (md_bit - md) * tv
-        ts = t_sensor(t) if tau_min > 0.0 else t
+        if tau_min <= 0.0:
+            return np.asarray(y[4:7], dtype=float)
+        ts = t_sensor(t)
         if ts <= 0.0:  # the hole behind the start: straight along the initial direction
             return x0 + (md_bit - md0) * _dir(inc0, azi0)
         m = state(ts)
@@ -248,7 +250,7 @@ def reference_events(scen, t_eval_min, formation=None, los=None):
         if guidance == "attitude":
             inc, azi, _ = plan_at(plan, [md_bit + plan.look_ahead_ft])
             return float(inc[0]), float(azi[0]) + shift
-        ri, ra = los(known_position(t), md_bit)
+        ri, ra = los(known_position(t, y), md_bit)
         return ri, ra + shift
 
     def controls(t, y):

@@ -94,6 +94,7 @@ from numba import njit
 from . import layout as L
 from .control import sensor_time_min
 from .lfm_events import event_step, new_scratch, next_known_event
+from .lfm_guide import guide_ahead, guide_init, guide_step_start, guide_take
 from .lfm_history import (
     measure,
     measure_model,
@@ -124,6 +125,8 @@ from .lfm_simd import (
     X_BIGA,
     X_EA,
     X_EV,
+    X_GNEXT,
+    X_GUIDE,
     X_INC,
     X_ITF_T,
     X_ITF_T1,
@@ -149,7 +152,6 @@ from .lfm_simd import (
     X_S,
     X_SATN,
     X_SIN0,
-    X_SW,
     X_TEND,
     X_TEV,
     X_TK1,
@@ -161,8 +163,15 @@ from .lfm_simd import (
     redo_position,
     stage1,
     stage234_all,
+    switched,
 )
-from .lfm_steps import keep_rates, keep_values, plan_targets
+from .lfm_steps import (
+    keep_position_rates,
+    keep_positions,
+    keep_rates,
+    keep_values,
+    plan_targets,
+)
 
 
 @njit(**JIT)
@@ -227,6 +236,11 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
         if params[r, L.SMITH] > 0.5:
             hm_on = 1
     hm = np.zeros(((n_steps + 2) * hm_on + 1 - hm_on, 4, W))
+    hp_on = 0  # 1: some run has position guidance from the continuous measurement
+    for r in range(n):
+        if params[r, L.GUIDANCE] == L.GUIDE_POSITION and survey_n[r] == 0:
+            hp_on = 1
+    hp = np.zeros(((n_steps + 2) * hp_on + 1 - hp_on, 6, W))
     z = np.zeros(N_X * W)
     (run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, pw, prow, kp, ks, smith,
      filtered, dscale, depth) = lane_arrays(rop_t_min.shape[1])
@@ -235,9 +249,20 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
         n_live = load_chunk(z, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, pw,
                              prow, kp, ks, smith, filtered, dscale, depth, first, n, params,
                              rop_t_min, rop_ft_per_min, rop_n, survey_n, h)
-        for o in range(W):  # the end time and the first known event of each lane
+        # what the chunk's lanes need beyond the vector step: the guidance law, event steps
+        # (exact events, an end depth)
+        guided = False
+        events = False
+        for o in range(W):  # the end time, guidance, the first known event of each lane
             r = run[o]
+            if params[r, L.EVENTS] > 0.5 or math.isfinite(params[r, L.UNTIL_MD]):
+                events = True
             z[X_EV * W + o] = 1.0 if params[r, L.EVENTS] > 0.5 else 0.0
+            z[X_GUIDE * W + o] = 0.0
+            if prow[o] >= 0 and params[r, L.GUIDANCE] == L.GUIDE_POSITION:
+                guided = True
+                guide_init(z, o, params[r], z[X_MD0 * W + o], inc0[o], azi0[o],
+                           rop_ft_per_min[r, 0], h)
             z[X_TEND * W + o] = math.inf
             if math.isfinite(params[r, L.UNTIL_MD]):
                 z[X_TEND * W + o] = time_at_drilled(params[r, L.UNTIL_MD] - z[X_MD0 * W + o],
@@ -251,7 +276,8 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
             z[X_TK2 * W + o] = tk * dscale[o] if smith[o] else -1.0
             jp = max(prow[o], 0)
             z[X_TEV * W + o] = next_known_event(
-                z, o, 0.0, mode[o], rop_t_min[r], rop_n[r], depth[o], rop_ft_per_min[r],
+                z, o, 0.0, z[X_MD0 * W + o], mode[o], rop_t_min[r], rop_n[r], depth[o],
+                rop_ft_per_min[r],
                 dist_t_min[r], dist_n[r], survey[r], survey_n[r], ks[o], prow[o],
                 params[r, L.LOOK_AHEAD], plan_md_ft[jp], plan_geom[jp], plan_n[jp])
         # ---- time steps ----------------------------------------------------------------
@@ -260,6 +286,8 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
             th = t + 0.5 * h
             t1 = t + h
             keep_values(z, hist, hm, i, i * hm_on, i % RESYNC == 0)
+            if hp_on:
+                keep_positions(z, hp, i)
             # scalar part A: schedules, measurement at the step start
             for o in range(W):
                 r = run[o]
@@ -284,6 +312,10 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                         # the derivative at t_i is not known yet: intervals up to [i-2, i-1]
                         ks[o] = take_station(z, o, i - 1, h, hist, survey[r], survey_n[r], ks[o],
                                               t, inc0[o], azi0[o])
+                        if z[X_GUIDE * W + o] > 0.5:
+                            guide_take(z, o, survey[r, ks[o] - 1, L.SV_MEAS], kr[o],
+                                       z[X_MD0 * W + o], depth[o], rop_t_min[r],
+                                       rop_ft_per_min[r], h)
                 elif live[o]:
                     tm = sensor_time_min(t, kr[o], fixed[o], params[r, L.D_T], rop_t_min[r],
                                        rop_ft_per_min[r], depth[o])
@@ -299,12 +331,24 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                         z[X_PDA_T * W + o] = b
                         if filtered[o]:
                             z[X_ITF_T * W + o] = 1.0 / (dscale[o] * (t - tm))
+            for o in range(W if guided else 0):  # position guidance: the law when due
+                if z[X_GUIDE * W + o] > 0.5 and live[o] and (
+                        z[X_EV * W + o] > 0.5 or t >= z[X_GNEXT * W + o]):
+                    r = run[o]
+                    j = prow[o]
+                    guide_step_start(z, o, i, t, h, hp, mode[o], fixed[o], params[r, L.D_T],
+                                     kr[o], rop_t_min[r], rop_ft_per_min[r], rop_n[r],
+                                     depth[o], plan_md_ft[j], plan_inc_rad[j],
+                                     plan_azi_rad[j], plan_geom[j], plan_n[j], inc0[o],
+                                     azi0[o])
             plan_targets(z, t, h, run, kr, prow, kp, depth, params, rop_t_min, rop_ft_per_min,
                          rop_n, plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n)
             # vector part 1
             stage1(z, h)
             # scalar part B: history derivatives, records, measurements at t+h/2, t+h
             keep_rates(z, hist, hm, i, i * hm_on)
+            if hp_on:
+                keep_position_rates(z, hp, i)
             if i % rec_every == 0:
                 record_lanes(rec, i // rec_every, z, run, live, kr, depth, t, rop_t_min,
                               rop_ft_per_min)
@@ -355,18 +399,27 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                             if filtered[o]:
                                 z[(X_ITF_TH if q == 0 else X_ITF_T1) * W + o] = 1.0 / (
                                     dscale[o] * (tq - tm))
+            for o in range(W if guided else 0):  # guidance, exact events: t + h/2, t + h
+                if z[X_GUIDE * W + o] * z[X_EV * W + o] > 0.5 and live[o]:
+                    r = run[o]
+                    j = prow[o]
+                    guide_ahead(z, o, i, th, t1, h, hp, mode[o], fixed[o], params[r, L.D_T],
+                                kr[o], rop_t_min[r], rop_ft_per_min[r], rop_n[r], depth[o],
+                                plan_md_ft[j], plan_inc_rad[j], plan_azi_rad[j],
+                                plan_geom[j], plan_n[j], inc0[o], azi0[o])
             # vector part 2
             keep_step_start(z)
             stage234_all(z, h)
             position_all(z, h)
+
             # scalar part C: exact events, large increments, divergence
             for o in range(W):
-                if live[o] and (z[X_TEV * W + o] <= t1
-                                or z[X_SW * W + o] * z[X_EV * W + o] > 0.5):
+                if events and live[o] and (z[X_TEV * W + o] <= t1 or (
+                        z[X_EV * W + o] > 0.5 and switched(z, o))):
                     r = run[o]
                     jp = max(prow[o], 0)
                     ended = event_step(
-                        z, o, i, t, h, hist, hm, mode[o], fixed[o], dscale[o], smith[o],
+                        z, o, i, t, h, hist, hm, hp, mode[o], fixed[o], dscale[o], smith[o],
                         filtered[o], inc0[o], azi0[o], params[r], rop_t_min[r],
                         rop_ft_per_min[r], rop_n[r], depth[o], dist_t_min[r],
                         dist_alpha_rad_per_ft[r], dist_vtr_rad_per_ft[r], dist_n[r], prow[o],

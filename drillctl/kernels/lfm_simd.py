@@ -37,6 +37,8 @@ LANES = 8
 RESYNC = 256
 #: Largest increment [rad] for which the Taylor series of sin/cos is used.
 D_SERIES = 0.05
+#: Base of the stages' mode codes kept as one number (codes are 0..7).
+CODE_BASE = 8.0
 
 FASTMATH = {"nsz", "arcp", "contract", "afn"}  # no nnan/ninf: divergence checks need isfinite
 JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy", "nogil": True}
@@ -68,10 +70,19 @@ JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy", "nogil": Tru
  X_OTV, X_ONO, X_OEA,  # position at the step start (kept for the scalar redo)
  X_MD0, X_TV0, X_NO0, X_EA0,  # measured depth and position at t = 0
  X_RI_TH, X_RA_TH, X_RI_T1, X_RA_T1,  # reference at t + h/2, t + h
- X_M1, X_SW,  # mode code of stage 1 (:func:`_rhs`); 1: a later stage had another mode
+ X_M1, X_SW,  # mode codes of stage 1 (:func:`_rhs`) and of stages 2-4 (:func:`switched`)
  X_EV, X_TEND, X_TEV,  # 1: exact events; the run's end time; the next known event's [min]
  X_TK1, X_TK2,  # the delayed reads' first kinks (measurement, Smith model) [min]
- N_X) = range(111)
+ # position guidance (lfm_guide): flag, Delta, psi_max, look-ahead, azimuth branch, d_t;
+ # the polyline's last station (position, direction, MD); the closest point, its table
+ # row, at the step start; the fixed step's cadence: three evaluations (X_G1*: the newest;
+ # time, s*, the correction of inc and azi), how many there are, the next one's time, the
+ # interval between them now and at most
+ X_GUIDE, X_DELTA, X_PSI, X_LOOK, X_SHIFT, X_DT,
+ X_GP0, X_GP1, X_GP2, X_GT0, X_GT1, X_GT2, X_GMD, X_GS, X_GK, X_GS0,
+ X_G1T, X_G1S, X_G1I, X_G1A, X_G2T, X_G2S, X_G2I, X_G2A, X_G3T, X_G3S, X_G3I, X_G3A,
+ X_GN, X_GNEXT, X_GGAP, X_GDT,
+ N_X) = range(143)
 
 
 @njit(cache=True, inline="always")
@@ -202,8 +213,8 @@ def _stages234(z, o, h, exact):
 
     Returns the new state (inc, azi, zi, za), the largest increment used in a series and
     the new Smith model and filter states (inc, azi each), the stage-2 and -3 rates
-    (k2i, k2a, k3i, k3a) that :func:`_position` needs, and 1.0 if a later stage's mode
-    code differs from stage 1's (a switch of clip or hold inside the step), else 0.0.
+    (k2i, k2a, k3i, k3a) that :func:`_position` needs, and the mode codes of stages 2-4 as
+    one number, m2 + 8 m3 + 64 m4 (:func:`switched` compares it with stage 1's).
     """
     W = LANES
     inc = z[X_INC * W + o]
@@ -287,9 +298,8 @@ def _stages234(z, o, h, exact):
     wi_n = wi + w * (k1wi + 2.0 * (k2wi + k3wi) + k4wi)
     wa_n = wa + w * (k1wa + 2.0 * (k2wa + k3wa) + k4wa)
     big = max(max(abs(d2), abs(d3)), abs(d4))
-    m1 = z[X_M1 * W + o]
-    sw = 1.0 if (m2 != m1) | (m3 != m1) | (m4 != m1) else 0.0
-    return inc_n, azi_n, zi_n, za_n, big, pi_n, pa_n, wi_n, wa_n, k2i, k2a, k3i, k3a, sw
+    return (inc_n, azi_n, zi_n, za_n, big, pi_n, pa_n, wi_n, wa_n, k2i, k2a, k3i, k3a,
+            m2 + CODE_BASE * m3 + CODE_BASE * CODE_BASE * m4)
 
 
 @njit(inline="always", **JIT)
@@ -405,8 +415,8 @@ def stage234_all(z, h):
         s = z[X_S * W + o]
         c = z[X_C * W + o]
         (inc_n, azi_n, zi_n, za_n, big, pi_n, pa_n, wi_n, wa_n, k2i, k2a, k3i,
-         k3a, sw) = _stages234(z, o, h, False)
-        z[X_SW * W + o] = sw
+         k3a, codes) = _stages234(z, o, h, False)
+        z[X_SW * W + o] = codes
         z[X_OPI * W + o] = z[X_PI * W + o]
         z[X_OPA * W + o] = z[X_PA * W + o]
         z[X_PI * W + o] = pi_n
@@ -430,6 +440,16 @@ def stage234_all(z, h):
         z[X_BIG * W + o] = max(big, abs(dd))
         z[X_OK * W + o] = 1.0 if finite_ok(inc_n, azi_n, zi_n, za_n, z[X_RI_T1 * W + o],
                                             z[X_RA_T1 * W + o], z[X_BOUND * W + o]) else 0.0
+
+
+@njit(cache=True, inline="always")
+def switched(z, o):
+    """Whether a later stage of lane ``o``'s step asked for another mode than stage 1 (the
+    clip or a hold switched within the step; :mod:`.lfm_events` then locates it).  The
+    stages' codes are kept as one number (a comparison of each in the stages' loop would
+    keep LLVM from vectorising it)."""
+    W = LANES
+    return z[X_SW * W + o] != z[X_M1 * W + o] * (1.0 + CODE_BASE + CODE_BASE * CODE_BASE)
 
 
 @njit(**JIT)

@@ -2,7 +2,9 @@
 
 1. :func:`keep_values` -- the history at t (values), the exact sin/cos re-synchronisation;
 2. :func:`plan_targets` -- the plan's reference for the step;
-3. :func:`keep_rates` -- the history's derivatives at t (the rates of RK4 stage 1).
+3. :func:`keep_rates` -- the history's derivatives at t (the rates of RK4 stage 1);
+4. :func:`keep_positions`, :func:`keep_position_rates` -- the position history (position
+   guidance from the continuous measurement only).
 
 Each loops over the ``LANES`` lanes of the chunk.  They are inlined by numba
 (``inline="always"``), which passes their array arguments as copies: each copy is a
@@ -22,6 +24,7 @@ from numba import njit
 
 from . import layout as L
 from .control import plan_reference
+from .lfm_guide import P_DEA, P_DNO, P_DTV, P_EA, P_NO, P_TV, cadence_at
 from .lfm_history import H_AZI, H_DAZI, H_DINC, H_DPA, H_DPI, H_DSIN, H_INC, H_PA, H_PI, H_SIN
 from .lfm_lanes import advance, md_at
 from .lfm_simd import (
@@ -31,13 +34,17 @@ from .lfm_simd import (
     X_C,
     X_CA,
     X_DSIN,
+    X_EA,
     X_EV,
+    X_GS0,
+    X_GUIDE,
     X_INC,
     X_K1A,
     X_K1I,
     X_K1PA,
     X_K1PI,
     X_MD0,
+    X_NO,
     X_PA,
     X_PI,
     X_RA_T,
@@ -48,6 +55,8 @@ from .lfm_simd import (
     X_RI_TH,
     X_S,
     X_SA,
+    X_TV,
+    X_V_T,
 )
 
 
@@ -76,11 +85,30 @@ def plan_targets(z, t, h, run, kr, prow, kp, depth, params, rop_t, rop_v, rop_n,
                  plan_inc, plan_azi, plan_n):
     """The references of the lanes that follow a plan: the plan's attitude at the bit's
     measured depth (+ look-ahead) at th = t + h/2, held over the step; with exact events
-    (``X_EV``) at t, t + h/2 and t + h, each for its stages."""
+    (``X_EV``) at t, t + h/2 and t + h, each for its stages.  Position guidance with a
+    fixed step: the plan's attitude at s*(th) + L plus the law's correction, s* and the
+    correction from the cadence (:func:`.lfm_guide.cadence_at`); with exact events the law
+    itself (:mod:`.lfm_guide`)."""
     W = LANES
     for o in range(W):
         j = prow[o]
-        if j >= 0:
+        if j >= 0 and z[X_GUIDE * W + o] > 0.5:
+            if z[X_EV * W + o] < 0.5:  # position guidance, fixed step: from the cadence
+                r = run[o]
+                z[X_GS0 * W + o] = cadence_at(z, o, t)[0]
+                s_h, d_i, d_a = cadence_at(z, o, t + 0.5 * h)
+                k, ip, ap = plan_reference(s_h + params[r, L.LOOK_AHEAD], kp[o], plan_md[j],
+                                           plan_inc[j], plan_azi[j], plan_n[j])
+                kp[o] = k
+                ri = ip + d_i
+                ra = ap + params[r, L.PLAN_AZI_SHIFT] + d_a
+                z[X_RI_T * W + o] = ri
+                z[X_RA_T * W + o] = ra
+                z[X_RI_TH * W + o] = ri
+                z[X_RA_TH * W + o] = ra
+                z[X_RI_T1 * W + o] = ri
+                z[X_RA_T1 * W + o] = ra
+        elif j >= 0:
             r = run[o]
             ev = z[X_EV * W + o] > 0.5
             for q in range(3 if ev else 1):
@@ -114,3 +142,29 @@ def keep_rates(z, hist, hm, i, hm_i):
         hm[hm_i, H_DPA, o] = z[X_K1PA * W + o]
 
 
+
+
+@njit(inline="always", **JIT)
+def keep_positions(z, hp, i):
+    """The position history at t (step i, position guidance from the continuous
+    measurement): TVD, north, east and, after RK4 stage 1, their rates (V times the
+    direction at t, from the carried sin/cos: :func:`keep_position_rates`).  Pieces of their
+    own, called only for a batch that needs them (an array argument of an inlined piece is
+    not free)."""
+    W = LANES
+    for o in range(W):
+        hp[i, P_TV, o] = z[X_TV * W + o]
+        hp[i, P_NO, o] = z[X_NO * W + o]
+        hp[i, P_EA, o] = z[X_EA * W + o]
+
+
+@njit(inline="always", **JIT)
+def keep_position_rates(z, hp, i):
+    """The position history's rates at t (step i): see :func:`keep_positions`."""
+    W = LANES
+    for o in range(W):
+        v = z[X_V_T * W + o]
+        s = z[X_S * W + o]
+        hp[i, P_DTV, o] = v * z[X_C * W + o]
+        hp[i, P_DNO, o] = v * s * z[X_CA * W + o]
+        hp[i, P_DEA, o] = v * s * z[X_SA * W + o]
