@@ -4,9 +4,9 @@ Exit codes: 0 success, 1 failure (a run failed or diverged where that counts, a 
 problem), 2 user error (bad file, key, unit or value).  Data goes to stdout, progress and
 messages to stderr.
 
-One module of about 630 lines: the commands' options and help texts are most of it (typer
-declares them in the signatures), each command body a few lines over one library call;
-tables and JSON are rendered by :mod:`drillctl.terminal`.
+The commands' options and help texts are most of the module (typer declares them in the
+signatures), each command body a few lines over one library call; tables and JSON are
+rendered by :mod:`drillctl.terminal`.
 """
 
 from __future__ import annotations
@@ -23,9 +23,11 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import DrillctlError, SpecError, StoreError
+from .errors import DrillctlError, QuarantineWarning, SpecError, StoreError
 from .terminal import (
     default_show_columns,
+    render_as_run,
+    render_design_scan,
     render_domains,
     render_frame,
     render_margin_curve,
@@ -107,8 +109,6 @@ class _Guard:
     def __enter__(self):
         self._warnings = warnings.catch_warnings(record=True)
         self._caught = self._warnings.__enter__()
-        from .store.quarantine import QuarantineWarning
-
         warnings.simplefilter("always", QuarantineWarning)
         return self
 
@@ -135,6 +135,7 @@ def simulate(
     """Run one scenario and print its metrics."""
     with _Guard():
         from .export import timeseries_format
+        from .run_status import OK
         from .scenario_result import run_scenario, write_timeseries
         from .spec import load_scenario, parse_set_options
 
@@ -154,7 +155,7 @@ def simulate(
         render_summary(out, summary)
     if out_path is not None:
         err.print(f"time series written to {out_path}")
-    raise typer.Exit(0 if summary["status"] == "ok" else 1)
+    raise typer.Exit(0 if summary["status"] == OK else 1)
 
 
 @app.command()
@@ -166,12 +167,9 @@ def validate(
     """Parse and check a file; print the resolved scenario (and the design of a study)."""
     with _Guard():
         from .spec import parse_set_options
-        from .store.studyspec import check_overrides
         from .study.plan import load_study, make_plan
 
-        study = load_study(file, parse_set_options(set_))
-        if study.design is not None:
-            check_overrides(study.overrides, {p.key for p in study.design.parameters})
+        study = load_study(file, parse_set_options(set_))  # --set on a design key refused
         make_plan(study)  # the whole design must be valid (columns checked, not points)
     resolved = asdict(study.scenario)
     info = {"file": str(file), "scenario": resolved}
@@ -312,13 +310,12 @@ def sweep(
         study = view = database = None
         try:
             from .spec import parse_set_options
-            from .store.db import RunDatabase, resolve_db_root
             from .study.plan import load_study
             from .study.runner import RunOptions, run_study
 
             _refuse_stability_only(file)
             study = load_study(file, parse_set_options(set_))
-            database = RunDatabase(resolve_db_root(db))
+            database = _db_to_write(db)
             view = _ProgressView(study.study_id, check=ctrl_c.check)
             summary = run_study(
                 study, database,
@@ -344,8 +341,9 @@ def _print_summary(summary, as_json: bool) -> None:
     if as_json:
         _print_json(summary.to_dict())
         return
-    if summary.healed:
-        err.print(summary.healed, highlight=False)
+    for line in (summary.healed, summary.upgraded):
+        if line:
+            err.print(line, highlight=False)
     err.print(
         f"{summary.study_id}: {summary.planned} runs planned, {summary.skipped} already "
         f"stored, {summary.ran} run: {summary.ok} ok, {summary.diverged} diverged, "
@@ -354,6 +352,10 @@ def _print_summary(summary, as_json: bool) -> None:
         + f"; stored in {Path(summary.db_root).resolve()}",
         highlight=False,
     )
+    if summary.failed or summary.diverged:
+        err.print(f"(`drillctl runs show {summary.study_id} --where \"status != 'ok'\" "
+                  "--columns run_id,status,message` lists them with their run ids)",
+                  highlight=False)
 
 
 def _interrupted(study, database, view) -> None:
@@ -413,8 +415,12 @@ def runs_show(
         cols = [c.strip() for c in columns.split(",")] if columns else None
         database = _existing_db(db)
         _require_study(database, study)
+        from .store.formats import NewerFormat
+
         try:
             df = database.read_runs(study, where=where, columns=cols)
+        except NewerFormat:
+            raise
         except StoreError as exc:  # a bad --where or --columns: the user's input
             raise SpecError(str(exc), key="--where" if where else "--columns") from None
         if cols is None and fmt == "table":
@@ -439,35 +445,50 @@ def _design_columns(database, study: str) -> list[str]:
 
 
 def _existing_db(db: str | None):
-    """The run database of ``--db`` (or its default); a directory that is not there is a
-    user error (exit 2), not an empty database."""
-    from .store.db import RunDatabase, resolve_db_root
+    """The run database of ``--db`` (or its default) to read: a directory that is not there
+    or holds no database is a user error (exit 2) naming what was expected, never an empty
+    database."""
+    from .store.db import RunDatabase, database_problem, resolve_db_root
 
     root = resolve_db_root(db)
-    if not root.is_dir():
-        raise SpecError(f"no run database at {root} (`drillctl sweep` makes one; --db DIR or "
-                        "$DRILLCTL_DB points to another)", key="--db")
+    problem = database_problem(root)
+    if problem:
+        raise SpecError(problem, key="--db")
+    return RunDatabase(root)
+
+
+def _db_to_write(db: str | None):
+    """The run database of ``--db`` (or its default) for a command that computes (sweep,
+    reproduce): created on the first write when missing; a file, or a directory holding
+    other things, is a user error (exit 2)."""
+    from .store.db import RunDatabase, database_problem, resolve_db_root
+
+    root = resolve_db_root(db)
+    problem = database_problem(root, creating=True)
+    if problem:
+        raise SpecError(problem, key="--db")
     return RunDatabase(root)
 
 
 @db_app.command("check")
 def db_check(
     db: DbOpt = None,
-    repair: Annotated[bool, typer.Option("--repair", help="Quarantine unreadable, old-format and "
+    repair: Annotated[bool, typer.Option("--repair", help="Quarantine unreadable, old-layout and "
                                          "unplanned parts, delete "
                                          "leftover temporary files and orphan parts.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the findings as JSON.")] = False,
 ) -> None:
     """Verify every file of the database against the studies' plans (unreadable files,
-    orphan time series, leftover temporary files, duplicate run ids, missing runs); exit 1
-    when something is wrong."""
+    orphan time series, leftover temporary files, duplicate run ids, missing runs, files of
+    an older or newer format version) and count the format versions found; exit 1 when
+    something is wrong or older."""
     with _Guard():
         from .store.check import check_database
-        from .store.db import RunDatabase, resolve_db_root
 
-        rep = check_database(RunDatabase(resolve_db_root(db)), repair=repair)
+        rep = check_database(_existing_db(db), repair=repair)
     if as_json:
         _print_json({"ok": rep.ok, "summary": rep.summary(), "counts": rep.counts(),
+                     "format_versions": {str(v): n for v, n in sorted(rep.versions.items())},
                      "findings": [{"kind": f.kind, "study_id": f.study_id, "detail": f.detail,
                                    "path": None if f.path is None else str(f.path),
                                    "repaired": f.repaired} for f in rep.findings]})
@@ -475,10 +496,45 @@ def db_check(
         for f in rep.findings:
             out.print(str(f), markup=False, highlight=False)
         out.print(rep.summary(), markup=False, highlight=False)
-        if rep.problems and not repair:
+        kinds = {f.kind for f in rep.problems}
+        if kinds - {"older-format", "newer-format", "missing"} and not repair:
             err.print("(`drillctl db check --repair` fixes what needs no simulation)",
                       highlight=False)
+        if "older-format" in kinds:
+            err.print("(`drillctl db upgrade` rewrites the files of an older format version)",
+                      highlight=False)
     raise typer.Exit(0 if rep.ok else 1)
+
+
+@db_app.command("upgrade")
+def db_upgrade(
+    study: Annotated[str | None, typer.Argument(
+        help="Study id (default: every study of the database).")] = None,
+    db: DbOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print what was done as JSON.")]
+    = False,
+) -> None:
+    """Rewrite files of an older format version in this drillctl's, without simulating.
+
+    Each file is replaced atomically; readers see every file whole, in its old or its new
+    version, and read both the same way.  Interrupted, the next `db upgrade` (or sweep of
+    the study) finishes it.  Exit 1 when something is left (a study being written, runs
+    parts in the layout before format version 1)."""
+    with _Guard():
+        from .store.upgrade import upgrade_database
+
+        database = _existing_db(db)
+        if study is not None:
+            _require_study(database, study)
+        done = upgrade_database(database, None if study is None else [study])
+    if as_json:
+        _print_json([{"study_id": u.study_id, "done": u.done, "summary": u.summary(),
+                      "rewritten": [{"path": str(p), "from_version": v}
+                                    for p, v in u.rewritten]} for u in done])
+    else:
+        for u in done:
+            out.print(u.summary(), markup=False, highlight=False)
+    raise typer.Exit(0 if all(u.done for u in done) else 1)
 
 
 def _require_study(database, study: str) -> None:
@@ -522,30 +578,41 @@ def stability(
     set_: SetOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Stability of a scenario: eigenvalues, loop margins, Kharitonov/Routh.
+    """Stability of a study: the loops as they run, the worst over its design, eigenvalues,
+    Kharitonov/Routh.
 
-    Eq (71) eigenvalues, exact delay/phase/gain margins of both attitude loops for PI and
-    QBPI, and Kharitonov/Routh for the servo loops over the file's [stability.servo]
-    intervals."""
+    The exact delay/phase/gain margins of both attitude loops as they run (surveys sampled
+    and held, position guidance, Smith predictor; frozen along the ROP schedule and the
+    inclinations of the run) for the file's controller and the other kind; the worst over
+    every design point of [sweep] / [montecarlo] and what the analysis does not cover; eq
+    (71) eigenvalues; the paper's continuous loops; Kharitonov/Routh for the servo loops
+    over the file's [stability.servo] intervals."""
     with _Guard():
         from .spec import parse_set_options
         from .stability.analysis import analyse
         from .stability.attitude import delay_margin_vs_inclination
+        from .stability.design_scan import as_run, method_words, scan_design
         from .study.plan import load_study
 
         study = load_study(file, parse_set_options(set_))
         rep = analyse(study.scenario, study.stability.servo_intervals,
                       include_drop_rate=study.stability.include_drop_rate)
+        running = () if study.scenario.model == "openloop" else as_run(
+            study.scenario, study.stability.include_drop_rate)
+        scan = scan_design(study)
         curve = delay_margin_vs_inclination(
             study.scenario, [math.radians(d) for d in MARGIN_CURVE_INC_DEG])
         from .stability.depth import domain_margins
 
         feet = domain_margins(study.scenario, study.stability.include_drop_rate)
     if as_json:
-        _print_json({**rep.to_dict(), "delay_margin_vs_inclination": curve.to_dict(),
+        _print_json({**rep.to_dict(), "as_run": [r.to_dict() for r in running],
+                     "design": scan.to_dict(),
+                     "delay_margin_vs_inclination": curve.to_dict(),
                      "margins_by_domain": feet})
         return
-    render_stability(out, rep)
+    render_stability(out, rep, lambda: render_as_run(out, running, method_words))
+    render_design_scan(out, scan, method_words)
     render_margin_curve(out, curve, study.scenario.tool.rop_ft_per_min)
     render_domains(out, feet)
 
@@ -573,16 +640,16 @@ def reproduce(
     with _Guard():
         from .report.reproduction import build_reproduction_report
         from .reproduce import run_reproduction
-        from .store.db import RunDatabase, resolve_db_root
 
         def said(name: str, summary) -> None:
-            if summary.healed:
-                err.print(summary.healed, highlight=False)
+            for line in (summary.healed, summary.upgraded):
+                if line:
+                    err.print(line, highlight=False)
             err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
                       f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
                       highlight=False)
 
-        database = RunDatabase(resolve_db_root(db))
+        database = _db_to_write(db)  # it sweeps: creates the database like `sweep`
         run_reproduction(database, jobs, said)
         paths = build_reproduction_report(out_dir or Path("reports") / "reproduction", database)
     t = Table(title="paper claims: what holds, under which reading")

@@ -15,14 +15,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from reference_events import reference_events
 from scipy.optimize import brentq
 from stepsize_cases import EVENT_PLAN, MWD, _with, case
+from typer.testing import CliRunner
 
 from drillctl import stepsize
+from drillctl.cli import app
 from drillctl.kernels import guidance as kg
 from drillctl.kernels import layout as L
 from drillctl.scenario import Solver, StartPoint
@@ -163,3 +166,63 @@ def test_linearised_law_is_the_first_order_of_the_law():
         assert abs(a.s_star_ft - md) < 1e-9
         assert abs(a.e_hs_ft - e_hs) < 1e-9 and abs(a.e_rt_ft - e_rt) < 1e-9
         assert abs(a.inc_rad - li) <= bound and abs(a.azi_rad - la) <= bound
+
+
+# ------------------------------------------------------------------- bad input
+
+_STUDY = Path(__file__).resolve().parents[1] / "studies" / "plan-following.toml"
+BAD = [
+    ("[plan]", 'guidance = "sideways"', "plan.guidance", "expected one of 'attitude'"),
+    ("[plan]", 'guidance = "position"\nconvergence_length = "-30 ft"',
+     "plan.convergence_length", "positive length"),
+    ("[plan]", 'guidance = "position"', "plan.guidance", "needs plan.convergence_length"),
+    ("[plan]", 'convergence_length = "300 ft"', "plan.convergence_length",
+     'guidance = "position"'),
+    ("[plan]", 'guidance = "position"\nconvergence_length = "300 ft"\nmax_intercept = "95 deg"',
+     "plan.max_intercept", "(0, 90] deg"),
+    ("[solver]", 'until_md = "1500 ft"', "solver.until_md", "not deeper than the start"),
+    ("[solver]", 'until_md = "1500 s"', "solver.until_md", "expected a length"),
+]
+
+
+def _bad_file(tmp_path, section, lines):
+    text = _STUDY.read_text()
+    text = text.replace(f"{section}\n", f"{section}\n{lines}\n", 1)
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    return p, text
+
+
+@pytest.mark.parametrize(("section", "lines", "key", "expected"), BAD,
+                         ids=["unknown-guidance", "negative-convergence", "missing-convergence",
+                              "convergence-without-position", "intercept-over-90",
+                              "until-md-shallow", "until-md-unit"])
+def test_bad_guidance_and_end_depth_exit_2_nothing_written(tmp_path, section, lines, key,
+                                                            expected):
+    p, text = _bad_file(tmp_path, section, lines)
+    bad_line = lines.splitlines()[-1] if key != "plan.guidance" else lines.splitlines()[0]
+    line = text.splitlines().index(bad_line) + 1
+    db = tmp_path / "db"
+    result = CliRunner().invoke(app, ["sweep", str(p), "--db", str(db), "--jobs", "1"])
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    err = result.stderr.strip()
+    assert len(err.splitlines()) == 1
+    assert f"{p}:{line}: {key}: " in err and expected in err, err
+    assert not db.exists()
+
+
+def test_position_guidance_without_stations_or_on_the_hfm_exit_2(tmp_path):
+    text = ('[study]\nmodel = "lfm"\n[tool]\nkdls = "8 deg/100ft"\nrop = "150 ft/hr"\n'
+            '[initial]\ninc = "20 deg"\nazi = "10 deg"\n'
+            '[plan]\nguidance = "position"\nconvergence_length = "300 ft"\n')
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    result = CliRunner().invoke(app, ["validate", str(p)])
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    assert f"{p}:10: plan.guidance: " in result.stderr and "plan.stations" in result.stderr
+    p2, text2 = _bad_file(tmp_path, "[plan]", 'guidance = "position"\n'
+                          'convergence_length = "300 ft"')
+    p2.write_text(text2.replace('model = "lfm"', 'model = "hfm"'))
+    result = CliRunner().invoke(app, ["validate", str(p2)])
+    assert result.exit_code == 2 and "runs in the LFM only" in result.stderr

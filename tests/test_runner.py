@@ -311,6 +311,16 @@ def test_failed_run_is_recorded_and_campaign_goes_on(tmp_path, monkeypatch):
     assert failed["message"].str.contains("RuntimeError: marker run blew up").all()
     ok = runs[runs["status"] == "ok"]
     assert (ok["kpi"] == 0.15).all() and ok["inc_iae_rad_min"].notna().all()
+    # the sweep says how to list them, and the listing and the report give whole run ids
+    hint = "drillctl runs show camp --where \"status != 'ok'\" --columns run_id,status,message"
+    assert hint in result.stderr
+    shown = CliRunner().invoke(app, ["runs", "show", "camp", "--db", str(db), "--where",
+                                     "status != 'ok'", "--columns", "run_id,status,message"])
+    assert shown.exit_code == 0 and all(r in shown.stdout for r in failed["run_id"])
+    from drillctl.report.study import _status_section
+
+    table = _status_section(runs).tables[1].frame
+    assert table["first run id"].iloc[0] in set(failed["run_id"])
     # a rerun retries nothing (failed runs are stored results) and still reports success
     again = sweep(path, "--db", db, "--jobs", "1")
     assert again.exit_code == 0 and f"{N_RUNS} already stored, 0 run" in again.stderr
@@ -420,9 +430,20 @@ def test_storage_timeseries_policy(tmp_path, policy, kept):
     expected = set(runs.loc[kept(runs), "run_id"])
     assert set(ts["run_id"]) == expected
     if expected:
-        assert ts.groupby("run_id")["t_min"].nunique().min() >= 1
         ok_kept = expected & set(runs.loc[runs["status"] == "ok", "run_id"])
         assert (ts[ts["run_id"].isin(ok_kept)].groupby("run_id").size() == TS_ROWS).all()
+        # a diverged run keeps its records up to the divergence, not the rows after it: the
+        # target's 0.015 rad offsets are beyond error_bound = 0.001 rad at t = 0, so the run
+        # diverges in its first step and keeps the t = 0 record alone, the file's initial
+        # attitude (15 deg, 15 deg) with the offsets as its errors
+        div_kept = expected & set(runs.loc[runs["status"] == "diverged", "run_id"])
+        div = ts[ts["run_id"].isin(div_kept)]
+        assert div_kept and div.groupby("run_id").size().eq(1).all()
+        assert (div["t_min"] == 0.0).all()
+        np.testing.assert_allclose(div[["inc_rad", "azi_rad"]], np.radians(15.0), rtol=0,
+                                   atol=1e-15)
+        np.testing.assert_allclose(div[["inc_error_rad", "azi_error_rad"]], 0.015, rtol=0,
+                                   atol=1e-15)
 
 
 def test_bad_storage_policy(tmp_path):
@@ -459,3 +480,46 @@ def test_a_discrete_key_takes_values_not_a_distribution(tmp_path):
     assert f"{path}:{line}: montecarlo.params.solver.duration: " in result.stderr
     assert 'dist = "choice"' in result.stderr
     assert not (tmp_path / "db").exists() or not study_files(tmp_path / "db", "camp")
+
+
+@pytest.mark.parametrize("records", [101, 801, 8001], ids=lambda m: f"{m}-records")
+def test_a_batch_holds_a_bounded_amount_of_records(records):
+    """Whatever the runs' record counts, a batch's records stay within BATCH_RECORD_BYTES
+    (a sweep's memory per worker), in whole lanes of the kernel, at least one lane."""
+    from drillctl.kernels.layout import N_SIGNALS
+    from drillctl.kernels.lfm_simd import LANES
+    from drillctl.study.runner import BATCH_RECORD_BYTES, MAX_BATCH, _batch_size
+
+    per_run = records * N_SIGNALS * 8
+    size = _batch_size(10 ** 6, 2, 2e-5, per_run)
+    assert size % LANES == 0 and LANES <= size <= MAX_BATCH
+    assert size * per_run <= BATCH_RECORD_BYTES
+    assert (size + LANES) * per_run > BATCH_RECORD_BYTES or size == MAX_BATCH
+
+
+def test_runs_of_several_steps_store_what_the_whole_batch_gives(tmp_path, monkeypatch):
+    """Without time series, a batch's runs of each automatic step are simulated and reduced
+    to metrics step by step (its records never held whole): the rows are the ones the
+    batch-wide records give, bit for bit."""
+    from drillctl.simulate import simulate_packed
+
+    text = (Path(__file__).resolve().parents[1] / "studies" / "paper-table3-lfm.toml"
+            ).read_text().split("\n[sweep]")[0]
+    text = text.replace('step = "0.01 min"', 'step = "auto"\ntolerance = "1e-6 rad"')
+    text = text.replace('record_every = "0.5 min"', 'record_every = "4 min"')
+    path = tmp_path / "steps.toml"
+    path.write_text(text + '\n[montecarlo]\nsamples = 96\nmethod = "random"\n'
+                    '[montecarlo.params]\n'
+                    'tool.rop = { dist = "lognormal", median = "200 ft/hr", sigma = 0.5 }\n'
+                    '\n[storage]\ntimeseries = "none"\n')
+    study = load_study(path)
+    run_study(study, RunDatabase(tmp_path / "by-step"), RunOptions(jobs=1))
+    monkeypatch.setattr(worker_mod, "_simulate",
+                        lambda ctx, model, solver, pk, plans, steps:
+                        simulate_packed(model, solver, pk, plans, steps_min=steps))
+    run_study(study, RunDatabase(tmp_path / "whole"), RunOptions(jobs=1))
+    timing = ["wall_time_s", "kernel_time_s"]
+    a, b = (RunDatabase(tmp_path / d).read_runs(study.study_id).drop(columns=timing)
+            for d in ("by-step", "whole"))
+    assert a["step_min"].nunique() > 1
+    pd.testing.assert_frame_equal(a, b, check_exact=True)

@@ -104,6 +104,7 @@ CASES = [
     ("solver.error_bound", "30 deg", lambda s: s.solver.error_bound_rad, 30 * DEG),
     ("solver.servo_step", "2 ms", lambda s: s.solver.servo_step_s, 2e-3),
     ("solver.tolerance", "1e-4 deg", lambda s: s.solver.tolerance_rad, 1e-4 * DEG),
+    ("solver.until_md", "0.3 km", lambda s: s.solver.until_md_ft, 300.0 / FT),
     ("tool.kdls", "8 deg/100ft", lambda s: s.tool.kdls_rad_per_ft, 8 * DEG / 100),
     ("tool.rop", "200 ft/hr", lambda s: s.tool.rop_ft_per_min, 200 / 60),
     ("tool.sensor_offset", "4.5 m", lambda s: s.tool.sensor_offset_ft, 4.5 / FT),
@@ -157,6 +158,9 @@ CASES = [
     ("survey.azi_noise", "0.5 deg", lambda s: s.survey.azi_noise_rad, 0.5 * DEG),
     ("survey.inc_bias", "-0.05 deg", lambda s: s.survey.inc_bias_rad, -0.05 * DEG),
     ("survey.azi_bias", "0.002 rad", lambda s: s.survey.azi_bias_rad, 0.002),
+    ("survey.error_model", {"model": "ISCWSA MWD Rev5.11", "latitude": "60 deg",
+                            "b_total": "50000 nT", "dip": "72 deg", "declination": "-4 deg"},
+     None, None),  # validated; the kernels do not draw it (docs/uncertainty.md)
     ("openloop.u_inc", 0.3, lambda s: s.openloop.u_inc, 0.3),
     ("openloop.u_azi", -0.4, lambda s: s.openloop.u_azi, -0.4),
 ]

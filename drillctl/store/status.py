@@ -16,14 +16,12 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 
 from drillctl.errors import StoreError
+from drillctl.run_status import FAILED, STATUSES
 
 if TYPE_CHECKING:  # pragma: no cover
     from .db import RunDatabase
 
 __all__ = ["Completeness", "completeness", "list_studies", "require_planned_only"]
-
-_STATUSES = ("ok", "diverged", "failed")
-
 
 @dataclass(frozen=True)
 class Completeness:
@@ -54,7 +52,7 @@ class Completeness:
 
     @property
     def failed(self) -> int:
-        return int(self.by_status.get("failed", 0))
+        return int(self.by_status.get(FAILED, 0))
 
     @property
     def missing(self) -> int | None:
@@ -90,10 +88,10 @@ class Completeness:
 
 def require_planned_only(db: RunDatabase, study_id: str, command: str | None = None) -> None:
     """Refuse to read a study that holds runs beyond its plan (an older drillctl's runs
-    beside this one's: a reader would mix two kernels' results) or runs parts in an older
-    drillctl's format (columns missing or stored twice: a reader would see nulls where this
-    drillctl stores values); ``command`` is what the message tells the user to run (default
-    ``drillctl sweep`` of the study's file).
+    beside this one's: a reader would mix two kernels' results) or runs parts in the layout
+    before format version 1 (which do not read as this drillctl's columns); ``command`` is
+    what the message tells the user to run (default ``drillctl sweep`` of the study's
+    file).  Parts of an older format version since 1 read as they are.
 
     Raises
     ------
@@ -115,7 +113,7 @@ def require_planned_only(db: RunDatabase, study_id: str, command: str | None = N
         raise StoreError(
             f"study {c.study_id!r} has {len(old)} runs part(s) of an older drillctl "
             f"({old[0].path.name}: {old[0].reason}); run `{what}` to move them to "
-            "quarantine/ and recompute their runs in this drillctl's format, then try again")
+            "quarantine/ and recompute their runs, then try again")
 
 
 def _stored(db: RunDatabase, sid: str) -> pd.DataFrame:
@@ -161,7 +159,7 @@ def completeness(db: RunDatabase, study_id: str,
 
 
 #: Columns of :func:`list_studies`.
-LIST_COLUMNS = ("study_id", "name", "planned", "n_runs", *[f"n_{s}" for s in _STATUSES],
+LIST_COLUMNS = ("study_id", "name", "planned", "n_runs", *[f"n_{s}" for s in STATUSES],
                 "complete", "started", "finished")
 
 
@@ -178,7 +176,7 @@ def list_studies(db: RunDatabase) -> pd.DataFrame:
             "name": rec.get("name"),
             "planned": c.planned,
             "n_runs": c.stored,
-            **{f"n_{s}": int(c.by_status.get(s, 0)) for s in _STATUSES},
+            **{f"n_{s}": int(c.by_status.get(s, 0)) for s in STATUSES},
             "complete": c.complete,
             "started": rec.get("started"),
             "finished": rec.get("finished"),

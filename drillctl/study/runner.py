@@ -24,18 +24,28 @@ from dataclasses import dataclass, field
 
 from .. import __version__, schema
 from ..errors import SpecError, StoreError
+from ..kernels.layout import N_SIGNALS
 from ..kernels.lfm_simd import LANES
-from ..kernels.registry import KERNELS
+from ..kernels.registry import KERNELS, kernel
 from ..plain import PlainData
+from ..run_status import DIVERGED, FAILED, OK
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
 from ..store.heal import heal_study
 from ..store.parquet import part_files
 from ..store.provenance import provenance
 from ..store.records import override_texts
-from ..store.studyspec import check_overrides, check_same_spec
-from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
-from .options import check_options
+from ..store.studyspec import check_same_spec
+from ..store.upgrade import older_studies, study_files, upgrade_study
+from .backends import (
+    IN_PROCESS_BELOW_S,
+    DaskPool,
+    Results,
+    execute,
+    n_workers,
+    start_workers,
+)
+from .options import ALL_CORES, check_options
 from .plan import Plan, Study, make_plan
 from .worker import BatchContext
 
@@ -47,10 +57,12 @@ class RunOptions:
     Attributes
     ----------
     jobs : int
-        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
-        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
-        scheduler's cluster brings its own workers).  A study too small to gain from them
-        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
+        Parallel workers, N >= 1 or :data:`~drillctl.study.options.ALL_CORES` (-1: one per
+        core; checked by :func:`~drillctl.study.options.check_options`): threads with
+        ``threads``, processes with ``loky``, the processes of a local cluster with ``dask``
+        and no ``scheduler`` (a scheduler's cluster brings its own workers).  A study too
+        small to gain from them runs in-process with ``loky`` and ``jobs = -1``
+        (:data:`IN_PROCESS_BELOW_S`).
     backend : {"threads", "loky", "dask"}
         ``threads``: joblib's threading backend (the kernels run without the GIL);
         ``loky``: worker processes; ``dask``: a dask.distributed cluster.
@@ -67,7 +79,7 @@ class RunOptions:
         How long to wait for another process holding the study's lock.
     """
 
-    jobs: int = -1
+    jobs: int = ALL_CORES
     backend: str = "threads"
     scheduler: str | None = None
     fresh: bool = False
@@ -134,6 +146,9 @@ class StudySummary(PlainData):
     stopped_early: bool
     #: One line when the sweep moved an older drillctl's parts to quarantine, else empty.
     healed: str = ""
+    #: One line when the sweep rewrote files of an older format version (no simulation) or
+    #: other studies of the database are in one, else empty.
+    upgraded: str = ""
 
     @property
     def exit_code(self) -> int:
@@ -152,24 +167,40 @@ def batch_context(plan: Plan) -> BatchContext:
 
 #: Full-size batches per worker: few, so that per-batch costs (packing, the metrics' and
 #: the rows' per-call overheads, two Parquet parts) stay small beside the runs; the last
-#: batches shrink (:func:`_tail_size`), so the workers still end together.  (12 a worker
-#: before the shrinking tail: the 4,000-run auto-step Monte Carlo spent 0.81 s of CPU in
-#: 168-run batches, 0.66 s in 504-run ones.)
+#: batches shrink (:func:`_tail_size`), so the workers still end together (docs/solver.md,
+#: "Measured": the worker CPU of 4 and of 12 batches per worker).
 BATCHES_PER_WORKER = 4
 #: Kernel time a batch aims at [s] on one core: cheap runs go in large batches (per-batch
 #: costs are then small beside the runs), expensive ones in batches of a few lanes.
 BATCH_KERNEL_S = 0.25
-#: Largest batch (runs): bounds a worker's memory (records, Arrow rows) per batch.
+#: Largest batch (runs): bounds a worker's memory (Arrow rows, metrics) per batch.
 MAX_BATCH = 4096
+#: Records a batch holds at most [bytes]: a worker simulating a batch holds about twice
+#: its records (the kernel's output per step and the batch's in run order) and the
+#: metrics' temporaries, so this bounds a sweep's memory per worker whatever the runs'
+#: record counts (``solver.record_every``) -- a batch of 4096 runs of 801 records each
+#: held 4096 x 801 x 14 x 8 bytes = 367 MB of records alone.
+BATCH_RECORD_BYTES = 24 * 2 ** 20
 
 
-def _batch_size(n_runs: int, n_jobs: int, cost_per_run_s: float = 0.01) -> int:
+def _batch_size(n_runs: int, n_jobs: int, cost_per_run_s: float = 0.01,
+                record_bytes_per_run: int = 0) -> int:
     """Runs per batch: about BATCHES_PER_WORKER batches per worker, a multiple of the
     kernel's lanes, at most 256 or (cheap runs) what takes BATCH_KERNEL_S of kernel time,
-    and never more than MAX_BATCH."""
+    never more than MAX_BATCH, and never more records than BATCH_RECORD_BYTES (but at
+    least one lane's worth of runs)."""
     size = -(-n_runs // (BATCHES_PER_WORKER * n_jobs))
     cap = max(256, int(BATCH_KERNEL_S / max(cost_per_run_s, 1e-12)))
+    if record_bytes_per_run > 0:
+        cap = min(cap, max(LANES, BATCH_RECORD_BYTES // record_bytes_per_run // LANES * LANES))
     return max(1, min(MAX_BATCH, cap, -(-size // LANES) * LANES))
+
+
+def _record_bytes_per_run(plan: Plan) -> int:
+    """Bytes of one run's records (``rec``: records x ``layout.N_SIGNALS`` float64), the
+    largest over the plan's groups."""
+    return max((kernel(g.scenario.model).n_records(g.scenario.solver) for g in plan.groups
+                if g.scenario.model in KERNELS), default=0) * N_SIGNALS * 8
 
 
 def _tail_size(size: int, remaining: int, n_jobs: int) -> int:
@@ -247,8 +278,6 @@ def run_study(
         If another process writes the same study.
     """
     check_options(options)
-    if study.design is not None:
-        check_overrides(study.overrides, {p.key for p in study.design.parameters})
     if study.scenario.model not in KERNELS:  # the open-loop model comparison
         raise SpecError(
             "an open-loop model comparison is one run: use `drillctl simulate` for it",
@@ -256,28 +285,40 @@ def run_study(
         )
     t_start = time.perf_counter()
     warm = start_workers(study, options)  # workers start while the parent plans
+    pool = warm if isinstance(warm, DaskPool) else None
     try:
         plan = make_plan(study)  # validates the whole design before anything runs
+    except BaseException:
+        if pool is not None:
+            pool.close()
+        raise
     finally:
-        if warm is not None:
+        if warm is not None and pool is None:
             warm.join()
     sid = study.study_id
     # the cleanup closes the results on any way out (Ctrl-C, disk full, an error before the
     # first batch is stored): the queued batches are aborted before the lock is released
-    with db.lock(sid, wait=options.lock_wait_s), contextlib.ExitStack() as cleanup:
+    with contextlib.ExitStack() as cleanup:
+        if pool is not None:
+            cleanup.callback(pool.close)
+            pool.join()  # connected (or the LocalCluster started), workers warmed
+        cleanup.enter_context(db.lock(sid, wait=options.lock_wait_s))
+        study_files(db, sid)  # a study of a newer drillctl: refused before anything is done
         effective = _same_spec(study, db, options.fresh)
         if options.fresh:
             db.delete_study(sid)
-        db.open_for_writing(sid)
+        left = db.open_for_writing(sid)
         healed = _heal(db, sid, plan)  # before planning what to compute
+        upgraded = _upgrade(db, sid, left)
         done = db.done_run_ids(sid)
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
-        n_jobs = n_workers(options.jobs)
+        n_jobs = n_workers(options.jobs) if pool is None else pool.threads
         cost = plan.cost_per_run_s
-        if (options.backend == "loky" and options.jobs in (-1, 0)
+        if (options.backend == "loky" and options.jobs == ALL_CORES
                 and cost * len(plan) < IN_PROCESS_BELOW_S):
             n_jobs = 1
-        size = options.batch_size or _batch_size(len(plan), n_jobs, cost)
+        size = options.batch_size or _batch_size(len(plan), n_jobs, cost,
+                                                 _record_bytes_per_run(plan))
         # identified (hashed) lazily as the workers ask for batches: hashing overlaps the
         # simulations instead of preceding them; the design was validated above
         batches = _todo_batches(plan, done, size, prog, n_jobs)
@@ -299,7 +340,7 @@ def run_study(
             "drillctl_version": __version__,
         }
         results = cleanup.enter_context(contextlib.closing(
-            Results(execute(batch_context(plan), batches, n_jobs, options))))
+            Results(execute(batch_context(plan), batches, n_jobs, options, pool))))
         # written while the first batches run (before any run is stored)
         record.update(provenance())
         db.write_study(sid, record)
@@ -317,9 +358,9 @@ def run_study(
                                  "are stored; free space and run the same command to "
                                  "resume") from exc
             prog.done += len(out)
-            prog.ok += out.counts.get("ok", 0)
-            prog.diverged += out.counts.get("diverged", 0)
-            prog.failed += out.counts.get("failed", 0)
+            prog.ok += out.counts.get(OK, 0)
+            prog.diverged += out.counts.get(DIVERGED, 0)
+            prog.failed += out.counts.get(FAILED, 0)
             kernel_s += out.kernel_s
             if progress:
                 progress(prog)
@@ -348,6 +389,7 @@ def run_study(
         kernel_s=kernel_s,
         stopped_early=stopped,
         healed=healed,
+        upgraded=upgraded,
     )
 
 
@@ -359,6 +401,23 @@ def _heal(db: RunDatabase, sid: str, plan: Plan) -> str:
     healed = heal_study(db.root, sid, frozenset(plan.run_ids_all()))
     db.quarantined += healed.moved
     return healed.summary() if healed else ""
+
+
+def _upgrade(db: RunDatabase, sid: str, cleanup) -> str:
+    """Rewrite the study's files of an older format version in this drillctl's (no
+    simulation; the study lock held, :mod:`drillctl.store.upgrade`); one line saying so,
+    and naming the other studies of the database still in an older version, or empty."""
+    done = upgrade_study(db, sid, cleanup)
+    lines = [done.summary()] if done else []
+    others = older_studies(db, but=sid)
+    if others:
+        shown = ", ".join(others[:5]) + (f" and {len(others) - 5} more" if len(others) > 5
+                                         else "")
+        many = len(others) > 1
+        lines.append(f"{len(others)} other stud{'ies' if many else 'y'} of this database in "
+                     f"an older format version ({shown}): `drillctl db upgrade` rewrites "
+                     f"{'them' if many else 'it'} without simulating")
+    return "\n".join(lines)
 
 
 def _same_spec(study: Study, db: RunDatabase, fresh: bool) -> dict:

@@ -25,13 +25,21 @@ import pyarrow as pa
 
 from .. import schema
 from ..kernels.registry import kernel
+from ..run_status import FAILED, OK
 from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
-from ..stability.run_margins import attitude_margin_columns, margin_columns
+from ..stability.design_margins import design_margins
+from ..stability.run_margins import (
+    attitude_margin_columns,
+    attitude_margin_columns_of,
+    batch_points,
+)
 from ..store.batch import EncodedBatch, encode_batch
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
 
 _DIVERGED = "state non-finite or error beyond solver.error_bound"
+_RUNS_NAMES = frozenset(c.name for c in schema.RUNS)
+_RUN_ID = schema.TIMESERIES[0].arrow_type  # the runs table's run_id type
 
 
 @dataclass(frozen=True)
@@ -60,10 +68,22 @@ class BatchContext:
 
 def _table(ctx: BatchContext, b: RunBatch, cols: Mapping[str, object]) -> pa.Table:
     """The runs rows of a batch by the schema (the same columns in every study); a
-    declared column the batch has no values for is null.  NaN is stored as null."""
+    declared column the batch has no values for is null (a failed run has no metrics).
+    NaN is stored as null.
+
+    Raises
+    ------
+    ValueError
+        For a column the schema does not declare (a misspelt name would otherwise store
+        nulls under the declared one).
+    """
     n = len(b)
     data = {"run_id": b.run_id, "point_index": b.rows.index, "grid_index": b.rows.grid_index,
             "sample_index": b.rows.sample_index, "seed": b.rows.seed, **cols}
+    unknown = sorted(set(data) - _RUNS_NAMES)
+    if unknown:
+        raise ValueError(f"runs columns not declared in drillctl.schema.RUNS: "
+                         f"{', '.join(unknown)}")
     fields, arrays = [], []
     for c in schema.RUNS:
         v = data.get(c.name)
@@ -80,9 +100,9 @@ def _timeseries(ctx: BatchContext, b: RunBatch, res: BatchResult, status) -> pa.
     if not keep:
         return None
     run, cols = res.timeseries_arrays(keep)
-    ids = pa.array(b.run_id.tolist(), pa.string())
+    ids = pa.array(b.run_id.tolist(), _RUN_ID)
     run_id = pa.DictionaryArray.from_arrays(pa.array(run.astype(np.int32)), ids)
-    return pa.table({"run_id": run_id.cast(pa.string()), **cols})
+    return pa.table({"run_id": run_id.cast(_RUN_ID), **cols})
 
 
 def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
@@ -96,28 +116,26 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
                                    b.rows.seed)
         first = b.groups[b.group_of[0]].scenario
         plans = [g.scenario.plan for g in b.groups]
-        res = simulate_packed(first.model, solver, pk, [plans[g] for g in b.group_of.tolist()],
-                              steps_min=steps)
+        res = _simulate(ctx, first.model, solver, pk,
+                        [plans[g] for g in b.group_of.tolist()], steps)
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
-            cols = {**_parameters(ctx, b), "status": ["failed"], "message": [msg],
+            cols = {**_parameters(ctx, b), "status": [FAILED], "message": [msg],
                     "wall_time_s": [time.perf_counter() - t0]}
             return _table(ctx, b, cols), None
         parts = [_simulate_part(ctx, b.take(np.array([i])), solver, steps[i:i + 1])
                  for i in range(len(b))]
         ts = [p[1] for p in parts if p[1] is not None]
         return pa.concat_tables([p[0] for p in parts]), (pa.concat_tables(ts) if ts else None)
-    groups = list(b.groups)
     margins = _margins(ctx, b, pk, drop, turn)
     wall = time.perf_counter() - t0
     status = [str(s) for s in res.status]
     cols = {
-        **parameter_columns(pk, groups, b.group_of, drop, turn,
-                            _design_values(ctx, b)),
+        **stored_parameters(ctx, b, pk, drop, turn),
         "step_min": steps,
         "status": status,
-        "message": ["" if s == "ok" else _DIVERGED for s in status],
+        "message": ["" if s == OK else _DIVERGED for s in status],
         "wall_time_s": np.full(len(b), wall / len(b)),
         "kernel_time_s": np.full(len(b), res.kernel_s / len(b)),
         **res.metrics,
@@ -126,9 +144,48 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
 
 
-def _design_values(ctx: BatchContext, b: RunBatch) -> dict[str, np.ndarray]:
-    """The batch's continuous design columns by key, as drawn (for the parameter columns)."""
-    return dict(zip(ctx.layout.keys, b.values.T, strict=True))
+@dataclass(frozen=True)
+class _Reduced:
+    """What a part's rows need of its simulation: each run's status and metrics, and the
+    kernel time (:class:`~drillctl.simulate.BatchResult` without the records)."""
+
+    status: np.ndarray
+    metrics: dict
+    kernel_s: float
+
+
+def _simulate(ctx: BatchContext, model: str, solver, pk, plans, steps: np.ndarray):
+    """:func:`~drillctl.simulate.simulate_packed` of a part.  With several steps and no time
+    series to keep, one call per step, each step's records reduced to metrics before the
+    next step runs: the part's records are never held whole in run order (half the memory
+    of a batch), and each run's metrics are the same (computed run by run)."""
+    distinct = np.unique(steps)
+    if len(distinct) == 1 or ctx.storage.timeseries != "none":
+        return simulate_packed(model, solver, pk, plans, steps_min=steps)
+    status = np.empty(len(pk), dtype=object)
+    metrics: dict[str, np.ndarray] = {}
+    kernel_s = 0.0
+    for h in distinct.tolist():
+        rows = np.flatnonzero(steps == h)
+        res = simulate_packed(model, solver, pk.take(rows), [plans[i] for i in rows],
+                              steps_min=steps[rows])
+        status[rows] = res.status
+        for k, v in res.metrics.items():
+            v = np.asarray(v)
+            metrics.setdefault(k, np.empty(len(pk), dtype=v.dtype))[rows] = v
+        kernel_s += res.kernel_s
+    return _Reduced(status, metrics, kernel_s)
+
+
+def stored_parameters(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
+    """The parameter columns a batch stores (:func:`~drillctl.study.columns.
+    parameter_columns` of its kernel arrays ``pk`` and base formation rates), the design
+    values in their columns' units from the values as drawn or written (a value in its
+    column's own unit is stored exactly)."""
+    lay = ctx.layout
+    design = {p.key: np.asarray(b.rows.values[p.key], dtype=np.float64) * f
+              for p, f in zip(lay.continuous, lay.stored_factors, strict=True)}
+    return parameter_columns(pk, list(b.groups), b.group_of, drop, turn, design)
 
 
 def _parameters(ctx: BatchContext, b: RunBatch) -> dict:
@@ -137,8 +194,7 @@ def _parameters(ctx: BatchContext, b: RunBatch) -> dict:
     try:
         pk, drop, turn = pack_rows(ctx.layout, list(b.groups), b.group_of, b.values,
                                    b.rows.seed)
-        return parameter_columns(pk, list(b.groups), b.group_of, drop, turn,
-                                 _design_values(ctx, b))
+        return stored_parameters(ctx, b, pk, drop, turn)
     except Exception:  # noqa: BLE001 - the run is recorded as failed either way
         return {}
 
@@ -156,9 +212,13 @@ def _margins(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
         scens = [run_scenario(groups[b.group_of[i]].scenario, ctx.layout, pk, int(i),
                               float(drop[i]), float(turn[i]), int(b.rows.seed[i]))
                  for i in rows]
-        for k, v in margin_columns(scens, ctx.include_drop_rate).items():
+        for k, v in attitude_margin_columns_of(scens, ctx.include_drop_rate).items():
             cols[k] = np.array(cols[k], copy=True)
             cols[k][rows] = v
+    # the loops as they run (surveys, guidance, along the ROP schedule and the inclination)
+    points = batch_points(pk, [g.scenario for g in groups], b.group_of, drop,
+                          ctx.include_drop_rate)
+    cols.update(design_margins(points).columns())
     return cols
 
 
@@ -184,19 +244,26 @@ def _simulate_rows(ctx: BatchContext, b: RunBatch) -> tuple[pa.Table, pa.Table |
     """The batch's rows and time series: one part per model, solver settings but for the
     step, and record count (one kernel call per step in a part)."""
     steps = _steps(ctx, b)
-    groups = [(int(g), h) for g, h in zip(b.group_of.tolist(), steps.tolist(), strict=True)]
-    part_of = {}
-    for g, h in dict.fromkeys(groups):  # the distinct (group, step) pairs
+    # the distinct (group, step) pairs, from the arrays (a solver hashed per pair, not per
+    # run), in order of first appearance
+    step_values, step_of = np.unique(steps, return_inverse=True)
+    pairs, first, pair_of = np.unique(b.group_of.astype(np.int64) * len(step_values) + step_of,
+                                      return_index=True, return_inverse=True)
+    part_ids: dict = {}
+    part_of_pair = np.empty(len(pairs), dtype=np.int64)
+    for p in np.argsort(first).tolist():
+        code = int(pairs[p])
+        g, j = divmod(code, len(step_values))
         sc = b.groups[g].scenario
-        part_of[g, h] = (sc.model, replace(sc.solver, step_min=0.0),
-                         kernel(sc.model).n_records(replace(sc.solver, step_min=h)))
-    keys = [part_of[gh] for gh in groups]
-    distinct = list(dict.fromkeys(keys))
-    if len(distinct) == 1:
+        h = float(step_values[j])
+        key = (sc.model, replace(sc.solver, step_min=0.0),
+               kernel(sc.model).n_records(replace(sc.solver, step_min=h)))
+        part_of_pair[p] = part_ids.setdefault(key, len(part_ids))
+    if len(part_ids) == 1:
         return _simulate_part(ctx, b, b.groups[0].scenario.solver, steps)
-    kid = np.array([distinct.index(k) for k in keys], dtype=np.int64)
+    kid = part_of_pair[pair_of]
     parts = []
-    for k in range(len(distinct)):
+    for k in range(len(part_ids)):
         sel = np.flatnonzero(kid == k)
         sub = b.take(sel)
         parts.append(_simulate_part(ctx, sub, sub.groups[sub.group_of[0]].scenario.solver,
@@ -212,7 +279,7 @@ class BatchOutcome:
     Attributes
     ----------
     counts : mapping
-        Runs per status (``"ok"``, ``"diverged"``, ``"failed"``).
+        Runs per status (:data:`drillctl.run_status.STATUSES`).
     kernel_s : float
         Kernel time of the batch [s].
     encoded : EncodedBatch

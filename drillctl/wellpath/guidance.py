@@ -77,10 +77,6 @@ import numpy as np
 from . import mincurve as mc
 from .plan import WellPlan, plan_at
 
-#: The guidance laws of ``[plan] guidance``.
-GUIDANCES = ("attitude", "position")
-#: Default of ``[plan] max_intercept`` [deg] (docs/wellpath.md, "Position guidance").
-DEFAULT_MAX_INTERCEPT_DEG = 10.0
 #: Closest-point iteration: stop when the step is below this [ft], or after MAX_ITER.
 S_TOL_FT = 1e-10
 MAX_ITER = 60
