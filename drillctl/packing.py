@@ -25,7 +25,8 @@ from .parameters import PARAMS
 from .scenario import Scenario
 
 __all__ = ["SLOTTED", "Packed", "delay0_min", "depth_at", "derive_slots", "formation_of",
-           "formation_schedule", "pack", "slice_runs", "stack", "survey_stations",
+           "formation_schedule", "pack", "schedule_time_at_depth", "slice_runs", "stack",
+           "survey_stations",
            "time_at_depth"]
 
 #: The declarations that fill a kernel slot from the scenario (:mod:`drillctl.parameters`).
@@ -92,7 +93,7 @@ def formation_of(d, seed: int, rop_schedule, duration_min: float
     rng = np.random.default_rng(seed)
     drops = rng.normal(0.0, 1.0, n_draw) * rnd.drop_std_rad_per_ft
     turns = rng.normal(0.0, 1.0, n_draw) * rnd.turn_std_rad_per_ft
-    draw_t = np.array([_time_at_depth(rop_schedule, k * rnd.interval_ft)
+    draw_t = np.array([schedule_time_at_depth(rop_schedule, k * rnd.interval_ft)
                        for k in range(n_draw)])
     base_t = np.array([x[0] for x in sched])
     out = []
@@ -120,10 +121,11 @@ def _depth_at(sched, t_min: float) -> float:
 
 def time_at_depth(scen: Scenario, depth_ft: float) -> float:
     """Inverse of :func:`depth_at` [min]."""
-    return _time_at_depth(scen.tool.rop_schedule, depth_ft)
+    return schedule_time_at_depth(scen.tool.rop_schedule, depth_ft)
 
 
-def _time_at_depth(sched, depth_ft: float) -> float:
+def schedule_time_at_depth(sched, depth_ft: float) -> float:
+    """:func:`time_at_depth` of a piecewise-constant ROP schedule ((t_min, ft/min) pairs)."""
     depth = 0.0
     for k, (t0, v) in enumerate(sched):
         t1 = sched[k + 1][0] if k + 1 < len(sched) else math.inf

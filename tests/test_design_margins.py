@@ -157,15 +157,15 @@ def test_design_points_broadcast_and_refuse_missing_fields():
 
 
 def test_plan_runs_follow_the_plan_inclination_over_the_drilled_depths():
-    """plan-following: from 1800 ft (10.5 deg) over the hole drilled in 800 min at 100 ft/hr
-    (1333 ft, to 3133 ft + 30 ft look-ahead): 10.5 deg to 35.x deg; the PI azimuth loop
-    binds at the start (largest 1/sin), QBPI's where its compensated gain is largest."""
+    """plan-following: from 1800 ft (10.5 deg) to its end depth 3800 ft (until_md, before
+    the 1500 min cap at 100 ft/hr) + the look-ahead: 10.5 deg to 40 deg; the PI azimuth
+    loop binds at the start (largest 1/sin), QBPI's where its compensated gain is largest."""
     study = load_study(STUDIES / "plan-following.toml")
     first = next(point_scenarios(study, 0, 1))
     scen = dc.replace(first, tool=dc.replace(first.tool, rop_schedule=((0.0, 100 / 60),)))
     p = points_from_scenarios([scen])
     from drillctl.wellpath.plan import reference_attitude
-    md = np.linspace(1800.0, 1800.0 + 800 * 100 / 60, 4001)  # the bit; + look-ahead inside
+    md = np.linspace(1800.0, scen.solver.until_md_ft, 4001)  # the bit; + look-ahead inside
     inc = np.array([reference_attitude(scen.plan, x)[0] for x in md])
     assert np.nanmin(p.inc_rad) == pytest.approx(min(inc.min(), scen.initial.inc_rad), abs=1e-7)
     assert np.nanmax(p.inc_rad) == pytest.approx(inc.max(), abs=1e-7)

@@ -171,37 +171,39 @@ def test_linearised_law_is_the_first_order_of_the_law():
 # ------------------------------------------------------------------- bad input
 
 _STUDY = Path(__file__).resolve().parents[1] / "studies" / "plan-following.toml"
-BAD = [
-    ("[plan]", 'guidance = "sideways"', "plan.guidance", "expected one of 'attitude'"),
-    ("[plan]", 'guidance = "position"\nconvergence_length = "-30 ft"',
+_GUIDED = 'guidance = "position"\nconvergence_length = "150 ft"'
+BAD = [  # (a line of the study, what replaces it, the key named, the message)
+    ('guidance = "position"', 'guidance = "sideways"', "plan.guidance",
+     "expected one of 'attitude'"),
+    ('convergence_length = "150 ft"', 'convergence_length = "-30 ft"',
      "plan.convergence_length", "positive length"),
-    ("[plan]", 'guidance = "position"', "plan.guidance", "needs plan.convergence_length"),
-    ("[plan]", 'convergence_length = "300 ft"', "plan.convergence_length",
+    (_GUIDED, 'guidance = "position"', "plan.guidance", "needs plan.convergence_length"),
+    (_GUIDED, 'convergence_length = "300 ft"', "plan.convergence_length",
      'guidance = "position"'),
-    ("[plan]", 'guidance = "position"\nconvergence_length = "300 ft"\nmax_intercept = "95 deg"',
+    ('convergence_length = "150 ft"', 'max_intercept = "95 deg"\nconvergence_length = "150 ft"',
      "plan.max_intercept", "(0, 90] deg"),
-    ("[solver]", 'until_md = "1500 ft"', "solver.until_md", "not deeper than the start"),
-    ("[solver]", 'until_md = "1500 s"', "solver.until_md", "expected a length"),
+    ('until_md = "3800 ft"', 'until_md = "1500 ft"', "solver.until_md",
+     "not deeper than the start"),
+    ('until_md = "3800 ft"', 'until_md = "1500 s"', "solver.until_md", "expected a length"),
 ]
 
 
-def _bad_file(tmp_path, section, lines):
+def _bad_file(tmp_path, old, new):
     text = _STUDY.read_text()
-    text = text.replace(f"{section}\n", f"{section}\n{lines}\n", 1)
+    assert old in text
+    text = text.replace(old, new, 1)
     p = tmp_path / "bad.toml"
     p.write_text(text)
     return p, text
 
 
-@pytest.mark.parametrize(("section", "lines", "key", "expected"), BAD,
+@pytest.mark.parametrize(("old", "new", "key", "expected"), BAD,
                          ids=["unknown-guidance", "negative-convergence", "missing-convergence",
                               "convergence-without-position", "intercept-over-90",
                               "until-md-shallow", "until-md-unit"])
-def test_bad_guidance_and_end_depth_exit_2_nothing_written(tmp_path, section, lines, key,
-                                                            expected):
-    p, text = _bad_file(tmp_path, section, lines)
-    bad_line = lines.splitlines()[-1] if key != "plan.guidance" else lines.splitlines()[0]
-    line = text.splitlines().index(bad_line) + 1
+def test_bad_guidance_and_end_depth_exit_2_nothing_written(tmp_path, old, new, key, expected):
+    p, text = _bad_file(tmp_path, old, new)
+    line = text.splitlines().index(new.splitlines()[0]) + 1
     db = tmp_path / "db"
     result = CliRunner().invoke(app, ["sweep", str(p), "--db", str(db), "--jobs", "1"])
     assert result.exit_code == 2, result.output
@@ -221,8 +223,6 @@ def test_position_guidance_without_stations_or_on_the_hfm_exit_2(tmp_path):
     result = CliRunner().invoke(app, ["validate", str(p)])
     assert result.exit_code == 2 and "Traceback" not in result.output
     assert f"{p}:10: plan.guidance: " in result.stderr and "plan.stations" in result.stderr
-    p2, text2 = _bad_file(tmp_path, "[plan]", 'guidance = "position"\n'
-                          'convergence_length = "300 ft"')
-    p2.write_text(text2.replace('model = "lfm"', 'model = "hfm"'))
+    p2, _ = _bad_file(tmp_path, 'model = "lfm"', 'model = "hfm"')
     result = CliRunner().invoke(app, ["validate", str(p2)])
     assert result.exit_code == 2 and "runs in the LFM only" in result.stderr

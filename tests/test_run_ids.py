@@ -7,7 +7,9 @@ parameters were declared in ``drillctl/parameters.py``).  A run id hashes the re
 scenario of the run's group, its continuous design values in internal units and its seed
 (:mod:`drillctl.study.plan`): a change in any of them, or in how the spec resolves a file,
 changes the ids and makes every stored run look new.  Ids are strings of hashed bytes: the
-same on every CPU.
+same on every CPU.  ``plan-following`` is pinned as it is since it follows its plan by
+position guidance to an end depth (its file changed: new runs by design; its earlier,
+attitude-guidance ids were the f761749 ones to the end).
 """
 
 from __future__ import annotations

@@ -26,11 +26,24 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..kernels import layout as L
-from ..packing import Packed
+from ..packing import Packed, schedule_time_at_depth
 from .design_margins import DesignPoints
 
 #: Inclinations sampled over a run's range (its ends and, between them, evenly spaced).
 INCLINATION_SAMPLES = 3
+
+
+def end_time_min(pk: Packed, duration_min) -> np.ndarray:
+    """When each run ends [min]: ``duration_min``, or earlier where its bit reaches
+    ``solver.until_md`` (``layout.UNTIL_MD``) first (its piecewise-constant ROP)."""
+    dur = np.array(np.broadcast_to(np.asarray(duration_min, dtype=float),
+                                   (pk.params.shape[0],)), dtype=float)
+    until = pk.params[:, L.UNTIL_MD] - pk.params[:, L.MD0]
+    for i in np.flatnonzero(np.isfinite(until)):
+        k = int(pk.rop_n[i])
+        sched = list(zip(pk.rop_t_min[i, :k], pk.rop_ft_per_min[i, :k], strict=True))
+        dur[i] = min(dur[i], schedule_time_at_depth(sched, float(until[i])))
+    return dur
 
 
 def drilled_ft(pk: Packed, duration_min) -> np.ndarray:
@@ -110,6 +123,7 @@ def points_from_packed(pk: Packed, *, duration_min, survey_interval_ft,
         the packed runs' own (``layout.CONV_LEN`` where ``layout.GUIDANCE`` is position).
     """
     p = pk.params
+    duration_min = end_time_min(pk, duration_min)
     if convergence_length_ft is None:
         convergence_length_ft = np.where(p[:, L.GUIDANCE] == L.GUIDE_POSITION,
                                          p[:, L.CONV_LEN], np.nan)
