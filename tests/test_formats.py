@@ -89,9 +89,9 @@ def same(a: pa.Table, b: pa.Table) -> bool:
 
 def in_current_format(table: pa.Table, dataset: str) -> pa.Table:
     """A format-1 file's rows as this format stores them (drillctl.schema, "Format
-    versions"): runs without ``sensor_offset_ft``, with the columns added after version 2
-    null, in the declared order; time-series ``run_id`` a ``large_string``; the rest as it
-    was."""
+    versions"): runs without ``sensor_offset_ft`` (format 2), the columns added since
+    (format 3: the loops as they run, ``max_duty``) null, in the declared order;
+    time-series ``run_id`` a ``large_string``; the rest as it was."""
     if dataset == "runs":
         table = table.drop_columns(["sensor_offset_ft"])
         for c in schema.RUNS:
