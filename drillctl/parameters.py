@@ -463,14 +463,15 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
     _p("plan.guidance", "enum", "how the attitude reference is made: \"attitude\" (the "
        "plan's attitude at the bit + look_ahead) or \"position\" (line-of-sight guidance "
        "back onto the plan from the measured position)", choices=GUIDANCES,
-       default="attitude", attr="plan.guidance", design="",
+       default="attitude", attr="plan.guidance",
        columns=_col("guidance", _S, "", "attitude | position (null: no plan)",
                     nullable=True, since=3)),
     _p("plan.convergence_length", "length", "position guidance: the length Delta over which "
-       "an offset from the plan is taken back, e.g. \"300 ft\"", "ft", default=None,
+       "an offset from the plan is taken back, e.g. \"300 ft\" (unused by attitude "
+       "guidance)", "ft", default=None,
        bounds=Bounds(0.0, low_open=True, message="expected a positive length, got "
                                                   "{value:g} ft"),
-       attr="plan.convergence_length_ft", design="",
+       attr="plan.convergence_length_ft",
        columns=_col("convergence_length_ft", _F, "ft",
                     "position guidance's convergence length (null: attitude guidance)",
                     nullable=True, since=3)),
@@ -479,7 +480,7 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        default=None, bounds=Bounds(0.0, math.pi / 2, low_open=True,
                                    message="expected an angle in (0, 90] deg, got "
                                            "{deg:.4g} deg"),
-       attr="plan.max_intercept_rad", design="",
+       attr="plan.max_intercept_rad",
        columns=_col("max_intercept_deg", _F, "deg",
                     "position guidance's largest correction angle (null: attitude guidance)",
                     nullable=True, since=3)),

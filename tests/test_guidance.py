@@ -97,13 +97,13 @@ CASES = {
     "continuous-capped-auto": (stepsize.resolve(_guided(_with(_BASE, plan_md=2100.0),
                                                         psi_deg=2.0)), 1e-6),
     # a fixed step: the law every 2 ft of hole, its correction extrapolated in between
-    # (a fixed step promises no tolerance; the bounds are 0.3 % of the MWD inclination
-    # noise, 0.1 deg: continuously the extrapolation's error, 1.6e-6 rad measured, where
-    # attitude guidance's step error is 3e-8; with surveys the fixed step takes a station
-    # at the first step after it is taken, 1.3e-5 rad with attitude guidance, 2.9e-5 here
-    # where the known position jumps at the same late take)
+    # (a fixed step promises no tolerance; the bounds are 0.3 % and 1.7 % of the MWD
+    # inclination noise, 0.1 deg: continuously the extrapolation's error, 1.6e-6 rad
+    # measured, where attitude guidance's step error is 3e-8; with surveys the fixed step
+    # takes a station at the first step after it is taken, 1.3e-5 rad with attitude
+    # guidance, 1.2e-5 here, where the known position jumps at the same late take)
     "continuous-fixed": (dataclasses.replace(_CONT, solver=_FIXED), 5e-6),
-    "surveys-fixed": (dataclasses.replace(_SURV, solver=_FIXED), 5e-5),
+    "surveys-fixed": (dataclasses.replace(_SURV, solver=_FIXED), 3e-5),
 }
 
 
@@ -178,8 +178,6 @@ BAD = [  # (a line of the study, what replaces it, the key named, the message)
     ('convergence_length = "150 ft"', 'convergence_length = "-30 ft"',
      "plan.convergence_length", "positive length"),
     (_GUIDED, 'guidance = "position"', "plan.guidance", "needs plan.convergence_length"),
-    (_GUIDED, 'convergence_length = "300 ft"', "plan.convergence_length",
-     'guidance = "position"'),
     ('convergence_length = "150 ft"', 'max_intercept = "95 deg"\nconvergence_length = "150 ft"',
      "plan.max_intercept", "(0, 90] deg"),
     ('until_md = "3800 ft"', 'until_md = "1500 ft"', "solver.until_md",
@@ -199,7 +197,7 @@ def _bad_file(tmp_path, old, new):
 
 @pytest.mark.parametrize(("old", "new", "key", "expected"), BAD,
                          ids=["unknown-guidance", "negative-convergence", "missing-convergence",
-                              "convergence-without-position", "intercept-over-90",
+                              "intercept-over-90",
                               "until-md-shallow", "until-md-unit"])
 def test_bad_guidance_and_end_depth_exit_2_nothing_written(tmp_path, old, new, key, expected):
     p, text = _bad_file(tmp_path, old, new)
@@ -226,3 +224,45 @@ def test_position_guidance_without_stations_or_on_the_hfm_exit_2(tmp_path):
     p2, _ = _bad_file(tmp_path, 'model = "lfm"', 'model = "hfm"')
     result = CliRunner().invoke(app, ["validate", str(p2)])
     assert result.exit_code == 2 and "runs in the LFM only" in result.stderr
+
+
+def test_kernel_agrees_with_the_linearised_guidance_loop_of_the_margins():
+    """The kernel on a straight 30 deg plan, the bit started 1e-3 rad above it (a linear
+    regime), QBPI per-a k_p = 0.15, k_i = 0.01 /min, Delta = 600 ft, sensor 15 ft behind at
+    200 ft/hr: the loop state |p^| / Delta + |theta| of tests/guidance_reference.py (the
+    margins' independent simulation of the contract's linearised loop, time domain,
+    continuous measurement) over 4000 min.  Bound 1 % of its peak: the two differ where
+    the known position reads the hole behind the start (the kernel's is straight along the
+    initial attitude, the reference's on the plan: d theta0 / Delta = 2.5 % of theta0 for
+    the first tau = 4.5 min; measured 0.57 %) and by the nonlinearity, O(theta0)."""
+    from guidance_reference import simulate_guidance
+
+    from drillctl.scenario import Attitude, Controller, Disturbance, Scenario, Tool
+
+    v, kdls, d_t, th0, delta, length = 200.0 / 60.0, 8 * DEG / 100, 15.0, 1e-3, 600.0, 4000.0
+    inc_p, azi_p = 30.0 * DEG, 40.0 * DEG
+    plan = wp.WellPlan((0.0, 20000.0), (inc_p, inc_p), (azi_p, azi_p), guidance="position",
+                       convergence_length_ft=delta, max_intercept_rad=80.0 * DEG)
+    p0 = wp.plan_at(plan, [1000.0])[2][0]
+    scen = Scenario(name="lin", model="lfm", seed=1, solver=Solver(length, 0.05, 0.2, 1.0),
+                    tool=Tool(kdls, ((0.0, v),), d_t, None),
+                    initial=Attitude(inc_p + th0, azi_p), target=Attitude(inc_p, azi_p),
+                    disturbance=Disturbance(0.0, 0.0, (), None),
+                    controller=Controller("qbpi", "quasi-bilinear", 0.15, 0.01, 0.15, 0.01,
+                                          False, "none", "per-a"),
+                    start=StartPoint(1000.0, *map(float, p0)), plan=plan)
+    rec = simulate(scen).rec[0]
+    t = rec[:, L.S_T]
+    theta = rec[:, L.S_INC] - inc_p
+    _, h, _ = wg.frame(inc_p, azi_p)
+    e = (rec[:, L.S_TVD:L.S_EAST + 1] - p0) @ h
+    tm = t - d_t / v  # the sensor's time; the hole behind the start is on the plan here
+    p_hat = np.where(tm > 0.0, np.interp(tm, t, e), 0.0) + d_t * np.interp(
+        np.maximum(tm, 0.0), t, theta)
+    ref = simulate_guidance(1.0, 0.15, 0.01, 0.0, d_t / v, delta, d_t, v=v, length=length,
+                            h=0.2, theta0=th0)
+    n = int(round(length / 0.2))
+    s = 0.2 * (1 + np.arange(0, n, max(1, n // 400)))  # the reference's sample points
+    ours = np.interp(s, t, np.abs(p_hat) / delta + np.abs(theta))
+    assert np.max(np.abs(ours - ref)) <= 1e-2 * np.max(ref)
+    assert ours[-1] < 1e-6 * ours[0]  # and it converges, as the reference

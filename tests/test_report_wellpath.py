@@ -18,6 +18,7 @@ from reportstudies import run_text, swept_reports
 
 from drillctl.report import build_report, open_context
 from drillctl.report.responses import read_responses
+from drillctl.report.sections.guidance import guidance_section
 from drillctl.report.sections.wellpath import wellpath_section
 from drillctl.report.wellpath import COURSE_FT, GRID_STEP_FT, MIN_SHARE, read_wellpath
 from drillctl.report.wellpath_figures import (
@@ -78,8 +79,13 @@ method = "lhs"
 tool.rop = { low = "100 ft/hr", high = "200 ft/hr" }
 disturbance.drop_rate = { low = "0 deg/100ft", high = "2 deg/100ft" }
 """,
+    # the same runs with attitude and with position guidance, a start 10 ft off the plan
+    "guided": '[study]\nname = "t-plan-guided"\nseed = 6\n' + BASE.replace(
+        'look_ahead = "', 'convergence_length = "200 ft"\nlook_ahead = "').replace(
+        'md = "0 ft"\n', 'md = "0 ft"\neast = "10 ft"\n').replace(
+        'controller.kind = ["pi", "qbpi"]',
+        'controller.kind = ["pi", "qbpi"]\nplan.guidance = ["attitude", "position"]'),
 }
-
 
 
 @pytest.fixture(scope="module")
@@ -297,3 +303,31 @@ def test_plan_report_in_a_headless_browser(studies, kind):
     section): run by run with survey stations, and as envelopes."""
     _, sid, _, _, paths = studies[kind]
     check_report_page(paths.html, paths.n_figures, f"report-{sid}")
+
+
+def test_guidance_section_compares_the_stored_distances(studies):
+    """A study sweeping plan.guidance: the section's median curves are the medians of the
+    stored distance to the plan of each (controller, guidance) group's runs on the grid,
+    the position-guided runs end nearer the plan than the attitude-guided ones (started
+    10 ft off it, attitude guidance never steers back), and a study with one guidance law
+    has no such section."""
+    db, sid, runs, defn, paths = studies["guided"]
+    sec = guidance_section(open_context(db, sid))
+    lines = {ln.get_gid(): ln for ln in sec.figures[0].figure.axes[0].get_lines()
+             if ln.get_gid()}
+    ts = db.read_timeseries(sid, run_ids=runs["run_id"].tolist())
+    final = {}
+    for kind in ("pi", "qbpi"):
+        for law in ("attitude", "position"):
+            grid, med = (np.asarray(a, float) for a in lines[f"guidance-{kind}-{law}"]
+                         .get_data())
+            ids = runs.loc[(runs["controller"] == kind) & (runs["guidance"] == law),
+                           "run_id"]
+            vals = [np.interp(grid, sub["md_ft"], sub["plan_distance_ft"])
+                    for _, sub in ts[ts["run_id"].isin(ids)].sort_values("t_min")
+                    .groupby("run_id")]
+            np.testing.assert_allclose(med, np.median(vals, axis=0), rtol=1e-12, atol=1e-12)
+            final[kind, law] = med[-1]
+        assert final[kind, "position"] < 0.5 * final[kind, "attitude"]
+    assert 'id="guidance"' in paths.html.read_text(encoding="utf-8")
+    assert guidance_section(open_context(*studies["grid"][:2])) is None

@@ -173,6 +173,11 @@ from .lfm_steps import (
     plan_targets,
 )
 
+#: The position history's rows: at most HP_FT of hole apart [ft], every HP_MAX_EVERY steps
+#: at most.
+HP_FT = 0.5
+HP_MAX_EVERY = 64
+
 
 @njit(**JIT)
 def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
@@ -236,11 +241,25 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
         if params[r, L.SMITH] > 0.5:
             hm_on = 1
     hm = np.zeros(((n_steps + 2) * hm_on + 1 - hm_on, 4, W))
-    hp_on = 0  # 1: some run has position guidance from the continuous measurement
+    # the position history (position guidance from the continuous measurement), a row every
+    # hp_every steps: cubic Hermite of a path whose curvature is at most a few deg/100 ft
+    # over HP_FT of hole errs by ~kappa^3 HP_FT^4 / 384, far below 1e-9 ft; every step
+    # where the event path reads it (exact events, an end depth)
+    hp_on = 0
+    hp_every = HP_MAX_EVERY
     for r in range(n):
         if params[r, L.GUIDANCE] == L.GUIDE_POSITION and survey_n[r] == 0:
             hp_on = 1
-    hp = np.zeros(((n_steps + 2) * hp_on + 1 - hp_on, 6, W))
+            v_max = 0.0
+            for k in range(rop_n[r]):
+                v_max = max(v_max, rop_ft_per_min[r, k])
+            tau = params[r, L.DELAY] if math.isfinite(params[r, L.DELAY]) else (
+                params[r, L.D_T] / v_max)
+            # a row at most HP_FT of hole apart and half the delay (no read past the newest)
+            hp_every = min(hp_every, max(1, int(min(HP_FT / (v_max * h), 0.5 * tau / h))))
+            if params[r, L.EVENTS] > 0.5 or math.isfinite(params[r, L.UNTIL_MD]):
+                hp_every = 1
+    hp = np.zeros(((n_steps // hp_every + 2) * hp_on + 1 - hp_on, 6, W))
     z = np.zeros(N_X * W)
     (run, live, mode, fixed, inc0, azi0, kr, kd, nxt, cj, cw, pj, pw, prow, kp, ks, smith,
      filtered, dscale, depth) = lane_arrays(rop_t_min.shape[1])
@@ -286,8 +305,8 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
             th = t + 0.5 * h
             t1 = t + h
             keep_values(z, hist, hm, i, i * hm_on, i % RESYNC == 0)
-            if hp_on:
-                keep_positions(z, hp, i)
+            if hp_on and i % hp_every == 0:
+                keep_positions(z, hp, i // hp_every)
             # scalar part A: schedules, measurement at the step start
             for o in range(W):
                 r = run[o]
@@ -336,19 +355,19 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                         z[X_EV * W + o] > 0.5 or t >= z[X_GNEXT * W + o]):
                     r = run[o]
                     j = prow[o]
-                    guide_step_start(z, o, i, t, h, hp, mode[o], fixed[o], params[r, L.D_T],
-                                     kr[o], rop_t_min[r], rop_ft_per_min[r], rop_n[r],
-                                     depth[o], plan_md_ft[j], plan_inc_rad[j],
-                                     plan_azi_rad[j], plan_geom[j], plan_n[j], inc0[o],
-                                     azi0[o])
+                    guide_step_start(z, o, i, t, h, hp, hp_every, mode[o], fixed[o],
+                                     params[r, L.D_T], kr[o], rop_t_min[r],
+                                     rop_ft_per_min[r], rop_n[r], depth[o], plan_md_ft[j],
+                                     plan_inc_rad[j], plan_azi_rad[j], plan_geom[j],
+                                     plan_n[j], inc0[o], azi0[o])
             plan_targets(z, t, h, run, kr, prow, kp, depth, params, rop_t_min, rop_ft_per_min,
                          rop_n, plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n)
             # vector part 1
             stage1(z, h)
             # scalar part B: history derivatives, records, measurements at t+h/2, t+h
             keep_rates(z, hist, hm, i, i * hm_on)
-            if hp_on:
-                keep_position_rates(z, hp, i)
+            if hp_on and i % hp_every == 0:
+                keep_position_rates(z, hp, i // hp_every)
             if i % rec_every == 0:
                 record_lanes(rec, i // rec_every, z, run, live, kr, depth, t, rop_t_min,
                               rop_ft_per_min)
@@ -403,8 +422,9 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                 if z[X_GUIDE * W + o] * z[X_EV * W + o] > 0.5 and live[o]:
                     r = run[o]
                     j = prow[o]
-                    guide_ahead(z, o, i, th, t1, h, hp, mode[o], fixed[o], params[r, L.D_T],
-                                kr[o], rop_t_min[r], rop_ft_per_min[r], rop_n[r], depth[o],
+                    guide_ahead(z, o, i, th, t1, h, hp, hp_every, mode[o], fixed[o],
+                                params[r, L.D_T], kr[o], rop_t_min[r], rop_ft_per_min[r],
+                                rop_n[r], depth[o],
                                 plan_md_ft[j], plan_inc_rad[j], plan_azi_rad[j],
                                 plan_geom[j], plan_n[j], inc0[o], azi0[o])
             # vector part 2

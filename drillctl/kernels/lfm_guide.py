@@ -56,6 +56,15 @@ from .lfm_simd import (
     X_G3I,
     X_G3S,
     X_G3T,
+    X_GCA0,
+    X_GCA1,
+    X_GCA2,
+    X_GCI0,
+    X_GCI1,
+    X_GCI2,
+    X_GCS0,
+    X_GCS1,
+    X_GCS2,
     X_GDT,
     X_GGAP,
     X_GK,
@@ -195,6 +204,7 @@ def keep_evaluation(z, o, t, s, k, d_inc, d_azi):
     z[X_G1I * W + o] = d_inc
     z[X_G1A * W + o] = d_azi
     z[X_GN * W + o] = min(3.0, z[X_GN * W + o] + 1.0)
+    _fit_cadence(z, o)
     gap = z[X_GGAP * W + o]
     z[X_GNEXT * W + o] = t + gap
     z[X_GGAP * W + o] = min(2.0 * gap, z[X_GDT * W + o])
@@ -212,36 +222,45 @@ def restart_cadence(z, o, h):
     z[X_GGAP * W + o] = h
 
 
-@njit(cache=True, inline="always")
-def _lagrange(t, t1, t2, t3, v1, v2, v3):
-    """The quadratic through (t1, v1), (t2, v2), (t3, v3) at t."""
-    return (v1 * (t - t2) * (t - t3) / ((t1 - t2) * (t1 - t3))
-            + v2 * (t - t1) * (t - t3) / ((t2 - t1) * (t2 - t3))
-            + v3 * (t - t1) * (t - t2) / ((t3 - t1) * (t3 - t2)))
+@njit(**JIT)
+def _newton(t1, t2, t3, v1, v2, v3, n):
+    """The polynomial through the cadence's ``n`` newest points (t1, v1), (t2, v2),
+    (t3, v3) (the value of one, the line through two, the quadratic through three) as
+    coefficients (c0, c1, c2) in powers of (t - t1) (Newton's divided differences)."""
+    if n < 1.5:
+        return v1, 0.0, 0.0
+    f12 = (v1 - v2) / (t1 - t2)
+    if n < 2.5:
+        return v1, f12, 0.0
+    f123 = (f12 - (v2 - v3) / (t2 - t3)) / (t1 - t3)
+    return v1, f12 + f123 * (t1 - t2), f123
+
+
+@njit(**JIT)
+def _fit_cadence(z, o):
+    """The cadence's polynomials (:func:`_newton`) after a new evaluation: kept in the
+    lane's ``X_GC*`` so that every step reads them with two multiply-adds each."""
+    W = LANES
+    n = z[X_GN * W + o]
+    t1, t2, t3 = z[X_G1T * W + o], z[X_G2T * W + o], z[X_G3T * W + o]
+    for v1, v2, v3, c in ((X_G1S, X_G2S, X_G3S, X_GCS0), (X_G1I, X_G2I, X_G3I, X_GCI0),
+                          (X_G1A, X_G2A, X_G3A, X_GCA0)):
+        c0, c1, c2 = _newton(t1, t2, t3, z[v1 * W + o], z[v2 * W + o], z[v3 * W + o], n)
+        z[c * W + o] = c0
+        z[(c + 1) * W + o] = c1
+        z[(c + 2) * W + o] = c2
 
 
 @njit(cache=True, inline="always")
 def cadence_at(z, o, t):
     """(s*, delta_inc, delta_azi) at time t extrapolated from the cadence's points: the
     quadratic through the three newest (the line through two, the value of one, after a
-    restart)."""
+    restart), from the coefficients :func:`_fit_cadence` keeps."""
     W = LANES
-    n = z[X_GN * W + o]
-    t1 = z[X_G1T * W + o]
-    s1 = z[X_G1S * W + o]
-    i1 = z[X_G1I * W + o]
-    a1 = z[X_G1A * W + o]
-    if n < 1.5:
-        return s1, i1, a1
-    t2 = z[X_G2T * W + o]
-    if n < 2.5:
-        f = (t - t1) / (t1 - t2)
-        return (s1 + f * (s1 - z[X_G2S * W + o]), i1 + f * (i1 - z[X_G2I * W + o]),
-                a1 + f * (a1 - z[X_G2A * W + o]))
-    t3 = z[X_G3T * W + o]
-    return (_lagrange(t, t1, t2, t3, s1, z[X_G2S * W + o], z[X_G3S * W + o]),
-            _lagrange(t, t1, t2, t3, i1, z[X_G2I * W + o], z[X_G3I * W + o]),
-            _lagrange(t, t1, t2, t3, a1, z[X_G2A * W + o], z[X_G3A * W + o]))
+    d = t - z[X_G1T * W + o]
+    return (z[X_GCS0 * W + o] + d * (z[X_GCS1 * W + o] + d * z[X_GCS2 * W + o]),
+            z[X_GCI0 * W + o] + d * (z[X_GCI1 * W + o] + d * z[X_GCI2 * W + o]),
+            z[X_GCA0 * W + o] + d * (z[X_GCA1 * W + o] + d * z[X_GCA2 * W + o]))
 
 
 @njit(**JIT)
@@ -305,7 +324,8 @@ def _set_ref(z, o, x_i, x_a, ri, ra):
 
 
 @njit(**JIT)
-def guide_step_start(z, o, i, t, h, hp, md_mode, fx, d_t, k_seg, rop_t, rop_v, rop_n, depth,
+def guide_step_start(z, o, i, t, h, hp, hp_every, md_mode, fx, d_t, k_seg, rop_t, rop_v,
+                     rop_n, depth,
                      md, inc, azi, geom, n, inc0, azi0):
     """The law at the step start t of a position-guidance lane (its measurement at t
     already in X_MI_T, X_MA_T): with exact events the stage-1 reference (t + h/2 and t + h
@@ -316,7 +336,8 @@ def guide_step_start(z, o, i, t, h, hp, md_mode, fx, d_t, k_seg, rop_t, rop_v, r
     md0 = z[X_MD0 * W + o]
     md_t = md0 + depth[k_seg] + rop_v[k_seg] * (t - rop_t[k_seg])
     tm = t - fx if md_mode == 1 else sensor_time_min(t, k_seg, fx, d_t, rop_t, rop_v, depth)
-    x0, x1, x2 = known_at(z, o, md_t, tm, i - 1, h, hp, md_mode, z[X_MI_T * W + o],
+    x0, x1, x2 = known_at(z, o, md_t, tm, (i - 1) // hp_every, h * hp_every, hp, md_mode,
+                          z[X_MI_T * W + o],
                           z[X_MA_T * W + o], z[X_TV * W + o], z[X_NO * W + o],
                           z[X_EA * W + o], rop_v[0], inc0, azi0)
     if z[X_EV * W + o] > 0.5:
@@ -339,7 +360,8 @@ def guide_step_start(z, o, i, t, h, hp, md_mode, fx, d_t, k_seg, rop_t, rop_v, r
 
 
 @njit(**JIT)
-def guide_ahead(z, o, i, th, t1, h, hp, md_mode, fx, d_t, k_seg, rop_t, rop_v, rop_n, depth,
+def guide_ahead(z, o, i, th, t1, h, hp, hp_every, md_mode, fx, d_t, k_seg, rop_t, rop_v,
+                rop_n, depth,
                 md, inc, azi, geom, n, inc0, azi0):
     """With exact events: the law at t + h/2 and t + h (the references of stages 2-4), from
     the measurements there."""
@@ -356,7 +378,8 @@ def guide_ahead(z, o, i, th, t1, h, hp, md_mode, fx, d_t, k_seg, rop_t, rop_v, r
         # (without a delay the step is redone by the event path, which reads the stages'
         # positions; this first pass carries the step-start position along its direction)
         vq = rop_v[k] * (tq - th + 0.5 * h)
-        x0, x1, x2 = known_at(z, o, md_q, tm, i, h, hp, md_mode, mi, ma,
+        x0, x1, x2 = known_at(z, o, md_q, tm, i // hp_every, h * hp_every, hp, md_mode, mi,
+                              ma,
                               z[X_TV * W + o] + vq * z[X_C * W + o],
                               z[X_NO * W + o] + vq * z[X_S * W + o] * z[X_CA * W + o],
                               z[X_EA * W + o] + vq * z[X_S * W + o] * z[X_SA * W + o],

@@ -82,7 +82,10 @@ JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy", "nogil": Tru
  X_GP0, X_GP1, X_GP2, X_GT0, X_GT1, X_GT2, X_GMD, X_GS, X_GK, X_GS0,
  X_G1T, X_G1S, X_G1I, X_G1A, X_G2T, X_G2S, X_G2I, X_G2A, X_G3T, X_G3S, X_G3I, X_G3A,
  X_GN, X_GNEXT, X_GGAP, X_GDT,
- N_X) = range(143)
+ # the cadence's polynomial in (t - X_G1T): constant, linear, quadratic coefficients of s*,
+ # and of the corrections of inc and azi
+ X_GCS0, X_GCS1, X_GCS2, X_GCI0, X_GCI1, X_GCI2, X_GCA0, X_GCA1, X_GCA2,
+ N_X) = range(152)
 
 
 @njit(cache=True, inline="always")

@@ -36,6 +36,10 @@ from .lfm_simd import (
     X_DSIN,
     X_EA,
     X_EV,
+    X_G1T,
+    X_GCS0,
+    X_GCS1,
+    X_GCS2,
     X_GS0,
     X_GUIDE,
     X_INC,
@@ -95,7 +99,9 @@ def plan_targets(z, t, h, run, kr, prow, kp, depth, params, rop_t, rop_v, rop_n,
         if j >= 0 and z[X_GUIDE * W + o] > 0.5:
             if z[X_EV * W + o] < 0.5:  # position guidance, fixed step: from the cadence
                 r = run[o]
-                z[X_GS0 * W + o] = cadence_at(z, o, t)[0]
+                d0 = t - z[X_G1T * W + o]  # s* at t, for the event path's station search
+                z[X_GS0 * W + o] = z[X_GCS0 * W + o] + d0 * (
+                    z[X_GCS1 * W + o] + d0 * z[X_GCS2 * W + o])
                 s_h, d_i, d_a = cadence_at(z, o, t + 0.5 * h)
                 k, ip, ap = plan_reference(s_h + params[r, L.LOOK_AHEAD], kp[o], plan_md[j],
                                            plan_inc[j], plan_azi[j], plan_n[j])

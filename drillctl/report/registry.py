@@ -21,6 +21,7 @@ from .domains import domain_section
 from .html import Section
 from .sections.convergence import convergence_section
 from .sections.criteria import criteria_section
+from .sections.guidance import guidance_section
 from .sections.metrics import metrics_section
 from .sections.montecarlo import montecarlo_section
 from .sections.overview import (
@@ -48,6 +49,7 @@ SECTIONS: dict[str, SectionBuilder] = {
     "status": status_section,
     "sweep": sweep_section,
     "wellpath": wellpath_section,
+    "guidance": guidance_section,
     "responses": responses_section,
     "domains": domain_section,
     "metrics": metrics_section,

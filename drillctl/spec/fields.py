@@ -78,7 +78,7 @@ def kind_of(dotted: str) -> str:
         For an unknown key (with the closest valid one), or a key that cannot be swept.
     """
     p = P.PARAMS.get(dotted)
-    if p is not None and p.section in SCHEMA:
+    if p is not None and (p.section in SCHEMA or p.section == "plan"):
         if p.section == "study" and not p.design:  # names the study, or seeds all runs
             raise SpecError(f"{dotted} belongs to the study as a whole and cannot be swept or "
                             "sampled (each run's seed derives from study.seed)")

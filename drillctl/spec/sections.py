@@ -337,12 +337,9 @@ def read_plan(ctx: Context, raw: Mapping[str, Any]) -> WellPlan:
         return ctx.value(f"plan.{key}", body[key], declared[key])
 
     plan = dataclasses.replace(plan, **read_part(ctx, get, "plan", section="plan"))
-    if plan.guidance == "attitude":
-        for key in ("convergence_length", "max_intercept"):
-            if key in body:
-                raise ctx.error(f"plan.{key}", f"plan.{key} sets position guidance; "
-                                "expected guidance = \"position\" with it, or remove it")
-        return plan
+    if plan.guidance == "attitude":  # the position law's settings unused (a design may
+        # sweep the guidance over a file that sets them): left at None, out of the run id
+        return dataclasses.replace(plan, convergence_length_ft=None, max_intercept_rad=None)
     if plan.convergence_length_ft is None:
         raise ctx.error("plan.guidance", "guidance = \"position\" needs "
                         "plan.convergence_length, the length over which an offset from the "
