@@ -351,8 +351,8 @@ def test_reproduce_on_a_format_1_database(tmp_path, paper_db):
 def _next(table: tuple[schema.Column, ...], dataset: str) -> tuple[schema.Column, ...]:
     """The columns of :data:`NEXT`: ``run_id`` a ``string`` (32-bit offsets) in the runs and
     the time series; in the runs, ``inc_delay_margin_ft`` added in version V + 1 (derived
-    from the margin in minutes and the ROP), ``final_md_ft`` added (not derivable: null) and
-    ``saturated_share`` dropped."""
+    from the margin in minutes and the ROP), ``next_release_md_ft`` added (not derivable:
+    null) and ``saturated_share`` dropped."""
     derive = schema.Derived(
         ("inc_delay_margin_min", "rop_ft_per_hr"),
         lambda m, rop: pc.multiply(m, pc.divide(rop, 60.0)),
@@ -367,7 +367,7 @@ def _next(table: tuple[schema.Column, ...], dataset: str) -> tuple[schema.Column
             c = dataclasses.replace(c, since=V + 1, derive=derive)
         cols.append(c)
     if dataset == "runs":
-        cols.append(schema.Column("final_md_ft", "float64", "ft", "metric",
+        cols.append(schema.Column("next_release_md_ft", "float64", "ft", "metric",
                                   "bit MD at the end", since=V + 1))
     return tuple(cols)
 
@@ -414,9 +414,9 @@ def test_a_part_missing_a_newer_column_reads_it_derived(v1, tmp_path):
     assert table.column_names == ["study_id", *[c.name for c in NEXT.tables["runs"]]]
     np.testing.assert_allclose(table.column("inc_delay_margin_ft").to_numpy(),
                                full.column("inc_delay_margin_ft").to_numpy(), rtol=1e-14)
-    assert table.column("final_md_ft").null_count == table.num_rows
+    assert table.column("next_release_md_ft").null_count == table.num_rows
     assert table.schema.field("run_id").type == pa.string()
-    assert table.schema.field("final_md_ft").metadata == {b"unit": b"ft"}
+    assert table.schema.field("next_release_md_ft").metadata == {b"unit": b"ft"}
     some, _ = read_current(path, "runs", ["inc_delay_margin_ft"], layout=NEXT)
     assert some.column_names == ["study_id", "inc_delay_margin_ft"]
 
@@ -433,7 +433,7 @@ def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkey
     database = RunDatabase(db)
     runs = database.read_runs()
     assert list(runs.columns) == ["study_id", *[c.name for c in NEXT.tables["runs"]]]
-    assert len(runs) == 8 + 4 + 4 and runs["final_md_ft"].isna().all()
+    assert len(runs) == 8 + 4 + 4 and runs["next_release_md_ft"].isna().all()
     derived = runs.set_index("run_id").loc[full.column("run_id").to_pylist()]
     np.testing.assert_allclose(derived["inc_delay_margin_ft"],
                                full.column("inc_delay_margin_ft").to_numpy(), rtol=1e-14)

@@ -104,6 +104,7 @@ CASES = [
     ("solver.error_bound", "30 deg", lambda s: s.solver.error_bound_rad, 30 * DEG),
     ("solver.servo_step", "2 ms", lambda s: s.solver.servo_step_s, 2e-3),
     ("solver.tolerance", "1e-4 deg", lambda s: s.solver.tolerance_rad, 1e-4 * DEG),
+    ("solver.until_md", "0.3 km", lambda s: s.solver.until_md_ft, 300.0 / FT),
     ("tool.kdls", "8 deg/100ft", lambda s: s.tool.kdls_rad_per_ft, 8 * DEG / 100),
     ("tool.rop", "200 ft/hr", lambda s: s.tool.rop_ft_per_min, 200 / 60),
     ("tool.sensor_offset", "4.5 m", lambda s: s.tool.sensor_offset_ft, 4.5 / FT),

@@ -21,6 +21,7 @@ from ..wellpath.uncertainty.propagation import ErrorModel
 from .fields import SCHEMA, STUDY_SECTIONS
 from .sections import (
     auto_step,
+    check_lfm_only,
     plan_reference,
     read_controller,
     read_disturbance,
@@ -148,6 +149,7 @@ def scenario_from_raw(
             and (stale("controller") or stale("study"))):
         raise ctx.error("controller.predictor", "the Smith predictors are implemented in the "
                         "LFM only; expected predictor = \"none\" with study.model = \"hfm\"")
+    check_lfm_only(ctx, model, solver, plan, start)
     survey = read_survey(ctx, raw, get, model, controller) if stale("survey") else base.survey
     servo = read_servo(ctx, get) if stale("servo") else base.servo
     openloop = (sc.OpenLoop(**read_part(ctx, get, "openloop")) if stale("openloop")

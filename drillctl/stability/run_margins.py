@@ -125,7 +125,7 @@ def attitude_margin_columns(
 
 
 def run_margin_columns(pk, *, duration_min, survey_interval_ft, drop_rate_rad_per_ft,
-                       convergence_length_ft=np.nan) -> dict[str, np.ndarray]:
+                       convergence_length_ft=None) -> dict[str, np.ndarray]:
     """The ``*_run_*`` columns of a batch from its kernel arrays
     (:func:`drillctl.stability.operating.points_from_packed` for the arguments)."""
     from .design_margins import design_margins

@@ -13,7 +13,10 @@ Distance to the plan
     k rho = hypot(k x, 1 - k y) (a form without the cancellation of rho - R for large R).
     If 0 <= s* <= dMD that is the nearest point of the arc, at distance sqrt(delta^2 + w^2);
     otherwise the distance along the circle is monotonic away from s*, and the nearer end
-    of the arc is the nearest point.  The distance to the plan is the minimum over arcs;
+    of the arc is the nearest point.  Beyond its last station the plan goes on straight
+    along its last direction t_n (as the attitude reference does), before its first straight
+    back along t_1: the ray's nearest point to P is at x = (P - p_n).t_n > 0, at distance
+    |P - p_n - x t_n|.  The distance to the plan is the minimum over arcs and the two rays;
     vectorised over points and arcs (chunked).
 
 Maximum DLS over a course length
@@ -70,7 +73,20 @@ def distance_to_plan(points_ft, plan: WellPlan) -> tuple[np.ndarray, np.ndarray]
         Measured depth of the plan's nearest point.
     """
     md, inc, azi, pos = plan.stations
-    return distance_to_arcs(points_ft, md, inc, azi, pos)
+    dist, near = distance_to_arcs(points_ft, md, inc, azi, pos)
+    # the plan goes on straight beyond its last station (and before its first): the
+    # nearest point of each ray, where it is nearer than every arc
+    pts = np.atleast_2d(np.asarray(points_ft, dtype=float))
+    t = mc.direction(inc[[0, -1]], azi[[0, -1]])
+    for end, sign in ((0, -1.0), (-1, 1.0)):
+        u = pts - pos[end]
+        x = u @ t[end]
+        on_ray = sign * x > 0.0
+        d = np.linalg.norm(u - x[:, None] * t[end], axis=1)
+        better = on_ray & (d < dist)
+        dist = np.where(better, d, dist)
+        near = np.where(better, md[end] + x, near)
+    return dist, near
 
 
 def distance_to_arcs(points_ft, md_ft, inc_rad, azi_rad, pos_ft):
