@@ -298,8 +298,10 @@ def test_metrics_csv_is_the_runs_table(built, kind):
             # pandas writes floats with repr: they read back exactly
             np.testing.assert_array_equal(got[c].to_numpy(float), runs[c].to_numpy(float))
         else:
-            assert got[c].fillna("").astype(str).tolist() == \
-                runs[c].fillna("").astype(str).tolist()
+            # (a text column null in every run, e.g. guidance without a plan, reads back
+            # from the CSV as floats: compared as objects)
+            assert got[c].astype(object).fillna("").astype(str).tolist() == \
+                runs[c].astype(object).fillna("").astype(str).tolist()
 
 
 @pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])

@@ -106,7 +106,7 @@ def test_surveys_and_warnings_in_the_text_output(tmp_path):
     assert res.exit_code == 0, res.output
     out = res.output
     assert "sampled = surveys, sampled and held" in out
-    assert "over the study's design (16 points)" in out
+    assert "over the study's design (32 points)" in out  # 2 controllers x 2 guidance x 8
     assert "not covered: controller.saturate" in out
 
 

@@ -176,10 +176,13 @@ def test_the_shipped_plan_following_study_shares_noise_across_controllers():
         assert s.plan is not None and s.survey.interval_ft == 90.0
         by_sample.setdefault(i % n_samples, []).append(s)
     pair = by_sample[0]
-    assert sorted(s.controller.kind for s in pair) == ["pi", "qbpi"]
-    # grid points (the controllers) share the sample's seed, hence its survey noise
-    a, b = (survey_stations(s) for s in pair)
-    np.testing.assert_array_equal(a, b)
+    assert sorted((s.controller.kind, s.plan.guidance) for s in pair) == [
+        ("pi", "attitude"), ("pi", "position"), ("qbpi", "attitude"), ("qbpi", "position")]
+    # grid points (the controllers and guidance laws) share the sample's seed, hence its
+    # survey noise
+    a, *rest = (survey_stations(s) for s in pair)
+    for b in rest:
+        np.testing.assert_array_equal(a, b)
     other = survey_stations(by_sample[1][0])
     n = min(len(a), len(other))
     assert not np.array_equal(a[:n, L.SV_DINC], other[:n, L.SV_DINC])  # samples: independent
