@@ -37,7 +37,8 @@ from typing import Any
 from .kernels import layout as L
 
 __all__ = ["ANTIWINDUP", "Bounds", "COMPENSATORS", "CONTROLLER_KINDS", "CYCLE_MODES",
-           "DEFAULT_COMPENSATOR", "DERIVED_SLOTS", "DOMAINS", "Field", "GAIN_BASES",
+           "DEFAULT_COMPENSATOR", "DEFAULT_MAX_INTERCEPT_DEG", "DERIVED_SLOTS", "DOMAINS", "Field",
+           "GAIN_BASES", "GUIDANCES",
            "MIN_INC_DEG", "MODELS", "PARAMS", "PREDICTORS", "Param", "REQUIRED", "STORED",
            "Stored", "attr_of", "default", "entries", "param", "section", "value_columns"]
 
@@ -49,6 +50,10 @@ GAIN_BASES = ("physical", "per-a")
 DOMAINS = ("time", "depth")
 PREDICTORS = ("none", "smith", "filtered-smith")
 CYCLE_MODES = ("fixed", "drift")
+#: The laws of ``[plan] guidance`` (:mod:`drillctl.wellpath.guidance`).
+GUIDANCES = ("attitude", "position")
+#: Default of ``[plan] max_intercept`` with position guidance [deg] (docs/wellpath.md).
+DEFAULT_MAX_INTERCEPT_DEG = 10.0
 #: Default compensator of each controller kind (paper: PI has none, QBPI eq (60)).
 DEFAULT_COMPENSATOR = {"pi": "none", "qbpi": "quasi-bilinear"}
 #: Eq (3) has 1/sin(inc): inclinations are kept this far from 0 and 180 deg [deg].
@@ -256,6 +261,12 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        default=1.0, bounds=POSITIVE, attr="solver.error_bound_rad", slot=L.ERR_BOUND,
        columns=_col("error_bound_rad", _F, "rad",
                     "attitude error beyond which a run diverged")),
+    _p("solver.until_md", "length", "the run ends when the bit reaches this measured depth, "
+       "e.g. \"4000 ft\" (solver.duration stays a time cap; default: none)", "ft",
+       default=None, bounds=POSITIVE, attr="solver.until_md_ft", slot=L.UNTIL_MD,
+       columns=_col("until_md_ft", _F, "ft",
+                    "measured depth at which the run ends (null: at its duration)",
+                    nullable=True, since=3)),
     _p("solver.servo_step", "time", "HFM toolface-servo step, e.g. \"1 ms\"", "s",
        default=1e-3, bounds=POSITIVE, attr="solver.servo_step_s",
        columns=_col("servo_step_s", _F, "s", "HFM toolface-servo step")),
@@ -453,6 +464,30 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        "(default 0 ft)", "ft", default=0.0, bounds=Bounds(0.0, message="expected a "
                                                               "non-negative length"),
        attr="plan.look_ahead_ft", design="", tunable=True),
+    _p("plan.guidance", "enum", "how the attitude reference is made: \"attitude\" (the "
+       "plan's attitude at the bit + look_ahead) or \"position\" (line-of-sight guidance "
+       "back onto the plan from the measured position)", choices=GUIDANCES,
+       default="attitude", attr="plan.guidance",
+       columns=_col("guidance", _S, "", "attitude | position (null: no plan)",
+                    nullable=True, since=3)),
+    _p("plan.convergence_length", "length", "position guidance: the length Delta over which "
+       "an offset from the plan is taken back, e.g. \"300 ft\" (unused by attitude "
+       "guidance)", "ft", default=None,
+       bounds=Bounds(0.0, low_open=True, message="expected a positive length, got "
+                                                  "{value:g} ft"),
+       attr="plan.convergence_length_ft",
+       columns=_col("convergence_length_ft", _F, "ft",
+                    "position guidance's convergence length (null: attitude guidance)",
+                    nullable=True, since=3)),
+    _p("plan.max_intercept", "angle", "position guidance: the largest correction angle "
+       f"atan(offset / Delta) (default {DEFAULT_MAX_INTERCEPT_DEG:g} deg)", "rad",
+       default=None, bounds=Bounds(0.0, math.pi / 2, low_open=True,
+                                   message="expected an angle in (0, 90] deg, got "
+                                           "{deg:.4g} deg"),
+       attr="plan.max_intercept_rad",
+       columns=_col("max_intercept_deg", _F, "deg",
+                    "position guidance's largest correction angle (null: attitude guidance)",
+                    nullable=True, since=3)),
     # [openloop]
     _p("openloop.u_inc", "float", "constant virtual control U_inc [-] (Fig 3)", default=0.5,
        attr="openloop.u_inc", slot=L.U_INC_OL, design="continuous",
@@ -470,6 +505,10 @@ DERIVED_SLOTS: dict[int, str] = {
     L.PLAN: "the row of the batch's plan tables the run follows ([plan])",
     L.LOOK_AHEAD: "plan.look_ahead of the run's plan (0 without one)",
     L.PLAN_AZI_SHIFT: "the plan azimuth's branch nearest the run's initial azimuth",
+    L.GUIDANCE: "plan.guidance of the run's plan (attitude without one)",
+    L.CONV_LEN: "plan.convergence_length of the run's plan (position guidance)",
+    L.MAX_INTERCEPT: "plan.max_intercept of the run's plan (position guidance)",
+    L.EVENTS: "1 with step = \"auto\" (solver.tolerance): exact events in the kernel",
 }
 
 #: (param, stored column) of every stored parameter column, in stored order.

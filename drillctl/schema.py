@@ -266,7 +266,11 @@ METRICS: tuple[Column, ...] = tuple(
              "largest DLS of the drilled path over any 100 ft course (null: no plan)",
              "ISCWSA unwanted curvature of the drilled path, 100 ft courses (null: no plan)",
              "unwanted curvature as a percentage of the plan's own curvature over the "
-             "drilled depths (null: no plan)"), strict=True))
+             "drilled depths (null: no plan)"), strict=True)) + (
+    _c("final_md_ft", _F, "ft", "metric", "measured depth of the bit at the run's last "
+       "record (solver.until_md when it got there; null: diverged at once)", nullable=True,
+       since=3),
+)
 MARGINS: tuple[Column, ...] = tuple(
     _c(f"{ch}_{name}", _F, unit, "margin", f"{loop} loop at the run's operating point",
        nullable=name == "crossover_rad_per_min")  # NaN: no gain crossover

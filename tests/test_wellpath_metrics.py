@@ -26,12 +26,34 @@ def test_distance_to_a_straight_line():
     e = np.cross(t, [0.0, 0.0, 1.0])
     e /= np.linalg.norm(e)
     pts = np.array([400.0 * t + 25.0 * e,       # beside the line: 25 ft
-                    1000.0 * t + 30.0 * t,      # 30 ft beyond the end
-                    -40.0 * t + 30.0 * e,       # before the start: 50 ft from it
+                    1000.0 * t + 30.0 * t,      # 30 ft beyond the end: on its continuation
+                    1300.0 * t + 20.0 * e,      # 20 ft beside the continuation
+                    -40.0 * t + 30.0 * e,       # before the start: 30 ft beside it
                     700.0 * t])                 # on the line
     d, near = M.distance_to_plan(pts, plan)
-    np.testing.assert_allclose(d, [25.0, 30.0, 50.0, 0.0], atol=1e-9)
-    np.testing.assert_allclose(near, [400.0, 1000.0, 0.0, 700.0], atol=1e-9)
+    np.testing.assert_allclose(d, [25.0, 0.0, 20.0, 30.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(near, [400.0, 1030.0, 1300.0, -40.0, 700.0], atol=1e-9)
+
+
+def test_plan_distance_past_the_last_station_is_to_the_straight_continuation():
+    """A plan ending (3000 ft) before the bit does (about 4000 ft): the distance past its
+    last station is to the straight continuation, as the attitude reference follows it.
+    The bit here drills exactly that continuation 12 ft east of it (a copy of the plan
+    shifted 12 ft, with stations on to 4000 ft): the shift's part across the hold, 12 ft
+    sqrt(1 - (sin 35 sin 75)^2), all the way, where the distance to the last station's
+    point grows to about 1000 ft."""
+    plan = _plan([0, 1500, 2500, 3000], [0, 0, 35, 35], [75, 75, 75, 75])
+    longer = _plan([0, 1500, 2500, 3000, 4000], [0, 0, 35, 35, 35], [75] * 5)
+    md = np.arange(1800.0, 4001.0, 10.0)
+    inc, azi, pos = plan_at(longer, md)
+    pos = pos + np.array([0.0, 0.0, 12.0])
+    out, dist = M.run_metrics(md[None], pos[None], inc[None], azi[None], [plan])
+    across = 12.0 * math.sqrt(1.0 - (math.sin(RAD(35.0)) * math.sin(RAD(75.0))) ** 2)
+    np.testing.assert_allclose(dist[0, md > 3100.0], across, rtol=1e-9)
+    assert out["final_plan_distance_ft"][0] == pytest.approx(across, rel=1e-9)
+    assert out["max_plan_distance_ft"][0] <= 12.0 + 1e-9
+    end = plan_at(plan, [3000.0])[2][0]
+    assert np.linalg.norm(pos[-1] - end) > 990.0  # what was reported before
 
 
 def test_distance_from_the_centre_of_an_arc_is_the_radius():
@@ -52,7 +74,7 @@ def _s_plan():
 def test_distance_to_an_arc_chain_against_dense_sampling():
     plan = _s_plan()
     step = 0.01  # ft: the brute force overestimates by at most step / 2
-    q = np.arange(plan.start_md_ft, plan.end_md_ft + step / 2, step)
+    q = np.arange(plan.start_md_ft - 400.0, plan.end_md_ft + 400.0 + step / 2, step)
     _, _, dense = plan_at(plan, q)
     rng = np.random.default_rng(7)
     md_pts = rng.uniform(-200.0, 4600.0, 60)

@@ -326,6 +326,9 @@ def read_plan(ctx: Context, raw: Mapping[str, Any]) -> WellPlan:
         raise ctx.error("target", "a file with [plan] takes its attitude reference from the "
                                   "plan: remove [target] (one reference)")
     declared = P.section("plan")  # the plan's settings; its stations are wellpath.plan's
+    if body.get("guidance") == "position" and not ("stations" in body or "file" in body):
+        raise ctx.error("plan.guidance", "guidance = \"position\" steers the bit back onto a "
+                        "plan: give its plan.stations (a list of {md, inc, azi}) or plan.file")
     plan = plan_from_raw(body, ctx.error, ctx.source.name, ctx.source.text)
 
     def get(section: str, key: str, default: Any = None) -> Any:
@@ -333,7 +336,36 @@ def read_plan(ctx: Context, raw: Mapping[str, Any]) -> WellPlan:
             return default
         return ctx.value(f"plan.{key}", body[key], declared[key])
 
-    return dataclasses.replace(plan, **read_part(ctx, get, "plan", section="plan"))
+    plan = dataclasses.replace(plan, **read_part(ctx, get, "plan", section="plan"))
+    if plan.guidance == "attitude":  # the position law's settings unused (a design may
+        # sweep the guidance over a file that sets them): left at None, out of the run id
+        return dataclasses.replace(plan, convergence_length_ft=None, max_intercept_rad=None)
+    if plan.convergence_length_ft is None:
+        raise ctx.error("plan.guidance", "guidance = \"position\" needs "
+                        "plan.convergence_length, the length over which an offset from the "
+                        "plan is taken back, e.g. convergence_length = \"300 ft\"")
+    if plan.max_intercept_rad is None:
+        plan = dataclasses.replace(plan, max_intercept_rad=math.radians(
+            P.DEFAULT_MAX_INTERCEPT_DEG))
+    return plan
+
+
+def check_lfm_only(ctx: Context, model: str, solver: sc.Solver, plan: WellPlan | None,
+                   start: sc.StartPoint) -> None:
+    """What only the LFM kernel runs (position guidance, an end depth), and an end depth
+    deeper than the start."""
+    if plan is not None and plan.guidance == "position" and model != "lfm":
+        raise ctx.error("plan.guidance", f"position guidance runs in the LFM only; expected "
+                        f"guidance = \"attitude\" with study.model = {model!r}")
+    until = solver.until_md_ft
+    if until is None:
+        return
+    if model != "lfm":
+        raise ctx.error("solver.until_md", f"an end depth runs in the LFM only; remove it "
+                        f"with study.model = {model!r} (solver.duration ends the run)")
+    if until <= start.md_ft:
+        raise ctx.error("solver.until_md", f"{until:g} ft is not deeper than the start depth "
+                        f"initial.md = {start.md_ft:g} ft")
 
 
 def start_on_plan(ctx: Context, get: Callable, plan: WellPlan

@@ -26,11 +26,24 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..kernels import layout as L
-from ..packing import Packed
+from ..packing import Packed, schedule_time_at_depth
 from .design_margins import DesignPoints
 
 #: Inclinations sampled over a run's range (its ends and, between them, evenly spaced).
 INCLINATION_SAMPLES = 3
+
+
+def end_time_min(pk: Packed, duration_min) -> np.ndarray:
+    """When each run ends [min]: ``duration_min``, or earlier where its bit reaches
+    ``solver.until_md`` (``layout.UNTIL_MD``) first (its piecewise-constant ROP)."""
+    dur = np.array(np.broadcast_to(np.asarray(duration_min, dtype=float),
+                                   (pk.params.shape[0],)), dtype=float)
+    until = pk.params[:, L.UNTIL_MD] - pk.params[:, L.MD0]
+    for i in np.flatnonzero(np.isfinite(until)):
+        k = int(pk.rop_n[i])
+        sched = list(zip(pk.rop_t_min[i, :k], pk.rop_ft_per_min[i, :k], strict=True))
+        dur[i] = min(dur[i], schedule_time_at_depth(sched, float(until[i])))
+    return dur
 
 
 def drilled_ft(pk: Packed, duration_min) -> np.ndarray:
@@ -98,7 +111,7 @@ def inclination_samples(lo, hi, n: int = INCLINATION_SAMPLES) -> np.ndarray:
 
 
 def points_from_packed(pk: Packed, *, duration_min, survey_interval_ft,
-                       drop_rate_rad_per_ft=0.0, convergence_length_ft=np.nan
+                       drop_rate_rad_per_ft=0.0, convergence_length_ft=None
                        ) -> DesignPoints:
     """The design points of a batch from its kernel arrays.
 
@@ -113,10 +126,15 @@ def points_from_packed(pk: Packed, *, duration_min, survey_interval_ft,
     drop_rate_rad_per_ft : array_like [n]
         The drop-rate pole of the inclination loop (``[stability] include_drop_rate``: the
         run's base drop rate; else 0).
-    convergence_length_ft : array_like [n]
-        Position guidance's convergence length; nan with the attitude reference.
+    convergence_length_ft : array_like [n], optional
+        Position guidance's convergence length; nan with the attitude reference.  Default:
+        the packed runs' own (``layout.CONV_LEN`` where ``layout.GUIDANCE`` is position).
     """
     p = pk.params
+    duration_min = end_time_min(pk, duration_min)
+    if convergence_length_ft is None:
+        convergence_length_ft = np.where(p[:, L.GUIDANCE] == L.GUIDE_POSITION,
+                                         p[:, L.CONV_LEN], np.nan)
     drilled = drilled_ft(pk, duration_min)
     lo, hi = inclination_range(pk, p[:, L.MD0] + drilled)
     return DesignPoints.of(
