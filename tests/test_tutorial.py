@@ -1,14 +1,18 @@
 """docs/tutorial.md, run as written: the study file it shows is written under its name, each
 ``drillctl ...`` line of its shell blocks is run (typer's CliRunner, in an empty directory with
 the database there) and each Python snippet is executed, in the order of the page, so the page
-and what drillctl does cannot drift apart.  Each step's output is checked for what the page
-says it means (exit codes, runs stored, the report's page, the tuned gains and their margin,
-the row counts pandas and DuckDB read).
+and what drillctl does cannot drift apart.  Every line of output the page shows (but
+elisions and timings) must be among the lines the steps before it printed, and each step's
+output is checked for what the page says it means (exit codes, runs stored and drilled to
+``until_md``, the report's files, the tuned gains and the margins and objective the tuning
+prints against the tuned sweep's stored runs, the row counts pandas and DuckDB read).
 
 The report's figures are not rasterised (``no_pixels``: drawing them is the report tests'
 job and costs most of this test's time); every other step runs in full.
 """
 
+import contextlib
+import io
 import json
 import re
 import shlex
@@ -32,7 +36,8 @@ def blocks() -> list[tuple[str, str]]:
 
 
 def steps() -> list[tuple[str, object]]:
-    """What the page has the reader do: ("file", (name, text)), ("cli", argv), ("python", code)."""
+    """What the page has the reader do, in order: ("file", (name, text)), ("cli", argv),
+    ("python", code), and what it shows them get: ("shown", text)."""
     out: list[tuple[str, object]] = []
     for lang, text in blocks():
         first = text.splitlines()[0] if text else ""
@@ -45,11 +50,13 @@ def steps() -> list[tuple[str, object]]:
                     out.append(("cli", shlex.split(line)[1:]))
         elif lang == "python":
             out.append(("python", text))
+        elif lang == "text":
+            out.append(("shown", text))
     return out
 
 
 def test_the_page_has_the_steps_it_promises():
-    kinds = [k for k, _ in steps()]
+    kinds = [k for k, _ in steps() if k != "shown"]
     commands = [argv[0] if argv[0] != "runs" else " ".join(argv[:2])
                 for k, argv in steps() if k == "cli"]
     assert kinds.count("file") == 1 and kinds.count("python") == 2
@@ -57,26 +64,48 @@ def test_the_page_has_the_steps_it_promises():
                         "sweep", "runs show"]
 
 
+def normalised(text: str) -> list[str]:
+    """Lines without a table's rules and borders, runs of blanks made one."""
+    return [" ".join(re.sub(r"[\u2500-\u257f]", " ", line).split()) for line in text.splitlines()]
+
+
+def shown_lines_found(shown: str, output: str) -> None:
+    """Every line the page shows, except elisions (``...``) and timings, is in the output."""
+    got = set(normalised(output))
+    for line in normalised(shown):
+        if line and "..." not in line and not re.search(r"[0-9.]+ s( wall)?$", line):
+            assert line in got, f"the page shows {line!r}; drillctl printed:\n{output}"
+
+
 def run_page(tmp_path, monkeypatch) -> tuple[dict, dict[str, list], dict]:
     """Every step of the page in an empty directory: what each command returned (keyed by
-    its first two words), the snippets' variables, the study file as TOML."""
+    its first two words), the snippets' variables, the study file as TOML.  Each output the
+    page shows is checked against what the steps before it printed."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("DRILLCTL_DB", str(tmp_path / "data" / "db"))
+    monkeypatch.delenv("DRILLCTL_DB", raising=False)  # the default, data/db under tmp_path
     runner = CliRunner()
     scope: dict = {}
     results: dict[str, list] = {}
     raw: dict = {}
+    printed: list[str] = []  # since the last output the page shows
     for kind, what in steps():
         if kind == "file":
             name, text = what
             Path(name).write_text(text)
             raw = read_toml(Path(name))[0]
         elif kind == "python":
-            exec(compile(what, str(PAGE), "exec"), scope)  # noqa: S102 - the page's snippet
+            buffer = io.StringIO()
+            with contextlib.redirect_stdout(buffer):
+                exec(compile(what, str(PAGE), "exec"), scope)  # noqa: S102 - the page's code
+            printed.append(buffer.getvalue())
+        elif kind == "shown":
+            shown_lines_found(what, "\n".join(printed))
+            printed = []
         else:
             res = runner.invoke(app, what)
             assert res.exit_code == 0, (what, res.output)
             results.setdefault(" ".join(what[:2]), []).append(res)
+            printed.append(res.output)
     return scope, results, raw
 
 
