@@ -13,6 +13,8 @@ draws always do; normal, lognormal and truncnormal draws (``ndtri``, ``exp``) do
 C library rounds them alike (tests/README.md).  ``plan-following`` is pinned as it is
 since it follows its plan by position guidance to an end depth (its file changed: new runs
 by design; its earlier, attitude-guidance ids were the f761749 ones to the end).
+``tune-table3-per-a`` (``step = "auto"``) is pinned with the automatic step's rule version 2
+(exact events), which its run ids hash: its runs' results changed with the rule.
 """
 
 from __future__ import annotations
