@@ -30,6 +30,12 @@ from .parameters import (  # noqa: F401 - the choices, re-exported for the reade
 from .parameters import default as _d
 from .run_status import OK
 
+#: Field metadata key (:func:`drillctl.store.ids.run_id`): a field whose value equals
+#: ``metadata[HASH_OMIT]`` is left out of the run id.  For a field added to a scenario part,
+#: at the value that keeps what the part meant before the field existed, so that the runs
+#: that do not use it keep their ids.
+HASH_OMIT = "hash_omit"
+
 
 @dataclass(frozen=True)
 class Solver:
@@ -48,6 +54,10 @@ class Solver:
         A run whose attitude error exceeds this bound [rad] is marked diverged.
     servo_step_s : float
         HFM only: fixed step of the toolface servo [s].
+    until_md_ft : float or None
+        The run ends when the bit reaches this measured depth [ft] (``duration_min`` stays
+        a cap); None: it ends at ``duration_min``.  Keyword-only; left out of the run id
+        when None (runs without it keep the ids they had before it existed).
     tolerance_rad : None
         A fixed step has no tolerance (:class:`AutoSolver` has one).
     """
@@ -57,6 +67,7 @@ class Solver:
     record_every_min: float = _d("solver.record_every")
     error_bound_rad: float = _d("solver.error_bound")
     servo_step_s: float = _d("solver.servo_step")
+    until_md_ft: float | None = field(default=None, kw_only=True, metadata={HASH_OMIT: None})
 
     @property
     def tolerance_rad(self) -> float | None:
@@ -79,9 +90,14 @@ class AutoSolver(Solver):
         (:mod:`drillctl.stepsize`).  Other attributes as :class:`Solver`.  (Its default is
         for code that builds one: a file gives ``step = "auto"`` its tolerance, which has
         none; a field with a value, to stand over :attr:`Solver.tolerance_rad`.)
+    rule_version : int
+        The version of the step rule and of the kernel's exact events that choose and run
+        the step (docs/solver.md); in the run id, so that runs of an older rule are not
+        mistaken for runs of this one.  2: events stepped onto or located.
     """
 
     tolerance_rad: float = 1e-6
+    rule_version: int = 2
 
 
 @dataclass(frozen=True)
