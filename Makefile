@@ -33,8 +33,10 @@ run: $(WARM)
 	$(BIN)/drillctl runs show paper-table3-lfm --columns controller,gain_basis,status,delay_min,inc_settling_time_min,azi_settling_time_min,azi_final_abs_error_rad,azi_oscillations,azi_delay_margin_min,loops_stable
 	$(BIN)/drillctl reproduce
 
-test: $(STAMP)
-	$(BIN)/python -m pytest -q
+# The kernels compiled once into their cache first (not once per test worker), then the
+# suite on every core, the tests of one file in one worker (their module fixtures built once).
+test: $(WARM)
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
