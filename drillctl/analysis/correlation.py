@@ -4,6 +4,14 @@ Rank correlation measures monotone (not only linear) dependence and is insensiti
 metrics' skew.  Pairs are taken over the rows where both values are finite; with fewer
 than 3 such rows, or a column constant to :data:`~drillctl.analysis.spread.CONSTANT_RTOL`
 (round-off is not a ranking), rho is NaN.
+
+:func:`spearman_table` ranks each column of a group once (average ranks of ties,
+``scipy.stats.rankdata``) and takes Pearson's r of the ranks for every pair of columns that
+are finite in every row, which is what ``scipy.stats.spearmanr`` computes pair by pair
+(rho and its two-sided p-value from Student's t with n - 2 degrees of freedom); a pair with
+missing values is ranked over its finite rows as :func:`spearman` does.  The two agree to
+round-off of the sums over n ranks (below 1e-12 in rho at 10^6 runs); ranking a
+million-run column once instead of once per pair is what keeps a Monte Carlo report fast.
 """
 
 from __future__ import annotations
@@ -44,10 +52,55 @@ def spearman_table(frame: pd.DataFrame, metrics: Sequence[str], parameters: Sequ
     rows = []
     keys = frame[by].to_numpy()
     for g in groups:
-        sub = frame[keys == g]
+        at = np.flatnonzero(keys == g)
+        ranked = _Ranked(frame, at)
         for m in metrics:
             for p in parameters:
-                n, rho, pval = spearman(sub[p], sub[m])
+                n, rho, pval = ranked.spearman(p, m)
                 rows.append({"group": g, "metric": m, "parameter": p, "n": n, "rho": rho,
                              "p_value": pval})
+            ranked.forget(m)  # a metric's ranks serve its row of pairs only
     return pd.DataFrame(rows, columns=["group", "metric", "parameter", "n", "rho", "p_value"])
+
+
+class _Ranked:
+    """The columns of some rows of a frame, each ranked once when it is finite in every
+    row (see the module docstring)."""
+
+    def __init__(self, frame: pd.DataFrame, rows: np.ndarray):
+        self.frame, self.rows = frame, rows
+        self._values: dict[str, np.ndarray] = {}
+        self._ranks: dict[str, np.ndarray | None] = {}
+
+    def forget(self, c: str) -> None:
+        self._values.pop(c, None)
+        self._ranks.pop(c, None)
+
+    def values(self, c: str) -> np.ndarray:
+        if c not in self._values:
+            self._values[c] = pd.to_numeric(self.frame[c].iloc[self.rows],
+                                            errors="coerce").to_numpy(dtype=float)
+        return self._values[c]
+
+    def ranks(self, c: str) -> np.ndarray | None:
+        """Centred ranks of a column finite in every row and not constant, else None."""
+        if c not in self._ranks:
+            v = self.values(c)
+            r = None
+            if v.size >= 3 and np.isfinite(v).all() and relative_spread(v) >= CONSTANT_RTOL:
+                r = stats.rankdata(v)
+                r -= r.mean()
+            self._ranks[c] = r
+        return self._ranks[c]
+
+    def spearman(self, x: str, y: str) -> tuple[int, float, float]:
+        rx, ry = self.ranks(x), self.ranks(y)
+        if rx is None or ry is None:
+            return spearman(self.values(x), self.values(y))
+        n = rx.size
+        rho = float(np.dot(rx, ry) / math.sqrt(np.dot(rx, rx) * np.dot(ry, ry)))
+        rho = max(-1.0, min(1.0, rho))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = rho * math.sqrt((n - 2) / ((1.0 + rho) * (1.0 - rho))) if abs(rho) < 1 \
+                else math.copysign(math.inf, rho)
+        return n, rho, float(2.0 * stats.t.sf(abs(t), n - 2))

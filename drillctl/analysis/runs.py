@@ -20,31 +20,44 @@ import numpy as np
 import pandas as pd
 
 from ..metrics import METRIC_NAMES, METRIC_UNITS, PLAN_METRIC_UNITS
-from ..stability.run_margins import MARGIN_COLUMNS
+from ..schema import MARGINS
 from .proportions import proportion_table
 
 __all__ = ["CHANNELS", "DEMAND_COLUMNS", "CurvatureDemand", "controller_order",
-           "convergence_probability", "converged_mask", "curvature_demand", "metric_columns",
+           "convergence_probability", "converged_mask", "curvature_demand",
+           "metric_candidates", "metric_columns",
            "metric_unit", "status_counts", "step_metric_columns"]
 
 CHANNELS = ("inc", "azi")
+#: The per-run loop margin columns and their units (the
+#: :data:`drillctl.stability.run_margins.MARGIN_COLUMNS`, from the schema: reading them
+#: needs no margin kernel).
+MARGIN_COLUMNS = {c.name: c.unit for c in MARGINS}
 #: Metrics that are not summarised by percentiles (booleans: see convergence_probability).
 _NOT_PERCENTILED = ("converged",)
 #: Controller kinds in the order every table and legend shows them (others after them).
 CONTROLLER_ORDER = ("pi", "qbpi")
 
 
-def metric_columns(runs: pd.DataFrame, *, numeric_only: bool = True) -> list[str]:
-    """Metric columns present in ``runs``, channel-major (``inc_*`` then ``azi_*``), then
-    ``saturated_share``, ``max_duty``, the loop margins and the plan metrics when some are
-    finite (they are null without a plan); booleans left out when ``numeric_only``."""
+def metric_candidates(columns: Sequence[str], *, numeric_only: bool = True) -> list[str]:
+    """The columns among ``columns`` that :func:`metric_columns` may return (the plan
+    metrics whether or not they hold a value), in its order."""
     names = [n for n in METRIC_NAMES if not (numeric_only and n in _NOT_PERCENTILED)]
     cols = [f"{c}_{n}" for c in CHANNELS for n in names]
     cols += ["saturated_share", "max_duty"]
     cols += [c for c in MARGIN_COLUMNS if c != "loops_stable"]
-    cols += [c for c in PLAN_METRIC_UNITS if c in runs.columns
-             and pd.to_numeric(runs[c], errors="coerce").notna().any()]
-    return [c for c in cols if c in runs.columns]
+    cols += list(PLAN_METRIC_UNITS)
+    present = set(columns)
+    return [c for c in cols if c in present]
+
+
+def metric_columns(runs: pd.DataFrame, *, numeric_only: bool = True) -> list[str]:
+    """Metric columns present in ``runs``, channel-major (``inc_*`` then ``azi_*``), then
+    ``saturated_share``, ``max_duty``, the loop margins and the plan metrics when some are
+    finite (they are null without a plan); booleans left out when ``numeric_only``."""
+    return [c for c in metric_candidates(runs.columns, numeric_only=numeric_only)
+            if c not in PLAN_METRIC_UNITS
+            or pd.to_numeric(runs[c], errors="coerce").notna().any()]
 
 
 def step_metric_columns(runs: pd.DataFrame) -> list[str]:

@@ -15,8 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..stability.run_margins import MARGIN_COLUMNS
-from .runs import controller_order, metric_columns
+from .runs import MARGIN_COLUMNS, controller_order, metric_columns
 
 __all__ = ["SOBOL_COLUMNS", "sobol_availability", "sobol_sensitivity"]
 

@@ -14,11 +14,12 @@ never opens the database itself: it asks the context for
   targets; :attr:`ReportContext.question`: what it asks, its headline metrics; the
   :attr:`ReportContext.constants` of the ok runs).
 
-Today the context reads the runs table once into a DataFrame and serves every request from
-it.  Because sections only ever ask for named columns, per-group statistics and a fixed
-sample, a later reader can serve the same requests from Parquet column by column (and
-the statistics as aggregates), keeping a report of a million runs in bounded memory
-without touching the sections.
+The context reads the runs table column by column (:class:`~drillctl.report.runs_columns.
+StudyRuns`): a column is read from the parts the first time a section asks for it and kept,
+so a report holds only the columns its sections ask for (8 MB per numeric column at a
+million runs), never the whole table.  The statistics are computed exactly over those
+columns (:mod:`drillctl.analysis`), and the runs drawn from their time series are a fixed,
+seeded subset (:meth:`ReportContext.sample`).
 """
 
 from __future__ import annotations
@@ -28,18 +29,45 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .. import analysis as A
 from ..question import StudyQuestion, question_from_raw
 from ..store.db import RunDatabase
-from ..store.status import Completeness, completeness, require_planned_only
-from .definition import StudyDefinition, read_definition, with_design_columns
+from ..store.status import Completeness, require_planned_only
+from .definition import StudyDefinition, read_definition
+from .runs_columns import StudyRuns
 
-__all__ = ["MAX_DRAWN_RUNS", "ReportContext", "open_context"]
+__all__ = ["MAX_DRAWN_RUNS", "SAMPLE_SEED", "ReportContext", "open_context", "sample_order"]
 
 #: At most this many runs per controller are drawn from their time series.
 MAX_DRAWN_RUNS = 400
+#: Columns read when the study is opened, in one pass over its parts (with the metric
+#: columns and the design keys): those the sections ask for.
+PREFETCH = ("controller", "status", "model", "message", "point_index", "grid_index",
+            "sample_index", "saturate", "inc_converged", "azi_converged", "rop_ft_per_hr",
+            "delay_min")
+#: Seed of the subset of runs drawn (:func:`sample_order`).
+SAMPLE_SEED = 0
+
+
+def sample_order(point_index, seed: int = SAMPLE_SEED) -> np.ndarray:
+    """A fixed pseudo-random priority of each run from its design point index: the
+    SplitMix64 finaliser (Steele, Lea & Flood, "Fast splittable pseudorandom number
+    generators", OOPSLA 2014) of ``point_index + seed * golden gamma``, as uint64.
+
+    The runs drawn are those of smallest priority: a fixed subset of the design, spread
+    over it (not its first points), the same whatever order the runs were stored in and
+    whether or not the study is complete (a run added later joins the subset only by
+    displacing one of larger priority).
+    """
+    z = np.asarray(point_index, dtype=np.int64).astype(np.uint64)
+    with np.errstate(over="ignore"):
+        z = z + np.uint64(seed + 1) * np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
 
 
 @dataclass(frozen=True)
@@ -75,63 +103,74 @@ class ReportContext:
     done: Completeness
     raw: dict = field(default_factory=dict)
     criteria: Any = None
-    _frame: pd.DataFrame = field(default=None, repr=False, compare=False)
+    _runs: StudyRuns = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ the runs table
 
     @property
     def n_runs(self) -> int:
-        return len(self._frame)
+        return self._runs.n
 
     @cached_property
     def controllers(self) -> list[str]:
         """Controller kinds present, in the canonical order (pi, qbpi, others)."""
-        return A.controller_order(self._frame[["controller"]])
+        return A.controller_order(self._runs.frame(["controller"]))
 
     @property
     def columns(self) -> list[str]:
         """Every column of the runs table (design keys under their dotted key too)."""
-        return list(self._frame.columns)
+        return self._runs.columns
 
     def has(self, column: str) -> bool:
-        return column in self._frame.columns
+        return self._runs.has(column)
+
+    @cached_property
+    def _ok_rows(self) -> np.ndarray:
+        return np.flatnonzero((self._runs.column("status") == "ok").to_numpy(bool))
 
     def runs(self, columns: Sequence[str] | None = None, *, ok: bool = False) -> pd.DataFrame:
         """The runs table's ``columns`` (those present; all when None), every run or the ok
-        runs only; ``attrs["units"]`` holds their units."""
-        df = self._frame
-        if ok:
-            df = df[df["status"].astype(str) == "ok"]
-        if columns is not None:
-            df = df[[c for c in dict.fromkeys(columns) if c in df.columns]]
-        out = df.copy()
-        out.attrs["units"] = {c: u for c, u in self.units.items() if c in out.columns}
-        return out
+        runs only; ``attrs["units"]`` holds their units.  A new frame: the caller may
+        change it."""
+        return self._runs.frame(columns, rows=self._ok_rows if ok else None)
+
+    def run_ids(self, rows) -> list[str]:
+        """The run ids of some rows (labels of :meth:`runs`)."""
+        return self._runs.frame(["run_id"], rows=np.asarray(rows, dtype=np.int64))[
+            "run_id"].tolist()
 
     def sample(self, per_controller: int = MAX_DRAWN_RUNS, *, ok: bool = True,
                rows: pd.Index | None = None, columns: Sequence[str] | None = None
                ) -> pd.DataFrame:
-        """A fixed subset of runs to draw: the first ``per_controller`` of each controller
-        in design order (``point_index``), ok runs only unless ``ok`` is False; ``rows``
-        restricts it to those row labels first."""
-        df = self._frame if rows is None else self._frame.loc[rows]
+        """A fixed subset of runs to draw: per controller, all its runs when it has at most
+        ``per_controller``, else the ``per_controller`` of smallest :func:`sample_order`
+        (seed :data:`SAMPLE_SEED`); ok runs only unless ``ok`` is False; ``rows``
+        restricts it to those row labels first.  In design order (``point_index``)."""
+        order = "point_index" if self.has("point_index") else None
+        df = self._runs.frame(["controller", "status", *([order] if order else [])])
+        if rows is not None:
+            df = df.loc[rows]
         if ok:
             df = df[df["status"].astype(str) == "ok"]
-        order = "point_index" if "point_index" in df else "run_id"
-        parts = [df[df["controller"] == k].sort_values(order).head(per_controller)
-                 for k in self.controllers]
-        parts = [p for p in parts if len(p)]
-        out = pd.concat(parts) if parts else df.head(0)
-        if columns is not None:
-            keep = ["run_id", "controller", "status", *columns]
-            out = out[[c for c in dict.fromkeys(keep) if c in out.columns]]
-        return out
+        keys = df[order].to_numpy() if order else np.arange(len(df))
+        prio = sample_order(keys)
+        ctl = df["controller"].to_numpy()
+        picked = []
+        for k in self.controllers:
+            at = np.flatnonzero(ctl == k)
+            if at.size > per_controller:
+                at = at[np.lexsort((keys[at], prio[at]))[:per_controller]]
+            picked.append(at[np.argsort(keys[at], kind="stable")])
+        labels = df.index.to_numpy()[np.concatenate(picked)] if picked else np.array([], int)
+        keep = ["run_id", "controller", "status",
+                *(self.columns if columns is None else columns)]
+        return self._runs.frame(keep, rows=labels)
 
     def timeseries(self, run_ids: Sequence[str], columns: Sequence[str] | None = None
                    ) -> pd.DataFrame:
         """The stored time series of ``run_ids`` in (run, time) order (empty when the study
         stored none of them); ``columns`` (with ``run_id`` and ``t_min``) when given."""
-        if not len(run_ids):
+        if not len(run_ids) or not self._runs.has_timeseries():
             return pd.DataFrame()
         ts = self.db.read_timeseries(self.study_id, run_ids=list(run_ids))
         if ts.empty:
@@ -139,6 +178,11 @@ class ReportContext:
         if columns is not None:
             ts = ts[[c for c in dict.fromkeys(["run_id", "t_min", *columns]) if c in ts]]
         return ts.sort_values(["run_id", "t_min"]).reset_index(drop=True)
+
+    def write_csv(self, path) -> None:
+        """Write the whole runs table to ``path`` as CSV, one part at a time
+        (:meth:`~drillctl.report.runs_columns.StudyRuns.write_csv`)."""
+        self._runs.write_csv(path)
 
     def stability(self) -> tuple[pd.DataFrame, dict[str, str]]:
         """The study's stored stability table and its units (DrillctlError if unreadable)."""
@@ -151,9 +195,10 @@ class ReportContext:
     def metric_columns(self) -> list[str]:
         """The metric and margin columns the report summarises: on a plan study without
         the step-response metrics (they refer to the scenario's fixed target)."""
-        cols = A.metric_columns(self._frame)
+        cand = self._runs.frame(A.metric_candidates(self._runs.columns))
+        cols = A.metric_columns(cand)
         if self.question.plan:
-            step = set(A.step_metric_columns(self._frame))
+            step = set(A.step_metric_columns(cand))
             cols = [c for c in cols if c not in step]
         return cols
 
@@ -181,8 +226,8 @@ class ReportContext:
         """Design keys of ``role`` ("swept", "sampled") with numbers that vary."""
         out = []
         for k in self.definition.keys(role):
-            if k in self._frame and k != "controller.kind":
-                v = pd.to_numeric(self._frame[k], errors="coerce")
+            if self.has(k) and k != "controller.kind":
+                v = pd.to_numeric(self._runs.column(k), errors="coerce")
                 if v.notna().all() and v.nunique() > 1:
                     out.append(k)
         return out
@@ -192,9 +237,10 @@ class ReportContext:
         kind left out, with more than one value."""
         out = []
         for k in self.definition.keys(role):
-            if k in self._frame and k != "controller.kind":
-                v = pd.to_numeric(self._frame[k], errors="coerce")
-                if v.isna().any() and self._frame[k].nunique() > 1:
+            if self.has(k) and k != "controller.kind":
+                col = self._runs.column(k)
+                v = pd.to_numeric(col, errors="coerce")
+                if v.isna().any() and col.nunique() > 1:
                     out.append(k)
         return out
 
@@ -213,15 +259,33 @@ def open_context(db: RunDatabase, study_id: str) -> ReportContext:
     """
     record = db.read_study(study_id)
     require_planned_only(db, study_id)  # never two kernels' runs mixed in one report
-    runs = db.read_runs(study_id)
-    defn = read_definition(record, runs)
-    runs = with_design_columns(runs, defn)  # design values in the study's units
+    runs = StudyRuns(db, study_id)
+    defn = read_definition(record, lambda cols: runs.frame(cols))
+    runs.set_design(defn.parameters)  # design values in the study's units
+    runs.prefetch([*PREFETCH, *A.metric_candidates(runs.columns),
+                   *(p.key for p in defn.parameters)])
     raw = _raw(record)
+    model = runs.frame(["model"], rows=[0])["model"].iloc[0] if runs.n else "lfm"
     question = question_from_raw(raw, _design(record, raw)) if raw else StudyQuestion(
-        plan=defn.plan is not None, model=str(runs["model"].iloc[0]) if len(runs) else "lfm")
-    return ReportContext(db, study_id, record, defn, question,
-                         dict(runs.attrs.get("units", {})), completeness(db, study_id, record),
-                         raw=raw, _frame=runs)
+        plan=defn.plan is not None, model=str(model))
+    return ReportContext(db, study_id, record, defn, question, runs.units,
+                         _completeness(runs, study_id, record), raw=raw, _runs=runs)
+
+
+def _completeness(runs: StudyRuns, study_id: str, record: dict) -> Completeness:
+    """:func:`drillctl.store.status.completeness` from the columns read (not again)."""
+    def counts(column: str) -> dict[str, int]:
+        vc = runs.column(column).dropna().value_counts()
+        return {str(k): int(v) for k, v in vc.items()}
+
+    planned = record.get("planned_runs")
+    return Completeness(
+        study_id=study_id, planned=None if planned is None else int(planned), stored=runs.n,
+        by_status=counts("status"),
+        planned_by_controller={str(k): int(v) for k, v in dict(
+            record.get("planned_by_controller") or {}).items()},
+        stored_by_controller=counts("controller"),
+        finished=bool(record.get("finished")) and not record.get("stopped_early", False))
 
 
 def _raw(record: dict) -> dict:

@@ -126,16 +126,21 @@ def read_definition(record: dict, runs: pd.DataFrame) -> StudyDefinition:
     ----------
     record : dict
         :meth:`RunDatabase.read_study`.
-    runs : DataFrame
-        :meth:`RunDatabase.read_runs` of the study.
+    runs : DataFrame or callable
+        :meth:`RunDatabase.read_runs` of the study, or a function of a list of column names
+        returning those of them the runs table has, over every run (only the columns the
+        definition needs are asked for).
     """
+    get = runs if callable(runs) else (lambda cols: runs[[c for c in cols if c in runs]])
     try:
-        return _definition_from_spec(record, runs)
+        return _definition_from_spec(record, get)
     except (DrillctlError, tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as exc:
-        return _inferred_definition(runs, f"the study's spec could not be used ({exc})")
+        inferred = [c.name for c in PARAMETERS] + ["grid_index", "sample_index"]
+        return _inferred_definition(get(inferred),
+                                    f"the study's spec could not be used ({exc})")
 
 
-def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
+def _definition_from_spec(record: dict, get) -> StudyDefinition:
     from ..spec import Source, apply_overrides, scenario_from_raw
     from ..spec.fields import STUDY_SECTIONS
     from ..study.stored import stored_design, stored_raw
@@ -155,10 +160,11 @@ def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
                                         key_column(p.key, p.unit).name))
     # Per-run targets: the base target, unless a varied key moves the initial attitude or
     # the target; then every distinct combination of those keys is resolved like the runner.
+    moving = [p for p in params if p.key.split(".")[0] in ("initial", "target")]
+    runs = get([p.stored for p in moving])
     n = len(runs)
     inc = np.full(n, base.target.inc_rad)
     azi = np.full(n, base.target.azi_rad)
-    moving = [p for p in params if p.key.split(".")[0] in ("initial", "target")]
     if moving and n:
         keys = [p.key for p in moving]
         view = with_design_columns(runs, moving)

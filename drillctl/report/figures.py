@@ -155,7 +155,7 @@ def _metric_grid(runs: pd.DataFrame, n_metrics: int):
     nc = min(3, n_metrics)
     nr = math.ceil(n_metrics / nc)
     fig, axes = new_figure(nr, nc, width_in=4.2 * nc, height_in=3.0 * nr)
-    present = set(runs["controller"])
+    present = set(pd.unique(runs["controller"]))
     kinds = [k for k in CONTROLLER_COLORS if k in present]
     kinds += sorted(present - set(kinds))
     return fig, axes, kinds
@@ -206,10 +206,30 @@ def histogram_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
     return _finish_grid(fig, axes, len(metrics), title)
 
 
+#: An ECDF of more values than this is drawn through this many of its order statistics.
+ECDF_POINTS = 2000
+
+
+def ecdf_points(x: np.ndarray, n: int, points: int = ECDF_POINTS
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The steps of the ECDF of the sorted finite values ``x`` over ``n`` runs: (value,
+    share of runs at or below it).  With more than ``points`` values, only the order
+    statistics at ``points`` evenly spaced ranks (the first and last included): the curve
+    drawn through them is the exact ECDF at those values, and between them it is off by
+    less than 1/(``points`` - 1) + 1/``n`` of the share of runs (0.05 % for 2000, below a
+    pixel)."""
+    k = np.arange(x.size)
+    if x.size > points:
+        k = np.unique(np.round(np.linspace(0, x.size - 1, points)).astype(np.int64))
+    return x[k], (k + 1) / n
+
+
 def ecdf_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
                 title: str = "") -> Figure:
     """Empirical CDFs of metrics per controller.  A run with a NaN value (e.g. never
-    settled) counts in the denominator, so a curve ending below 1 shows that share."""
+    settled) counts in the denominator, so a curve ending below 1 shows that share; a
+    controller with more than :data:`ECDF_POINTS` values is drawn through that many of
+    them (:func:`ecdf_points`)."""
     fig, axes, kinds = _metric_grid(runs, len(metrics))
     for ax, (col, label) in zip(axes.flat, metrics, strict=False):
         for kind in kinds:
@@ -218,8 +238,8 @@ def ecdf_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
             n = x.size
             x = np.sort(x[np.isfinite(x)])
             if x.size:
-                y = np.arange(1, x.size + 1) / n
-                ax.step(np.r_[x[0], x], np.r_[0.0, y], where="post",
+                xs, y = ecdf_points(x, n)
+                ax.step(np.r_[xs[0], xs], np.r_[0.0, y], where="post",
                         color=controller_color(kind), lw=1.6,
                         label=f"{controller_words(kind)} ({x.size}/{n} finite)")
         ax.set_xlabel(label)

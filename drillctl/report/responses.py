@@ -205,7 +205,7 @@ def read_responses(ctx: ReportContext, subset: pd.Index | None = None) -> Respon
     defn = ctx.definition
     cols = ["point_index", "model", "inc_converged", "azi_converged", "target_inc_rad",
             "target_azi_rad", *(p.key for p in defn.parameters)]
-    runs = ctx.runs(["run_id", "controller", "status", *cols])
+    runs = ctx.runs(["controller", "status", *cols])
     if subset is not None:
         runs = runs.loc[subset]
     per_controller = runs.groupby("controller").size()

@@ -16,8 +16,9 @@ into ``out_dir``:
 ``summary.md``
     The same sections' text and tables in Markdown, with the PNG figures linked.
 ``metrics.csv``
-    The runs table exactly as :meth:`~drillctl.store.db.RunDatabase.read_runs` returns it,
-    with the design keys in the study's unit.
+    The runs table as :meth:`~drillctl.store.db.RunDatabase.read_runs` returns it, with the
+    design keys in the study's unit, written one runs part at a time
+    (:meth:`~drillctl.report.runs_columns.StudyRuns.write_csv`).
 
 Angles are shown in degrees throughout the page (the database stores radians); metric and
 parameter names read as words (:mod:`drillctl.report.labels`).
@@ -29,7 +30,6 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..export import to_csv
 from ..store.db import RunDatabase
 from .context import open_context
 from .html import Plot, render_markdown, render_page, write_figures
@@ -98,8 +98,7 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
                         tuple(s.anchor for s in sections))
     paths.html.write_text(page, encoding="utf-8")
     paths.markdown.write_text(md, encoding="utf-8")
-    runs = ctx.runs()
-    paths.csv.write_text(to_csv(runs, runs.attrs.get("units")), encoding="utf-8")
+    ctx.write_csv(paths.csv)
     for s in sections:
         for p in s.figures:
             (p.figure if isinstance(p, Plot) else p).clear()

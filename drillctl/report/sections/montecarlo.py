@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ... import analysis as A
-from ...stability.run_margins import MARGIN_COLUMNS
+from ...analysis.runs import MARGIN_COLUMNS
 from .. import text
 from ..context import ReportContext
 from ..figures import ecdf_figure, histogram_figure
@@ -67,7 +67,7 @@ def _distributions(ctx: ReportContext, ok: pd.DataFrame) -> list[Plot]:
     mets = [c for c in wanted if c in ctx.varying_metrics]
     if not mets:
         return []
-    shown = ok.copy()
+    shown = ok[["controller", *mets]].copy()
     labels = []
     for c in mets:
         shown[c] = pd.to_numeric(shown[c], errors="coerce") * shown_metric(c, ctx.units)[2]

@@ -6,6 +6,7 @@ None``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -73,9 +74,12 @@ def headline_table(ctx: ReportContext) -> pd.DataFrame:
 
 def demand_sentence(ctx: ReportContext) -> str | None:
     """The curvature demand of the runs without saturation (None: every run clipped)."""
-    d = A.curvature_demand(ctx.runs(A.DEMAND_COLUMNS))
+    runs = ctx.runs([c for c in A.DEMAND_COLUMNS if c != "run_id"])
+    d = A.curvature_demand(runs.assign(run_id=runs.index))  # a row label stands for its id
     if d is None:
         return None
+    if d.run_id:
+        d = dataclasses.replace(d, run_id=ctx.run_ids([int(d.run_id)])[0])
     return text.demand_text(d.n_unclipped, d.n_over, d.n_over_diverged, d.max_duty,
                             d.run_id, d.status)
 
@@ -149,7 +153,7 @@ def parameter_section(ctx: ReportContext) -> Section:
 
 def status_section(ctx: ReportContext) -> Section:
     """Runs per controller and status; the messages of failed runs."""
-    runs = ctx.runs(["run_id", "controller", "status", "message"])
+    runs = ctx.runs(["controller", "status", "message"])
     counts = A.status_counts(runs)
     counts.index = [controller_words(k) for k in counts.index]
     counts.index.name = "controller"
@@ -157,6 +161,7 @@ def status_section(ctx: ReportContext) -> Section:
     tables = [Table(counts, caption="Runs by controller and status", table_id="status")]
     bad = runs[runs["status"].astype(str) == "failed"]
     if len(bad):
+        bad = bad.assign(run_id=ctx.run_ids(bad.index))
         msgs = bad.groupby("message")["run_id"].agg(["size", "first"]).reset_index()
         msgs.columns = ["message", "runs", "first run id"]  # the whole id, to copy
         tables.append(Table(msgs.sort_values("runs", ascending=False),
