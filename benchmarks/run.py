@@ -3,7 +3,8 @@ plan following (bench_wellpath.py), the error model in ``drillctl plan``
 (bench_plan_uncertainty.py), the per-run loop margins against the kernel (bench_margins.py),
 the auto-step Monte Carlo (bench_autostep.py), the campaign engine's (bench_engine.py), the
 commands' start-up (bench_startup.py), then the million-run campaign (bench_campaign.py; the
-ten-million-run one with ``DRILLCTL_BENCH_BIG=1``, else extrapolated).
+ten-million-run one with ``DRILLCTL_BENCH_BIG=1``, else extrapolated) and the report of a
+million-run Monte Carlo study (bench_report.py).
 
 Each benchmark runs in its own process (so one's compiled kernels and worker pools do not
 disturb the other's timings); a summary of the exit codes is printed at the end.  Extra
@@ -35,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     jobs.append(("a million-run campaign: threads, dask, memory, where the time goes "
                  "(DRILLCTL_BENCH_BIG=1: also ten million)",
                  [sys.executable, str(HERE / "bench_campaign.py")]))
+    jobs.append(("the report of a million-run Monte Carlo study",
+                 [sys.executable, str(HERE / "bench_report.py")]))
     codes = []
     for name, cmd in jobs:
         print(f"=== {name}: {' '.join(Path(c).name for c in cmd[1:])}", flush=True)

@@ -156,6 +156,8 @@ def test_spearman_with_ties_and_missing_values_equals_scipy():
         assert got.loc[m, "p_value"] == pytest.approx(ref.pvalue, rel=1e-9, abs=P_ATOL)
         assert got.loc[m, "n"] == fin.sum()
     assert np.isnan(got.loc["c", "rho"])  # a constant column is not a ranking
+    for v in (x, y, np.round(y, -1), np.array([2.0, 2.0, 2.0, 1.0])):
+        np.testing.assert_array_equal(A.average_ranks(v), stats.rankdata(v))
 
 
 def test_metrics_csv_is_streamed_with_the_values_of_the_table(study, tmp_path):

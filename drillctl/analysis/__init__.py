@@ -16,7 +16,7 @@ draws or writes prose.
   controllers in their canonical order, convergence.
 """
 
-from .correlation import spearman, spearman_table
+from .correlation import average_ranks, spearman, spearman_table
 from .percentiles import DEFAULT_PERCENTILES, finite, grouped_percentiles, percentile_name
 from .proportions import proportion_table, wilson_interval
 from .runs import (
@@ -44,6 +44,7 @@ __all__ = [
     "DEFAULT_PERCENTILES",
     "Identity",
     "SOBOL_COLUMNS",
+    "average_ranks",
     "constant_columns",
     "controller_order",
     "convergence_probability",

@@ -6,12 +6,13 @@ than 3 such rows, or a column constant to :data:`~drillctl.analysis.spread.CONST
 (round-off is not a ranking), rho is NaN.
 
 :func:`spearman_table` ranks each column of a group once (average ranks of ties,
-``scipy.stats.rankdata``) and takes Pearson's r of the ranks for every pair of columns that
-are finite in every row, which is what ``scipy.stats.spearmanr`` computes pair by pair
-(rho and its two-sided p-value from Student's t with n - 2 degrees of freedom); a pair with
-missing values is ranked over its finite rows as :func:`spearman` does.  The two agree to
-round-off of the sums over n ranks (below 1e-12 in rho at 10^6 runs); ranking a
-million-run column once instead of once per pair is what keeps a Monte Carlo report fast.
+:func:`average_ranks`, equal to ``scipy.stats.rankdata``) and takes Pearson's r of the
+ranks for every pair of columns that are finite in every row, which is what
+``scipy.stats.spearmanr`` computes pair by pair (rho and its two-sided p-value from
+Student's t with n - 2 degrees of freedom); a pair with missing values is ranked over its
+finite rows as :func:`spearman` does.  The two agree to round-off of the sums over n ranks
+(tests: within 1e-12 in rho); ranking a million-run column once instead of once per pair
+is what keeps a Monte Carlo report fast.
 """
 
 from __future__ import annotations
@@ -25,7 +26,25 @@ from scipy import stats
 
 from .spread import CONSTANT_RTOL, relative_spread
 
-__all__ = ["spearman", "spearman_table"]
+__all__ = ["average_ranks", "spearman", "spearman_table"]
+
+
+def average_ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of finite ``values``, ties given the average of their ranks: the same
+    numbers as ``scipy.stats.rankdata(values)`` (method "average"), from one unstable sort
+    (ties share a rank whatever their order), which is what a million-run column needs.
+    """
+    v = np.asarray(values, dtype=float)
+    order = np.argsort(v)
+    sv = v[order]
+    first = np.empty(v.size, dtype=bool)  # the first of each run of equal values
+    first[:1] = True
+    np.not_equal(sv[1:], sv[:-1], out=first[1:])
+    group = np.cumsum(first)  # 1-based group of each sorted value
+    starts = np.r_[np.flatnonzero(first), v.size]  # group g holds sorted ranks starts[g-1]+1
+    ranks = np.empty(v.size)  # .. starts[g]
+    ranks[order] = 0.5 * (starts[group] + starts[group - 1] + 1)
+    return ranks
 
 
 def spearman(x, y, rtol: float = CONSTANT_RTOL) -> tuple[int, float, float]:
@@ -88,7 +107,7 @@ class _Ranked:
             v = self.values(c)
             r = None
             if v.size >= 3 and np.isfinite(v).all() and relative_spread(v) >= CONSTANT_RTOL:
-                r = stats.rankdata(v)
+                r = average_ranks(v)
                 r -= r.mean()
             self._ranks[c] = r
         return self._ranks[c]

@@ -32,6 +32,8 @@ MIN_IDENTITY_ROWS = 3
 
 
 def _floats(values) -> np.ndarray:
+    if isinstance(values, np.ndarray) and values.dtype.kind == "f":
+        return values.astype(float, copy=False)  # numbers already (no pandas round trip)
     return pd.to_numeric(pd.Series(values), errors="coerce").to_numpy(dtype=float)
 
 

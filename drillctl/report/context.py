@@ -158,8 +158,8 @@ class ReportContext:
         picked = []
         for k in self.controllers:
             at = np.flatnonzero(ctl == k)
-            if at.size > per_controller:
-                at = at[np.lexsort((keys[at], prio[at]))[:per_controller]]
+            if at.size > per_controller:  # distinct indices: distinct priorities
+                at = at[np.argpartition(prio[at], per_controller - 1)[:per_controller]]
             picked.append(at[np.argsort(keys[at], kind="stable")])
         labels = df.index.to_numpy()[np.concatenate(picked)] if picked else np.array([], int)
         keep = ["run_id", "controller", "status",

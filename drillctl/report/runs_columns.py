@@ -7,8 +7,9 @@ stored twice, and the rows of each part), then each column the first time a sect
 for it, projected (``columns=`` of :meth:`~drillctl.store.reading.DatabaseReader.read_part`,
 so a part of an older format reads as this drillctl's layout), and keeps it: memory is
 8 bytes per run for each numeric column asked for (8 MB per column at 10^6 runs), a string
-column of few values (status, controller) a pointer per run, and the run ids stay Arrow
-strings until a section asks for some rows' ids.
+column of few values (status, controller) about 10 bytes per run (pandas' Arrow-backed
+strings), and the run ids are not kept: those of the rows a section asks for are read from
+the parts that hold them.
 
 The rows are those of :meth:`~drillctl.store.reading.DatabaseReader.read_runs`: every
 committed part in write order, a run id stored twice kept at its first write, in that
@@ -76,10 +77,12 @@ class StudyRuns:
         if len(run_ids) and pc.count_distinct(run_ids).as_py() < len(run_ids):
             self._keep = ~pd.Series(run_ids.to_numpy(zero_copy_only=False)).duplicated(
                 keep="first").to_numpy()
-            run_ids = run_ids.filter(pa.array(self._keep))
-        self._run_ids = run_ids.combine_chunks() if len(run_ids) else pa.array(
-            [], pa.large_string())
-        self.n = len(self._run_ids)
+        self._id_dtype = ids[0].to_pandas().dtype if ids else object  # as read_runs
+        del run_ids, ids  # read again for the rows asked for (run_ids)
+        #: the position of each run among the stored rows (all parts in order)
+        self._stored_at = (np.arange(int(self._sizes.sum())) if self._keep is None
+                           else np.flatnonzero(self._keep))
+        self.n = len(self._stored_at)
         self.index = pd.RangeIndex(self.n)
         self.units = dict(db.column_units(study_id, "runs"))
         self.stored = [PARTITION_KEY, *(c.name for c in RUNS)]
@@ -142,11 +145,29 @@ class StudyRuns:
         for c in wanted:
             self._cache[c] = fills.pop(c).series(self.index)
 
+    def run_ids(self, rows: np.ndarray | None) -> pd.Series:
+        """The run ids of the row labels ``rows`` (all when None), read from the parts
+        that hold them (a million ids are 70 MB of Arrow strings: not kept)."""
+        index = self.index if rows is None else pd.Index(np.asarray(rows, dtype=np.int64))
+        rows = np.arange(self.n) if rows is None else np.asarray(rows, dtype=np.int64)
+        at = self._stored_at[rows]
+        bounds = np.r_[0, np.cumsum(self._sizes)]
+        part = np.searchsorted(bounds, at, side="right") - 1
+        out = np.empty(len(rows), dtype=object)
+        for p in np.unique(part):
+            sel = np.flatnonzero(part == p)
+            t = self.db.read_part(self._parts[p], "runs", ["run_id"])
+            if t is None or t.num_rows != self._sizes[p]:
+                raise StoreError(f"study {self.study_id!r} changed while its report was read "
+                                 f"({self._parts[p].name}); run the report again")
+            ids = t.column("run_id").take(pa.array(at[sel] - bounds[p]))
+            out[sel] = ids.to_numpy(zero_copy_only=False)
+        return pd.Series(pd.array(out, dtype=self._id_dtype), index=index, name="run_id")
+
     def column(self, name: str) -> pd.Series:
         """One column over every run (kept after the first read)."""
         if name == "run_id":
-            return pd.Series(self._run_ids.to_numpy(zero_copy_only=False), index=self.index,
-                             name=name)
+            return self.run_ids(None)
         if name in self._design:
             if name not in self._cache:
                 src, factor = self._design[name]
@@ -170,10 +191,8 @@ class StudyRuns:
             rows = None  # every run: the kept columns themselves (copy-on-write)
         data = {}
         for c in cols:
-            if c == "run_id" and rows is not None:  # only those rows' ids leave Arrow
-                ids = self._run_ids.take(pa.array(np.asarray(rows, dtype=np.int64)))
-                data[c] = pd.Series(ids.to_numpy(zero_copy_only=False),
-                                    index=pd.Index(rows))
+            if c == "run_id":  # not kept: read for those rows from their parts
+                data[c] = self.run_ids(rows)
                 continue
             v = self.column(c)
             data[c] = v if rows is None else v.iloc[np.asarray(rows, dtype=np.int64)]
@@ -188,6 +207,10 @@ class StudyRuns:
         if batch:
             _batch_frame(pl, combine(batch), cols, self._design).write_csv(
                 f, include_header=False, null_value="")
+
+    def forget(self) -> None:
+        """Let go of the columns kept (they are read again if asked for)."""
+        self._cache.clear()
 
     def has_timeseries(self) -> bool:
         """Whether the study stored any time series part."""
@@ -204,6 +227,7 @@ class StudyRuns:
 
         from ..export import csv_column_name
 
+        self.forget()  # the whole table goes through part by part: nothing else is needed
         cols = self.columns
         header = ",".join(_csv_field(csv_column_name(c, self.units.get(c))) for c in cols)
         path = Path(path)
@@ -292,9 +316,9 @@ class _Fill:
 
 
 #: Runs parts are written to ``metrics.csv`` in batches of at least this many rows (about
-#: 60 MB of a batch's columns in memory; fewer, larger batches amortise the writer's
+#: 30 MB of a batch's columns in memory; fewer, larger batches amortise the writer's
 #: per-call cost).
-CSV_BATCH_ROWS = 65_536
+CSV_BATCH_ROWS = 32_768
 
 
 def _csv_field(text: str) -> str:

@@ -124,7 +124,7 @@ def montecarlo_section(ctx: ReportContext) -> Section | None:
     defn = ctx.definition
     if defn.n_samples <= 1 and not sampled:
         return None
-    ok = ctx.runs(["controller", "status", *ctx.metric_columns, *sampled], ok=True)
+    ok = ctx.runs(["controller", "status", *ctx.varying_metrics, *sampled], ok=True)
     figs = _distributions(ctx, ok)
     tables: list[Table] = []
     paras = [f"Distributions and correlations over the {len(ok)} ok run(s) of {ctx.n_runs}; "
