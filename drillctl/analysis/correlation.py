@@ -40,10 +40,17 @@ def average_ranks(values: np.ndarray) -> np.ndarray:
     first = np.empty(v.size, dtype=bool)  # the first of each run of equal values
     first[:1] = True
     np.not_equal(sv[1:], sv[:-1], out=first[1:])
+    del sv
     group = np.cumsum(first)  # 1-based group of each sorted value
     starts = np.r_[np.flatnonzero(first), v.size]  # group g holds sorted ranks starts[g-1]+1
-    ranks = np.empty(v.size)  # .. starts[g]
-    ranks[order] = 0.5 * (starts[group] + starts[group - 1] + 1)
+    del first  # .. starts[g]
+    r = starts[group].astype(float)
+    group -= 1
+    r += starts[group]
+    r += 1.0
+    r *= 0.5
+    ranks = np.empty(v.size)
+    ranks[order] = r
     return ranks
 
 
@@ -97,8 +104,10 @@ class _Ranked:
 
     def values(self, c: str) -> np.ndarray:
         if c not in self._values:
-            self._values[c] = pd.to_numeric(self.frame[c].iloc[self.rows],
-                                            errors="coerce").to_numpy(dtype=float)
+            col = self.frame[c]
+            if len(self.rows) != len(col):  # every row: the column itself, no copy
+                col = col.iloc[self.rows]
+            self._values[c] = pd.to_numeric(col, errors="coerce").to_numpy(dtype=float)
         return self._values[c]
 
     def ranks(self, c: str) -> np.ndarray | None:
@@ -114,12 +123,25 @@ class _Ranked:
 
     def spearman(self, x: str, y: str) -> tuple[int, float, float]:
         rx, ry = self.ranks(x), self.ranks(y)
-        if rx is None or ry is None:
-            return spearman(self.values(x), self.values(y))
-        n = rx.size
-        rho = float(np.dot(rx, ry) / math.sqrt(np.dot(rx, rx) * np.dot(ry, ry)))
-        rho = max(-1.0, min(1.0, rho))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = rho * math.sqrt((n - 2) / ((1.0 + rho) * (1.0 - rho))) if abs(rho) < 1 \
-                else math.copysign(math.inf, rho)
-        return n, rho, float(2.0 * stats.t.sf(abs(t), n - 2))
+        if rx is None or ry is None:  # ranked over the pair's finite rows (spearman)
+            vx, vy = self.values(x), self.values(y)
+            ok = np.isfinite(vx) & np.isfinite(vy)
+            n = int(ok.sum())
+            if (n < 3 or not relative_spread(vx[ok]) >= CONSTANT_RTOL
+                    or not relative_spread(vy[ok]) >= CONSTANT_RTOL):
+                return n, math.nan, math.nan
+            rx, ry = average_ranks(vx[ok]), average_ranks(vy[ok])
+            rx -= rx.mean()
+            ry -= ry.mean()
+        return _rank_correlation(rx, ry)
+
+
+def _rank_correlation(rx: np.ndarray, ry: np.ndarray) -> tuple[int, float, float]:
+    """(n, rho, two-sided p) from centred ranks: Pearson's r and Student's t, n - 2 dof,
+    as ``scipy.stats.spearmanr``."""
+    n = rx.size
+    rho = float(np.dot(rx, ry) / math.sqrt(np.dot(rx, rx) * np.dot(ry, ry)))
+    rho = max(-1.0, min(1.0, rho))
+    t = (rho * math.sqrt((n - 2) / ((1.0 + rho) * (1.0 - rho))) if abs(rho) < 1
+         else math.copysign(math.inf, rho))
+    return n, rho, float(2.0 * stats.t.sf(abs(t), n - 2))

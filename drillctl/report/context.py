@@ -200,6 +200,7 @@ class ReportContext:
         if self.question.plan:
             step = set(A.step_metric_columns(cand))
             cols = [c for c in cols if c not in step]
+        self._runs.forget([c for c in cand.columns if c not in cols])  # (null plan metrics)
         return cols
 
     @cached_property
@@ -210,7 +211,10 @@ class ReportContext:
         ok = self.runs(["controller", *self.metric_columns], ok=True)
         if not len(ok):
             return {}
-        return A.constant_columns(ok, self.metric_columns, by="controller")
+        out = A.constant_columns(ok, self.metric_columns, by="controller")
+        del ok
+        self._runs.forget(list(out))  # a constant is shown by its value only
+        return out
 
     @cached_property
     def varying_metrics(self) -> list[str]:

@@ -208,9 +208,11 @@ class StudyRuns:
             _batch_frame(pl, combine(batch), cols, self._design).write_csv(
                 f, include_header=False, null_value="")
 
-    def forget(self) -> None:
-        """Let go of the columns kept (they are read again if asked for)."""
-        self._cache.clear()
+    def forget(self, columns: Sequence[str] | None = None) -> None:
+        """Let go of the kept ``columns`` (all when None); they are read again if asked
+        for."""
+        for c in list(self._cache) if columns is None else columns:
+            self._cache.pop(c, None)
 
     def has_timeseries(self) -> bool:
         """Whether the study stored any time series part."""
