@@ -10,6 +10,7 @@ stored twice (a resumed batch), which the reader must count once as ``read_runs`
 
 from __future__ import annotations
 
+import os
 import shutil
 
 import numpy as np
@@ -176,6 +177,9 @@ def test_metrics_csv_is_streamed_with_the_values_of_the_table(study, tmp_path):
             assert got[c].fillna("").astype(str).tolist() == \
                 whole[c].fillna("").astype(str).tolist()
     assert not list(tmp_path.glob(".*.tmp"))  # nothing half-written left beside it
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask  # as a file written in place
 
 
 def test_sample_is_a_fixed_seeded_subset(study):

@@ -234,6 +234,9 @@ class StudyRuns:
         header = ",".join(_csv_field(csv_column_name(c, self.units.get(c))) for c in cols)
         path = Path(path)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # the mode of a file written in place (not mkstemp's 0600)
         try:
             with os.fdopen(fd, "wb") as f:
                 f.write((header + "\n").encode())
