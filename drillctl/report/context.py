@@ -6,9 +6,10 @@ never opens the database itself: it asks the context for
 
 * the columns it needs of the runs table (:meth:`ReportContext.runs`, design keys in the
   study's own unit under their dotted key, angles as stored);
-* the runs to draw from their time series: always a fixed subset, the first runs of each
-  controller in design order (:meth:`ReportContext.sample`), so that the same report draws
-  the same runs and a figure never holds more than :data:`MAX_DRAWN_RUNS` per controller;
+* the runs to draw from their time series: always a fixed subset, seeded and spread over
+  the design (:meth:`ReportContext.sample`, :func:`sample_order`), so that the same report
+  draws the same runs and a figure never holds more than :data:`MAX_DRAWN_RUNS` per
+  controller;
 * the time series of those runs (:meth:`ReportContext.timeseries`), the stability table;
 * what the study is (:attr:`ReportContext.definition`: roles, units, the plan, per-run
   targets; :attr:`ReportContext.question`: what it asks, its headline metrics; the

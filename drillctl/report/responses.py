@@ -6,7 +6,8 @@ The figure is picked by what the study is:
   per run, every run (diverged ones too, up to their divergence), with a legend naming the
   parameters the run differs in;
 * a larger study (Monte Carlo, a wide grid) gets the median and 5-95 % band per controller
-  over its ok runs (at most :data:`MAX_ENVELOPE_RUNS` per controller, in design order).
+  over its ok runs (at most :data:`MAX_ENVELOPE_RUNS` per controller, a fixed seeded subset
+  spread over the design: :meth:`~drillctl.report.context.ReportContext.sample`).
 
 Rows of the figure: inclination and azimuth with their targets; the errors r - theta; the
 control, the duty ``|U| = sqrt(U_inc^2 + U_azi^2)`` (U_dls / K_dls, eqs 2-3) and the
@@ -200,7 +201,8 @@ def read_responses(ctx: ReportContext, subset: pd.Index | None = None) -> Respon
     subset : Index, optional
         Row labels of the runs table to draw (default: all); one curve per run when every
         controller has fewer than :data:`SMALL_GRID_RUNS` of them, else the median and
-        5-95 % band of the first :data:`MAX_ENVELOPE_RUNS` ok runs per controller.
+        5-95 % band of at most :data:`MAX_ENVELOPE_RUNS` ok runs per controller (the
+        context's fixed seeded sample).
     """
     defn = ctx.definition
     cols = ["point_index", "model", "inc_converged", "azi_converged", "target_inc_rad",
@@ -271,7 +273,8 @@ def read_responses(ctx: ReportContext, subset: pd.Index | None = None) -> Respon
                 "the runs that stay bounded.")
     else:
         text = (f"Median and 5–95 % band over {n} ok run(s) with stored time series "
-                f"(at most {MAX_ENVELOPE_RUNS} per controller, in design order); diverged "
+                f"(at most {MAX_ENVELOPE_RUNS} per controller, a fixed seeded subset spread "
+                "over the design); diverged "
                 "runs are left out (counted under Runs by status).")
     if plan:
         text += (f" Over measured depth: the plan's reference is a function of depth, the "

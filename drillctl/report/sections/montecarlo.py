@@ -32,8 +32,8 @@ DIST_METRICS = (
 #: Distributions drawn for a plan-following study.
 PLAN_DIST_METRICS = ("max_plan_distance_ft", "final_plan_distance_ft",
                      "max_dls_deg_per_100ft", "unwanted_curvature_deg")
-#: Identities are sought on the first this many ok runs of each controller (an identity is
-#: exact algebra: a fixed subset finds it as well as every run).
+#: Identities are sought on this many ok runs of each controller (the context's fixed seeded
+#: sample; an identity is exact algebra: a fixed subset finds it as well as every run).
 IDENTITY_SAMPLE = 2000
 
 
