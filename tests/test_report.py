@@ -295,10 +295,10 @@ def test_metrics_csv_is_the_runs_table(built, kind):
     got.columns = list(runs.columns)
     for c in runs.columns:
         if pd.api.types.is_numeric_dtype(runs[c]) and not pd.api.types.is_bool_dtype(runs[c]):
-            # pandas writes floats with repr: they read back exactly
+            # floats are written as the shortest text of the double: they read back exactly
             np.testing.assert_array_equal(got[c].to_numpy(float), runs[c].to_numpy(float))
         else:
-            assert got[c].fillna("").astype(str).tolist() == \
+            assert got[c].astype(object).fillna("").astype(str).tolist() == \
                 runs[c].fillna("").astype(str).tolist()
 
 

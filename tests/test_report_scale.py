@@ -174,7 +174,7 @@ def test_metrics_csv_is_streamed_with_the_values_of_the_table(study, tmp_path):
             # the shortest text of a double reads back as the same double
             np.testing.assert_array_equal(got[c].to_numpy(float), whole[c].to_numpy(float))
         else:
-            assert got[c].fillna("").astype(str).tolist() == \
+            assert got[c].astype(object).fillna("").astype(str).tolist() == \
                 whole[c].fillna("").astype(str).tolist()
     assert not list(tmp_path.glob(".*.tmp"))  # nothing half-written left beside it
     umask = os.umask(0)
