@@ -175,7 +175,7 @@ def test_metrics_csv_is_streamed_with_the_values_of_the_table(study, tmp_path):
             np.testing.assert_array_equal(got[c].to_numpy(float), whole[c].to_numpy(float))
         else:
             assert got[c].astype(object).fillna("").astype(str).tolist() == \
-                whole[c].fillna("").astype(str).tolist()
+                whole[c].astype(object).fillna("").astype(str).tolist()
     assert not list(tmp_path.glob(".*.tmp"))  # nothing half-written left beside it
     umask = os.umask(0)
     os.umask(umask)
