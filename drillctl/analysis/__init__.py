@@ -16,7 +16,7 @@ draws or writes prose.
   controllers in their canonical order, convergence.
 """
 
-from .correlation import spearman, spearman_table
+from .correlation import average_ranks, spearman, spearman_table
 from .percentiles import DEFAULT_PERCENTILES, finite, grouped_percentiles, percentile_name
 from .proportions import proportion_table, wilson_interval
 from .runs import (
@@ -27,6 +27,7 @@ from .runs import (
     converged_mask,
     convergence_probability,
     curvature_demand,
+    metric_candidates,
     metric_columns,
     metric_unit,
     status_counts,
@@ -43,6 +44,7 @@ __all__ = [
     "DEFAULT_PERCENTILES",
     "Identity",
     "SOBOL_COLUMNS",
+    "average_ranks",
     "constant_columns",
     "controller_order",
     "convergence_probability",
@@ -51,6 +53,7 @@ __all__ = [
     "find_identity",
     "finite",
     "grouped_percentiles",
+    "metric_candidates",
     "metric_columns",
     "metric_unit",
     "percentile_name",

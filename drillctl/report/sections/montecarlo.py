@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ... import analysis as A
-from ...stability.run_margins import MARGIN_COLUMNS
+from ...analysis.runs import MARGIN_COLUMNS
 from .. import text
 from ..context import ReportContext
 from ..figures import ecdf_figure, histogram_figure
@@ -32,8 +32,8 @@ DIST_METRICS = (
 #: Distributions drawn for a plan-following study.
 PLAN_DIST_METRICS = ("max_plan_distance_ft", "final_plan_distance_ft",
                      "max_dls_deg_per_100ft", "unwanted_curvature_deg")
-#: Identities are sought on the first this many ok runs of each controller (an identity is
-#: exact algebra: a fixed subset finds it as well as every run).
+#: Identities are sought on this many ok runs of each controller (the context's fixed seeded
+#: sample; an identity is exact algebra: a fixed subset finds it as well as every run).
 IDENTITY_SAMPLE = 2000
 
 
@@ -67,7 +67,7 @@ def _distributions(ctx: ReportContext, ok: pd.DataFrame) -> list[Plot]:
     mets = [c for c in wanted if c in ctx.varying_metrics]
     if not mets:
         return []
-    shown = ok.copy()
+    shown = ok[["controller", *mets]].copy()
     labels = []
     for c in mets:
         shown[c] = pd.to_numeric(shown[c], errors="coerce") * shown_metric(c, ctx.units)[2]
@@ -124,7 +124,7 @@ def montecarlo_section(ctx: ReportContext) -> Section | None:
     defn = ctx.definition
     if defn.n_samples <= 1 and not sampled:
         return None
-    ok = ctx.runs(["controller", "status", *ctx.metric_columns, *sampled], ok=True)
+    ok = ctx.runs(["controller", "status", *ctx.varying_metrics, *sampled], ok=True)
     figs = _distributions(ctx, ok)
     tables: list[Table] = []
     paras = [f"Distributions and correlations over the {len(ok)} ok run(s) of {ctx.n_runs}; "
