@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 import pytest
+from spread import CHI2_3_0999, CHI2_6_0999, spread_statistics
 
 from drillctl.kernels import survey_errors as kse
 from drillctl.wellpath import mincurve as mc
@@ -43,8 +44,6 @@ from drillctl.wellpath.uncertainty.terms import MODELS
 HEADER = dict(latitude_rad=math.radians(58.0), b_total_nT=51000.0,
               dip_rad=math.radians(71.0), declination_rad=math.radians(2.5),
               convergence_rad=math.radians(-0.8), gravity_m_per_s2=9.8156)
-CHI2_6_0999 = 22.4577
-CHI2_3_0999 = 16.2662
 
 
 def fixed_path():
@@ -131,11 +130,7 @@ def test_monte_carlo_spread_at_td_is_the_model_covariance(model):
         np.testing.assert_allclose(sigma, full, rtol=1e-12)
     else:
         assert np.trace(sigma) < np.trace(full)  # the curvature terms are not drawn
-    inv = np.linalg.inv(sigma)
-    a = (odd.T @ odd / n_pairs) @ inv
-    lr = n_pairs * (np.trace(a) - math.log(np.linalg.det(a)) - 3.0)
-    mean = odd.mean(axis=0)
-    t2 = n_pairs * mean @ inv @ mean
+    lr, t2 = spread_statistics(odd, sigma)
     assert lr < CHI2_6_0999, lr
     assert t2 < CHI2_3_0999, t2
     major = np.linalg.eigvalsh(sigma)[-1]

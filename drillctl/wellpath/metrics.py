@@ -259,12 +259,20 @@ def run_metrics(md_ft, pos_ft, inc_rad, azi_rad, plans: Sequence[WellPlan | None
         dist[i, ok] = d
         out["max_plan_distance_ft"][i] = d.max()
         out["final_plan_distance_ft"][i] = d[-1]
-        md, inc, azi = md_ft[i, ok], inc_rad[i, ok], azi_rad[i, ok]
-        out["max_dls_deg_per_100ft"][i] = max_dls_deg_per_100ft(md, inc, azi, RUN_COURSE_FT)
-        q = np.linspace(md[0], md[-1], max(2, int(md[-1] - md[0]) + 1))
-        p_inc, p_azi, _ = plan_at(plan, q)
-        ref = tortuosity(q, p_inc, p_azi, RUN_COURSE_FT).total_curvature_deg
-        tort = tortuosity(md, inc, azi, RUN_COURSE_FT, ref)
-        out["unwanted_curvature_deg"][i] = tort.unwanted_curvature_deg
-        out["unwanted_curvature_pct_of_plan"][i] = tort.percent_of_reference
+        (out["max_dls_deg_per_100ft"][i], out["unwanted_curvature_deg"][i],
+         out["unwanted_curvature_pct_of_plan"][i]) = curvature_metrics(
+            md_ft[i, ok], inc_rad[i, ok], azi_rad[i, ok], plan)
     return out, dist
+
+
+def curvature_metrics(md_ft, inc_rad, azi_rad, plan: WellPlan) -> tuple[float, float, float]:
+    """(largest DLS [deg/100 ft] over any ``RUN_COURSE_FT`` course, ISCWSA unwanted
+    curvature [deg] of the path surveyed every ``RUN_COURSE_FT``, and that as a percentage
+    of the plan's total curvature over the same depths) of a path's stations [n]."""
+    md = np.asarray(md_ft, dtype=float)
+    max_dls = max_dls_deg_per_100ft(md, inc_rad, azi_rad, RUN_COURSE_FT)
+    q = np.linspace(md[0], md[-1], max(2, int(md[-1] - md[0]) + 1))
+    p_inc, p_azi, _ = plan_at(plan, q)
+    ref = tortuosity(q, p_inc, p_azi, RUN_COURSE_FT).total_curvature_deg
+    tort = tortuosity(md, inc_rad, azi_rad, RUN_COURSE_FT, ref)
+    return max_dls, tort.unwanted_curvature_deg, tort.percent_of_reference

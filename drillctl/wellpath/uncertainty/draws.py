@@ -87,3 +87,22 @@ def measurement_covariance(em: ErrorModel, md_ft, inc_rad, azi_rad, tvd_ft=None
     without its curvature terms and without the slot allowance."""
     return station_covariance(replace(em, slot_allowance=False), md_ft, inc_rad, azi_rad,
                               tvd_ft, terms=measurement_terms(em))
+
+
+def station_values(em: ErrorModel, run_seed: int, n_stations: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """A run's drawn errors as the compiled station takes them, one column per weighting
+    function: (weight_ids int64 [W], values float64 [n_stations, W]).
+
+    The terms that share a weighting function (the declination terms, the field terms) act
+    on a station as the sum of their values (the station's errors are linear in the
+    values), so their drawn values are summed: W is the number of distinct weighting
+    functions of the model (25 for the 27 terms of Rev4 and for the 33 drawn of Rev5.11).
+    """
+    values = draw_terms(em, run_seed, n_stations)
+    ids = np.array([t.weight for t in measurement_terms(em)], dtype=np.int64)
+    distinct, col = np.unique(ids, return_inverse=True)
+    out = np.zeros((n_stations, distinct.size))
+    for j in range(distinct.size):
+        out[:, j] = values[:, col == j].sum(axis=1)
+    return distinct, out

@@ -136,20 +136,29 @@ class Stations:
         return cls(md * M_PER_FT, inc, azi, np.asarray(tvd_ft, dtype=float) * M_PER_FT)
 
 
-def term_vectors(em: ErrorModel, st: Stations, terms=None) -> tuple[np.ndarray, np.ndarray]:
-    """Position error vectors of every term at every station [m], north-east-vertical.
+@dataclass(frozen=True)
+class TermParts:
+    """The pieces of every term's position error at every station [m], north-east-vertical
+    (arrays [T, n] and [T, n, 3]; index 0, the tie-in, zero):
 
-    Parameters
-    ----------
-    terms : sequence of Term, optional
-        The terms to take (default: all of ``em.terms``).
+    ``depth``  sigma w_md            (the depth error, per station)
+    ``angle``  sigma (w_inc h + w_azi sin I l)   (the direction error turned into a
+               position change per unit of course length)
+    ``e_star`` e*_k: the station as the last one surveyed
+    ``e_full`` e_k: the station above the last one surveyed
 
-    Returns
-    -------
-    e_full, e_star : ndarray [T, n, 3]
-        ``e_k`` (station k above the last one surveyed) and ``e*_k`` (station k the last
-        one) of each term at its 1-sigma magnitude; zero at station 0.
+    The curvature terms (Rev5 XCLA, XCLH) have ``depth`` and ``angle`` zero and their course
+    vectors in ``e_star`` = ``e_full``.
     """
+
+    depth: np.ndarray
+    angle: np.ndarray
+    e_star: np.ndarray
+    e_full: np.ndarray
+
+
+def term_parts(em: ErrorModel, st: Stations, terms=None) -> TermParts:
+    """:class:`TermParts` of the terms (default: all of ``em.terms``) at the stations."""
     n = st.md_m.size
     md, inc = st.md_m, st.inc_rad
     azi = np.where(inc == 0.0, 0.0, st.azi_rad)  # module docstring: vertical stations
@@ -167,10 +176,10 @@ def term_vectors(em: ErrorModel, st: Stations, terms=None) -> tuple[np.ndarray, 
     d_in[1:] = 0.5 * (t[:-1] + t[1:])
     d_out = np.zeros((n, 3))
     d_out[:-1] = -0.5 * (t[:-1] + t[1:])
-    ia_in = half_in.copy()
-    if em.surface_allowance and n > 1 and md[0] == 0.0:
-        ia_in[1] *= 2.0  # the slot allowance on a surface-rooted well (module docstring)
+    ia_in = _slot_halves(em, st)
     terms = em.terms if terms is None else tuple(terms)
+    depth = np.zeros((len(terms), n))
+    angle = np.zeros((len(terms), n, 3))
     e_full = np.zeros((len(terms), n, 3))
     e_star = np.zeros((len(terms), n, 3))
     for j, term in enumerate(terms):
@@ -182,11 +191,42 @@ def term_vectors(em: ErrorModel, st: Stations, terms=None) -> tuple[np.ndarray, 
             term.weight, md, st.tvd_m, inc, azi_true, azi_mag, course_at,
             em.gravity_m_per_s2, em.b_total_nT, em.dip_rad), inc)[:3]
         ia = w_inc[:, None] * h + w_azs[:, None] * lat
+        depth[j, 1:] = term.magnitude * w_md[1:]
+        angle[j, 1:] = term.magnitude * ia[1:]
         star = d_in * w_md[:, None] + ia_in[:, None] * ia
         full = star + d_out * w_md[:, None] + half_out[:, None] * ia
         e_star[j, 1:] = term.magnitude * star[1:]
         e_full[j, 1:] = term.magnitude * full[1:]
-    return e_full, e_star
+    return TermParts(depth, angle, e_star, e_full)
+
+
+def _slot_halves(em: ErrorModel, st: Stations) -> np.ndarray:
+    """(D_k - D_(k-1)) / 2 of every station [n] (0 at the tie-in), doubled at station 1 by
+    the slot allowance of a surface-rooted well (module docstring)."""
+    md = st.md_m
+    out = np.zeros(md.size)
+    out[1:] = 0.5 * np.diff(md)
+    if em.surface_allowance and md.size > 1 and md[0] == 0.0:
+        out[1] *= 2.0
+    return out
+
+
+def term_vectors(em: ErrorModel, st: Stations, terms=None) -> tuple[np.ndarray, np.ndarray]:
+    """Position error vectors of every term at every station [m], north-east-vertical.
+
+    Parameters
+    ----------
+    terms : sequence of Term, optional
+        The terms to take (default: all of ``em.terms``).
+
+    Returns
+    -------
+    e_full, e_star : ndarray [T, n, 3]
+        ``e_k`` (station k above the last one surveyed) and ``e*_k`` (station k the last
+        one) of each term at its 1-sigma magnitude; zero at station 0.
+    """
+    parts = term_parts(em, st, terms)
+    return parts.e_full, parts.e_star
 
 
 def _curvature_term(term: Term, st: Stations, h, lat) -> np.ndarray:
@@ -260,4 +300,81 @@ def station_covariance(em: ErrorModel, md_ft, inc_rad, azi_rad, tvd_ft=None,
     cov = accumulate(terms, e_full, e_star) / (M_PER_FT * M_PER_FT)
     if tie_in_cov_nev_ft2 is not None:
         cov = cov + np.asarray(tie_in_cov_nev_ft2, dtype=float)
+    return cov
+
+
+def covariance_along(em: ErrorModel, md_ft, inc_rad, azi_rad, tvd_ft, q_md_ft, last=None,
+                     terms=None) -> np.ndarray:
+    """North-east-vertical covariance [ft^2] at measured depths along a surveyed well.
+
+    Parameters
+    ----------
+    em : ErrorModel
+    md_ft, inc_rad, azi_rad, tvd_ft : array_like [n]
+        The survey stations (the first the tie-in), as :func:`station_covariance` takes
+        them.
+    q_md_ft : array_like [m]
+        Depths on the well's surveyed path (the stations' measured depths).
+    last : array_like of int [m], optional
+        For each depth, the last station surveyed when it is asked for (default: the last
+        station, n - 1).  A depth beyond its last station is on the straight projection of
+        that station's measured direction (the position a driller has for the bit).
+    terms : sequence of Term, optional
+        A subset of ``em.terms``.
+
+    Returns
+    -------
+    ndarray [m, 3, 3]
+
+    Notes
+    -----
+    Before the first station (the tie-in) the covariance is zero.  Between two stations
+    surveyed it is interpolated linearly in measured depth between theirs (a convex
+    combination: positive semi-definite; the ISCWSA model states the covariance at survey
+    stations only).  On the projection a distance l beyond station L the position is
+    r_L + l t_L, so every term's error is its error at L as the last station plus l times
+    the change of the direction it makes there:
+
+        e_q = e*_L + l sigma (w_inc h_L + w_azi sin I_L l_L)
+
+    propagated as at a station (systematic and global: summed with the stations above
+    before squaring; random: squared one by one).
+    """
+    st = Stations.from_ft(md_ft, inc_rad, azi_rad, tvd_ft)
+    terms = em.terms if terms is None else tuple(terms)
+    parts = term_parts(em, st, terms)
+    cov = accumulate(terms, parts.e_full, parts.e_star)  # [n, 3, 3] m^2
+    n = st.md_m.size
+    q = np.atleast_1d(np.asarray(q_md_ft, dtype=float)) * M_PER_FT
+    last = (np.full(q.size, n - 1) if last is None
+            else np.broadcast_to(np.asarray(last, dtype=np.int64), q.shape))
+    out = np.zeros((q.size, 3, 3))
+    md = st.md_m
+    beyond = q > md[last]
+    inside = ~beyond & (q > md[0])
+    if inside.any():
+        k = np.clip(np.searchsorted(md, q[inside], side="left"), 1, n - 1)
+        f = (q[inside] - md[k - 1]) / (md[k] - md[k - 1])
+        out[inside] = (1.0 - f)[:, None, None] * cov[k - 1] + f[:, None, None] * cov[k]
+    if beyond.any():
+        out[beyond] = _projected(terms, parts, last[beyond], q[beyond] - md[last[beyond]])
+    return out / (M_PER_FT * M_PER_FT)
+
+
+def _projected(terms, parts: TermParts, last: np.ndarray, ahead_m: np.ndarray) -> np.ndarray:
+    """Covariance [m, 3, 3] (m^2) of points ``ahead_m`` beyond stations ``last`` on their
+    straight projection (:func:`covariance_along`)."""
+    corr = np.array([t.correlated for t in terms], dtype=bool)
+    tip = parts.e_star[:, last] + ahead_m[None, :, None] * parts.angle[:, last]  # [T, m, 3]
+    cov = np.zeros((last.size, 3, 3))
+    if corr.any():
+        f = parts.e_full[corr]
+        above = (np.cumsum(f, axis=1) - f)[:, last]
+        tot = above + tip[corr]
+        cov += np.einsum("tki,tkj->kij", tot, tot)
+    if (~corr).any():
+        f = parts.e_full[~corr]
+        outer = np.einsum("tki,tkj->kij", f, f)
+        above = (np.cumsum(outer, axis=0) - outer)[last]
+        cov += above + np.einsum("tki,tkj->kij", tip[~corr], tip[~corr])
     return cov
