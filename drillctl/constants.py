@@ -18,6 +18,7 @@ RAD_PER_FT_TO_DEG_PER_100FT = math.degrees(1.0) * 100.0
 FACTORS: dict[tuple[str, str], float] = {
     ("rad", "deg"): math.degrees(1.0),
     ("ft/min", "ft/hr"): 60.0,
+    ("ft", "in"): 12.0,
     ("rad/ft", "deg/100ft"): RAD_PER_FT_TO_DEG_PER_100FT,
 }
 

@@ -24,9 +24,9 @@ from .kernels import layout as L
 from .parameters import PARAMS
 from .scenario import Scenario
 
-__all__ = ["SLOTTED", "Packed", "delay0_min", "depth_at", "derive_slots", "formation_of",
-           "formation_schedule", "pack", "slice_runs", "stack", "survey_stations",
-           "time_at_depth"]
+__all__ = ["SLOTTED", "Packed", "SurveyDraws", "delay0_min", "depth_at", "derive_slots",
+           "draw_arrays", "formation_of", "formation_schedule", "pack", "slice_runs", "stack",
+           "survey_draws", "survey_stations", "time_at_depth"]
 
 #: The declarations that fill a kernel slot from the scenario (:mod:`drillctl.parameters`).
 SLOTTED = tuple(p for p in PARAMS.values() if p.slot is not None)
@@ -135,8 +135,96 @@ def _time_at_depth(sched, depth_ft: float) -> float:
 
 
 @dataclass(frozen=True)
+class SurveyDraws:
+    """The drawn ISCWSA survey errors of a batch's runs (``[survey.error_model] draw =
+    true``), as the compiled station takes them
+    (:func:`drillctl.kernels.survey_errors.measured_station`,
+    :func:`drillctl.wellpath.uncertainty.draws.station_values`).
+
+    Attributes
+    ----------
+    weight_ids : int64 ndarray [n, W]
+        Run i's weighting functions, its first ``n_weights[i]`` entries (padding -1).
+    n_weights : int64 ndarray [n]
+        0: the run draws no errors (its stations are measured as without the model).
+    field : float64 ndarray [n, FIELD_SIZE]
+        Gravity, total field, dip, declination, convergence of each run's header.
+    values : float64 ndarray [n, S, W]
+        The drawn values per station (row 0, the tie-in, unused; padding 0).
+    """
+
+    weight_ids: np.ndarray
+    n_weights: np.ndarray
+    field: np.ndarray
+    values: np.ndarray
+
+    def take(self, rows) -> SurveyDraws:
+        return SurveyDraws(self.weight_ids[rows], self.n_weights[rows], self.field[rows],
+                           self.values[rows])
+
+
+def survey_draws(scen: Scenario, n_stations: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """A run's drawn survey errors (weight ids [W], values [n_stations, W], field), from
+    its own seed stream (:mod:`drillctl.wellpath.uncertainty.draws`); None when it draws
+    none."""
+    s = scen.survey
+    if s is None or not s.draw_errors:
+        return None
+    from .wellpath.uncertainty import draws  # numpy and the compiled station only
+
+    ids, values = draws.station_values(s.error_model, scen.seed, n_stations)
+    return ids, values, draws.kernel_arrays(s.error_model)[1]
+
+
+def draw_arrays(rows: Sequence[tuple | None], n_stations: int) -> SurveyDraws | None:
+    """The :class:`SurveyDraws` of a batch from each run's :func:`survey_draws` (None: no
+    run of the batch draws)."""
+    if all(r is None for r in rows):
+        return None
+    from .kernels.survey_errors import FIELD_SIZE
+
+    w = max(r[0].size for r in rows if r is not None)
+    n = len(rows)
+    ids = np.full((n, w), -1, dtype=np.int64)
+    count = np.zeros(n, dtype=np.int64)
+    field = np.zeros((n, FIELD_SIZE))
+    values = np.zeros((n, max(1, n_stations), w))
+    for i, r in enumerate(rows):
+        if r is None:
+            continue
+        k, s = r[0].size, r[1].shape[0]
+        ids[i, :k], count[i], field[i] = r[0], k, r[2]
+        values[i, :s, :k] = r[1]
+    return SurveyDraws(ids, count, field, values)
+
+
+def _stack_draws(packs: Sequence[Packed], survey_width: int) -> SurveyDraws | None:
+    """The batches' draws one after the other, padded (None: none draws)."""
+    if all(p.draws is None for p in packs):
+        return None
+    from .kernels.survey_errors import FIELD_SIZE
+
+    w = max(p.draws.weight_ids.shape[1] for p in packs if p.draws is not None)
+    parts = []
+    for p in packs:
+        n = len(p)
+        d = p.draws or SurveyDraws(np.full((n, 0), -1, dtype=np.int64),
+                                   np.zeros(n, dtype=np.int64), np.zeros((n, FIELD_SIZE)),
+                                   np.zeros((n, 1, 0)))
+        ids = np.full((n, w), -1, dtype=np.int64)
+        ids[:, : d.weight_ids.shape[1]] = d.weight_ids
+        values = np.zeros((n, survey_width, w))
+        values[:, : d.values.shape[1], : d.values.shape[2]] = d.values
+        parts.append(SurveyDraws(ids, d.n_weights, d.field, values))
+    return SurveyDraws(*(np.concatenate([getattr(x, f) for x in parts])
+                         for f in ("weight_ids", "n_weights", "field", "values")))
+
+
+@dataclass(frozen=True)
 class Packed:
-    """A batch in kernel layout (see :mod:`drillctl.kernels.layout`)."""
+    """A batch in kernel layout (see :mod:`drillctl.kernels.layout`); ``draws``: the drawn
+    ISCWSA survey errors of its runs (None: no run draws them)."""
 
     params: np.ndarray
     rop_t_min: np.ndarray
@@ -152,6 +240,7 @@ class Packed:
     plan_n: np.ndarray
     survey: np.ndarray
     survey_n: np.ndarray
+    draws: SurveyDraws | None = None
 
     def __len__(self) -> int:
         return self.params.shape[0]
@@ -169,7 +258,8 @@ class Packed:
         batch, rows named by each run's params column PLAN) kept whole."""
         a = self.arrays
         return Packed(*(x[rows] for x in a[:8]), *(x.copy() for x in a[8:12]),
-                      *(x[rows] for x in a[12:]))
+                      *(x[rows] for x in a[12:]),
+                      draws=None if self.draws is None else self.draws.take(rows))
 
 
 def slice_runs(arrays: tuple[np.ndarray, ...], sl) -> tuple[np.ndarray, ...]:
@@ -206,7 +296,8 @@ def survey_stations(scen: Scenario) -> np.ndarray:
     return out
 
 
-def _survey_arrays(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray]:
+def _survey_arrays(scenarios: Sequence[Scenario]
+                   ) -> tuple[np.ndarray, np.ndarray, SurveyDraws | None]:
     rows = [survey_stations(s) if s.survey is not None else np.empty((0, 4))
             for s in scenarios]
     k = max(1, max(r.shape[0] for r in rows))
@@ -215,7 +306,9 @@ def _survey_arrays(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarra
     for i, r in enumerate(rows):
         arr[i, : r.shape[0]] = r
         cnt[i] = r.shape[0]
-    return arr, cnt
+    draws = draw_arrays([survey_draws(s, r.shape[0]) for s, r in zip(scenarios, rows,
+                                                                     strict=True)], k)
+    return arr, cnt, draws
 
 
 def _plan_tables(scenarios: Sequence[Scenario], params: np.ndarray):
@@ -299,6 +392,7 @@ def stack(packs: Sequence[Packed]) -> Packed:
         np.concatenate([p.plan_n for p in packs]),
         np.concatenate([widen3(p.survey, sk) for p in packs]),
         np.concatenate([p.survey_n for p in packs]),
+        _stack_draws(packs, sk),
     )
 
 

@@ -37,7 +37,7 @@ from typing import Any
 from .kernels import layout as L
 
 __all__ = ["ANTIWINDUP", "Bounds", "COMPENSATORS", "CONTROLLER_KINDS", "CYCLE_MODES",
-           "DEFAULT_COMPENSATOR", "DERIVED_SLOTS", "DOMAINS", "Field", "GAIN_BASES",
+           "DEFAULT_COMPENSATOR", "DERIVED_SLOTS", "DOMAINS", "ERROR_MODELS", "Field", "GAIN_BASES",
            "MIN_INC_DEG", "MODELS", "PARAMS", "PREDICTORS", "Param", "REQUIRED", "STORED",
            "Stored", "attr_of", "default", "entries", "param", "section"]
 
@@ -49,6 +49,8 @@ GAIN_BASES = ("physical", "per-a")
 DOMAINS = ("time", "depth")
 PREDICTORS = ("none", "smith", "filtered-smith")
 CYCLE_MODES = ("fixed", "drift")
+#: The ISCWSA survey error models (their terms: drillctl.wellpath.uncertainty.terms.MODELS).
+ERROR_MODELS = ("ISCWSA MWD Rev4", "ISCWSA MWD Rev5.11")
 #: Default compensator of each controller kind (paper: PI has none, QBPI eq (60)).
 DEFAULT_COMPENSATOR = {"pi": "none", "qbpi": "quasi-bilinear"}
 #: Eq (3) has 1/sin(inc): inclinations are kept this far from 0 and 180 deg [deg].
@@ -67,19 +69,22 @@ REQUIRED: Any = _Required()
 @dataclass(frozen=True)
 class Bounds:
     """The values a key accepts: ``low <= value`` (``low < value`` when ``low_open``) and
-    ``value <= high``; ``message`` (formatted with ``value`` and ``deg``, the value in
-    degrees) is the error otherwise."""
+    ``value <= high`` (``value < high`` when ``high_open``); ``message`` (formatted with
+    ``value`` and ``deg``, the value in degrees) is the error otherwise."""
 
     low: float | None = None
     high: float | None = None
     low_open: bool = False
     message: str = ""
+    high_open: bool = False
 
     def violation(self, value: float) -> str | None:
         """The error message for ``value``, or None when it is inside."""
         low_ok = (self.low is None
                   or (value > self.low if self.low_open else value >= self.low))
-        if low_ok and (self.high is None or value <= self.high):
+        high_ok = (self.high is None
+                   or (value < self.high if self.high_open else value <= self.high))
+        if low_ok and high_ok:
             return None
         return self.message.format(value=value, deg=math.degrees(value))
 
@@ -93,6 +98,11 @@ _INCLINATION = Bounds(
     math.radians(MIN_INC_DEG), math.radians(180.0 - MIN_INC_DEG),
     message=(f"inclination {{deg:.4g}} deg is outside [{MIN_INC_DEG:g}, "
              f"{180 - MIN_INC_DEG:g}] deg: eq (3) has 1/sin(inc), singular at 0 and 180 deg"))
+_LATITUDE = Bounds(-0.5 * math.pi, 0.5 * math.pi,
+                   message="{deg:.6g} deg is outside [-90, 90] deg")
+_DIP = Bounds(-0.5 * math.pi, 0.5 * math.pi, low_open=True, high_open=True,
+              message="{deg:.6g} deg is outside (-90, 90) deg (the horizontal field "
+                      "B cos(dip) must not vanish)")
 #: ``step = "auto"``: below 1e-10 rad the rounding error of 10^5-10^7 RK4 steps and the
 #: reference solver's own accuracy (2e-10 rad) make the promise unverifiable; above
 #: 0.1 rad the "error" is as large as the attitude changes the controller is asked to make.
@@ -271,6 +281,11 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        design="continuous",
        columns=_col("delay_min", _F, "min", "measurement delay at t = 0 (eq 72)",
                     derived=True)),
+    _p("tool.hole_diameter", "length", "diameter of the hole drilled, e.g. \"8.5 in\" (the "
+       "separation factor against [[offset_wells]]; default none: 0)", "ft", default=None,
+       bounds=NON_NEGATIVE, attr="tool.hole_diameter_ft", design="",
+       columns=_col("hole_diameter_in", _F, "in", "diameter of the hole drilled (null: not "
+                    "given)", nullable=True)),
     # [initial]
     _p("initial.inc", "angle", "initial inclination", "rad", bounds=_INCLINATION,
        attr="initial.inc_rad", slot=L.INC0, design="continuous",
@@ -437,14 +452,83 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        default=0.0, attr="survey.azi_bias_rad",
        columns=_col("survey_azi_bias_deg", _F, "deg",
                     "azimuth bias of every station (null: no survey)", nullable=True)),
-    _p("survey.error_model", "table", "ISCWSA MWD error-model header {model, ...} "
-       "(drillctl.wellpath.uncertainty.header reads it)", default=None, design=""),
+    _p("survey.error_model", "table", "ISCWSA MWD error model and survey header {model, "
+       "latitude, b_total, dip, declination, ...}", default=None, design=""),
+    _p("survey.error_model.model", "enum", "the ISCWSA error model, one of "
+       + ", ".join(map(repr, ERROR_MODELS)), choices=ERROR_MODELS,
+       attr="survey.error_model.model", design="",
+       columns=_col("survey_error_model", _S, "", "ISCWSA survey error model (null: none)",
+                    nullable=True)),
+    _p("survey.error_model.latitude", "angle", "latitude of the well, in [-90, 90] deg, "
+       "e.g. \"60 deg\"", "rad", bounds=_LATITUDE, attr="survey.error_model.latitude_rad",
+       design="", columns=_col("survey_latitude_deg", _F, "deg",
+                               "latitude of the error model's header (null: none)",
+                               nullable=True)),
+    _p("survey.error_model.b_total", "magnetic_field", "total magnetic field, e.g. "
+       "\"50000 nT\"", "nT", bounds=POSITIVE, attr="survey.error_model.b_total_nT",
+       design="", columns=_col("survey_b_total_nT", _F, "nT",
+                               "total magnetic field of the header (null: none)",
+                               nullable=True)),
+    _p("survey.error_model.dip", "angle", "magnetic dip, in (-90, 90) deg, e.g. \"72 deg\"",
+       "rad", bounds=_DIP, attr="survey.error_model.dip_rad", design="",
+       columns=_col("survey_dip_deg", _F, "deg", "magnetic dip of the header (null: none)",
+                    nullable=True)),
+    _p("survey.error_model.declination", "angle", "magnetic declination (true azimuth = "
+       "magnetic azimuth + declination), e.g. \"-4 deg\"", "rad",
+       attr="survey.error_model.declination_rad", design="",
+       columns=_col("survey_declination_deg", _F, "deg",
+                    "magnetic declination of the header (null: none)", nullable=True)),
+    _p("survey.error_model.convergence", "angle", "grid convergence (true azimuth = grid "
+       "azimuth + convergence; default 0 deg)", "rad", default=0.0,
+       attr="survey.error_model.convergence_rad", design="",
+       columns=_col("survey_convergence_deg", _F, "deg",
+                    "grid convergence of the header (null: none)", nullable=True)),
+    _p("survey.error_model.gravity", "acceleration", "gravity (default 9.80665 m/s^2)",
+       "m/s^2", default=9.80665, bounds=POSITIVE, attr="survey.error_model.gravity_m_per_s2",
+       design="", columns=_col("survey_gravity_m_per_s2", _F, "m/s^2",
+                               "gravity of the header (null: none)", nullable=True)),
+    _p("survey.error_model.draw", "bool", "draw the model's errors into every run's survey "
+       "stations (needs [survey] interval; default false)", default=False,
+       attr="survey.draw_errors", design="",
+       columns=_col("survey_errors_drawn", _B, "", "the error model's errors drawn into the "
+                    "survey stations (null: no survey stations)", nullable=True)),
     # [plan]: the stations, file, units and tie-in are the plan's own structure
     # (drillctl.wellpath.plan); its settings are declared here
     _p("plan.look_ahead", "length", "the reference is the plan this far ahead of the bit "
        "(default 0 ft)", "ft", default=0.0, bounds=Bounds(0.0, message="expected a "
                                                               "non-negative length"),
        attr="plan.look_ahead_ft", design=""),
+    # [target_zone]: a centre (tvd, north, east, or the plan's position at md) and a radius
+    _p("target_zone.tvd", "length", "TVD of the zone's centre (with north and east; or md)",
+       "ft", default=None, attr="target_zone.tvd_ft", design="",
+       columns=_col("target_zone_tvd_ft", _F, "ft", "target zone centre: TVD (null: no zone)",
+                    nullable=True)),
+    _p("target_zone.north", "length", "north of the zone's centre", "ft", default=None,
+       attr="target_zone.north_ft", design="",
+       columns=_col("target_zone_north_ft", _F, "ft",
+                    "target zone centre: north (null: no zone)", nullable=True)),
+    _p("target_zone.east", "length", "east of the zone's centre", "ft", default=None,
+       attr="target_zone.east_ft", design="",
+       columns=_col("target_zone_east_ft", _F, "ft",
+                    "target zone centre: east (null: no zone)", nullable=True)),
+    _p("target_zone.md", "length", "the centre as the plan's position at this measured depth "
+       "(needs [plan]; instead of tvd, north, east)", "ft", default=None, bounds=NON_NEGATIVE,
+       attr="target_zone.md_ft", design="",
+       columns=_col("target_zone_md_ft", _F, "ft", "target zone centre given as the plan's "
+                    "position at this MD (null: given as a position, or no zone)",
+                    nullable=True)),
+    _p("target_zone.radius", "length", "radius of the target zone, e.g. \"50 ft\"", "ft",
+       bounds=POSITIVE, attr="target_zone.radius_ft", design="",
+       columns=_col("target_zone_radius_ft", _F, "ft", "target zone radius (null: no zone)",
+                    nullable=True)),
+    # [[offset_wells]]: each entry's stations, file, units and tie-in are a well path's own
+    # structure (drillctl.wellpath.plan); its settings are declared here
+    _p("offset_wells.name", "str", "name of the offset well (default: \"offset N\")",
+       default=None, design=""),
+    _p("offset_wells.hole_diameter", "length", "its hole diameter, e.g. \"8.5 in\" (default "
+       "none: 0)", "ft", default=None, bounds=NON_NEGATIVE, design=""),
+    _p("offset_wells.error_model", "table", "its ISCWSA error model, the keys of "
+       "[survey.error_model] but draw (default: the run's)", default=None, design=""),
     # [openloop]
     _p("openloop.u_inc", "float", "constant virtual control U_inc [-] (Fig 3)", default=0.5,
        attr="openloop.u_inc", slot=L.U_INC_OL, design="continuous",

@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # not at run time: drillctl.wellpath.plan reads units (pint)
+    from .wellpath.offsets import OffsetWell
     from .wellpath.plan import WellPlan
     from .wellpath.survey import Survey
+    from .wellpath.target import TargetZone
 
 from .parameters import (  # noqa: F401 - the choices, re-exported for the readers of a scenario
     ANTIWINDUP,
@@ -28,6 +30,12 @@ from .parameters import (  # noqa: F401 - the choices, re-exported for the reade
     PREDICTORS,
 )
 from .parameters import default as _d
+
+#: Field metadata key (:func:`drillctl.store.ids.run_id`): a field whose value equals
+#: ``metadata[HASH_OMIT]`` is left out of the run id.  For a field added to a scenario part,
+#: at the value that keeps what the part meant before the field existed, so that the runs
+#: that do not use it keep their ids.
+HASH_OMIT = "hash_omit"
 
 
 @dataclass(frozen=True)
@@ -101,12 +109,17 @@ class Tool:
         the sensor reads at time t the attitude the bit had where the sensor now is,
         i.e. the t_m with depth(t) - depth(t_m) = d_t, which is eq (72)
         tau = d_t / V_rop for a constant ROP.
+    hole_diameter_ft : float or None
+        Diameter of the hole drilled [ft] (the separation factor against offset wells);
+        None: not given (taken as 0).
     """
 
     kdls_rad_per_ft: float
     rop_schedule: tuple[tuple[float, float], ...]
     sensor_offset_ft: float = _d("tool.sensor_offset")
     delay_min: float | None = _d("tool.delay")
+    hole_diameter_ft: float | None = field(default=_d("tool.hole_diameter"),
+                                           metadata={HASH_OMIT: None})
 
     @property
     def rop_ft_per_min(self) -> float:
@@ -326,6 +339,10 @@ class Scenario:
     plan: WellPlan | None = None
     #: MWD survey stations and their errors (``[survey]``); None: continuous measurement.
     survey: Survey | None = None
+    #: The zone the well is to pass through (``[target_zone]``); None: none.
+    target_zone: TargetZone | None = field(default=None, metadata={HASH_OMIT: None})
+    #: Wells to keep clear of (``[[offset_wells]]``), each with its error model.
+    offset_wells: tuple[OffsetWell, ...] = field(default=(), metadata={HASH_OMIT: ()})
 
 
 @dataclass(frozen=True)

@@ -42,8 +42,8 @@ from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import STORED
 
-__all__ = ["Column", "KEY_COLUMNS", "RUNS", "ROLES", "STABILITY", "STUDY_STABILITY", "TIMESERIES",
-           "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
+__all__ = ["Column", "KEY_COLUMNS", "POSITIONS", "RUNS", "ROLES", "STABILITY", "STUDY_STABILITY",
+           "TIMESERIES", "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
 
 ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
          "stability")
@@ -156,6 +156,55 @@ METRICS: tuple[Column, ...] = tuple(
              "ISCWSA unwanted curvature of the drilled path, 100 ft courses (null: no plan)",
              "unwanted curvature as a percentage of the plan's own curvature over the "
              "drilled depths (null: no plan)"), strict=True))
+#: Where the well is, as surveyed and as drilled (:mod:`drillctl.wellpath.positioning`):
+#: null where the run has no survey stations, target zone or offset well.
+POSITIONS: tuple[Column, ...] = (
+    _c("final_md_ft", _F, "ft", "metric", "the bit's measured depth at the run's last record"),
+    _null("last_station_md_ft", _F, "ft", "metric",
+          "true measured depth of the last survey station taken (null: no survey)"),
+    _null("survey_error_north_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: north (null: no survey)"),
+    _null("survey_error_east_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: east (null: no survey)"),
+    _null("survey_error_tvd_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: TVD (null: no survey)"),
+) + tuple(_null(f"surveyed_{name}", _F, unit, "metric", f"surveyed path: {help}")
+          for (name, unit), help in zip(PLAN_METRIC_UNITS.items(), (
+              "largest distance from the bit's known position to the plan over the records "
+              "(null: no plan or no survey)",
+              "distance from the bit's known position to the plan at the last record (null: "
+              "no plan or no survey)",
+              "largest DLS of the measured stations over any 100 ft course (null: no plan or "
+              "no survey)",
+              "ISCWSA unwanted curvature of the measured stations, 100 ft courses (null: no "
+              "plan or no survey)",
+              "unwanted curvature as a percentage of the plan's own over the surveyed depths "
+              "(null: no plan or no survey)"), strict=True)) + (
+    _null("target_zone_hit", _B, "", "metric",
+          "the true path passes within the target zone's radius (null: no zone)"),
+    _null("target_zone_distance_ft", _F, "ft", "metric",
+          "closest approach of the true path to the target zone's centre (null: no zone)"),
+    _null("target_zone_hit_surveyed", _B, "", "metric",
+          "the surveyed path passes within the target zone's radius (null: no zone or no "
+          "survey)"),
+    _null("target_zone_surveyed_distance_ft", _F, "ft", "metric",
+          "closest approach of the surveyed path to the target zone's centre (null: no zone "
+          "or no survey)"),
+    _null("target_zone_probability", _F, "", "metric",
+          "probability from the survey error model that the true hole passes through the "
+          "zone, given the surveyed path (null: no zone or no error model)"),
+    _null("min_separation_factor", _F, "", "metric",
+          "smallest ISCWSA separation factor against the offset wells over the records "
+          "(null: no offset wells)"),
+    _null("min_separation_md_ft", _F, "ft", "metric",
+          "the bit's measured depth where the separation factor is smallest (null: no "
+          "offset wells)"),
+    _null("min_separation_offset", _S, "", "metric",
+          "the offset well of the smallest separation factor (null: no offset wells)"),
+    _null("min_offset_distance_ft", _F, "ft", "metric",
+          "smallest centre-to-centre distance of the true path to an offset well (null: no "
+          "offset wells)"),
+)
 MARGINS: tuple[Column, ...] = tuple(
     _c(f"{ch}_{name}", _F, unit, "margin", f"{loop} loop at the run's operating point",
        nullable=name == "crossover_rad_per_min")  # NaN: no gain crossover
@@ -171,7 +220,7 @@ MARGINS: tuple[Column, ...] = tuple(
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
 #: metrics, margins.  Every runs part of every study has exactly these columns.
 RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
-                            + _PROVENANCE[1:] + METRICS + MARGINS)
+                            + _PROVENANCE[1:] + METRICS + POSITIONS + MARGINS)
 
 def _sig(name, unit, slot, recorded, help, dtype=_F):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, "signal", help, signal=(slot, recorded))
@@ -205,6 +254,14 @@ TIMESERIES: tuple[Column, ...] = (
     _c("azi_error_rad", _F, "rad", "signal", "azimuth target minus azimuth"),
     _null("plan_distance_ft", _F, "ft", "signal", "3-D distance from the bit to the plan "
           "(NaN: no plan)"),
+    _null("surveyed_tvd_ft", _F, "ft", "signal", "the bit's known position (surveyed path "
+          "projected to the bit): TVD (NaN: no survey)"),
+    _null("surveyed_north_ft", _F, "ft", "signal", "the bit's known position: north (NaN: no "
+          "survey)"),
+    _null("surveyed_east_ft", _F, "ft", "signal", "the bit's known position: east (NaN: no "
+          "survey)"),
+    _null("separation_factor", _F, "", "signal", "ISCWSA separation factor of the bit's known "
+          "position against the offset wells (NaN: no offset wells)"),
 )
 
 #: The columns of a study's own stability table (:func:`drillctl.stability.study.

@@ -53,6 +53,11 @@ class BatchResult:
         bit's depth plus the look-ahead at every record.
     plan_distance_ft : ndarray [n, m] or None
         3-D distance from the bit to the plan at every record (NaN without a plan).
+    surveyed_ft : ndarray [n, m, 3] or None
+        The bit's known position (TVD, north, east) at every record: the surveyed path
+        projected to the bit (:mod:`drillctl.wellpath.surveyed`; NaN without survey).
+    separation_factor : ndarray [n, m] or None
+        The separation factor against the offset wells at every record (NaN without).
     """
 
     t_min: np.ndarray
@@ -63,6 +68,8 @@ class BatchResult:
     kernel_s: float
     target_rad: np.ndarray | None = None
     plan_distance_ft: np.ndarray | None = None
+    surveyed_ft: np.ndarray | None = None
+    separation_factor: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.rec.shape[0]
@@ -105,11 +112,18 @@ class BatchResult:
                     tgt = per_row(np.repeat(self.target_rad[idx, ch], m))
                 cols[f"{name}_target_rad"] = tgt
                 cols[f"{name}_error_rad"] = tgt - cols[f"{name}_rad"]
-        d = self.plan_distance_ft
-        if d is None:
-            d = np.full(self.rec.shape[:2], np.nan)
-        d = (d if every else d[idx]).reshape(-1)
-        cols["plan_distance_ft"] = d[keep] if not keep.all() else d
+        def grid(values, per_record=()):
+            """[n, m, ...] values of the batch -> the kept rows (NaN without values)."""
+            if values is None:
+                values = np.full(self.rec.shape[:2] + per_record, np.nan)
+            v = (values if every else values[idx]).reshape((-1,) + per_record)
+            return v if kept else v[keep]
+
+        cols["plan_distance_ft"] = grid(self.plan_distance_ft)
+        known = grid(self.surveyed_ft, (3,))
+        for j, name in enumerate(("surveyed_tvd_ft", "surveyed_north_ft", "surveyed_east_ft")):
+            cols[name] = np.ascontiguousarray(known[:, j])
+        cols["separation_factor"] = grid(self.separation_factor)
         return run, {c.name: cols[c.name] for c in TIMESERIES if c.name in cols}
 
 
@@ -151,11 +165,15 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> BatchResult:
     """
     _check_homogeneous(scenarios)
     s0 = scenarios[0]
-    return simulate_packed(s0.model, s0.solver, pack(scenarios), [s.plan for s in scenarios])
+    from .wellpath.positioning import Positioning
+
+    return simulate_packed(s0.model, s0.solver, pack(scenarios), [s.plan for s in scenarios],
+                           positioning=[Positioning.of(s) for s in scenarios])
 
 
 def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None = None,
-                    steps_min: np.ndarray | None = None) -> BatchResult:
+                    steps_min: np.ndarray | None = None,
+                    positioning: Sequence | None = None) -> BatchResult:
     """Simulate a packed batch (one kernel call per step) and reduce it to metrics.
 
     Parameters
@@ -173,6 +191,11 @@ def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None =
         Each run's step [min] in place of ``solver.step_min`` (the automatic steps of a
         study's runs): one kernel call per distinct step, the records put back in run
         order.  The steps must give the runs the same record times.
+    positioning : sequence of Positioning or None [n], optional
+        Each run's survey, target zone and offset wells
+        (:class:`drillctl.wellpath.positioning.Positioning`), for the position results
+        (:func:`drillctl.wellpath.positioning.batch_positions`: surveyed path, survey
+        errors, target zone, separation factor; NaN without).
     """
     try:
         k = kernel(model)
@@ -180,19 +203,27 @@ def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None =
         raise SimulationError(exc.args[0]) from None
     t0 = time.perf_counter()
     if steps_min is None:
-        rec, status, sat_share = k.run(packed.arrays, solver)
+        rec, status, sat_share, stations = k.run(packed.arrays, solver, packed.draws)
         t_min = k.record_times_min(solver)
     else:
-        rec, status, sat_share, t_min = _run_per_step(k, solver, packed, steps_min)
+        rec, status, sat_share, stations, t_min = _run_per_step(k, solver, packed, steps_min)
     kernel_s = time.perf_counter() - t0
     p = packed.params
     met = M.batch_metrics(t_min, rec, p[:, [L.R_INC, L.R_AZI]], p[:, [L.INC0, L.AZI0]])
     met["saturated_share"] = sat_share
     plans = plans if plans is not None else [None] * len(packed)
     plan_dist = _wellpath_metrics(plans, rec, met)
+    from .wellpath.positioning import batch_positions  # numpy, scipy only
+
+    located = batch_positions(t_min, rec, packed,
+                              positioning if positioning is not None else [None] * len(packed),
+                              plans, measured=stations)
+    met.update(located.columns)
     names = np.array([STATUS_NAMES[int(x)] for x in status], dtype=object)
     return BatchResult(t_min, rec, names, sat_share, met, kernel_s,
-                       target_rad=_references(p, rec, plans), plan_distance_ft=plan_dist)
+                       target_rad=_references(p, rec, plans), plan_distance_ft=plan_dist,
+                       surveyed_ft=located.surveyed_ft,
+                       separation_factor=located.separation_factor)
 
 
 def _run_per_step(k, solver, packed: Packed, steps_min: np.ndarray):
@@ -200,7 +231,7 @@ def _run_per_step(k, solver, packed: Packed, steps_min: np.ndarray):
     steps, call_of = np.unique(steps_min, return_inverse=True)
     if len(steps) == 1:
         sv = solver if steps[0] == solver.step_min else replace(solver, step_min=steps[0])
-        return (*k.run(packed.arrays, sv), k.record_times_min(sv))
+        return (*k.run(packed.arrays, sv, packed.draws), k.record_times_min(sv))
     t_min = None
     out = None
     for j, h in enumerate(steps.tolist()):
@@ -211,14 +242,17 @@ def _run_per_step(k, solver, packed: Packed, steps_min: np.ndarray):
             t_min = times
         elif not np.array_equal(times, t_min):
             raise SimulationError("the runs' steps give them different record times")
-        part = k.run(packed.take(rows).arrays, sv)
+        sub = packed.take(rows)
+        part = k.run(sub.arrays, sv, sub.draws)
         if out is None:
             n = len(packed)
-            out = [np.empty((n, *a.shape[1:]), dtype=a.dtype) for a in part]
+            out = [None if a is None else np.empty((n, *a.shape[1:]), dtype=a.dtype)
+                   for a in part]
         for full, a in zip(out, part, strict=True):
-            full[rows] = a
-    rec, status, sat_share = out
-    return rec, status, sat_share, t_min
+            if full is not None:
+                full[rows] = a
+    rec, status, sat_share, stations = out
+    return rec, status, sat_share, stations, t_min
 
 
 def _references(p: np.ndarray, rec: np.ndarray, plans: Sequence) -> np.ndarray:

@@ -113,8 +113,8 @@ def test_swept_runs_equal_simulate_of_the_same_point(tmp_path, case):
         assert row["status"] == res.status[0]
         for k, v in res.metrics.items():
             want, got = v[0], row[k]
-            if isinstance(want, float | np.floating) and np.isnan(want):
-                assert got is None or np.isnan(got), (case, i, k, got)
+            if want is None or isinstance(want, float | np.floating) and np.isnan(want):
+                assert got is None or np.isnan(got), (case, i, k, got)  # stored null
             else:
                 assert got == want, (case, i, k, got, want)
         if scen.plan is not None:

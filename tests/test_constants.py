@@ -12,3 +12,9 @@ def test_dls_factor_matches_pint():
     # and a value converted both ways is the same number of deg/100ft
     assert abs(to_unit(3.0e-4, "rad/ft", "deg/100ft")
                - 3.0e-4 * constants.RAD_PER_FT_TO_DEG_PER_100FT) <= 1e-15 * want
+
+
+def test_every_factor_matches_pint():
+    for (a, b), f in constants.FACTORS.items():
+        want = to_unit(1.0, a, b)
+        assert abs(f - want) <= 1e-15 * want, (a, b)

@@ -32,6 +32,9 @@ from drillctl.study.worker import _table, stored_parameters
 from drillctl.units import split_quantity
 from drillctl.wellpath.plan import WellPlan
 from drillctl.wellpath.survey import Survey
+from drillctl.wellpath.target import TargetZone
+from drillctl.wellpath.uncertainty.propagation import ErrorModel
+from drillctl.wellpath.uncertainty.terms import MODELS
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "drillctl"
@@ -41,7 +44,8 @@ STUDIES = sorted(p for p in (ROOT / "studies").glob("*.toml") if "kharitonov" no
 PARTS = {"": sc.Scenario, "solver": sc.AutoSolver, "tool": sc.Tool, "initial": sc.Attitude,
          "target": sc.Attitude, "start": sc.StartPoint, "disturbance": sc.Disturbance,
          "disturbance.random": sc.RandomFormation, "controller": sc.Controller,
-         "servo": sc.Servo, "openloop": sc.OpenLoop, "survey": Survey, "plan": WellPlan}
+         "servo": sc.Servo, "openloop": sc.OpenLoop, "survey": Survey, "plan": WellPlan,
+         "survey.error_model": ErrorModel, "target_zone": TargetZone}
 #: Attributes that are the structure of a scenario, not one key's value: its parts, the ROP
 #: and formation schedules, the integral gains per controller domain (``controller.kii``
 #: reads ``kii_internal``), the plan's stations and tie-in (``drillctl.wellpath.plan``).
@@ -49,7 +53,8 @@ STRUCTURE = {"solver", "tool", "initial", "target", "start", "disturbance", "con
              "servo", "openloop", "survey", "plan", "tool.rop_schedule", "disturbance.steps",
              "disturbance.random", "controller.kii_per_min", "controller.kia_per_min",
              "controller.kii_per_ft", "controller.kia_per_ft", "plan.md_ft", "plan.inc_rad",
-             "plan.azi_rad", "plan.tie_md_ft", "plan.tie_pos_ft"}
+             "plan.azi_rad", "plan.tie_md_ft", "plan.tie_pos_ft", "survey.error_model",
+             "survey.error_model.slot_allowance", "target_zone", "offset_wells"}
 #: Attributes whose dataclass default is not the key's: an AutoSolver's tolerance (the key
 #: has none, ``step = "auto"`` needs it; the field's value stands over Solver's property).
 OWN_DEFAULT = {"solver.tolerance_rad"}
@@ -106,13 +111,17 @@ def test_every_scenario_attribute_is_declared_once_with_its_default():
 def test_the_spec_reads_the_declarations():
     keys = {f"{s}.{k}" for s, fields in SCHEMA.items() for k in fields}
     assert keys == {k for k, p in P.PARAMS.items()
-                    if "." not in p.name and p.section != "plan"}
+                    if "." not in p.name and p.section not in ("plan", "offset_wells")}
     for s, fields in SCHEMA.items():
         for k, f in fields.items():
             assert f is P.param(f"{s}.{k}")
     assert set(SUB_FIELDS["disturbance.random"]) == {"interval", "drop_std", "turn_std"}
     assert set(APPLY) == {k for k, p in P.PARAMS.items() if p.design == "continuous"}
     assert {c.name for _, c in P.STORED if c.derived} == set(DERIVED_COLUMNS)
+
+
+def test_the_error_models_declared_are_the_term_tables():
+    assert P.ERROR_MODELS == tuple(MODELS)
 
 
 class _Tables(ast.NodeVisitor):

@@ -69,8 +69,8 @@ def test_table_shows_the_sigmas_and_a_plain_plan_has_none(tmp_path):
 
 BAD = {
     "unknown model": ('model = "ISCWSA MWD Rev5.11"', 'model = "MWD Rev9"',
-                      ":11: survey.error_model.model: unknown model 'MWD Rev9' (valid: "
-                      "'ISCWSA MWD Rev4', 'ISCWSA MWD Rev5.11')"),
+                      ":11: survey.error_model.model: expected one of 'ISCWSA MWD Rev4', "
+                      "'ISCWSA MWD Rev5.11', got 'MWD Rev9'"),
     "missing b_total": ('b_total = "50000 nT"\n', "",
                         "survey.error_model.b_total: missing"),
     "wrong dimension": ('b_total = "50000 nT"', 'b_total = "50000 m"',

@@ -33,7 +33,7 @@ def scenario(tmp_path_factory):
 
 def test_lfm_through_the_registry_is_the_kernel(scenario):
     pk = pack([scenario] * 3)
-    rec, status, share = kernel("lfm").run(pk.arrays, scenario.solver)
+    rec, status, share, _ = kernel("lfm").run(pk.arrays, scenario.solver)
     n_steps = 1000  # 50 min at 0.05 min
     ref_rec, ref_status, ref_sat = simulate_lfm_batch(*pk.arrays, 0.05, n_steps, 20)
     np.testing.assert_array_equal(rec, ref_rec)
@@ -50,7 +50,7 @@ def test_hfm_through_the_registry_is_the_kernel(scenario):
     servo = [dataclasses.replace(hfm.servo, cycle_s=c) for c in (10.0, 7.0)]
     runs = [dataclasses.replace(hfm, servo=s) for s in servo]
     pk = pack(runs)
-    rec, status, share = kernel("hfm").run(pk.arrays, sv)
+    rec, status, share, _ = kernel("hfm").run(pk.arrays, sv)
     a = pk.arrays
     ref_rec, ref_status, ref_sat = simulate_hfm_batch(*a[:8], 2.0, sv.servo_step_s, 0.5,
                                                       plan=a[8:12], survey=a[12:])

@@ -211,8 +211,12 @@ def test_metrics_csv_is_the_runs_table(built, kind):
             # pandas writes floats with repr: they read back exactly
             np.testing.assert_array_equal(got[c].to_numpy(float), runs[c].to_numpy(float))
         else:
-            assert got[c].fillna("").astype(str).tolist() == \
-                runs[c].fillna("").astype(str).tolist()
+            assert _text(got[c]) == _text(runs[c])
+
+
+def _text(col: pd.Series) -> list[str]:
+    """A column as text, nulls as "" (an all-null column reads back from CSV as floats)."""
+    return col.astype(object).where(col.notna(), "").astype(str).tolist()
 
 
 @pytest.mark.parametrize("kind", ["grid", "mc"], ids=["grid", "montecarlo"])

@@ -160,6 +160,13 @@ CASES = [
     ("survey.error_model", {"model": "ISCWSA MWD Rev5.11", "latitude": "60 deg",
                             "b_total": "50000 nT", "dip": "72 deg", "declination": "-4 deg"},
      None, None),  # validated; the kernels do not draw it (docs/uncertainty.md)
+    ("tool.hole_diameter", "8.5 in", lambda s: s.tool.hole_diameter_ft, 8.5 / 12.0),
+    ("target_zone.tvd", "1000 ft", lambda s: s.target_zone.tvd_ft, 1000.0),
+    ("target_zone.north", "100 ft", lambda s: s.target_zone.north_ft, 100.0),
+    ("target_zone.east", "-5 ft", lambda s: s.target_zone.east_ft, -5.0),
+    ("target_zone.radius", "10 ft", lambda s: s.target_zone.radius_ft, 10.0),
+    ("target_zone.md", "200 ft", lambda s: (s.target_zone.md_ft, s.target_zone.tvd_ft),
+     (200.0, 200.0)),  # the end of the plan's vertical part (ZONE_ON_PLAN)
     ("openloop.u_inc", 0.3, lambda s: s.openloop.u_inc, 0.3),
     ("openloop.u_azi", -0.4, lambda s: s.openloop.u_azi, -0.4),
 ]
@@ -182,6 +189,15 @@ def _close(a, b) -> bool:
     return a == b and type(a) is type(b)
 
 
+#: A target zone (each target_zone case changes one of its keys).
+ZONE = {"tvd": "900 ft", "north": "20 ft", "east": "30 ft", "radius": "50 ft"}
+#: A vertical plan from the surface with the run starting at 100 ft.
+ZONE_ON_PLAN = {"plan.stations": [{"md": "0 ft", "inc": "0 deg", "azi": "0 deg"},
+                                  {"md": "200 ft", "inc": "0 deg", "azi": "0 deg"},
+                                  {"md": "1000 ft", "inc": "40 deg", "azi": "0 deg"}],
+                "initial.md": "300 ft"}
+
+
 def test_cases_cover_every_schema_key():
     covered = {c[0] for c in CASES}
     assert covered == {f"{s}.{k}" for s, keys in SCHEMA.items() for k in keys}
@@ -195,7 +211,14 @@ def test_every_key_parses_with_units(tmp_path, key, value, get, expected):
     auto = {"solver.step": "auto"} if key == "solver.tolerance" else {}  # the pair
     if key.startswith("survey.") and key != "survey.interval":
         auto = {"survey.interval": "90 ft"}  # errors need stations
-    scen = load(tmp_path, {key: value, **auto}, drop=drop)
+    if key.startswith("target_zone."):  # a whole zone, on a plan for a centre by depth
+        auto = {f"target_zone.{k}": v for k, v in ZONE.items() if key != "target_zone.md"}
+    if key == "target_zone.md":
+        doc = with_keys({key: value, "target_zone.radius": "10 ft", **ZONE_ON_PLAN})
+        del doc["target"], doc["initial"]["inc"], doc["initial"]["azi"]
+        scen = load_scenario(write(tmp_path, doc))[0]
+    else:
+        scen = load(tmp_path, {**auto, key: value}, drop=drop)
     if get is not None:
         assert _close(get(scen), expected), (get(scen), expected)
 

@@ -99,8 +99,19 @@ def test_every_engine_reads_the_same_rows_and_columns(database, engine, study):
     assert sorted(theirs.columns) == sorted(DECLARED) == sorted(ours.columns)
     theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
     theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
-    pd.testing.assert_frame_equal(theirs[ours.columns], ours, check_dtype=False,
-                                  check_exact=True)
+    pd.testing.assert_frame_equal(_nulls(theirs[ours.columns]), _nulls(ours),
+                                  check_dtype=False, check_exact=True)
+
+
+#: Nullable flags: null is None in pandas' and pyarrow's frames, pd.NA in DuckDB's.
+_NULLABLE_BOOL = [c.name for c in schema.RUNS if c.dtype == "bool" and c.nullable]
+
+
+def _nulls(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with the nulls of nullable flag columns as None (the same null in any
+    engine's frame)."""
+    flags = df[_NULLABLE_BOOL].astype(object)
+    return df.assign(**{c: flags[c].where(flags[c].notna(), None) for c in _NULLABLE_BOOL})
 
 
 @pytest.mark.parametrize("engine", list(ENGINES))

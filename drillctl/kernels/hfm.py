@@ -67,6 +67,7 @@ from . import layout as L
 from .control import control_law, plan_reference, rop_segment, sensor_time_min
 from .cycle import cycle_switch_s
 from .servo import TWO_PI, servo_advance, servo_matrices, wrap_angle
+from .survey_errors import FIELD_SIZE, measured_station
 
 #: Spacing of the stored attitude history used for the delayed measurement [s].
 HIST_S = 1.0
@@ -92,12 +93,23 @@ def _run_one(
     n_plan,
     survey,
     n_surv,
+    draw_ids,
+    n_draw,
+    draw_field,
+    draw_values,
+    stations,
 ):
     """Simulate one run into ``rec`` [n_rec, N_SIGNALS]; returns (status, sat_cycles).
 
     ``survey`` [S, 4], ``n_surv``: the run's survey stations (layout ``SV_*``; 0: continuous
     measurement): at each cycle start the controller takes the latest station the sensor
     has reached (the history at SV_MEAS plus the errors) and holds it until the next.
+    With drawn ISCWSA errors (``n_draw`` > 0 weighting functions ``draw_ids``, the header
+    ``draw_field``, the values ``draw_values`` [S, W]) the station's true depth and attitude
+    are first turned into the measured ones
+    (:func:`drillctl.kernels.survey_errors.measured_station`; station 0, the tie-in, exact),
+    then its additive errors added.  Every station taken is written to ``stations`` [S, 3]
+    (measured MD [ft], inclination, azimuth [rad]).
 
     ``plan_*``: the run's tabulated plan (used if ``p[PLAN] >= 0``): the reference is the
     table at the bit's depth + LOOK_AHEAD at each cycle start, held over the cycle."""
@@ -154,6 +166,8 @@ def _run_one(
     inc = inc0
     azi = azi0
     md = p[L.MD0] if math.isfinite(p[L.MD0]) else 0.0
+    md0 = md
+    md_prev = md  # the previous survey station's true depth
     tvd = p[L.TVD0] if math.isfinite(p[L.TVD0]) else 0.0
     north = p[L.NORTH0] if math.isfinite(p[L.NORTH0]) else 0.0
     east = p[L.EAST0] if math.isfinite(p[L.EAST0]) else 0.0
@@ -227,14 +241,26 @@ def _run_one(
         # --- cycle start: sample the controller on the delayed measurement
         if n == next_cycle:
             if n_surv > 0:  # survey stations: the latest taken, held until the next
-                if k_surv < n_surv and t_min >= survey[k_surv, L.SV_TAKE]:
-                    while k_surv + 1 < n_surv and t_min >= survey[k_surv + 1, L.SV_TAKE]:
-                        k_surv += 1
-                    inc_m, azi_m = _delayed(survey[k_surv, L.SV_MEAS], t_min, inc, azi,
-                                            hist_inc, hist_azi, n_hist, hist_dt_min, inc0,
-                                            azi0)
-                    inc_m += survey[k_surv, L.SV_DINC]
-                    azi_m += survey[k_surv, L.SV_DAZI]
+                while k_surv < n_surv and t_min >= survey[k_surv, L.SV_TAKE]:
+                    t_s = survey[k_surv, L.SV_MEAS]
+                    a, b = _delayed(t_s, t_min, inc, azi, hist_inc, hist_azi, n_hist,
+                                    hist_dt_min, inc0, azi0)
+                    k_s = rop_segment(t_s, rop_t, n_rop)
+                    md_st = md0 + cum[k_s] + rop_v[k_s] * (t_s - rop_t[k_s])
+                    md_meas = md_st
+                    if n_draw > 0 and k_surv > 0:
+                        # the station's TVD: the bit's, back along the station's direction
+                        md_meas, a, b = measured_station(
+                            md_st, tvd - (md - md_st) * math.cos(a), a, b, md_st - md_prev,
+                            draw_ids[:n_draw], draw_values[k_surv, :n_draw], draw_field)
+                    md_prev = md_st
+                    a += survey[k_surv, L.SV_DINC]
+                    b += survey[k_surv, L.SV_DAZI]
+                    stations[k_surv, 0] = md_meas
+                    stations[k_surv, 1] = a
+                    stations[k_surv, 2] = b
+                    inc_m = a
+                    azi_m = b
                     k_surv += 1
             else:
                 t_m = sensor_time_min(t_min, rop_segment(t_min, rop_t, n_rop), fixed_delay,
@@ -375,6 +401,7 @@ def _delayed(t_m, t_min, inc, azi, hist_inc, hist_azi, n_hist, hist_dt_min, inc0
 def _run_index(
     i, params, rop_t, rop_v, rop_n, dist_t, dist_a, dist_v, dist_n, duration_min, step_s,
     rec_every, rec, status, sat, plan_md, plan_inc, plan_azi, plan_n, survey, survey_n,
+    draw_ids, draw_n, draw_field, draw_values, stations,
 ):  # fmt: skip
     """Run ``i`` of the batch into ``rec[i]``, ``status[i]``, ``sat[i]`` (its plan row, or
     row 0 unused)."""
@@ -382,7 +409,8 @@ def _run_index(
     st, sc = _run_one(
         params[i], rop_t[i], rop_v[i], rop_n[i], dist_t[i], dist_a[i], dist_v[i], dist_n[i],
         duration_min, step_s, rec_every, rec[i], plan_md[j], plan_inc[j], plan_azi[j],
-        plan_n[j], survey[i], survey_n[i],
+        plan_n[j], survey[i], survey_n[i], draw_ids[i], draw_n[i], draw_field[i],
+        draw_values[i], stations[i],
     )  # fmt: skip
     status[i] = st
     sat[i] = sc
@@ -417,6 +445,8 @@ def simulate_hfm_batch(
     parallel=False,
     plan=None,
     survey=None,
+    draws=None,
+    stations=None,
 ):
     """Simulate a batch of HFM runs (drilling cycle, toolface servo, eqs 2-3, 10-13).
 
@@ -450,6 +480,13 @@ def simulate_hfm_batch(
     survey : tuple, optional
         (survey [n, S, 4], survey_n [n]) of :mod:`drillctl.kernels.layout`; None: every run
         measures continuously.
+    draws : tuple, optional
+        The drawn ISCWSA survey errors (weight_ids int64 [n, W], n_weights int64 [n],
+        field float64 [n, FIELD_SIZE], values float64 [n, S, W]:
+        :class:`drillctl.packing.SurveyDraws`); None: none.
+    stations : float64 [n, S, 3], optional
+        Filled with each run's stations as taken (measured MD [ft], inclination, azimuth
+        [rad]; rows not taken untouched).
 
     Returns
     -------
@@ -466,6 +503,11 @@ def simulate_hfm_batch(
     n = params.shape[0]
     if survey is None:
         survey = (np.zeros((n, 1, 4)), np.zeros(n, np.int64))
+    if draws is None:
+        draws = (np.zeros((n, 1), np.int64), np.zeros(n, np.int64),
+                 np.zeros((n, FIELD_SIZE)), np.zeros((n, 1, 1)))
+    if stations is None:
+        stations = np.full((n, max(1, survey[0].shape[1]), 3), np.nan)
     n_rec = L.n_records(duration_min, rec_every_min)
     rec = np.full((n, n_rec, L.N_SIGNALS), np.nan)
     status = np.zeros(n, dtype=np.int64)
@@ -489,6 +531,11 @@ def simulate_hfm_batch(
         np.ascontiguousarray(plan[3], dtype=np.int64),
         np.ascontiguousarray(survey[0], dtype=np.float64),
         np.ascontiguousarray(survey[1], dtype=np.int64),
+        np.ascontiguousarray(draws[0], dtype=np.int64),
+        np.ascontiguousarray(draws[1], dtype=np.int64),
+        np.ascontiguousarray(draws[2], dtype=np.float64),
+        np.ascontiguousarray(draws[3], dtype=np.float64),
+        np.ascontiguousarray(stations, dtype=np.float64),
     )
     if parallel:
         _batch_parallel(*args)

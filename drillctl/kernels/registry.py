@@ -6,16 +6,19 @@ the LFM takes a step count and a record stride, the HFM a duration, a servo step
 record spacing).  Every caller goes through :func:`kernel`::
 
     k = kernel(scenario.model)
-    rec, status, saturated_share = k.run(arrays, scenario.solver)
+    rec, status, saturated_share, stations = k.run(arrays, scenario.solver, draws)
     k.n_records(scenario.solver)          # rows of rec per run, t = 0 included
     k.record_times_min(scenario.solver)   # their times [min]
     k.cost_s(scenario.solver)             # rough kernel time of one run on one core [s]
 
 ``arrays`` is the batch in the layout of :mod:`drillctl.kernels.layout` (params, ROP and
 formation schedules, the plan tables shared by the batch, each run's survey stations), as
-:attr:`drillctl.packing.Packed.arrays` gives it.  The LFM's step count and record stride
-(:func:`lfm_steps`) and each model's saturation denominator are computed here and nowhere
-else; the HFM's record count is :func:`drillctl.kernels.layout.n_records`.
+:attr:`drillctl.packing.Packed.arrays` gives it; ``draws`` the drawn ISCWSA survey errors
+(:class:`drillctl.packing.SurveyDraws`, None: none); ``stations`` [n, S, 3] the stations the
+kernel took (measured MD, inclination, azimuth; None where the kernel does not give them).
+The LFM's step count and record stride (:func:`lfm_steps`) and each model's saturation
+denominator are computed here and nowhere else; the HFM's record count is
+:func:`drillctl.kernels.layout.n_records`.
 """
 
 from __future__ import annotations
@@ -38,12 +41,14 @@ def lfm_steps(solver) -> tuple[int, int]:
     return n_steps, every
 
 
-def _lfm_run(arrays, solver):
+def _lfm_run(arrays, solver, draws=None):
     from .lfm import simulate_lfm_batch
 
     n_steps, every = lfm_steps(solver)
     rec, status, sat = simulate_lfm_batch(*arrays, solver.step_min, n_steps, every)
-    return rec, status, sat / (n_steps + 1)  # share of the steps (t = 0 included)
+    # the LFM's stations are not returned (nor drawn errors applied): drillctl.wellpath.
+    # positioning measures them again from the records
+    return rec, status, sat / (n_steps + 1), None  # share of the steps (t = 0 included)
 
 
 def _lfm_times(solver) -> np.ndarray:
@@ -51,15 +56,19 @@ def _lfm_times(solver) -> np.ndarray:
     return np.arange(n_steps // every + 1) * solver.record_every_min
 
 
-def _hfm_run(arrays, solver):
+def _hfm_run(arrays, solver, draws=None):
     from .hfm import simulate_hfm_batch
 
+    survey = arrays[12]
+    stations = np.full((survey.shape[0], max(1, survey.shape[1]), 3), np.nan)
+    d = None if draws is None else (draws.weight_ids, draws.n_weights, draws.field,
+                                    draws.values)
     rec, status, sat = simulate_hfm_batch(*arrays[:8], solver.duration_min, solver.servo_step_s,
                                           solver.record_every_min, plan=arrays[8:12],
-                                          survey=arrays[12:])
+                                          survey=arrays[12:14], draws=d, stations=stations)
     # share of each run's drilling cycles (its own t_cycle: params column CYCLE_S)
     cycles = np.maximum(1.0, np.ceil(solver.duration_min * 60.0 / arrays[0][:, L.CYCLE_S]))
-    return rec, status, sat / cycles
+    return rec, status, sat / cycles, stations
 
 
 @dataclass(frozen=True)
@@ -70,10 +79,11 @@ class Kernel:
     ----------
     name : str
     run : callable
-        ``run(arrays, solver) -> (rec, status, saturated_share)``: ``rec`` float64
-        [n, n_records, layout.N_SIGNALS], ``status`` int64 [n] (layout.STATUS_*),
-        ``saturated_share`` float64 [n] (share of steps (LFM) or drilling cycles (HFM) whose
-        curvature demand was clipped).
+        ``run(arrays, solver, draws=None) -> (rec, status, saturated_share, stations)``:
+        ``rec`` float64 [n, n_records, layout.N_SIGNALS], ``status`` int64 [n]
+        (layout.STATUS_*), ``saturated_share`` float64 [n] (share of steps (LFM) or drilling
+        cycles (HFM) whose curvature demand was clipped), ``stations`` float64 [n, S, 3] or
+        None (the survey stations as taken, when the kernel gives them).
     record_times_min : callable
         ``record_times_min(solver) -> ndarray`` of the record times [min].
     ns_per_step : float

@@ -43,6 +43,7 @@ from .definition import StudyDefinition, read_definition, with_design_columns
 from .domains import domain_section
 from .html import Plot, Section, Table, render_markdown, render_page, write_figures
 from .labels import display_unit, header, key_words, metric_words, value_text
+from .positions import positions_section
 from .responses import SMALL_GRID_RUNS, read_responses, response_figure
 from .study_figures import MARGIN_COLUMNS, OFFSET_KEY, delay_margin_map_figure
 from .wellpath import wellpath_section
@@ -428,7 +429,8 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
                   domain_section(db, study_id, runs, defn),
                   _sweep_section(mruns, defn, units),
                   None if plan else _convergence_section(runs, defn),
-                  S.montecarlo_section(mruns, defn, units)):
+                  S.montecarlo_section(mruns, defn, units),
+                  positions_section(runs)):
             if s is not None:
                 sections.append(s)
     sections.append(S.stability_section(db, study_id))

@@ -18,16 +18,19 @@ from ..errors import SpecError
 from ..parameters import Field
 from ..units import parse_quantity
 
-__all__ = ["Field", "SCHEMA", "STUDY_SECTIONS", "SUB_FIELDS", "convert", "field_unit",
-           "kind_of"]
+__all__ = ["Field", "SCHEMA", "STUDY_SECTIONS", "SUB_FIELDS", "WELL_SECTIONS", "convert",
+           "field_unit", "kind_of"]
 
 #: Section -> key -> its :class:`~drillctl.parameters.Param` (kind, unit, choices, help):
-#: the declarations of :data:`drillctl.parameters.PARAMS` by section, ``[plan]`` aside
-#: (its stations and tie-in are read by :mod:`drillctl.wellpath.plan`).
+#: the declarations of :data:`drillctl.parameters.PARAMS` by section, the well paths aside
+#: (:data:`WELL_SECTIONS`: their stations and tie-in are read by :mod:`drillctl.wellpath`).
 SCHEMA: dict[str, dict[str, P.Param]] = {
     name: P.section(name) for name in dict.fromkeys(p.section for p in P.PARAMS.values())
-    if name != "plan"
+    if name not in ("plan", "offset_wells")
 }
+#: Sections that are well paths: ``[plan]`` (:mod:`drillctl.wellpath.plan`) and the array
+#: of tables ``[[offset_wells]]`` (:mod:`drillctl.wellpath.offsets`).
+WELL_SECTIONS = ("plan", "offset_wells")
 
 #: Sections that belong to a study (design, storage, stability): the design is checked by
 #: :mod:`drillctl.study.design`, ``[storage]`` and ``[stability]`` by :mod:`drillctl.spec.study`.

@@ -18,19 +18,21 @@ from typing import Any
 from .. import scenario as sc
 from ..wellpath.plan import WellPlan
 from ..wellpath.uncertainty.propagation import ErrorModel
-from .fields import SCHEMA, STUDY_SECTIONS
+from .fields import SCHEMA, STUDY_SECTIONS, WELL_SECTIONS
 from .sections import (
     auto_step,
     plan_reference,
     read_controller,
     read_disturbance,
     read_error_model,
+    read_offset_wells,
     read_part,
     read_plan,
     read_servo,
     read_solver,
     read_survey,
     read_target,
+    read_target_zone,
     read_tool,
     start_on_plan,
     value,
@@ -51,6 +53,8 @@ _DEPENDS: dict[str, frozenset[str]] = {
     "openloop": frozenset({"openloop"}),
     "plan": frozenset({"plan", "target"}),
     "survey": frozenset({"study", "survey", "controller"}),
+    "target_zone": frozenset({"target_zone", "plan", "target"}),
+    "offset_wells": frozenset({"offset_wells", "study", "survey", "controller"}),
 }
 
 
@@ -93,13 +97,15 @@ def scenario_from_raw(
     def stale(part: str) -> bool:
         return base is None or not changed.isdisjoint(_DEPENDS[part])
 
-    valid_sections = (list(SCHEMA) + ["plan"]  # [plan]: checked by wellpath.plan
+    valid_sections = (list(SCHEMA) + list(WELL_SECTIONS)  # well paths: checked by wellpath
                       + (list(STUDY_SECTIONS) if allow_study_sections else []))
     for section, body in raw.items():
         if base is not None and section not in changed:
             continue
         if section not in valid_sections:
             raise unknown_error(ctx, section, valid_sections, "section")
+        if section == "offset_wells":
+            continue  # an array of tables: read_offset_wells
         if not isinstance(body, dict):
             raise ctx.error(section, "expected a [section] table")
         if section in SCHEMA:
@@ -149,6 +155,12 @@ def scenario_from_raw(
         raise ctx.error("controller.predictor", "the Smith predictors are implemented in the "
                         "LFM only; expected predictor = \"none\" with study.model = \"hfm\"")
     survey = read_survey(ctx, raw, get, model, controller) if stale("survey") else base.survey
+    if stale("target_zone"):
+        target_zone = read_target_zone(ctx, get, plan) if "target_zone" in raw else None
+    else:
+        target_zone = base.target_zone
+    offsets = (read_offset_wells(ctx, raw, survey) if stale("offset_wells")
+               else base.offset_wells)
     servo = read_servo(ctx, get) if stale("servo") else base.servo
     openloop = (sc.OpenLoop(**read_part(ctx, get, "openloop")) if stale("openloop")
                 else base.openloop)
@@ -167,6 +179,8 @@ def scenario_from_raw(
         start=start,
         plan=plan,
         survey=survey,
+        target_zone=target_zone,
+        offset_wells=offsets,
     )
     return auto_step(ctx, scen) if solver.tolerance_rad is not None else scen
 
@@ -199,7 +213,7 @@ def load_plan_and_error_model(path: str | Path, overrides: Mapping[str, Any] | N
     overrides = dict(overrides or {})
     raw = apply_overrides(raw, overrides)
     ctx = Context(source, set(overrides))
-    return read_plan(ctx, raw), read_error_model(ctx, raw)
+    return read_plan(ctx, raw), read_error_model(ctx, raw)[0]
 
 
 def load_scenario(

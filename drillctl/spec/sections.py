@@ -1,5 +1,6 @@
 """The sections of a scenario file, one reader each: ``[solver]``, ``[tool]``, ``[target]``,
-``[disturbance]``, ``[controller]``, ``[servo]``, ``[survey]``, ``[plan]`` and the start on a plan.
+``[disturbance]``, ``[controller]``, ``[servo]``, ``[survey]`` (with its error model), ``[plan]``,
+the start on a plan, ``[target_zone]`` and ``[[offset_wells]]``.
 
 Each reader takes the :class:`~drillctl.spec.source.Context` (for errors naming file, line and
 key) and the ``get`` accessor of :func:`drillctl.spec.scenario.scenario_from_raw`, and returns
@@ -22,9 +23,10 @@ from .. import scenario as sc
 from .. import stepsize
 from ..errors import SpecError
 from ..parameters import MIN_INC_DEG, REQUIRED, Field
-from ..wellpath.plan import WellPlan, plan_at, plan_from_raw, reference_attitude
+from ..wellpath.offsets import OffsetWell
+from ..wellpath.plan import STRUCTURE_KEYS, WellPlan, plan_at, plan_from_raw, reference_attitude
 from ..wellpath.survey import Survey
-from ..wellpath.uncertainty.header import error_model_from_raw
+from ..wellpath.target import TargetZone
 from ..wellpath.uncertainty.propagation import ErrorModel
 from .fields import SUB_FIELDS, convert
 from .source import Context, unknown_error
@@ -34,12 +36,7 @@ _DECLARED: Any = object()
 
 def checked(ctx: Context, key: str, v: Any) -> Any:
     """``v`` when it lies within the key's declared bounds (None passes: absent)."""
-    b = P.PARAMS[key].bounds
-    if v is not None and b is not None:
-        problem = b.violation(v)
-        if problem is not None:
-            raise ctx.error(key, problem)
-    return v
+    return _bounded(ctx, key, P.PARAMS[key], v)
 
 
 def value(ctx: Context, get: Callable, key: str, default: Any = _DECLARED) -> Any:
@@ -69,14 +66,20 @@ def read_part(ctx: Context, get: Callable, part: str, section: str | None = None
 
 def read_survey(ctx: Context, raw: Mapping, get: Callable, model: str,
                 controller: sc.Controller) -> Survey | None:
-    """``[survey]``: stations every ``interval`` with their errors; None without one."""
+    """``[survey]``: stations every ``interval`` with their errors and, with
+    ``[survey.error_model]``, the stations' ISCWSA error model (drawn into them with
+    ``draw = true``); None without stations."""
     body = raw.get("survey")
     if body is None:
         return None
-    read_error_model(ctx, raw)  # validated; the kernels do not draw it yet
+    em, draw = read_error_model(ctx, raw)
     body = {k: v for k, v in body.items() if k != "error_model"}
-    if not body:
-        return None  # only [survey.error_model]: the measurement stays continuous
+    if not body:  # only [survey.error_model]: the measurement stays continuous
+        if draw:
+            raise ctx.error("survey.error_model.draw", "draw = true draws the errors into "
+                            "survey stations: give [survey] interval, e.g. interval = "
+                            "\"90 ft\" (without it the measurement is continuous)")
+        return None
     for key in body:  # units and kinds first (a bare number names its unit)
         get("survey", key)
     if "interval" not in body:
@@ -84,23 +87,113 @@ def read_survey(ctx: Context, raw: Mapping, get: Callable, model: str,
         raise ctx.error("survey.interval", f"missing; {given} needs survey stations, e.g. "
                                            "interval = \"90 ft\" (without [survey] the "
                                            "measurement is continuous)")
-    vals = read_part(ctx, get, "survey")
+    vals = read_part(ctx, get, "survey", skip=_ERROR_MODEL_DRAW)
     if model not in ("lfm", "hfm"):
         raise ctx.error("survey", f"survey stations need a closed-loop model (lfm or hfm); "
                                   f"study.model = {model!r}")
     if controller.predictor != "none":
         raise ctx.error("survey", "survey stations with a Smith predictor are not "
                                   "implemented; expected controller.predictor = \"none\"")
-    return Survey(**vals)
+    if draw and model not in DRAWN_ERRORS_MODELS:
+        raise ctx.error("survey.error_model.draw", f"drawn survey errors are not available "
+                        f"with study.model = {model!r} in this version (its kernel's survey "
+                        f"stations do not take them yet; they do with "
+                        f"{', '.join(sorted(DRAWN_ERRORS_MODELS))}); expected draw = false")
+    return Survey(**vals, error_model=em, draw_errors=draw)
 
 
-def read_error_model(ctx: Context, raw: Mapping) -> ErrorModel | None:
-    """``[survey.error_model]`` (:mod:`drillctl.wellpath.uncertainty.header`); None without
-    one."""
+#: The models whose kernels apply drawn ISCWSA errors at their survey stations.
+DRAWN_ERRORS_MODELS = frozenset({"hfm"})
+_ERROR_MODEL_DRAW = frozenset({"survey.error_model.draw"})
+#: The header keys of an error model (``[survey.error_model]`` but ``draw``).
+_HEADER = {k: f for k, f in SUB_FIELDS["survey.error_model"].items() if k != "draw"}
+
+
+def read_error_model(ctx: Context, raw: Mapping) -> tuple[ErrorModel | None, bool]:
+    """``[survey.error_model]`` as its declarations read it (:mod:`drillctl.parameters`):
+    the error model (None without one) and ``draw``."""
     body = raw.get("survey", {})
     if not isinstance(body, Mapping) or "error_model" not in body:
-        return None
-    return error_model_from_raw(body["error_model"], ctx.error)
+        return None, False
+    vals = _table(ctx, "survey.error_model", body["error_model"])
+    return error_model_of(vals), vals["draw"]
+
+
+def error_model_of(vals: Mapping[str, Any]) -> ErrorModel:
+    """The :class:`ErrorModel` of an error-model table's values by key name."""
+    return ErrorModel(**{P.param(f"survey.error_model.{k}").attr.rsplit(".", 1)[1]: v
+                         for k, v in vals.items() if k in _HEADER})
+
+
+def read_target_zone(ctx: Context, get: Callable, plan: WellPlan | None) -> TargetZone:
+    """``[target_zone]``: the centre as (tvd, north, east) or as the plan's position at
+    ``md``, and a positive radius."""
+    vals = read_part(ctx, get, "target_zone")
+    names = ("tvd", "north", "east")
+    given = [k for k in names if vals[f"{k}_ft"] is not None]
+    if vals["md_ft"] is not None:
+        if given:
+            raise ctx.error(f"target_zone.{given[0]}", "give the centre as target_zone.md "
+                                                       "(on the plan) or as tvd, north, "
+                                                       "east, not both")
+        if plan is None:
+            raise ctx.error("target_zone.md", "a centre given by measured depth is the "
+                                              "plan's position there: it needs [plan] (or "
+                                              "give tvd, north, east)")
+        _, _, pos = plan_at(plan, [vals["md_ft"]])
+        centre = [float(v) for v in pos[0]]
+    else:
+        missing = [k for k in names if k not in given]
+        if missing:
+            raise ctx.error(f"target_zone.{missing[0]}",
+                            "missing; the zone's centre needs tvd, north and east (lengths, "
+                            "e.g. \"5000 ft\"), or md on the plan")
+        centre = [vals[f"{k}_ft"] for k in names]
+    return TargetZone(*centre, vals["radius_ft"], vals["md_ft"])
+
+
+def read_offset_wells(ctx: Context, raw: Mapping, survey: Survey | None
+                      ) -> tuple[OffsetWell, ...]:
+    """``[[offset_wells]]`` (:mod:`drillctl.wellpath.offsets`): each entry's well path (read
+    as ``[plan]`` is), name, hole diameter and error model (default: the run's)."""
+    body = raw.get("offset_wells")
+    if body is None:
+        return ()
+    if not isinstance(body, list) or not all(isinstance(e, Mapping) for e in body):
+        raise ctx.error("offset_wells", "expected an array of tables [[offset_wells]], each "
+                                        "with stations (or file and units) and an optional "
+                                        "tie_in, name, hole_diameter, error_model")
+    if survey is None or survey.error_model is None:
+        raise ctx.error("offset_wells", "the separation factor needs the run's survey "
+                                        "stations and their error model: give [survey] "
+                                        "interval and [survey.error_model]")
+    declared = P.section("offset_wells")
+    accepted = STRUCTURE_KEYS + tuple(declared)
+    out = []
+    for i, entry in enumerate(body):
+        key = f"offset_wells[{i}]"
+        for k in entry:
+            if k not in accepted:
+                raise unknown_error(ctx, f"{key}.{k}", list(accepted), "key")
+        span = ctx.source.entry_span("offset_wells", i)
+        lines = ctx.source.text.splitlines()
+        text = "\n".join(line if span and span[0] <= n <= span[1] else ""
+                          for n, line in enumerate(lines, 1))  # its stations' lines only
+        path = plan_from_raw({k: v for k, v in entry.items() if k in STRUCTURE_KEYS},
+                             ctx.error, ctx.source.name, text, key=key,
+                             accepted=STRUCTURE_KEYS)
+        vals = {}
+        for name, p in declared.items():
+            v = p.default if name not in entry or p.kind == "table" else ctx.value(
+                f"{key}.{name}", entry[name], p)
+            vals[name] = _bounded(ctx, f"{key}.{name}", p, v)
+        em = survey.error_model
+        if "error_model" in entry:
+            em = error_model_of(_table(ctx, f"{key}.error_model", entry["error_model"],
+                                       _HEADER))
+        name = vals["name"] if vals["name"] is not None else f"offset {i + 1}"
+        out.append(OffsetWell(name, path, em, vals["hole_diameter"]))
+    return tuple(out)
 
 
 def positive(ctx: Context, key: str, value: float, *, allow_zero: bool = False) -> float:
@@ -183,7 +276,7 @@ def read_tool(ctx: Context, raw: Mapping, get: Callable) -> sc.Tool:
     else:
         rop_schedule = ((0.0, value(ctx, get, "tool.rop")),)
     return sc.Tool(kdls, rop_schedule, value(ctx, get, "tool.sensor_offset"),
-                   value(ctx, get, "tool.delay"))
+                   value(ctx, get, "tool.delay"), value(ctx, get, "tool.hole_diameter"))
 
 
 def _sub_table(
@@ -202,13 +295,26 @@ def _sub_table(
     return out
 
 
-def _table(ctx: Context, key: str, body: Any) -> dict:
+def _table(ctx: Context, key: str, body: Any,
+           fields: Mapping[str, P.Param] | None = None) -> dict:
     """A table key's declared entries (``disturbance.random``: interval, drop_std,
-    turn_std) by name, with their defaults and bounds."""
-    fields = SUB_FIELDS[key]
+    turn_std) by name, with their defaults and bounds; ``fields``: the declarations to read
+    it by (those of another key, e.g. an offset well's error model)."""
+    fields = SUB_FIELDS[key] if fields is None else fields
     required = tuple(k for k, f in fields.items() if f.default is REQUIRED)
     vals = _sub_table(ctx, key, body, fields, required)
-    return {k: checked(ctx, f"{key}.{k}", vals.get(k, f.default)) for k, f in fields.items()}
+    return {k: _bounded(ctx, f"{key}.{k}", f, vals.get(k, f.default))
+            for k, f in fields.items()}
+
+
+def _bounded(ctx: Context, key: str, p: P.Param, v: Any) -> Any:
+    """``v`` when within the declared bounds of ``p`` (None passes), the error naming
+    ``key``."""
+    if v is not None and p.bounds is not None:
+        problem = p.bounds.violation(v)
+        if problem is not None:
+            raise ctx.error(key, problem)
+    return v
 
 
 def check_inclination(ctx: Context, key: str, inc_rad: float) -> None:

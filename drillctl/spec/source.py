@@ -28,7 +28,11 @@ class Source:
     text: str
 
     def line_of(self, dotted: str) -> int | None:
-        """Best-effort 1-based line of a dotted key in the TOML text."""
+        """Best-effort 1-based line of a dotted key in the TOML text (``name[i].key``: a
+        key of the i-th table of an array of tables ``[[name]]``)."""
+        m = re.fullmatch(r"([A-Za-z0-9_]+)\[(\d+)\](?:\.(.+))?", dotted)
+        if m:
+            return self._entry_line(m.group(1), int(m.group(2)), m.group(3))
         parts = dotted.split(".")
         lines = self.text.splitlines()
         leaf = re.escape(parts[-1])
@@ -49,6 +53,55 @@ class Source:
             if full == dotted or (re.fullmatch(leaf, key) and section == ".".join(parts[:-1])):
                 return i
         return None
+
+
+    def entry_span(self, name: str, index: int) -> tuple[int, int] | None:
+        """(first, last) 1-based lines of the ``index``-th table of ``[[name]]`` (its header
+        to the line before the next table that is not one of its sub-tables), or None."""
+        lines = self.text.splitlines()
+        count, first = -1, None
+        for i, line in enumerate(lines, 1):
+            m = re.match(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]", line)
+            if not m:
+                continue
+            head = m.group(2)
+            if first is not None and not head.startswith(name + "."):
+                return first, i - 1
+            if m.group(1) == "[[" and head == name:
+                count += 1
+                if count == index:
+                    first = i
+        return (first, len(lines)) if first is not None else None
+
+    def _entry_line(self, name: str, index: int, rest: str | None) -> int | None:
+        span = self.entry_span(name, index)
+        if span is None:
+            return None
+        first, last = span
+        if rest is None:
+            return first
+        parts = rest.split(".")
+        lines = self.text.splitlines()
+        section = name
+        found = None
+        for i in range(first, last + 1):
+            stripped = lines[i - 1].split("#", 1)[0].strip()
+            m = re.match(r"^\[+\s*([^\]]+?)\s*\]+", stripped)
+            if m:
+                section = m.group(1)
+                if section == f"{name}.{rest}":
+                    return i
+                continue
+            m = re.match(r"^([A-Za-z0-9_]+)\s*=", stripped)
+            if not m:
+                continue
+            sub = section[len(name) + 1:].split(".") if section != name else []
+            path = sub + [m.group(1)]
+            if path == parts:
+                return i
+            if found is None and path == parts[:len(path)]:
+                found = i  # an inline table or list holding the key
+        return found or first
 
 
 def read_toml(path: str | Path) -> tuple[dict, Source]:
@@ -135,6 +188,10 @@ class Context:
             line is None and any(o.startswith(key + ".") for o in self.overridden)
         ):
             return SpecError(message, file="--set", key=key)
+        parent = key
+        while line is None and "." in parent:  # a key the file lacks: its table's line
+            parent = parent.rsplit(".", 1)[0]
+            line = self.source.line_of(parent)
         return SpecError(message, file=self.source.name, key=key, line=line)
 
     def value(self, key: str, raw: Any, f: Field) -> Any:

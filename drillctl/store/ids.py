@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from drillctl.errors import SpecError, StoreError
+from drillctl.scenario import HASH_OMIT  # a field at metadata[HASH_OMIT] is not hashed
 
 __all__ = [
     "STUDY_ID_MAX_LEN",
@@ -48,10 +49,15 @@ def _json_str(text: str) -> str:
     return json.dumps(text, ensure_ascii=False)
 
 
+_KEEP = object()
+
+
 @lru_cache(maxsize=256)
-def _sorted_fields(cls: type) -> tuple[tuple[str, str], ...]:
-    """(field name, its JSON key text) of a dataclass, sorted by name."""
-    return tuple((n, _json_str(n)) for n in sorted(f.name for f in dataclasses.fields(cls)))
+def _sorted_fields(cls: type) -> tuple[tuple[str, str, Any], ...]:
+    """(field name, its JSON key text, the value at which it is omitted or ``_KEEP``) of a
+    dataclass, sorted by name."""
+    return tuple((f.name, _json_str(f.name), f.metadata.get(HASH_OMIT, _KEEP))
+                 for f in sorted(dataclasses.fields(cls), key=lambda f: f.name))
 
 
 def _canon(obj: Any) -> str:
@@ -115,12 +121,21 @@ def _canon_dataclass(obj: Any) -> str:
         hit = _FROZEN_TEXT.get(id(obj))
         if hit is not None and hit[0] is obj:
             return hit[1]
-    text = "{" + ",".join(k + ":" + _canon(getattr(obj, n)) for n, k in _sorted_fields(t)) + "}"
+    parts = []
+    for n, k, omit in _sorted_fields(t):
+        v = getattr(obj, n)
+        if omit is _KEEP or not _is_value(v, omit):
+            parts.append(k + ":" + _canon(v))
+    text = "{" + ",".join(parts) + "}"
     if frozen:
         if len(_FROZEN_TEXT) >= _FROZEN_TEXT_MAX:
             _FROZEN_TEXT.clear()
         _FROZEN_TEXT[id(obj)] = (obj, text)
     return text
+
+
+def _is_value(v: Any, omit: Any) -> bool:
+    return v is omit or (type(v) is type(omit) and v == omit)
 
 
 def canonical_json(payload: Any) -> str:
@@ -129,7 +144,8 @@ def canonical_json(payload: Any) -> str:
     Mapping keys are sorted (they must be ``str``), tuples are written as lists, floats by
     their ``repr`` (so ``0.1`` stays ``0.1``; ``nan`` and ``inf`` are written ``nan``/``inf``),
     numpy scalars and arrays as the Python numbers/lists they hold, dataclasses as the
-    mapping of their fields, enums by value, paths as strings.  No whitespace.
+    mapping of their fields (without a field at its ``drillctl.scenario.HASH_OMIT`` value), enums by
+    value, paths as strings.  No whitespace.
 
     Note that ``1`` and ``1.0`` differ: the spec loader returns floats for physical
     quantities, so a parameter always hashes the same way.

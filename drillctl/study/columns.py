@@ -39,7 +39,16 @@ import numpy as np
 
 from ..constants import factor
 from ..kernels import layout as L
-from ..packing import Packed, delay0_min, derive_slots, formation_of, stack, survey_stations
+from ..packing import (
+    Packed,
+    delay0_min,
+    derive_slots,
+    draw_arrays,
+    formation_of,
+    stack,
+    survey_draws,
+    survey_stations,
+)
 from ..parameters import PARAMS, STORED, Param, Stored, attr_of
 from ..scenario import Disturbance, FormationStep, Scenario
 from .points import DesignRows, Parameter
@@ -301,15 +310,19 @@ def pack_rows(layout: Layout, groups: list[Group], group_of: np.ndarray,
 def _surveys(pk: Packed, layout: Layout, groups: list[Group], group_of: np.ndarray,
              seeds: np.ndarray, drop: np.ndarray, turn: np.ndarray) -> Packed:
     """Each surveyed run's stations (:func:`drillctl.packing.survey_stations`: they follow
-    its ROP, sensor offset, delay and seed) in place of its group's."""
+    its ROP, sensor offset, delay and seed) and drawn errors
+    (:func:`drillctl.packing.survey_draws`) in place of its group's."""
     has = np.array([g.scenario.survey is not None for g in groups], dtype=bool)[group_of]
     if not has.any():
         return pk
     rows = np.flatnonzero(has)
-    st = [survey_stations(run_scenario(groups[group_of[i]].scenario, layout, pk, int(i),
-                                       float(drop[i]), float(turn[i]), int(seeds[i])))
-          for i in rows]
+    scens = [run_scenario(groups[group_of[i]].scenario, layout, pk, int(i), float(drop[i]),
+                          float(turn[i]), int(seeds[i])) for i in rows]
+    st = [survey_stations(sc) for sc in scens]
     k = max([1, pk.survey.shape[1]] + [x.shape[0] for x in st])
+    drawn: list = [None] * len(group_of)
+    for i, sc, x in zip(rows.tolist(), scens, st, strict=True):
+        drawn[i] = survey_draws(sc, x.shape[0])
     survey = np.full((len(group_of), k, 4), np.inf)
     survey[:, : pk.survey.shape[1]] = pk.survey
     count = pk.survey_n.copy()
@@ -317,7 +330,7 @@ def _surveys(pk: Packed, layout: Layout, groups: list[Group], group_of: np.ndarr
         survey[i] = np.inf
         survey[i, : x.shape[0]] = x
         count[i] = x.shape[0]
-    return replace(pk, survey=survey, survey_n=count)
+    return replace(pk, survey=survey, survey_n=count, draws=draw_arrays(drawn, k))
 
 
 def _formations(pk: Packed, layout: Layout, groups: list[Group], group_of: np.ndarray,
@@ -510,8 +523,9 @@ def _named(q: Param, c: Stored, p: np.ndarray, groups: list[Group], group_of: np
     """A text or flag column: the group scenario's value (a flag with a slot: the slot's)."""
     if c.dtype == "bool" and q.slot is not None:
         return p[:, q.slot] != 0.0
+    flag = c.dtype == "bool" and not c.nullable  # a nullable flag keeps None: null
     return np.array([attr_of(g.scenario, q.attr) for g in groups],
-                    dtype=bool if c.dtype == "bool" else object)[group_of]
+                    dtype=bool if flag else object)[group_of]
 
 
 def margin_inputs(pk: Packed, groups: list[Group], group_of: np.ndarray,

@@ -29,6 +29,7 @@ from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
 from ..stability.run_margins import attitude_margin_columns, margin_columns
 from ..store.batch import EncodedBatch, encode_batch
+from ..wellpath.positioning import Positioning
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
 
 _DIVERGED = "state non-finite or error beyond solver.error_bound"
@@ -110,8 +111,10 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
                                    b.rows.seed)
         first = b.groups[b.group_of[0]].scenario
         plans = [g.scenario.plan for g in b.groups]
-        res = simulate_packed(first.model, solver, pk, [plans[g] for g in b.group_of.tolist()],
-                              steps_min=steps)
+        located = [Positioning.of(g.scenario) for g in b.groups]
+        of = b.group_of.tolist()
+        res = simulate_packed(first.model, solver, pk, [plans[g] for g in of],
+                              steps_min=steps, positioning=[located[g] for g in of])
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]

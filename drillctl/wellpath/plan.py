@@ -214,7 +214,8 @@ ErrorAt = Callable[[str, str], SpecError]  # (dotted key, message) -> SpecError
 
 
 def plan_from_raw(body: Mapping[str, Any], error: ErrorAt, toml_name: str,
-                  toml_text: str = "") -> WellPlan:
+                  toml_text: str = "", *, key: str = "plan",
+                  accepted: tuple[str, ...] = PLAN_KEYS) -> WellPlan:
     """Validate a raw ``[plan]`` table into a :class:`WellPlan`: its stations and tie-in
     (the settings declared in :mod:`drillctl.parameters`, such as ``look_ahead``, are
     accepted and left at their defaults: :func:`drillctl.spec.sections.read_plan` sets them).
@@ -231,44 +232,50 @@ def plan_from_raw(body: Mapping[str, Any], error: ErrorAt, toml_name: str,
         name it.
     toml_text : str
         The TOML text, to find the line of a station.
+    key : str
+        The table's dotted key in error messages (``"offset_wells[0]"`` for an offset
+        well, :mod:`drillctl.wellpath.offsets`).
+    accepted : tuple of str
+        The keys the table may hold.
 
     Raises
     ------
     SpecError
     """
-    for key in body:
-        if key not in PLAN_KEYS:
-            hint = difflib.get_close_matches(key, PLAN_KEYS, n=1, cutoff=0.5)
+    for k in body:
+        if k not in accepted:
+            hint = difflib.get_close_matches(k, accepted, n=1, cutoff=0.5)
             did = f"; did you mean {hint[0]!r}?" if hint else ""
-            raise error(f"plan.{key}", f"unknown key{did} (valid: {', '.join(PLAN_KEYS)})")
+            raise error(f"{key}.{k}", f"unknown key{did} (valid: {', '.join(accepted)})")
     has_st, has_file = "stations" in body, "file" in body
     if has_st and has_file:
-        raise error("plan.file", "give plan.stations or plan.file, not both")
+        raise error(f"{key}.file", f"give {key}.stations or {key}.file, not both")
     if not (has_st or has_file):
-        raise error("plan", "missing plan.stations (a list of {md, inc, azi}) or plan.file "
-                            "(a CSV with columns md, inc, azi)")
+        raise error(key, f"missing {key}.stations (a list of {{md, inc, azi}}) or {key}.file "
+                         "(a CSV with columns md, inc, azi)")
     if has_st:
         if "units" in body:
-            raise error("plan.units", "plan.units states the units of a plan.file's columns; "
-                                      "inline stations carry their units")
-        md, inc, azi = _inline_stations(body["stations"], error, toml_name, toml_text)
+            raise error(f"{key}.units", f"{key}.units states the units of a {key}.file's "
+                                        "columns; inline stations carry their units")
+        md, inc, azi = _inline_stations(body["stations"], error, toml_name, toml_text,
+                                         key)
     else:
-        md, inc, azi = _csv_stations(body, error, toml_name)
+        md, inc, azi = _csv_stations(body, error, toml_name, key)
     tie_md, tie_pos = math.nan, (0.0, 0.0, 0.0)
     if "tie_in" in body:
         tie = body["tie_in"]
         if not isinstance(tie, dict):
-            raise error("plan.tie_in", "expected a table {md, tvd, north, east}")
+            raise error(f"{key}.tie_in", "expected a table {md, tvd, north, east}")
         vals = {}
         for k, v in tie.items():
             if k not in TIE_IN_KEYS:
-                raise error(f"plan.tie_in.{k}",
+                raise error(f"{key}.tie_in.{k}",
                             f"unknown key (valid: {', '.join(TIE_IN_KEYS)})")
-            vals[k] = _quantity(v, "length", error, f"plan.tie_in.{k}")
+            vals[k] = _quantity(v, "length", error, f"{key}.tie_in.{k}")
         tie_md = vals.get("md", md[0])
         if not md[0] <= tie_md <= md[-1]:
-            raise error("plan.tie_in.md", f"{tie_md:g} ft is outside the plan's stations "
-                                          f"[{md[0]:g}, {md[-1]:g}] ft")
+            raise error(f"{key}.tie_in.md", f"{tie_md:g} ft is outside the stations "
+                                            f"[{md[0]:g}, {md[-1]:g}] ft")
         tie_pos = (vals.get("tvd", 0.0), vals.get("north", 0.0), vals.get("east", 0.0))
     return WellPlan(tuple(md), tuple(inc), tuple(azi), tie_md, tie_pos)
 
@@ -305,12 +312,13 @@ def _station_line(text: str, index: int) -> int | None:
     return None
 
 
-def _inline_stations(raw: Any, error: ErrorAt, toml_name: str, text: str):
+def _inline_stations(raw: Any, error: ErrorAt, toml_name: str, text: str,
+                     table: str = "plan"):
     if not isinstance(raw, list):
-        raise error("plan.stations", "expected a list of {md, inc, azi} tables")
+        raise error(f"{table}.stations", "expected a list of {md, inc, azi} tables")
     rows = []
     for i, st in enumerate(raw):
-        key = f"plan.stations[{i}]"
+        key = f"{table}.stations[{i}]"
 
         def err(k: str, msg: str, key=key, i=i) -> SpecError:
             return SpecError(msg, file=toml_name, key=f"{key}.{k}" if k else key,
@@ -331,7 +339,7 @@ def _inline_stations(raw: Any, error: ErrorAt, toml_name: str, text: str):
             except SpecError as exc:
                 raise err(k, exc.message) from None
         rows.append((vals, err))
-    return _check_stations(rows, lambda k, m: error("plan.stations", m))
+    return _check_stations(rows, lambda k, m: error(f"{table}.stations", m))
 
 
 def _example(k: str) -> str:
@@ -359,38 +367,40 @@ def _check_stations(rows, error_list):
     return arr[:, 0], arr[:, 1], arr[:, 2]
 
 
-def _csv_stations(body: Mapping, error: ErrorAt, toml_name: str):
+def _csv_stations(body: Mapping, error: ErrorAt, toml_name: str, table: str = "plan"):
     name = body["file"]
     if not isinstance(name, str):
-        raise error("plan.file", f"expected a file name (a string), got {name!r}")
+        raise error(f"{table}.file", f"expected a file name (a string), got {name!r}")
     units = body.get("units")
     if units is None:
-        raise error("plan.units", "missing; a plan.file needs the unit of each column, e.g. "
-                                  "units = { md = \"ft\", inc = \"deg\", azi = \"deg\" }")
+        raise error(f"{table}.units", f"missing; a {table}.file needs the unit of each "
+                                      "column, e.g. units = { md = \"ft\", inc = \"deg\", "
+                                      "azi = \"deg\" }")
     if not isinstance(units, dict):
-        raise error("plan.units", "expected a table { md = \"ft\", inc = \"deg\", "
-                                  "azi = \"deg\" }")
+        raise error(f"{table}.units", "expected a table { md = \"ft\", inc = \"deg\", "
+                                      "azi = \"deg\" }")
     factor = {}
     for k in units:
         if k not in STATION_KEYS:
-            raise error(f"plan.units.{k}", f"unknown column (valid: {', '.join(STATION_KEYS)})")
+            raise error(f"{table}.units.{k}",
+                        f"unknown column (valid: {', '.join(STATION_KEYS)})")
     for k in STATION_KEYS:
         if k not in units:
-            raise error(f"plan.units.{k}", f"missing; expected the unit of column {k!r}, "
-                                           f"e.g. {_UNIT_EXAMPLE[k]}")
+            raise error(f"{table}.units.{k}", f"missing; expected the unit of column {k!r}, "
+                                              f"e.g. {_UNIT_EXAMPLE[k]}")
         u = units[k]
         if not isinstance(u, str) or not u.strip() or _starts_with_number(u):
-            raise error(f"plan.units.{k}",
+            raise error(f"{table}.units.{k}",
                         f"expected a unit name, e.g. {_UNIT_EXAMPLE[k]}, got {u!r}")
-        factor[k] = _quantity(f"1 {u}", _KIND[k], error, f"plan.units.{k}")
+        factor[k] = _quantity(f"1 {u}", _KIND[k], error, f"{table}.units.{k}")
     path = Path(toml_name).parent / name
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             return _read_csv(fh, str(path), factor)
     except FileNotFoundError:
-        raise error("plan.file", f"no such file: {path}") from None
+        raise error(f"{table}.file", f"no such file: {path}") from None
     except OSError as exc:
-        raise error("plan.file", f"cannot read {path} ({exc.strerror})") from None
+        raise error(f"{table}.file", f"cannot read {path} ({exc.strerror})") from None
 
 
 def _starts_with_number(u: str) -> bool:

@@ -22,9 +22,15 @@ across grid points (common random numbers), like every other random input.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from ..scenario import HASH_OMIT
+
+if TYPE_CHECKING:
+    from .uncertainty.propagation import ErrorModel
 
 #: Spawn key of the survey-noise stream under a run's seed.
 SURVEY_STREAM = 0x5E5E
@@ -42,6 +48,12 @@ class Survey:
         1-sigma random error of each measurement.
     inc_bias_rad, azi_bias_rad : float
         Constant error of every measurement.
+    error_model : ErrorModel or None
+        The ISCWSA error model of the stations (``[survey.error_model]``): the covariance of
+        the run's surveyed positions; None: none.
+    draw_errors : bool
+        Draw the error model's terms into the stations (``draw = true``,
+        :mod:`drillctl.wellpath.uncertainty.draws`), on top of the noise and bias above.
     """
 
     interval_ft: float
@@ -49,6 +61,8 @@ class Survey:
     azi_noise_rad: float = 0.0
     inc_bias_rad: float = 0.0
     azi_bias_rad: float = 0.0
+    error_model: ErrorModel | None = field(default=None, metadata={HASH_OMIT: None})
+    draw_errors: bool = field(default=False, metadata={HASH_OMIT: False})
 
 
 def station_depths(start_md_ft: float, end_md_ft: float, interval_ft: float) -> np.ndarray:

@@ -5,11 +5,13 @@
     terms.py        the term tables (codes, weighting functions, magnitudes, propagation)
     propagation.py  ErrorModel; the covariance at every station (random/systematic/global)
     ellipsoid.py    1-sigma values, semi-axes, the high-side/lateral/along-hole frame
-    header.py       [survey.error_model] -> ErrorModel
+    columns.py      the per-station columns of ``drillctl plan``
     draws.py        one run's drawn error terms and the stations they make (Monte Carlo)
     separation.py   the ISCWSA separation factor between two wells
 
-The weighting functions themselves are in :mod:`drillctl.kernels.survey_weights` (plain
+``[survey.error_model]`` is read by the spec from its declarations in
+:mod:`drillctl.parameters` (:func:`drillctl.spec.sections.read_error_model`).  The weighting
+functions themselves are in :mod:`drillctl.kernels.survey_weights` (plain
 numpy, compiled for the kernels by :mod:`drillctl.kernels.survey_errors`).
 """
 
