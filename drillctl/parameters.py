@@ -138,6 +138,9 @@ class Stored:
     derived : bool
         The value is computed from others (:data:`drillctl.study.columns.DERIVED_COLUMNS`),
         not read from the key's slot or attribute.
+    since : int
+        The database format version that added the column
+        (:data:`drillctl.schema.FORMAT_VERSION`; older parts read it as null).
     """
 
     name: str
@@ -146,6 +149,7 @@ class Stored:
     help: str
     nullable: bool = False
     derived: bool = False
+    since: int = 1
 
 
 @dataclass(frozen=True)
@@ -285,7 +289,7 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        "separation factor against [[offset_wells]]; default none: 0)", "ft", default=None,
        bounds=NON_NEGATIVE, attr="tool.hole_diameter_ft", design="",
        columns=_col("hole_diameter_in", _F, "in", "diameter of the hole drilled (null: not "
-                    "given)", nullable=True)),
+                    "given)", nullable=True, since=3)),
     # [initial]
     _p("initial.inc", "angle", "initial inclination", "rad", bounds=_INCLINATION,
        attr="initial.inc_rad", slot=L.INC0, design="continuous",
@@ -458,40 +462,40 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
        + ", ".join(map(repr, ERROR_MODELS)), choices=ERROR_MODELS,
        attr="survey.error_model.model", design="",
        columns=_col("survey_error_model", _S, "", "ISCWSA survey error model (null: none)",
-                    nullable=True)),
+                    nullable=True, since=3)),
     _p("survey.error_model.latitude", "angle", "latitude of the well, in [-90, 90] deg, "
        "e.g. \"60 deg\"", "rad", bounds=_LATITUDE, attr="survey.error_model.latitude_rad",
        design="", columns=_col("survey_latitude_deg", _F, "deg",
                                "latitude of the error model's header (null: none)",
-                               nullable=True)),
+                               nullable=True, since=3)),
     _p("survey.error_model.b_total", "magnetic_field", "total magnetic field, e.g. "
        "\"50000 nT\"", "nT", bounds=POSITIVE, attr="survey.error_model.b_total_nT",
        design="", columns=_col("survey_b_total_nT", _F, "nT",
                                "total magnetic field of the header (null: none)",
-                               nullable=True)),
+                               nullable=True, since=3)),
     _p("survey.error_model.dip", "angle", "magnetic dip, in (-90, 90) deg, e.g. \"72 deg\"",
        "rad", bounds=_DIP, attr="survey.error_model.dip_rad", design="",
        columns=_col("survey_dip_deg", _F, "deg", "magnetic dip of the header (null: none)",
-                    nullable=True)),
+                    nullable=True, since=3)),
     _p("survey.error_model.declination", "angle", "magnetic declination (true azimuth = "
        "magnetic azimuth + declination), e.g. \"-4 deg\"", "rad",
        attr="survey.error_model.declination_rad", design="",
        columns=_col("survey_declination_deg", _F, "deg",
-                    "magnetic declination of the header (null: none)", nullable=True)),
+                    "magnetic declination of the header (null: none)", nullable=True, since=3)),
     _p("survey.error_model.convergence", "angle", "grid convergence (true azimuth = grid "
        "azimuth + convergence; default 0 deg)", "rad", default=0.0,
        attr="survey.error_model.convergence_rad", design="",
        columns=_col("survey_convergence_deg", _F, "deg",
-                    "grid convergence of the header (null: none)", nullable=True)),
+                    "grid convergence of the header (null: none)", nullable=True, since=3)),
     _p("survey.error_model.gravity", "acceleration", "gravity (default 9.80665 m/s^2)",
        "m/s^2", default=9.80665, bounds=POSITIVE, attr="survey.error_model.gravity_m_per_s2",
        design="", columns=_col("survey_gravity_m_per_s2", _F, "m/s^2",
-                               "gravity of the header (null: none)", nullable=True)),
+                               "gravity of the header (null: none)", nullable=True, since=3)),
     _p("survey.error_model.draw", "bool", "draw the model's errors into every run's survey "
        "stations (needs [survey] interval; default false)", default=False,
        attr="survey.draw_errors", design="",
        columns=_col("survey_errors_drawn", _B, "", "the error model's errors drawn into the "
-                    "survey stations (null: no survey stations)", nullable=True)),
+                    "survey stations (null: no survey stations)", nullable=True, since=3)),
     # [plan]: the stations, file, units and tie-in are the plan's own structure
     # (drillctl.wellpath.plan); its settings are declared here
     _p("plan.look_ahead", "length", "the reference is the plan this far ahead of the bit "
@@ -502,25 +506,25 @@ PARAMS: dict[str, Param] = {p.key: p for p in (
     _p("target_zone.tvd", "length", "TVD of the zone's centre (with north and east; or md)",
        "ft", default=None, attr="target_zone.tvd_ft", design="",
        columns=_col("target_zone_tvd_ft", _F, "ft", "target zone centre: TVD (null: no zone)",
-                    nullable=True)),
+                    nullable=True, since=3)),
     _p("target_zone.north", "length", "north of the zone's centre", "ft", default=None,
        attr="target_zone.north_ft", design="",
        columns=_col("target_zone_north_ft", _F, "ft",
-                    "target zone centre: north (null: no zone)", nullable=True)),
+                    "target zone centre: north (null: no zone)", nullable=True, since=3)),
     _p("target_zone.east", "length", "east of the zone's centre", "ft", default=None,
        attr="target_zone.east_ft", design="",
        columns=_col("target_zone_east_ft", _F, "ft",
-                    "target zone centre: east (null: no zone)", nullable=True)),
+                    "target zone centre: east (null: no zone)", nullable=True, since=3)),
     _p("target_zone.md", "length", "the centre as the plan's position at this measured depth "
        "(needs [plan]; instead of tvd, north, east)", "ft", default=None, bounds=NON_NEGATIVE,
        attr="target_zone.md_ft", design="",
        columns=_col("target_zone_md_ft", _F, "ft", "target zone centre given as the plan's "
                     "position at this MD (null: given as a position, or no zone)",
-                    nullable=True)),
+                    nullable=True, since=3)),
     _p("target_zone.radius", "length", "radius of the target zone, e.g. \"50 ft\"", "ft",
        bounds=POSITIVE, attr="target_zone.radius_ft", design="",
        columns=_col("target_zone_radius_ft", _F, "ft", "target zone radius (null: no zone)",
-                    nullable=True)),
+                    nullable=True, since=3)),
     # [[offset_wells]]: each entry's stations, file, units and tie-in are a well path's own
     # structure (drillctl.wellpath.plan); its settings are declared here
     _p("offset_wells.name", "str", "name of the offset well (default: \"offset N\")",
