@@ -64,7 +64,8 @@ def test_stored_parameter_columns_are_the_declarations():
     """schema.PARAMETERS is derived: the same columns, in declaration order, and no other
     column of the runs table claims a key."""
     assert schema.PARAMETERS == tuple(
-        schema.Column(c.name, c.dtype, c.unit, "parameter", c.help, p.key, c.nullable)
+        schema.Column(c.name, c.dtype, c.unit, "parameter", c.help, p.key, c.nullable,
+                      since=c.since)
         for p, c in P.STORED)
     assert schema.by_role("parameter") == schema.PARAMETERS
     keyed = [c for c in schema.RUNS if c.key]

@@ -287,10 +287,10 @@ def _marked_simulate(monkeypatch, marker_kpi: float):
 
     real = worker_mod.simulate_packed
 
-    def fake(model, solver, packed, plans=None, steps_min=None):
+    def fake(model, solver, packed, plans=None, steps_min=None, **kw):
         if (packed.params[:, L.KPI] == marker_kpi).any():
             raise RuntimeError("marker run blew up")
-        return real(model, solver, packed, plans, steps_min)
+        return real(model, solver, packed, plans, steps_min, **kw)
 
     monkeypatch.setattr(worker_mod, "simulate_packed", fake)
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 import pytest
@@ -104,6 +105,45 @@ def test_without_errors_the_surveyed_path_is_minimum_curvature_of_the_true_stati
     assert np.abs(got).max() < 0.01
 
 
+def _antithetic(model: str, scens: list[Scenario]) -> tuple[np.ndarray, np.ndarray]:
+    """Surveyed minus true (north, east, TVD) [ft] at the last station of each run, as
+    drawn and with the drawn values negated: ([n, 3], [n, 3])."""
+    pk = pack(scens)
+    located = [Positioning.of(sc) for sc in scens]
+    e = []
+    for sign in (1.0, -1.0):
+        arrays = dataclasses.replace(pk, draws=dataclasses.replace(
+            pk.draws, values=sign * pk.draws.values))
+        res = simulate_packed(model, scens[0].solver, arrays, positioning=located)
+        assert (res.status == "ok").all()
+        e.append(np.stack([res.metrics[f"survey_error_{k}_ft"] for k in
+                           ("north", "east", "tvd")], axis=1))
+    return e[0], e[1]
+
+
+def _model_covariance(model: str, scen: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """(the true stations' MD [ft], the model's covariance of the drawn terms at the last
+    one [ft^2, north-east-vertical]) along the error-free run of ``scen``."""
+    nominal = pack([scen])
+    nominal = dataclasses.replace(nominal, draws=dataclasses.replace(
+        nominal.draws, values=0.0 * nominal.draws.values))
+    res = simulate_packed(model, scen.solver, nominal, positioning=[Positioning.of(scen)])
+    _, md, inc, azi, pos = _true_stations(nominal, res.rec[0])
+    return md, draws.measurement_covariance(EM, md, inc, azi, pos[:, 0])[-1]
+
+
+def _true_stations(packed, rec: np.ndarray):
+    """(the packed station rows taken by the end of ``rec``, their true MD [ft],
+    inclination, azimuth [rad] and position [ft, TVD-north-east]) read off the records of
+    a run of :func:`open_loop`'s start and ROP."""
+    rows = packed.survey[0, : packed.survey_n[0]]
+    rows = rows[rows[:, L.SV_TAKE] <= rec[-1, L.S_T]]
+    md = 1000.0 + 200.0 / 60.0 * rows[:, L.SV_MEAS]
+    inc, azi, pos = true_at(md, rec[:, L.S_MD], rec[:, L.S_TVD:L.S_EAST + 1], rec[:, L.S_INC],
+                            rec[:, L.S_AZI])
+    return rows, md, inc, azi, pos
+
+
 def test_drawn_errors_spread_is_the_model_covariance():
     """(module docstring) Each run's terms drawn from its own seed and packed
     (:func:`drillctl.packing.pack`), simulated as drawn and with the values negated
@@ -116,24 +156,10 @@ def test_drawn_errors_spread_is_the_model_covariance():
     n = 300
     scens = [open_loop(sv, minutes=600.0, seed=10_000 + r, disturbance=form)
              for r in range(n)]
-    pk = pack(scens)
-    flipped = dataclasses.replace(pk, draws=dataclasses.replace(pk.draws,
-                                                                values=-pk.draws.values))
-    located = [Positioning.of(sc) for sc in scens]
-    e = []
-    for arrays in (pk, flipped):
-        res = simulate_packed("lfm", scens[0].solver, arrays, positioning=located)
-        e.append(np.stack([res.metrics[f"survey_error_{k}_ft"] for k in
-                           ("north", "east", "tvd")], axis=1))
-    odd, even = 0.5 * (e[0] - e[1]), 0.5 * (e[0] + e[1])
-    # the true stations (the same in every run): the packed times on the records
-    rec = res.rec[0]
-    sv_rows = pk.survey[0, : pk.survey_n[0]]
-    taken = sv_rows[:, L.SV_TAKE] <= rec[-1, L.S_T]
-    md = 1000.0 + 200.0 / 60.0 * sv_rows[taken, L.SV_MEAS]
-    inc, azi, pos = true_at(md, rec[:, L.S_MD], rec[:, L.S_TVD:L.S_EAST + 1], rec[:, L.S_INC],
-                            rec[:, L.S_AZI])
-    sigma = draws.measurement_covariance(EM, md, inc, azi, pos[:, 0])[-1]
+    e_plus, e_minus = _antithetic("lfm", scens)
+    odd, even = 0.5 * (e_plus - e_minus), 0.5 * (e_plus + e_minus)
+    # the true stations are the same in every run (open loop): the error-free run's
+    md, sigma = _model_covariance("lfm", scens[0])
     assert np.all(np.sqrt(np.linalg.eigvalsh(sigma)) > 1.0)  # feet of error: a real test
     lr, t2 = spread_statistics(odd, sigma)
     assert lr < CHI2_6_0999, lr
@@ -168,15 +194,11 @@ def test_the_hfm_takes_its_stations_through_the_compiled_station():
 
     *_, stations = kernel("hfm").run(pk.arrays, scen.solver, pk.draws)
     rec = res.rec[0]
-    rows = pk.survey[0, : pk.survey_n[0]]
-    taken = rows[:, L.SV_TAKE] <= rec[-1, L.S_T]
-    md = 1000.0 + 200.0 / 60.0 * rows[taken, L.SV_MEAS]
-    inc, azi, pos = true_at(md, rec[:, L.S_MD], rec[:, L.S_TVD:L.S_EAST + 1], rec[:, L.S_INC],
-                            rec[:, L.S_AZI])
+    rows, md, inc, azi, pos = _true_stations(pk, rec)
     d = pk.draws
     w = int(d.n_weights[0])
-    want = measured_stations(md, pos[:, 0], inc, azi, rows[taken, L.SV_DINC],
-                             rows[taken, L.SV_DAZI],
+    want = measured_stations(md, pos[:, 0], inc, azi, rows[:, L.SV_DINC],
+                             rows[:, L.SV_DAZI],
                              (d.weight_ids[0, :w], d.values[0, : md.size, :w], d.field[0]))
     got = stations[0, : md.size]
     np.testing.assert_allclose(got[:, 0], want[0], rtol=0.0, atol=1e-5)
@@ -186,3 +208,41 @@ def test_the_hfm_takes_its_stations_through_the_compiled_station():
         held = (rec[:, L.S_T] > rows[j, L.SV_TAKE] + 1.0) & \
             (rec[:, L.S_T] < rows[j + 1, L.SV_TAKE])
         np.testing.assert_array_equal(rec[held, L.S_INC_M], got[j, 1])
+
+
+#: The closed-loop Monte Carlo (HFM runs: the LFM's stations do not take drawn errors) is too
+#: long for the suite: it runs with this environment variable set (``DRILLCTL_LONG_CHECKS=1``).
+LONG = os.environ.get("DRILLCTL_LONG_CHECKS") == "1"
+
+
+@pytest.mark.skipif(not LONG, reason="about 3 min of HFM runs: DRILLCTL_LONG_CHECKS=1")
+def test_closed_loop_spread_at_the_last_station_is_the_model_covariance():
+    """The controller steers on the erroneous stations (a gentle PI towards +5 deg of
+    inclination through a formation build and turn): the true hole differs from run to
+    run, to first order in the errors.  Antithetic pairs (z, -z): the odd part of
+    surveyed-minus-true at the last station is first order along the error-free run's
+    stations (third order off), so Sigma is the model's covariance of the drawn terms there
+    (an error-free run of the same scenario).  Statistics and false-alarm rate as in the
+    module docstring (chi^2(6) and chi^2(3) at 0.999: 0.1 % each)."""
+    from drillctl.scenario import Servo
+
+    form = Disturbance(-1.0 * DEG / 100.0, -0.8 * DEG / 100.0)
+    sv = Survey(95.0, error_model=EM, draw_errors=True)
+    gentle = Controller(kpi=0.05, kii_per_min=0.001, kpa=0.05, kia_per_min=0.001)
+    n = 200
+
+    def scenario(seed):
+        s = dataclasses.replace(open_loop(sv, minutes=600.0, seed=seed, disturbance=form),
+                                controller=gentle, target=Attitude(35.0 * DEG, 40.0 * DEG))
+        return dataclasses.replace(s, model="hfm", servo=Servo(), solver=Solver(
+            duration_min=600.0, step_min=0.1, record_every_min=0.5, servo_step_s=0.01))
+
+    scens = [scenario(20_000 + r) for r in range(n)]
+    e_plus, e_minus = _antithetic("hfm", scens)
+    odd = 0.5 * (e_plus - e_minus)
+    spread = np.std(e_plus - e_minus, axis=0)
+    _, sigma = _model_covariance("hfm", scens[0])
+    assert np.all(spread > 1.0)  # feet of error, and the loop saw them
+    lr, t2 = spread_statistics(odd, sigma)
+    assert lr < CHI2_6_0999, lr
+    assert t2 < CHI2_3_0999, t2
