@@ -30,6 +30,7 @@ from .parameters import (  # noqa: F401 - the choices, re-exported for the reade
     PREDICTORS,
 )
 from .parameters import default as _d
+from .run_status import OK
 
 #: Field metadata key (:func:`drillctl.store.ids.run_id`): a field whose value equals
 #: ``metadata[HASH_OMIT]`` is left out of the run id.  For a field added to a scenario part,
@@ -367,7 +368,7 @@ class Storage:
         if self.timeseries == "none":
             return False
         if self.timeseries == "failed":
-            return status != "ok"
+            return status != OK
         return point_index % self.every == 0
 
 

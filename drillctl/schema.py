@@ -23,7 +23,7 @@ Roles (:data:`ROLES`)
 ``metric``, ``margin``
     Simulation metrics (:mod:`drillctl.metrics`) and per-run loop margins.
 ``status``
-    ``status`` (ok, diverged, failed) and its ``message``.
+    ``status`` (ok, diverged, failed: :mod:`drillctl.run_status`) and its ``message``.
 ``provenance``
     Seeds and timings.
 ``signal``
@@ -54,6 +54,10 @@ before versions were recorded.  The versions:
     ``run_id`` a ``large_string`` like the runs table's; the columns in the order declared
     here (the parameters in the order of :mod:`drillctl.parameters`).
 ``3``
+    The runs columns of the loops as they run, :data:`RUN_MARGINS` (``*_run_*``: surveys
+    sampled and held, position guidance, worst along the run).  Older parts read them as
+    null (they depend on the ROP schedule and the plan, which the runs table does not hold,
+    so they are not derived); ``drillctl sweep --fresh`` computes them.
     The positions of a run (:data:`POSITIONS`: the final MD, the survey's position error at
     the last station, the surveyed path's plan metrics, the target zone, the separation
     factor), the parameter columns of the error-model header, ``draw``, the target zone and
@@ -75,6 +79,7 @@ from dataclasses import dataclass, replace
 
 import pyarrow as pa
 
+from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
 from .parameters import STORED
@@ -226,7 +231,7 @@ PARAMETERS: tuple[Column, ...] = tuple(
     for p, c in STORED)
 
 _STATUS = (
-    _c("status", _S, "", "status", "ok | diverged | failed"),
+    _c("status", _S, "", "status", " | ".join(run_status.STATUSES)),
     _c("message", _S, "", "status", "why a run is not ok"),
 )
 _PROVENANCE = (
@@ -313,11 +318,36 @@ MARGINS: tuple[Column, ...] = tuple(
     _c("inc_delay_margin_ft", _F, "ft", "margin", "inclination delay margin as drilled length"),
     _c("azi_delay_margin_ft", _F, "ft", "margin", "azimuth delay margin as drilled length"),
 )
+#: The loops as they run (drillctl.stability.design_margins): surveys sampled and held,
+#: position guidance, worst over the ROP segments and the inclinations along the run.
+RUN_MARGINS: tuple[Column, ...] = tuple(
+    _c(f"{ch}_run_{name}", _F, unit, "margin", f"{loop} loop as it runs: {what}", since=3,
+       nullable=name in ("phase_margin_deg", "gain_margin", "gain_margin_lower"))
+    for ch, loop in (("inc", "inclination"), ("azi", "azimuth"))
+    for name, unit, what in (
+        ("delay_margin_min", "min", "delay at which it loses stability as the delay grows"),
+        ("delay_margin_ft", "ft", "that delay margin as drilled length"),
+        ("delay_headroom_min", "min", "delay margin minus the delay (< 0: unstable)"),
+        ("delay_headroom_ft", "ft", "delay margin minus the delay, as drilled length"),
+        ("phase_margin_deg", "deg", "phase margin at its delay (null: unstable)"),
+        ("gain_margin", "", "K_dls factor above 1 that destabilises (null: unstable)"),
+        ("gain_margin_lower", "", "K_dls factor below 1 that destabilises (0: none)"))
+) + (
+    _c("azi_run_margin_inc_deg", _F, "deg", "margin",
+       "operating inclination of the azimuth loop's smallest headroom along the run", since=3),
+    _c("run_margin_rop_ft_per_hr", _F, "ft/hr", "margin",
+       "ROP segment of the smaller of the two loops' headrooms", since=3),
+    _c("run_loops_stable", _B, "", "margin",
+       "both loops as they run stable at every ROP segment and inclination along the run",
+       since=3),
+    _c("run_margin_method", _S, "", "margin",
+       "continuous | sampled | smith | filtered-smith, +guidance, +frozen-rop", since=3),
+)
 
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
-#: metrics, margins.  Every runs part of every study has exactly these columns.
-RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
-                            + _PROVENANCE[1:] + METRICS + POSITIONS + MARGINS)
+#: metrics, positions, margins.  Every runs part of every study has exactly these columns.
+RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS + _PROVENANCE[1:]
+                            + METRICS + POSITIONS + MARGINS + RUN_MARGINS)
 
 def _sig(name, unit, slot, recorded, help, dtype=_F):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, "signal", help, signal=(slot, recorded))

@@ -38,6 +38,8 @@ from drillctl.store.upgrade import upgrade_database
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "format1"
 FILES = {"v1-grid": "grid.toml", "v1-plan": "plan.toml"}
+#: This drillctl's format version, and the hypothetical next one's (:data:`NEXT`).
+V = schema.FORMAT_VERSION
 N_RUNS = {"v1-grid": 8, "v1-plan": 4}
 #: Every file of the fixture: 2 studies x (2 runs parts, 2 timeseries parts, stability,
 #: record).
@@ -65,6 +67,15 @@ def data(path: Path) -> pa.Table:
     return pq.read_table(path).replace_schema_metadata(None)
 
 
+def _nulls_as_none(df: pd.DataFrame) -> pd.DataFrame:
+    """An engine's frame with pandas' nullable booleans as drillctl's reader gives them
+    (object, None where null): an upgraded older part has a boolean column declared since
+    that reads null, which DuckDB returns as ``<NA>`` and pyarrow as ``None``."""
+    cols = [c for c in df.columns if isinstance(df[c].dtype, pd.BooleanDtype)]
+    return df.astype({c: object for c in cols}).where(df.notna() | ~df.columns.isin(cols),
+                                                      None)
+
+
 def same(a: pa.Table, b: pa.Table) -> bool:
     """The same columns (names, types, order), rows and values, NaN equal to NaN."""
     if a.schema.remove_metadata() != b.schema.remove_metadata():
@@ -74,10 +85,6 @@ def same(a: pa.Table, b: pa.Table) -> bool:
     except AssertionError:
         return False
     return True
-
-
-#: The format this drillctl writes.
-V = schema.FORMAT_VERSION
 
 
 def in_current_format(table: pa.Table, dataset: str) -> pa.Table:
@@ -249,7 +256,7 @@ def test_every_engine_reads_an_upgraded_format_1_database(v1, engine):
     again = db.read_runs().sort_values(["study_id", "run_id"]).reset_index(drop=True)
     pd.testing.assert_frame_equal(again, ours, check_exact=True)
     for study in (None, *FILES):
-        theirs = ENGINES[engine](db, study)
+        theirs = _nulls_as_none(ENGINES[engine](db, study))
         theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
         theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
         want = ours if study is None else ours[ours["study_id"] == study].reset_index(drop=True)
@@ -447,7 +454,7 @@ def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkey
         assert pq.read_schema(p).field("run_id").type == pa.string()  # one type everywhere
     assert "saturated_share" not in after and "sensor_offset_ft" not in after
     for engine in ENGINES:
-        theirs = ENGINES[engine](database)
+        theirs = _nulls_as_none(ENGINES[engine](database))
         theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
         theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
         assert sorted(theirs.columns) == sorted(after.columns), engine

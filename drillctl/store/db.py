@@ -34,7 +34,10 @@ Every file carries the format version of its layout in its Parquet key-value met
 (``format_version``; the study record also in a field of that name): files of an older
 version read as this drillctl's layout, columns added since derived or null
 (:mod:`drillctl.store.formats`), and ``drillctl db upgrade`` rewrites them
-(:mod:`drillctl.store.upgrade`); the versions are listed in :mod:`drillctl.schema`.
+(:mod:`drillctl.store.upgrade`); the versions are listed in :mod:`drillctl.schema`.  Every
+runs part of this drillctl's version has exactly the columns of :data:`drillctl.schema.RUNS`,
+with their types and units, and every timeseries part those of
+:data:`drillctl.schema.TIMESERIES`.
 Reading is :class:`drillctl.store.reading.DatabaseReader`'s, writing and locking
 :class:`RunDatabase`'s.  A file that cannot be read is moved to ``<db>/quarantine/`` with a warning
 (:mod:`drillctl.store.quarantine`) instead of failing every reader; ``drillctl db check``
@@ -42,16 +45,17 @@ Reading is :class:`drillctl.store.reading.DatabaseReader`'s, writing and locking
 
 Reading it
 ----------
-With this module (schemas unified, runs deduplicated, interrupted batches skipped)::
+With this module (runs deduplicated, interrupted batches skipped, units attached)::
 
     from drillctl.store import RunDatabase
     db = RunDatabase("data/db")
     runs = db.read_runs("qbpi-delay-sweep", where="status == 'ok' and delay_min > 1")
     runs.attrs["units"]                       # column -> unit
 
-With pandas, pyarrow or polars directly (every part of a database in one format version
-has the same columns; pyarrow takes the schema of the *first* file it finds, so run
-``drillctl db upgrade`` after installing a drillctl that added columns)::
+With pandas, pyarrow, polars or DuckDB directly: the parts of one format version share one
+schema, so a database this drillctl wrote or upgraded reads whole as it is, with no option
+to unify schemas (pyarrow takes the schema of the first file it finds: run ``drillctl db
+upgrade`` after installing a drillctl that added columns)::
 
     import pandas as pd
     runs = pd.read_parquet("data/db/runs")    # study_id becomes a categorical column
@@ -61,14 +65,11 @@ has the same columns; pyarrow takes the schema of the *first* file it finds, so 
     runs = ds.dataset("data/db/runs", partitioning="hive").to_table()
 
     import polars as pl
-    runs = pl.scan_parquet("data/db/runs/**/*.parquet", hive_partitioning=True,
-                           missing_columns="insert", extra_columns="ignore").collect()
+    runs = pl.scan_parquet("data/db/runs/**/*.parquet", hive_partitioning=True).collect()
 
-With DuckDB (``union_by_name`` unifies the schemas)::
-
+    -- DuckDB
     SELECT controller, count(*), avg(wall_time_s)
-    FROM read_parquet('data/db/runs/**/*.parquet', hive_partitioning = true,
-                      union_by_name = true)
+    FROM read_parquet('data/db/runs/**/*.parquet', hive_partitioning = true)
     GROUP BY controller;
 
 Direct readers see every committed file as it is: if a part was ever duplicated by hand
@@ -89,6 +90,7 @@ import pandas as pd
 import pyarrow as pa
 
 from drillctl.errors import LockedError, StoreError
+from drillctl.run_status import STATUSES
 
 from . import formats
 from .batch import EncodedBatch, encode_batch
@@ -123,8 +125,9 @@ ENV_VAR = "DRILLCTL_DB"
 DEFAULT_ROOT = Path("data") / "db"
 #: The datasets of a database, each a directory of ``study_id=<id>`` partitions.
 DATASETS = ("studies", "runs", "timeseries", "stability")
-#: The values of the runs' ``status`` column counted by :meth:`RunDatabase.list_studies`.
-RUN_STATUSES = ("ok", "diverged", "failed")
+#: The values of the runs' ``status`` column counted by :meth:`RunDatabase.list_studies`
+#: (:data:`drillctl.run_status.STATUSES`).
+RUN_STATUSES = STATUSES
 
 
 def resolve_db_root(cli_value: str | os.PathLike[str] | None) -> Path:
@@ -148,7 +151,8 @@ def database_problem(root: Path, *, creating: bool = False) -> str | None:
     read, a missing directory or one without them is refused; to write (``sweep``), a
     missing directory is fine (it is created, with its parents) and so is one that holds
     nothing but drillctl's own directories (empty, or only the ``locks/`` of a sweep that
-    stopped before storing anything), but not a file or a directory holding other things
+    stopped before storing anything) and the repository's ``.gitkeep``, but not a file or a
+    directory holding other things
     (the study would be scattered among them).
     """
     if not root.exists():
@@ -160,7 +164,9 @@ def database_problem(root: Path, *, creating: bool = False) -> str | None:
     if any((root / d).is_dir() for d in ("studies", "runs")):
         return None
     found = sorted(p.name + ("/" if p.is_dir() else "") for p in root.iterdir())
-    if creating and set(found) <= {f"{d}/" for d in (*DATASETS, "locks", "quarantine")}:
+    # the repository's own placeholder (data/db/.gitkeep) is not a foreign file
+    if creating and set(found) <= {f"{d}/" for d in (*DATASETS, "locks", "quarantine")} | {
+            ".gitkeep"}:
         return None
     listing = ", ".join(found[:5]) + (f" and {len(found) - 5} more" if len(found) > 5 else "")
     return (f"no drillctl database at {root}: expected its studies/ and runs/ directories, "

@@ -25,9 +25,15 @@ import pyarrow as pa
 
 from .. import schema
 from ..kernels.registry import kernel
+from ..run_status import FAILED, OK
 from ..scenario import Storage
 from ..simulate import BatchResult, simulate_packed
-from ..stability.run_margins import attitude_margin_columns, margin_columns
+from ..stability.design_margins import design_margins
+from ..stability.run_margins import (
+    attitude_margin_columns,
+    attitude_margin_columns_of,
+    batch_points,
+)
 from ..store.batch import EncodedBatch, encode_batch
 from ..wellpath.positioning import Positioning
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
@@ -118,7 +124,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
-            cols = {**_parameters(ctx, b), "status": ["failed"], "message": [msg],
+            cols = {**_parameters(ctx, b), "status": [FAILED], "message": [msg],
                     "wall_time_s": [time.perf_counter() - t0]}
             return _table(ctx, b, cols), None
         parts = [_simulate_part(ctx, b.take(np.array([i])), solver, steps[i:i + 1])
@@ -132,7 +138,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         **stored_parameters(ctx, b, pk, drop, turn),
         "step_min": steps,
         "status": status,
-        "message": ["" if s == "ok" else _DIVERGED for s in status],
+        "message": ["" if s == OK else _DIVERGED for s in status],
         "wall_time_s": np.full(len(b), wall / len(b)),
         "kernel_time_s": np.full(len(b), res.kernel_s / len(b)),
         **res.metrics,
@@ -176,9 +182,13 @@ def _margins(ctx: BatchContext, b: RunBatch, pk, drop, turn) -> dict:
         scens = [run_scenario(groups[b.group_of[i]].scenario, ctx.layout, pk, int(i),
                               float(drop[i]), float(turn[i]), int(b.rows.seed[i]))
                  for i in rows]
-        for k, v in margin_columns(scens, ctx.include_drop_rate).items():
+        for k, v in attitude_margin_columns_of(scens, ctx.include_drop_rate).items():
             cols[k] = np.array(cols[k], copy=True)
             cols[k][rows] = v
+    # the loops as they run (surveys, guidance, along the ROP schedule and the inclination)
+    points = batch_points(pk, [g.scenario for g in groups], b.group_of, drop,
+                          ctx.include_drop_rate)
+    cols.update(design_margins(points).columns())
     return cols
 
 
@@ -232,7 +242,7 @@ class BatchOutcome:
     Attributes
     ----------
     counts : mapping
-        Runs per status (``"ok"``, ``"diverged"``, ``"failed"``).
+        Runs per status (:data:`drillctl.run_status.STATUSES`).
     kernel_s : float
         Kernel time of the batch [s].
     encoded : EncodedBatch
