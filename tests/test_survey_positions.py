@@ -215,7 +215,7 @@ def test_the_hfm_takes_its_stations_through_the_compiled_station():
 LONG = os.environ.get("DRILLCTL_LONG_CHECKS") == "1"
 
 
-@pytest.mark.skipif(not LONG, reason="about 3 min of HFM runs: DRILLCTL_LONG_CHECKS=1")
+@pytest.mark.skipif(not LONG, reason="about 45 s of HFM runs on one core: DRILLCTL_LONG_CHECKS=1")
 def test_closed_loop_spread_at_the_last_station_is_the_model_covariance():
     """The controller steers on the erroneous stations (a gentle PI towards +5 deg of
     inclination through a formation build and turn): the true hole differs from run to
