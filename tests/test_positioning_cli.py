@@ -188,6 +188,21 @@ def test_a_sweep_stores_the_positions_and_the_report_reads_them(tmp_path):
     zone, sep = (t.frame for t in section.tables)
     assert zone["through the zone (true hole)"].sum() == runs["target_zone_hit"].sum()
     assert sep["min separation factor [-]"].min() == runs["min_separation_factor"].min()
+    # with the database: without a plan the ellipses are along the first drawn run's hole
+    # (stations every 30 ft from its start), no error spread without drawn errors
+    from drillctl.report.definition import read_definition, with_design_columns
+
+    store = RunDatabase(db)
+    defn = read_definition(store.read_study("pos-sweep"), runs)
+    figs = positions_section(with_design_columns(runs, defn), store, "pos-sweep",
+                             defn).figures
+    assert [p.caption.split(" ")[0] for p in figs] == ["The", "ISCWSA"]
+    first = runs.sort_values("point_index").iloc[0]
+    ref = next(ln for ln in figs[0].figure.axes[1].get_lines() if ln.get_gid() == "reference")
+    hole = ts[ts["run_id"] == first["run_id"]].sort_values("t_min")
+    np.testing.assert_allclose(ref.get_ydata(), np.interp(
+        hole["md_ft"].iloc[0] + 30.0 * np.arange(ref.get_ydata().size), hole["md_ft"],
+        hole["north_ft"]), atol=1e-3)  # minimum curvature vs linear between 1 min records
 
 
 def test_draw_is_read_with_the_hfm(tmp_path):

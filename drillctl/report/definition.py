@@ -77,6 +77,9 @@ class StudyDefinition:
     plan : WellPlan or None
         The base scenario's well plan (``[plan]``), None for a study with a ``[target]``
         or one whose spec could not be read.
+    base : Scenario or None
+        The base scenario as the spec resolves it (its survey and error model, target
+        zone, offset wells), None when inferred from the columns.
     """
 
     parameters: tuple[ParameterInfo, ...]
@@ -88,6 +91,7 @@ class StudyDefinition:
     from_spec: bool
     note: str = ""
     plan: Any = None
+    base: Any = None
 
     def keys(self, role: str) -> list[str]:
         return [p.key for p in self.parameters if p.role == role]
@@ -177,6 +181,7 @@ def _definition_from_spec(record: dict, runs: pd.DataFrame) -> StudyDefinition:
         target_azi_rad=azi,
         from_spec=True,
         plan=base.plan,
+        base=base,
     )
 
 

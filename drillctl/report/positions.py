@@ -11,20 +11,157 @@ target zone or offset wells: the per-controller summary of
   last station (surveyed minus true);
 * **offset wells**: the smallest and the median of the runs' minimum ISCWSA separation
   factors (k = 3.5), the runs below 1, and the true holes' closest approach.
+
+and, given the database (:func:`position_plots`, :mod:`drillctl.report.positions_figures`),
+the figures: the error model's ellipses at :data:`~.positions_figures.ELLIPSE_K` sigma
+along the reference path (the plan, resampled every survey interval from its first station;
+without a plan the first drawn run's hole, its stations every interval from its start) with
+the target zone and the true and surveyed paths of the first :data:`SAMPLE_RUNS` ok runs of
+each controller (design order); with drawn errors, every run's surveyed minus true at its
+last station against the model's ellipse of the drawn terms there (along the first drawn
+run's stations down to its last); with offset wells, the separation factor over depth of
+the runs drawn.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from ..wellpath.summary import position_summary
-from .html import Section, Table
+from . import positions_figures as PF
+from .html import Plot, Section, Table
 from .labels import header
 from .tables import wilson_interval
 
+#: Runs of each controller whose true and surveyed paths are drawn.
+SAMPLE_RUNS = 3
+_TRACK = ("md_ft", "tvd_ft", "north_ft", "east_ft", "inc_rad", "azi_rad", "surveyed_tvd_ft",
+          "surveyed_north_ft", "surveyed_east_ft", "separation_factor")
 
-def positions_section(runs: pd.DataFrame) -> Section | None:
-    """The section (module docstring), or None when no run has positions to show."""
+
+def _sample(runs: pd.DataFrame) -> pd.DataFrame:
+    ok = runs[runs["status"].astype(str) == "ok"]
+    order = "point_index" if "point_index" in ok else "run_id"
+    return (ok.sort_values(order).groupby("controller", sort=True, group_keys=False)
+            .head(SAMPLE_RUNS))
+
+
+def _reference(plan, em, interval_ft: float, first: dict):
+    """(stations of the reference path, their covariance [m, 3, 3], the section azimuth)."""
+    from ..wellpath.plan import resample
+    from ..wellpath.uncertainty.propagation import station_covariance
+
+    if plan is not None:
+        cols = resample(plan, interval_ft)
+        ref = {k: cols[k] for k in ("md_ft", "tvd_ft", "north_ft", "east_ft")}
+        inc, azi = np.radians(cols["inc_deg"]), np.radians(cols["azi_deg"])
+        vs_azi = float(plan.azi_rad[-1])
+    else:
+        md, inc, azi, pos = _true_stations(first, interval_ft, first["md_ft"][-1])
+        ref = {"md_ft": md, "tvd_ft": pos[:, 0], "north_ft": pos[:, 1], "east_ft": pos[:, 2]}
+        vs_azi = float(azi[-1])
+    return ref, station_covariance(em, ref["md_ft"], inc, azi, ref["tvd_ft"]), vs_azi
+
+
+def _true_stations(track: dict, interval_ft: float, last_md_ft: float):
+    """A run's survey stations every ``interval_ft`` from its start down to
+    ``last_md_ft``: true MD, inclination, azimuth and position off its time series."""
+    from ..wellpath.survey import station_depths
+    from ..wellpath.surveyed import true_at
+
+    rec_md = track["md_ft"]
+    keep = np.r_[True, np.diff(rec_md) > 0.0]  # a stopped bit's repeated depths
+    md = station_depths(float(rec_md[0]), min(last_md_ft, float(rec_md[-1])), interval_ft)
+    pos = np.stack([track[k][keep] for k in ("tvd_ft", "north_ft", "east_ft")], axis=1)
+    inc, azi, at = true_at(md, rec_md[keep], pos, track["inc_rad"][keep],
+                           track["azi_rad"][keep])
+    return md, inc, azi, at
+
+
+def _spread_plot(drawn: pd.DataFrame, tracks: dict, survey, vs_azi: float) -> Plot:
+    """Every run's survey error at its last station against the model's covariance of the
+    drawn terms there, along the deepest drawn run's stations."""
+    from ..wellpath.uncertainty.draws import measurement_covariance
+
+    deepest = max((tr for _, tr in tracks.values()), key=lambda tr: tr["md_ft"][-1])
+    last = drawn["last_station_md_ft"].to_numpy(float)
+    md, inc, azi, at = _true_stations(deepest, survey.interval_ft, float(last.max()))
+    cov = measurement_covariance(survey.error_model, md, inc, azi, at[:, 0])
+    at_last = cov[np.clip(np.rint((last - md[0]) / survey.interval_ft).astype(int), 0,
+                          md.size - 1)]
+    err = drawn[["survey_error_north_ft", "survey_error_east_ft",
+                 "survey_error_tvd_ft"]].to_numpy(float)
+    k = PF.ELLIPSE_K
+    return Plot(PF.error_spread_figure(err, drawn["controller"].astype(str), at_last, vs_azi,
+                                       k, "Survey error at the last station"),
+                caption="Surveyed minus true at each ok run's last station against the "
+                        f"model's {k:g}-sigma ellipse of the drawn terms.")
+
+
+def position_plots(db, study_id: str, runs: pd.DataFrame, defn) -> tuple[list[Plot], str]:
+    """The section's figures (module docstring) and a paragraph saying what they show;
+    none for a study without an error model or without stored positions."""
+    base = getattr(defn, "base", None)
+    survey = getattr(base, "survey", None)
+    em = getattr(survey, "error_model", None)
+    sample = _sample(runs) if em is not None and len(runs) else runs.iloc[:0]
+    if not len(sample):
+        return [], ""
+    ts = db.read_timeseries(study_id, run_ids=sample["run_id"].astype(str).tolist())
+    if ts.empty or not set(_TRACK) <= set(ts.columns):
+        return [], ""
+    from .responses import run_labels
+
+    labels = run_labels(sample, defn)
+    kind = dict(zip(sample["run_id"].astype(str), sample["controller"].astype(str),
+                    strict=True))
+    tracks = {}
+    for rid, g in ts.sort_values("t_min").groupby(ts["run_id"].astype(str), sort=False):
+        g = g[np.isfinite(g["md_ft"].to_numpy(float))]
+        tracks[labels.get(rid, rid)] = (kind[rid], {c: g[c].to_numpy(float) for c in _TRACK})
+    first = next(iter(tracks.values()))[1]
+    k = PF.ELLIPSE_K
+    ref, cov, vs_azi = _reference(defn.plan, em, survey.interval_ft, first)
+    zone = base.target_zone
+    plots = [Plot(PF.uncertainty_figure(ref, cov, vs_azi, tracks, zone, k,
+                                        "Uncertainty along the well"),
+                  caption=f"The error model's {k:g}-sigma ellipses along the "
+                          f"{'plan' if defn.plan is not None else 'first drawn run'}"
+                          + (", the target zone" if zone is not None else "")
+                          + ", true (solid) and surveyed (dotted) paths.")]
+    words = (f"The ellipses are the {k:g}-sigma contours of the {em.model} position "
+             "covariance in each view's plane (the ellipsoid's shadow: a 2D normal puts "
+             f"{1.0 - np.exp(-0.5 * k * k):.1%} inside), along "
+             + ("the plan, every survey interval from its first station"
+                if defn.plan is not None else
+                "the first drawn run's hole, every survey interval from its start")
+             + f"; the true and surveyed (known) paths of the first {SAMPLE_RUNS} ok runs "
+             "of each controller.")
+    done = runs[runs["status"].astype(str) == "ok"]
+    drawn = done[done["survey_error_north_ft"].notna()]
+    if survey.draw_errors and len(drawn):
+        plots.append(_spread_plot(drawn, tracks, survey, vs_azi))
+        extra = [w for w, on in (("noise", survey.inc_noise_rad or survey.azi_noise_rad),
+                                 ("bias", survey.inc_bias_rad or survey.azi_bias_rad)) if on]
+        words += (f" The survey errors at the last station are those of every ok run "
+                  f"({len(drawn)}), each against the model's covariance of the drawn terms at "
+                  "its own last station (along the deepest drawn run's stations)"
+                  + (f"; they also hold the survey's {' and '.join(extra)}, which the "
+                     "ellipse leaves out" if extra else "") + ".")
+    sep = {lab: tr for lab, tr in tracks.items()
+           if np.isfinite(tr[1]["separation_factor"]).any()}
+    if sep:
+        plots.append(Plot(PF.separation_figure(sep, "Separation from the offset wells"),
+                          caption="ISCWSA separation factor (k = 3.5) at the bit's known "
+                                  "position over measured depth."))
+    return plots, words
+
+
+def positions_section(runs: pd.DataFrame, db=None, study_id: str | None = None,
+                      defn=None) -> Section | None:
+    """The section (module docstring), or None when no run has positions to show; the
+    figures only given the database, the study and its definition."""
     summary = position_summary(runs)
     if summary.empty:
         return None
@@ -70,5 +207,6 @@ def positions_section(runs: pd.DataFrame) -> Section | None:
              "chance the ISCWSA model gives each run's true hole, given its surveyed path. "
              "The separation factor is taken at the bit's known position at every record "
              "(Sawaryn et al., SPE Drilling & Completion 2019).",)
-    return Section("Where the well is", paragraphs=paras, tables=tuple(tables),
-                   anchor="positions")
+    plots, words = position_plots(db, study_id, runs, defn) if db is not None else ([], "")
+    return Section("Where the well is", paragraphs=paras + ((words,) if words else ()),
+                   tables=tuple(tables), figures=tuple(plots), anchor="positions")

@@ -431,7 +431,7 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
                   _sweep_section(mruns, defn, units),
                   None if plan else _convergence_section(runs, defn),
                   S.montecarlo_section(mruns, defn, units),
-                  positions_section(runs)):
+                  positions_section(runs, db, study_id, defn)):
             if s is not None:
                 sections.append(s)
     sections.append(S.stability_section(db, study_id))
