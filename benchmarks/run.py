@@ -1,6 +1,7 @@
 """``make bench``: the LFM benchmarks (bench_lfm.py), the HFM one (bench_hfm.py) if present,
 plan following (bench_wellpath.py), the error model in ``drillctl plan``
-(bench_plan_uncertainty.py), the per-run loop margins against the kernel (bench_margins.py),
+(bench_plan_uncertainty.py), drawn survey errors in the LFM kernel
+(bench_survey_errors.py), the per-run loop margins against the kernel (bench_margins.py),
 the auto-step Monte Carlo (bench_autostep.py), then the campaign engine's (bench_engine.py).
 
 Each benchmark runs in its own process (so one's compiled kernels and worker pools do not
@@ -26,6 +27,8 @@ def main(argv: list[str] | None = None) -> int:
     jobs.append(("plan following on the LFM", [sys.executable, str(HERE / "bench_wellpath.py")]))
     jobs.append(("ISCWSA error model in drillctl plan",
                  [sys.executable, str(HERE / "bench_plan_uncertainty.py")]))
+    jobs.append(("drawn survey errors in the LFM kernel",
+                 [sys.executable, str(HERE / "bench_survey_errors.py")]))
     jobs.append(("loop margins vs kernel", [sys.executable, str(HERE / "bench_margins.py")]))
     jobs.append(('step = "auto"', [sys.executable, str(HERE / "bench_autostep.py")]))
     jobs.append(("campaign engine", [sys.executable, str(HERE / "bench_engine.py")]))

@@ -11,7 +11,8 @@ Coverage: every kernel entry point is reached through the library's own front do
 compiled signatures, are exactly those of a sweep, ``simulate``, ``stability`` and
 ``reproduce``: the LFM kernel with all three measurement modes in one batch (no delay,
 constant delay, ROP schedule with a sensor offset), saturation and anti-windup on, a
-formation step and random formation; the HFM kernel; the closed-form loop margins; the
+formation step and random formation, and survey stations with drawn ISCWSA errors (their
+own signature: the drawn terms' arrays); the HFM kernel; the closed-form loop margins; the
 generic phase-crossover scan.  Each call is tiny (a few steps).
 """
 
@@ -57,10 +58,15 @@ def _scenarios() -> dict[str, list[Scenario]]:
                                         random=RandomFormation(1.0, 1e-4, 1e-4))),
         replace(base, controller=Controller(compensator="exact")),
     ]
+    from .wellpath.survey import Survey
+    from .wellpath.uncertainty.propagation import ErrorModel
+
+    em = ErrorModel("ISCWSA MWD Rev5.11", 60.0 * deg, 50000.0, 72.0 * deg, 0.0, 0.0, 9.80665)
+    drawn = [replace(base, survey=Survey(5.0, error_model=em, draw_errors=True))]
     hfm_solver = Solver(duration_min=0.5, step_min=0.05, record_every_min=0.5,
                         servo_step_s=1e-2)
     hfm = [replace(s, model="hfm", solver=hfm_solver) for s in lfm[:2]]
-    return {"lfm": lfm, "hfm": hfm}
+    return {"lfm": lfm, "lfm drawn survey errors": drawn, "hfm": hfm}
 
 
 def warm() -> dict[str, float]:

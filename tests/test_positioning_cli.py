@@ -111,10 +111,6 @@ BAD = {
     "offset hole diameter unit": ('hole_diameter = "8.5 in"', 'hole_diameter = "8.5 deg"',
                                   "hole_diameter =", "offset_wells[0].hole_diameter: "
                                   "'8.5 deg' has dimension"),
-    "draw with the lfm (not yet)": ('declination = "-4 deg"\n\n[target_zone]',
-                                    'declination = "-4 deg"\ndraw = true\n\n[target_zone]',
-                                    "draw = true", "survey.error_model.draw: drawn survey "
-                                    "errors are not available with study.model = 'lfm'"),
     "offsets without error model": (SURVEY, SURVEY.split("[survey.error_model]")[0],
                                     "[[offset_wells]]", "offset_wells: the separation "
                                     "factor needs the run's survey stations and their error "

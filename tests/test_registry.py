@@ -87,7 +87,7 @@ def test_lfm_saturated_share_is_the_share_of_recorded_steps(scenario, saturate):
     i0 = sc.initial
     runs = [dataclasses.replace(sc, target=Attitude(i0.inc_rad + d, i0.azi_rad + d))
             for d in (0.015, 0.03, 0.2)]
-    rec, status, share = kernel("lfm").run(pack(runs).arrays, sc.solver)
+    rec, status, share, _ = kernel("lfm").run(pack(runs).arrays, sc.solver)
     assert rec.shape[1] == 1001 and (status == L.STATUS_OK).all()
     duty = np.abs(rec[:, :, L.S_DLS]) / sc.tool.kdls_rad_per_ft
     over = np.isclose(duty, 1.0, rtol=0, atol=1e-12) if saturate else duty > 1.0

@@ -105,9 +105,11 @@ def test_without_errors_the_surveyed_path_is_minimum_curvature_of_the_true_stati
     assert np.abs(got).max() < 0.01
 
 
-def _antithetic(model: str, scens: list[Scenario]) -> tuple[np.ndarray, np.ndarray]:
+def _antithetic(model: str, scens: list[Scenario]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Surveyed minus true (north, east, TVD) [ft] at the last station of each run, as
-    drawn and with the drawn values negated: ([n, 3], [n, 3])."""
+    drawn and with the drawn values negated ([n, 3] each), and the runs' final true
+    positions as drawn [n, 3]."""
     pk = pack(scens)
     located = [Positioning.of(sc) for sc in scens]
     e = []
@@ -116,9 +118,11 @@ def _antithetic(model: str, scens: list[Scenario]) -> tuple[np.ndarray, np.ndarr
             pk.draws, values=sign * pk.draws.values))
         res = simulate_packed(model, scens[0].solver, arrays, positioning=located)
         assert (res.status == "ok").all()
+        if sign > 0.0:
+            final = res.rec[:, -1, L.S_TVD:L.S_EAST + 1]
         e.append(np.stack([res.metrics[f"survey_error_{k}_ft"] for k in
                            ("north", "east", "tvd")], axis=1))
-    return e[0], e[1]
+    return e[0], e[1], final
 
 
 def _model_covariance(model: str, scen: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -156,7 +160,7 @@ def test_drawn_errors_spread_is_the_model_covariance():
     n = 300
     scens = [open_loop(sv, minutes=600.0, seed=10_000 + r, disturbance=form)
              for r in range(n)]
-    e_plus, e_minus = _antithetic("lfm", scens)
+    e_plus, e_minus, _ = _antithetic("lfm", scens)
     odd, even = 0.5 * (e_plus - e_minus), 0.5 * (e_plus + e_minus)
     # the true stations are the same in every run (open loop): the error-free run's
     md, sigma = _model_covariance("lfm", scens[0])
@@ -168,31 +172,37 @@ def test_drawn_errors_spread_is_the_model_covariance():
     assert np.linalg.norm(even.mean(axis=0)) < 2.0 * major / (md[-1] - md[0])
 
 
-def test_the_hfm_takes_its_stations_through_the_compiled_station():
-    """An HFM run with drawn errors and a (gentle) closed loop: the stations the kernel
+#: Each kernel's tolerances on its stations against the compiled station of the records'
+#: true ones: (MD [ft], attitude [rad]) (test_the_kernels_take_their_stations_...).
+STATION_TOL = {"hfm": (1e-5, 1e-12), "lfm": (1e-5, 1e-12)}
+
+
+@pytest.mark.parametrize("model", ["lfm", "hfm"])
+def test_the_kernels_take_their_stations_through_the_compiled_station(model):
+    """A run with drawn errors and a (gentle) closed loop: the stations the kernel
     returns are the compiled station of the true ones read off the records
-    (:func:`drillctl.wellpath.positioning.measured_stations`): attitudes to 1e-12 rad
+    (:func:`drillctl.wellpath.positioning.measured_stations`).  HFM: attitudes to 1e-12 rad
     (measured: 3e-14; the kernel reads its attitude history at the station's time, the
     records hold the same attitudes), measured depths to 1e-5 ft (measured 9e-7 ft: the
     depth-stretch term sees the kernel's station TVD, the bit's back along the station's
-    direction, against the records' interpolated one); the controller holds each station
-    (the recorded measured attitude between takes)."""
+    direction, against the records' interpolated one).  LFM: (STATION_TOL).  The controller
+    holds each station (the recorded measured attitude between takes)."""
     from drillctl.scenario import Servo
     from drillctl.wellpath.positioning import measured_stations
 
     sv = Survey(30.0, inc_noise_rad=0.05 * DEG, error_model=EM, draw_errors=True)
     scen = dataclasses.replace(
         open_loop(sv, minutes=120.0, seed=4, disturbance=Disturbance(0.5 * DEG / 100.0)),
-        model="hfm", controller=Controller(kpi=0.05, kii_per_min=0.001, kpa=0.05,
-                                           kia_per_min=0.001),
-        solver=Solver(duration_min=120.0, step_min=0.1, record_every_min=0.5,
-                      servo_step_s=0.005), servo=Servo())
+        controller=Controller(kpi=0.05, kii_per_min=0.001, kpa=0.05, kia_per_min=0.001))
+    if model == "hfm":
+        scen = dataclasses.replace(scen, model="hfm", servo=Servo(), solver=Solver(
+            duration_min=120.0, step_min=0.1, record_every_min=0.5, servo_step_s=0.005))
     pk = pack([scen])
     res = simulate_batch([scen])
     assert res.status[0] == "ok"
     from drillctl.kernels.registry import kernel
 
-    *_, stations = kernel("hfm").run(pk.arrays, scen.solver, pk.draws)
+    *_, stations = kernel(model).run(pk.arrays, scen.solver, pk.draws)
     rec = res.rec[0]
     rows, md, inc, azi, pos = _true_stations(pk, rec)
     d = pk.draws
@@ -201,8 +211,9 @@ def test_the_hfm_takes_its_stations_through_the_compiled_station():
                              rows[:, L.SV_DAZI],
                              (d.weight_ids[0, :w], d.values[0, : md.size, :w], d.field[0]))
     got = stations[0, : md.size]
-    np.testing.assert_allclose(got[:, 0], want[0], rtol=0.0, atol=1e-5)
-    np.testing.assert_allclose(got[:, 1:], np.stack(want[1:], axis=1), rtol=0.0, atol=1e-12)
+    tol_md, tol_rad = STATION_TOL[model]
+    np.testing.assert_allclose(got[:, 0], want[0], rtol=0.0, atol=tol_md)
+    np.testing.assert_allclose(got[:, 1:], np.stack(want[1:], axis=1), rtol=0.0, atol=tol_rad)
     assert np.abs(got[1:, 0] - md[1:]).max() > 0.01  # the drawn depth errors are there
     for j in range(1, md.size - 1):  # held from its take to the next
         held = (rec[:, L.S_T] > rows[j, L.SV_TAKE] + 1.0) & \
@@ -210,13 +221,17 @@ def test_the_hfm_takes_its_stations_through_the_compiled_station():
         np.testing.assert_array_equal(rec[held, L.S_INC_M], got[j, 1])
 
 
-#: The closed-loop Monte Carlo (HFM runs: the LFM's stations do not take drawn errors) is too
-#: long for the suite: it runs with this environment variable set (``DRILLCTL_LONG_CHECKS=1``).
+#: The closed-loop Monte Carlo of the HFM is too long for the suite: it runs with this
+#: environment variable set (``DRILLCTL_LONG_CHECKS=1``); the LFM's always runs.
 LONG = os.environ.get("DRILLCTL_LONG_CHECKS") == "1"
 
 
-@pytest.mark.skipif(not LONG, reason="about 45 s of HFM runs on one core: DRILLCTL_LONG_CHECKS=1")
-def test_closed_loop_spread_at_the_last_station_is_the_model_covariance():
+@pytest.mark.parametrize("model", [
+    "lfm",
+    pytest.param("hfm", marks=pytest.mark.skipif(
+        not LONG, reason="about 45 s of HFM runs on one core: DRILLCTL_LONG_CHECKS=1")),
+])
+def test_closed_loop_spread_at_the_last_station_is_the_model_covariance(model):
     """The controller steers on the erroneous stations (a gentle PI towards +5 deg of
     inclination through a formation build and turn): the true hole differs from run to
     run, to first order in the errors.  Antithetic pairs (z, -z): the odd part of
@@ -234,15 +249,19 @@ def test_closed_loop_spread_at_the_last_station_is_the_model_covariance():
     def scenario(seed):
         s = dataclasses.replace(open_loop(sv, minutes=600.0, seed=seed, disturbance=form),
                                 controller=gentle, target=Attitude(35.0 * DEG, 40.0 * DEG))
+        if model == "lfm":
+            return s
         return dataclasses.replace(s, model="hfm", servo=Servo(), solver=Solver(
             duration_min=600.0, step_min=0.1, record_every_min=0.5, servo_step_s=0.01))
 
     scens = [scenario(20_000 + r) for r in range(n)]
-    e_plus, e_minus = _antithetic("hfm", scens)
+    e_plus, e_minus, final = _antithetic(model, scens)
     odd = 0.5 * (e_plus - e_minus)
     spread = np.std(e_plus - e_minus, axis=0)
-    _, sigma = _model_covariance("hfm", scens[0])
-    assert np.all(spread > 1.0)  # feet of error, and the loop saw them
+    _, sigma = _model_covariance(model, scens[0])
+    assert np.all(spread > 1.0)  # feet of error
+    # the loop steered on them: the true holes end feet apart (open loop: all the same)
+    assert np.all(np.std(final, axis=0) > 1.0)
     lr, t2 = spread_statistics(odd, sigma)
     assert lr < CHI2_6_0999, lr
     assert t2 < CHI2_3_0999, t2

@@ -52,6 +52,8 @@ sin/cos).
 Survey mode (``survey_n > 0``): the controller sees MWD stations, not a continuous
 measurement: each station's attitude (from the stored history at the time the bit was at
 the station's depth) plus its errors, held from the step at which the sensor reaches it.
+With drawn ISCWSA errors the station's true depth and attitude are first turned into the
+measured ones (:func:`.survey_errors.measured_station`, as the HFM's stations).
 
 With a well plan (``layout.PLAN`` >= 0) the targets r_inc, r_azi are the plan's attitude at
 the bit's measured depth plus ``layout.LOOK_AHEAD``, read from the tabulated plan once per
@@ -109,14 +111,17 @@ from .lfm_steps import (
     measure_ahead,
     plan_targets,
     step_start,
+    survey_stations,
 )
+from .survey_errors import FIELD_SIZE
 
 
 @njit(pipeline_class=KernelCompiler, **JIT)
 def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                        dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n,
                        plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n, survey, survey_n,
-                       step_min, n_steps, rec_every):
+                       step_min, n_steps, rec_every, draw_ids=None, draw_n=None,
+                       draw_field=None, draw_values=None, stations=None):
     """Integrate a batch of closed-loop LFM runs (RK4, continuous controller, delay).
 
     Parameters
@@ -141,6 +146,15 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
         Number of steps (duration = n_steps h).
     rec_every : int
         Record every this many steps (t = 0 included).
+    draw_ids : int64 [n, W]; draw_n : int64 [n]; draw_field : float64 [n, FIELD_SIZE];
+    draw_values : float64 [n, S, W], optional
+        The drawn ISCWSA survey errors (:class:`drillctl.packing.SurveyDraws`: weighting
+        functions, their count, the header's field, the values per station); each station
+        of a run with ``draw_n > 0`` is the compiled station of the true one
+        (:func:`.lfm_history.take_station`) before its additive errors.  None: none.
+    stations : float64 [n, S, 3], optional
+        Filled with each run's stations as taken (measured MD [ft], inclination, azimuth
+        [rad]; rows not taken untouched).
 
     Returns
     -------
@@ -164,6 +178,17 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
     sat_steps = np.zeros(n, dtype=np.int64)
     if n == 0:
         return rec, status, sat_steps
+    if draw_n is None:  # no drawn errors (a compile-time branch: the argument's type)
+        d_ids = np.zeros((n, 1), np.int64)
+        d_n = np.zeros(n, np.int64)
+        d_field = np.zeros((n, FIELD_SIZE))
+        d_values = np.zeros((n, 1, 1))
+    else:
+        d_ids, d_n, d_field, d_values = draw_ids, draw_n, draw_field, draw_values
+    if stations is None:
+        taken = np.empty((n, max(1, survey.shape[1]), 3))
+    else:
+        taken = stations
     hist = np.zeros((n_steps + 2, 6, W))
     hm_on = 0  # 1: some run of the batch has the Smith predictor (its model history is kept)
     for r in range(n):
@@ -185,8 +210,10 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
             keep_values(z, hist, hm, i, i * hm_on, i % RESYNC == 0)
             step_start(z, hist, hm, i, t, h, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, ks,
                        smith, filtered, dscale, depth, params, rop_t_min, rop_ft_per_min, rop_n,
-                       dist_t_min, dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n, survey,
-                       survey_n)
+                       dist_t_min, dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n)
+            survey_stations(z, hist, i, t, h, run, mode, ks, inc0, azi0, depth, rop_t_min,
+                            rop_ft_per_min, rop_n, survey, survey_n, d_ids, d_n, d_field,
+                            d_values, taken)
             plan_targets(z, th, run, kr, prow, kp, depth, params, rop_t_min, rop_ft_per_min,
                          rop_n, plan_md_ft, plan_inc_rad, plan_azi_rad, plan_n)
             stage1(z, h)

@@ -26,7 +26,9 @@ from .lfm_simd import (
     X_MS_T1,
     X_MS_TH,
     X_SIN0,
+    X_TV,
 )
+from .survey_errors import measured_station
 
 # history columns: value and derivative of inc, azi, sin(inc) at every step
 H_INC, H_AZI, H_SIN, H_DINC, H_DAZI, H_DSIN = range(6)
@@ -96,15 +98,39 @@ def weighted(hist, j, w, lane):
 
 
 @njit(**JIT)
-def take_station(z, o, i, h, hist, sv, n_sv, k, t, inc0, azi0):
-    """Survey mode: the latest station taken by time t (step i) becomes the measurement of
-    every stage until the next; returns the next station's index."""
+def take_station(z, o, i, h, hist, sv, n_sv, k, t, inc0, azi0, md0, depth, rop_t, rop_v,
+                 rop_n, r, draw_ids, draw_n, draw_field, draw_values, stations):
+    """Survey mode: the stations taken by time t (step i), in order; the latest becomes the
+    measurement of every stage until the next; returns the next station's index.
+
+    Each station reads the attitude the bit had at the station's time ``sv[k, 1]`` from
+    the history; with drawn ISCWSA errors (``draw_n[r]`` > 0 weighting functions) its true
+    depth (the ROP schedule's integral, from ``md0`` and the lane's segment depths
+    ``depth``) and attitude are turned into the measured ones by
+    :func:`.survey_errors.measured_station` (station 0, the tie-in, exact; its TVD the
+    bit's back along the station's direction over the hole drilled since), then the
+    additive errors ``sv[k, 2:4]`` added.  Every station taken is written to
+    ``stations[r, k]`` (measured MD [ft], inclination, azimuth [rad])."""
     W = LANES
-    while k + 1 < n_sv and t >= sv[k + 1, 0]:
+    a = 0.0
+    b = 0.0
+    md_bit = _md_at_time(t, md0, depth, rop_t, rop_v, rop_n)
+    while k < n_sv and t >= sv[k, 0]:
+        a, b, _ = measure(sv[k, 1], i - 1, h, hist, o, inc0, azi0, z[X_SIN0 * W + o])
+        md_st = _md_at_time(sv[k, 1], md0, depth, rop_t, rop_v, rop_n)
+        md_meas = md_st
+        n_w = draw_n[r]
+        if n_w > 0 and k > 0:
+            course = md_st - _md_at_time(sv[k - 1, 1], md0, depth, rop_t, rop_v, rop_n)
+            md_meas, a, b = measured_station(
+                md_st, z[X_TV * W + o] - (md_bit - md_st) * math.cos(a), a, b, course,
+                draw_ids[r, :n_w], draw_values[r, k, :n_w], draw_field[r])
+        a += sv[k, 2]
+        b += sv[k, 3]
+        stations[r, k, 0] = md_meas
+        stations[r, k, 1] = a
+        stations[r, k, 2] = b
         k += 1
-    a, b, _ = measure(sv[k, 1], i - 1, h, hist, o, inc0, azi0, z[X_SIN0 * W + o])
-    a += sv[k, 2]
-    b += sv[k, 3]
     c = math.sin(a)
     for x in (X_MI_T, X_MI_TH, X_MI_T1):
         z[x * W + o] = a
@@ -112,4 +138,14 @@ def take_station(z, o, i, h, hist, sv, n_sv, k, t, inc0, azi0):
         z[x * W + o] = b
     for x in (X_MS_T, X_MS_TH, X_MS_T1):
         z[x * W + o] = c
-    return k + 1
+    return k
+
+
+@njit(inline="always", **JIT)
+def _md_at_time(t, md0, depth, rop_t, rop_v, rop_n):
+    """The bit's measured depth [ft] at time t (the ROP schedule's exact integral; the
+    segment searched from the first)."""
+    k = 0
+    while k + 1 < rop_n and rop_t[k + 1] <= t:
+        k += 1
+    return md0 + depth[k] + rop_v[k] * (t - rop_t[k])

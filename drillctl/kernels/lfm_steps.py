@@ -137,12 +137,12 @@ def keep_values(z, hist, hm, i, hm_i, resync):
 @njit(inline="always", **JIT)
 def step_start(z, hist, hm, i, t, h, run, live, mode, fixed, inc0, azi0, kr, kd, nxt, ks,
                smith, filtered, dscale, depth, params, rop_t, rop_v, rop_n, dist_t, dist_a,
-               dist_v, dist_n, survey, survey_n):
+               dist_v, dist_n):
     """The step start of every lane: the ROP and formation at t, t + h/2, t + h (looked up
     again only when a segment may change, :func:`.lfm_lanes.schedules`), then the
     measurement at t by the lane's mode: none (the state), a constant delay (the previous
-    step's t + h read), survey stations (held), or the general delayed read of the history
-    (with the Smith model's delayed states)."""
+    step's t + h read), survey stations (held: :func:`survey_stations`, after this), or the
+    general delayed read of the history (with the Smith model's delayed states)."""
     W = LANES
     th = t + 0.5 * h
     t1 = t + h
@@ -162,10 +162,8 @@ def step_start(z, hist, hm, i, t, h, run, live, mode, fixed, inc0, azi0, kr, kd,
             z[X_MS_T * W + o] = z[X_MS_T1 * W + o]
             z[X_PDI_T * W + o] = z[X_PDI_T1 * W + o]
             z[X_PDA_T * W + o] = z[X_PDA_T1 * W + o]
-        elif md == 3:
-            if ks[o] < survey_n[r] and t >= survey[r, ks[o], 0]:
-                ks[o] = take_station(z, o, i, h, hist, survey[r], survey_n[r], ks[o], t,
-                                     inc0[o], azi0[o])
+        elif md == 3:  # survey stations: survey_stations
+            pass
         elif live[o]:
             tm = sensor_time_min(t, kr[o], fixed[o], params[r, L.D_T], rop_t[r], rop_v[r],
                                  depth[o])
@@ -173,6 +171,23 @@ def step_start(z, hist, hm, i, t, h, run, live, mode, fixed, inc0, azi0, kr, kd,
             read_delayed(z, hist, hm, o, t, tm, i - 1, h, inc0[o], azi0[o], z[X_SIN0 * W + o],
                          smith[o], filtered[o], dscale[o], X_MI_T, X_MA_T, X_MS_T, X_PDI_T,
                          X_PDA_T, X_ITF_T)
+
+
+@njit(inline="always", **JIT)
+def survey_stations(z, hist, i, t, h, run, mode, ks, inc0, azi0, depth, rop_t, rop_v, rop_n,
+                    survey, survey_n, draw_ids, draw_n, draw_field, draw_values, stations):
+    """The step start's measurement of the lanes in survey mode (after :func:`step_start`):
+    the stations taken by t (:func:`.lfm_history.take_station`, with the run's drawn ISCWSA
+    errors if any), the latest held."""
+    W = LANES
+    for o in range(W):
+        if mode[o] == 3:
+            r = run[o]
+            if ks[o] < survey_n[r] and t >= survey[r, ks[o], 0]:
+                ks[o] = take_station(z, o, i, h, hist, survey[r], survey_n[r], ks[o], t,
+                                     inc0[o], azi0[o], z[X_MD0 * W + o], depth[o], rop_t[r],
+                                     rop_v[r], rop_n[r], r, draw_ids, draw_n, draw_field,
+                                     draw_values, stations)
 
 
 @njit(inline="always", **JIT)

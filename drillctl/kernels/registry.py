@@ -45,10 +45,16 @@ def _lfm_run(arrays, solver, draws=None):
     from .lfm import simulate_lfm_batch
 
     n_steps, every = lfm_steps(solver)
-    rec, status, sat = simulate_lfm_batch(*arrays, solver.step_min, n_steps, every)
-    # the LFM's stations are not returned (nor drawn errors applied): drillctl.wellpath.
-    # positioning measures them again from the records
-    return rec, status, sat / (n_steps + 1), None  # share of the steps (t = 0 included)
+    if draws is None:  # the signature every other caller compiles
+        rec, status, sat = simulate_lfm_batch(*arrays, solver.step_min, n_steps, every)
+        stations = None  # drillctl.wellpath.positioning measures them from the records
+    else:
+        survey = arrays[12]
+        stations = np.full((survey.shape[0], max(1, survey.shape[1]), 3), np.nan)
+        rec, status, sat = simulate_lfm_batch(*arrays, solver.step_min, n_steps, every,
+                                              draws.weight_ids, draws.n_weights, draws.field,
+                                              draws.values, stations)
+    return rec, status, sat / (n_steps + 1), stations  # share of the steps (t = 0 included)
 
 
 def _lfm_times(solver) -> np.ndarray:

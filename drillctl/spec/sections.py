@@ -94,16 +94,9 @@ def read_survey(ctx: Context, raw: Mapping, get: Callable, model: str,
     if controller.predictor != "none":
         raise ctx.error("survey", "survey stations with a Smith predictor are not "
                                   "implemented; expected controller.predictor = \"none\"")
-    if draw and model not in DRAWN_ERRORS_MODELS:
-        raise ctx.error("survey.error_model.draw", f"drawn survey errors are not available "
-                        f"with study.model = {model!r} in this version (its kernel's survey "
-                        f"stations do not take them yet; they do with "
-                        f"{', '.join(sorted(DRAWN_ERRORS_MODELS))}); expected draw = false")
     return Survey(**vals, error_model=em, draw_errors=draw)
 
 
-#: The models whose kernels apply drawn ISCWSA errors at their survey stations.
-DRAWN_ERRORS_MODELS = frozenset({"hfm"})
 _ERROR_MODEL_DRAW = frozenset({"survey.error_model.draw"})
 #: The header keys of an error model (``[survey.error_model]`` but ``draw``).
 _HEADER = {k: f for k, f in SUB_FIELDS["survey.error_model"].items() if k != "draw"}
