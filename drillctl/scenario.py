@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # not at run time: drillctl.wellpath.plan reads units (pint)
-    from .wellpath.offsets import OffsetWell
+    from .wellpath.offset_wells import OffsetWell
     from .wellpath.plan import WellPlan
     from .wellpath.survey import Survey
     from .wellpath.target import TargetZone

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Sequence
 
 from rich.console import Console
 from rich.markup import escape
@@ -91,18 +90,43 @@ def render_summary(console: Console, summary: dict) -> None:
         console.print(f"note: {note}", highlight=False)
 
 
-def default_show_columns(df, default: Sequence[str], design: Sequence[str] = ()) -> list[str]:
-    """The narrow default columns of a `runs show` table: ``default[0]`` (the run id), the
-    stored columns of the study's design parameters (``design``: ``rop_ft_per_hr`` for
-    ``tool.rop``, :func:`drillctl.schema.key_column`), then ``default[1:]``, each once."""
-    chosen = [c for c in (default[0], *design, *default[1:]) if c in df.columns]
-    return list(dict.fromkeys(chosen))
+def render_resolved(console: Console, file: str, blocks) -> None:
+    """`drillctl validate`: the resolved scenario, section by section, labelled, in the
+    study's units (:func:`drillctl.resolved.describe`)."""
+    console.print(f"{file} is valid. Resolved scenario (in the file's units):",
+                  markup=False, highlight=False)
+    width = max((len(ln.key) for b in blocks for ln in b.lines), default=4)
+    vwidth = min(max((len(ln.value) for b in blocks for ln in b.lines), default=8), 28)
+    for b in blocks:
+        console.print(f"  [{b.title}]", markup=False, highlight=False)
+        for ln in b.lines:
+            help_ = f"   {ln.help}" if ln.help else ""
+            console.print(f"    {ln.key:<{width}} = {ln.value:<{vwidth}}{help_}".rstrip(),
+                          markup=False, highlight=False)
+
+
+def render_demand(console: Console, d) -> None:
+    """The curvature demand of the runs without saturation
+    (:func:`drillctl.analysis.curvature_demand`), one line."""
+    if d.n_over == 0:
+        top = "" if math.isnan(d.max_duty) else f"; largest demand {d.max_duty:.3g} x K_dls"
+        console.print(f"note: saturation is off in {d.n_unclipped} LFM run(s); none demanded "
+                      f"more than K_dls{top}", markup=False, highlight=False)
+        return
+    div = f" ({d.n_over_diverged} diverged)" if d.n_over_diverged else ""
+    top = ("largest demand not stored (an older format)" if math.isnan(d.max_duty) else
+           f"largest recorded demand {d.max_duty:.3g} x K_dls (run {d.run_id}, {d.status})")
+    console.print(f"note: saturation is off in {d.n_unclipped} LFM run(s): {d.n_over}{div} "
+                  f"demanded more curvature than K_dls; {top}; a real tool delivers at most "
+                  "K_dls (controller.saturate = true clips the demand)",
+                  markup=False, highlight=False)
 
 
 def render_frame(console: Console, note: Console, df, fmt: str, title: str,
                  limit: int = 0) -> None:
-    """A frame as a rich table (floats at 4 digits; numbers never folded), CSV with units or
-    JSON at full precision (:mod:`drillctl.export`)."""
+    """A frame as a rich table (floats at 4 digits; numbers never folded; a run whose
+    status is not ok marked ``*``), CSV with units or JSON at full precision
+    (:mod:`drillctl.export`)."""
     from .export import records, to_csv
 
     if fmt == "csv":
@@ -112,22 +136,35 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
     elif fmt == "table":
         table = Table(title=f"{title} ({len(df)} rows)")
         shown = df if not limit else df.head(limit)
+        marked = 0
+        if "status" in shown.columns:
+            bad = shown["status"].astype(str).isin(["diverged", "failed"])
+            marked = int(bad.sum())
+            shown = shown.assign(status=shown["status"].astype(str).where(
+                ~bad, shown["status"].astype(str) + "*"))
         cells = [[_cell(v) for v in row] for row in shown.itertuples(index=False)]
+        styles = ["bold red" if str(r[list(shown.columns).index("status")]).endswith("*")
+                  else None for r in cells] if "status" in shown.columns else [None] * len(cells)
         units = df.attrs.get("units", {})
-        heads = []
-        for c in df.columns:
-            unit = units.get(c)
-            heads.append(f"{c} \\[{unit}]" if unit and "." in str(c) else escape(str(c)))
+        names = [str(c) for c in df.columns]
         # numbers never fold: a column is at least as wide as its widest cell (whole run
-        # ids, to copy); long headers fold instead, the longest first, onto two lines at
-        # most, as far as the table needs to fit the terminal
-        widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(heads))]
-        caps = _header_caps(widths, [len(h) for h in heads], console.width)
-        for head, width, cap in zip(heads, widths, caps, strict=True):
+        # ids, to copy); long headers wrap instead, the longest first, to about half their
+        # length (after an underscore where one falls in the line), as far as the table
+        # needs to fit the terminal
+        widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(names))]
+        caps = _header_caps(widths, [len(h) for h in names], console.width)
+        for c, name, width, cap in zip(df.columns, names, widths, caps, strict=True):
+            unit = units.get(c)
+            text = _wrapped(name, cap) if cap is not None and cap < len(name) else name
+            head = f"{text} \\[{unit}]" if unit and "." in name else escape(text)
             table.add_column(head, min_width=width, overflow="fold", max_width=cap)
-        for r in cells:
-            table.add_row(*r)
+        for r, style in zip(cells, styles, strict=True):
+            table.add_row(*r, style=style)
         console.print(table)
+        if marked:
+            note.print(f"* {marked} run(s) not ok: a diverged run's metrics cover only the "
+                       "records before it left solver.error_bound (its distance to a plan "
+                       "stops growing there); a failed run has none", highlight=False)
         if limit and len(df) > limit:
             note.print(f"({len(df) - limit} more rows: --limit 0 shows all, --format csv exports)")
     else:
@@ -148,6 +185,20 @@ def _header_caps(cells: list[int], heads: list[int], width: int | None) -> list[
             break
         caps[k] -= min(excess, caps[k] - floor[k])
     return caps
+
+
+def _wrapped(name: str, width: int) -> str:
+    """A column name on lines of at most ``width`` characters, broken after underscores (a
+    part longer than the line folds)."""
+    lines, line = [], ""
+    for part in name.split("_"):
+        piece = part if not line else "_" + part
+        if line and len(line) + len(piece) > width:
+            lines.append(line + "_")
+            line = part
+        else:
+            line += piece
+    return "\n".join([*lines, line])
 
 
 def _cell(v: object) -> str:

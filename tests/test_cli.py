@@ -141,7 +141,11 @@ def test_validate_scenario(scenario_file):
     assert result.exit_code == 0
     for section in ("[solver]", "[tool]", "[initial]", "[controller]"):
         assert section in result.stdout
-    assert "kdls_rad_per_ft = 0.00139626" in result.stdout  # 8 deg/100ft, 6 digits
+    # in the file's units, labelled, no reprs; an LFM scenario has no servo or open loop
+    assert re.search(r"^\s+kdls\s+= 8 deg/100ft\s+open-loop curvature capability K_dls$",
+                     result.stdout, re.M)
+    assert "np.float64" not in result.stdout and "((" not in result.stdout
+    assert "[servo]" not in result.stdout and "[openloop]" not in result.stdout
     assert "design" not in result.stdout
 
 
@@ -151,7 +155,11 @@ def test_validate_study(tmp_path):
     result = invoke("validate", p)
     assert result.exit_code == 0
     assert "design: 4 runs = 2 grid points x 2 samples" in result.stdout
-    assert "'controller.kind': 'pi'" in result.stdout and "deg/100ft" in result.stdout
+    first = json.loads(invoke("validate", p, "--json").stdout)["design"]["head"][0]
+    # the first points with their values at 6 significant digits and their units
+    turn = float(first["disturbance.turn_rate"].split()[0])
+    assert (f"point 0 (grid 0, sample 0): controller.kind = pi, disturbance.turn_rate = "
+            f"{turn:.6g} deg/100ft") in result.stdout
     obj = json.loads(invoke("validate", p, "--json").stdout)
     assert obj["design"]["points"] == 4 and len(obj["design"]["head"]) == 4
     assert [h["controller.kind"] for h in obj["design"]["head"]] == ["pi", "pi", "qbpi", "qbpi"]
@@ -220,8 +228,13 @@ def test_sweep_progress_and_summary_non_tty(swept):
     assert lines[0].startswith("tinystudy: 0/4 runs stored (0 before this run)")
     assert any(line.startswith("tinystudy: 4/4 runs") for line in lines)
     m = re.fullmatch(r"tinystudy: 4 runs planned, 0 already stored, 4 run: 4 ok, 0 diverged, "
-                     r"0 failed; ([0-9.]+) s wall; stored in (.+)", lines[-1])
-    assert m, lines[-1]
+                     r"0 failed; ([0-9.]+) s wall; stored in (.+)", lines[-2])
+    assert m, lines[-2]
+    # saturation is off (the default): the summary says how much curvature the runs asked
+    runs = RunDatabase(d / "db").read_runs("tinystudy")
+    assert not runs["saturate"].any() and (runs["saturated_share"] == 0).all()
+    assert lines[-1] == (f"note: saturation is off in 4 LFM run(s); none demanded more than "
+                         f"K_dls; largest demand {runs['max_duty'].max():.3g} x K_dls")
     assert float(m.group(1)) > 0 and m.group(2) == str((d / "db").resolve())
     assert result.stdout == ""
 
@@ -355,3 +368,80 @@ def test_sweep_refuses_a_stability_only_file(tmp_path):
     assert f"drillctl stability {file}" in " ".join(res.output.split())
     assert "Traceback" not in res.output and not db.exists()
     assert CliRunner().invoke(app, ["stability", str(file), "--json"]).exit_code == 0
+
+
+# ------------------------------------------------------------------- what a study relies on
+
+#: PI with the Table 3 gains (left out: the defaults) under both readings, saturation off
+#: (the default): per-a has a 2.8 min delay margin against a 4.5 min delay, so it grows
+#: until it leaves the error bound, demanding ever more curvature.
+RELIES = tiny_scenario("relies", 5, controller=False).replace(
+    'duration = "50 min"', 'duration = "100 min"') + """
+[controller]
+kind = "pi"
+
+[sweep]
+controller.gain_basis = ["physical", "per-a"]
+"""
+
+
+@pytest.fixture(scope="module")
+def relies(tmp_path_factory):
+    d = tmp_path_factory.mktemp("relies")
+    (d / "study.toml").write_text(RELIES)
+    result = invoke("sweep", d / "study.toml", "--db", d / "db", "--jobs", "1", "--json")
+    return d, result
+
+
+def test_sweep_says_how_much_curvature_the_unclipped_runs_demanded(relies):
+    d, result = relies
+    assert result.exit_code == 0, result.output
+    demand = json.loads(result.stdout)["curvature_demand"]
+    runs = RunDatabase(d / "db").read_runs("relies")
+    over = runs[runs["saturated_share"] > 0]
+    assert demand["n_unclipped"] == 2 and demand["n_over"] == len(over) >= 1
+    assert demand["max_duty"] == runs["max_duty"].max() > 1.0
+    top = runs.loc[runs["max_duty"].idxmax()]
+    assert (demand["run_id"], demand["status"]) == (top["run_id"], top["status"])
+
+
+def test_runs_show_marks_a_diverged_run(relies):
+    d, _ = relies
+    runs = RunDatabase(d / "db").read_runs("relies")
+    assert set(runs["status"]) == {"ok", "diverged"}
+    res = invoke("runs", "show", "relies", "--db", d / "db")
+    assert res.exit_code == 0, res.output
+    rows = [ln for ln in res.stdout.splitlines() if ln.startswith("│")]
+    for r in runs.to_dict("records"):
+        (row,) = [ln for ln in rows if r["run_id"][:10] in ln]
+        assert ("diverged*" in row) == (r["status"] == "diverged")
+    assert "* 1 run(s) not ok: a diverged run's metrics cover only the records" in res.stderr
+    # saturation off: the largest demand is a default column (headers wrap after "_")
+    lines = res.stdout.splitlines()
+    top = next(i for i, ln in enumerate(lines) if ln.startswith("┏"))
+    bottom = next(i for i, ln in enumerate(lines) if ln.startswith("┡"))
+    cells = [[c.strip() for c in ln.strip("┃").split("┃")] for ln in lines[top + 1:bottom]]
+    assert ["".join(col) for col in zip(*cells, strict=True)] == [
+        "run_id", "gain_basis", "controller", "status", "inc_settling_time_min",
+        "azi_settling_time_min", "inc_final_abs_error_rad", "azi_final_abs_error_rad",
+        "max_duty"]
+
+
+def test_validate_says_which_defaults_the_study_runs(tmp_path):
+    p = tmp_path / "relies.toml"
+    p.write_text(RELIES)
+    res = invoke("validate", p)
+    assert res.exit_code == 0, res.output
+    notes = [ln for ln in res.stdout.splitlines() if ln.startswith("note: ")]
+    assert len(notes) == 2
+    assert notes[0].startswith("note: The study leaves controller.kpi, controller.kii, "
+                               "controller.kpa, controller.kia out: it runs the paper's "
+                               "Table 3 gains (kpi = 0.15, kii = 0.01 /min, kpa = 0.13, "
+                               "kia = 0.01 /min) under the gain bases the design varies")
+    assert notes[1].startswith("note: controller.saturate is false (the default)")
+    # an HFM scenario shows its servo, an LFM one does not
+    hfm = tmp_path / "hfm.toml"
+    hfm.write_text(tiny_scenario("hfm", 1).replace('seed = 1', 'seed = 1\nmodel = "hfm"'))
+    out = invoke("validate", hfm).stdout
+    assert "[servo]" in out and re.search(r"^\s+ta\s+= 0\.05 s\s+actuator lag T_a$", out, re.M)
+    assert "[servo]" not in res.stdout

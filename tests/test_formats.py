@@ -89,9 +89,10 @@ def same(a: pa.Table, b: pa.Table) -> bool:
 
 def in_current_format(table: pa.Table, dataset: str) -> pa.Table:
     """A format-1 file's rows as this drillctl stores them (drillctl.schema, "Format
-    versions"): runs without ``sensor_offset_ft``; time-series ``run_id`` a
+    versions"): runs without ``sensor_offset_ft`` (format 2); time-series ``run_id`` a
     ``large_string``; the declared columns in the declared order, those added since
-    version 1 null (none of them derivable from a format-1 part)."""
+    version 1 null (format 3: the loops as they run, ``max_duty``, the positions; none of
+    them derivable from a format-1 part)."""
     if dataset == "runs":
         table = table.drop_columns(["sensor_offset_ft"])
     elif dataset == "timeseries":

@@ -13,7 +13,8 @@ from test_wellpath_cli import invoke, one_error_line
 from tiny import tiny_scenario
 
 from drillctl import schema
-from drillctl.report.positions import positions_section
+from drillctl.report.context import open_context
+from drillctl.report.sections.positions import positions_section
 from drillctl.store import RunDatabase
 
 SURVEY = """
@@ -180,18 +181,14 @@ def test_a_sweep_stores_the_positions_and_the_report_reads_them(tmp_path):
     met = json.loads(one.stdout)["metrics"]
     for c in ("survey_error_north_ft", "target_zone_probability", "min_separation_factor"):
         assert row[c] == met[c], c
-    section = positions_section(runs)
+    # the report's section: its tables count the stored runs; without a plan the
+    # ellipses are along the first drawn run's hole (stations every 30 ft from its start),
+    # no error spread without drawn errors
+    section = positions_section(open_context(RunDatabase(db), "pos-sweep"))
     zone, sep = (t.frame for t in section.tables)
     assert zone["through the zone (true hole)"].sum() == runs["target_zone_hit"].sum()
     assert sep["min separation factor [-]"].min() == runs["min_separation_factor"].min()
-    # with the database: without a plan the ellipses are along the first drawn run's hole
-    # (stations every 30 ft from its start), no error spread without drawn errors
-    from drillctl.report.definition import read_definition, with_design_columns
-
-    store = RunDatabase(db)
-    defn = read_definition(store.read_study("pos-sweep"), runs)
-    figs = positions_section(with_design_columns(runs, defn), store, "pos-sweep",
-                             defn).figures
+    figs = section.figures
     assert [p.caption.split(" ")[0] for p in figs] == ["The", "ISCWSA"]
     first = runs.sort_values("point_index").iloc[0]
     ref = next(ln for ln in figs[0].figure.axes[1].get_lines() if ln.get_gid() == "reference")

@@ -27,8 +27,9 @@ from test_wellpath_cli import invoke
 from tiny import tiny_scenario
 
 from drillctl.report import positions_figures as PF
-from drillctl.report.definition import read_definition, with_design_columns
-from drillctl.report.positions import SAMPLE_RUNS, positions_section
+from drillctl.report.context import open_context
+from drillctl.report.positions import SAMPLE_RUNS
+from drillctl.report.sections.positions import positions_section
 from drillctl.store import RunDatabase
 from drillctl.wellpath.plan import resample
 from drillctl.wellpath.uncertainty.propagation import station_covariance
@@ -105,10 +106,9 @@ def _lines(fig, prefix: str, panel: int | None = None) -> dict:
 
 def test_the_section_draws_what_is_stored(stored):
     db, sid = stored
-    runs = db.read_runs(sid)
-    defn = read_definition(db.read_study(sid), runs)
-    runs = with_design_columns(runs, defn)
-    section = positions_section(runs, db, sid, defn)
+    ctx = open_context(db, sid)
+    runs, defn = ctx.runs(), ctx.definition
+    section = positions_section(ctx)
     ellipses, spread, separation = (p.figure for p in section.figures)
     k = PF.ELLIPSE_K
     # the target zone: the plan's position at 150 ft MD, radius 3 ft, in both views

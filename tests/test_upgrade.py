@@ -33,16 +33,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from test_formats import (
-    V,
-    as_format_1,
-    data,
-    dataset_of,
-    db_files,
-    in_current_format,
-    same,
-    version,
-)
+from test_formats import as_format_1, data, dataset_of, db_files, in_current_format, same, version
 from test_runner import DESIGN
 from test_selfheal import cli, lost_and_duplicated, make_study, parts, pristine, sweep
 from test_store_engines import ENGINES
@@ -58,6 +49,9 @@ __all__ = ["pristine"]  # the module-scoped database fixture, shared with test_s
 
 #: A column of the current runs schema that the previous release did not write.
 NEW_COLUMN = "predictor_kdls_scale"
+
+#: the format version this drillctl writes.
+NOW = schema.FORMAT_VERSION
 
 
 def runs_arrow_schema() -> pa.Schema:
@@ -186,8 +180,8 @@ def test_db_check_exits_1_and_repair_quarantines_without_simulating(aged):
 
 def test_db_upgrade_leaves_what_needs_simulating_and_says_so(aged):
     """Old-layout parts cannot be rewritten without simulating: db upgrade rewrites the rest
-    of the study (format version 1 to V), leaves them as they are, names them and the way
-    out, and exits 1; a study another process writes is skipped, said so."""
+    of the study (format version 1 to this drillctl's), leaves them as they are, names them
+    and the way out, and exits 1; a study another process writes is skipped, said so."""
     db, heal, _, _ = aged
     old = {p: p.read_bytes() for p in parts(db, "heal") if version(p) == 0}
     assert len(old) == 4
@@ -199,10 +193,10 @@ def test_db_upgrade_leaves_what_needs_simulating_and_says_so(aged):
     assert "other: not upgraded: study 'other'" in result.stdout
     assert "its sweep upgrades it" in result.stdout
     assert {p: p.read_bytes() for p in old} == old
-    assert all(version(p) == V for p in parts(db, "heal") if p not in old)
+    assert all(version(p) == NOW for p in parts(db, "heal") if p not in old)
     assert sweep(heal, db).exit_code == 0  # the sweep supersedes them and recomputes
     assert cli("db", "upgrade", "--db", db).exit_code == 0
-    assert all(version(p) == V for p in db_files(db))
+    assert all(version(p) == NOW for p in db_files(db))
 
 
 def test_readers_of_a_mixed_study_are_honest(aged):
@@ -311,7 +305,7 @@ def killed(tmp_path_factory):
     thread.start()
     try:
         deadline = time.monotonic() + 60
-        while proc.poll() is None and time.monotonic() < deadline and version(aim) != V:
+        while proc.poll() is None and time.monotonic() < deadline and version(aim) != NOW:
             time.sleep(0.001)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
@@ -326,18 +320,18 @@ def killed(tmp_path_factory):
 
 @pytest.mark.parametrize("then", ["db upgrade", "sweep"])
 def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
-    """After the kill (:func:`killed`) every file is whole, in version 1 or V, with its rows
-    and values (in this format's columns once rewritten), and drillctl reads what it read
-    before (a reader meets the database in the state the kill froze); the next `db
-    upgrade` (or sweep) finishes it: every file in version V with its rows and values,
-    nothing lost or duplicated, nothing recomputed."""
+    """After the kill (:func:`killed`) every file is whole, in version 1 or today's, with its rows
+    and values (in the current format's columns once rewritten), and drillctl reads what it
+    read before (a reader meets the database in the state the kill froze); the next `db
+    upgrade` (or sweep) finishes it: every file in this drillctl's format with its rows and
+    values, nothing lost or duplicated, nothing recomputed."""
     src, f, before, runs = killed
     db = tmp_path / "db"
     shutil.copytree(src, db)
     files = [db / rel for rel in before]
     versions = [version(p) for p in files]  # every file whole (its footer reads) ...
-    assert set(versions) == {1, V}, versions  # ... in its old version or in the new one
-    for p in files:  # the rows and values as stored, in format 1 or as this format has them
+    assert set(versions) == {1, NOW}, versions  # ... in its old version or in the new one
+    for p in files:  # the rows and values as stored, in format 1 or as today's has them
         old = before[p.relative_to(db)]
         assert (same(data(p), old) or same(data(p), in_current_format(old, dataset_of(p)))
                 or p.name == "study.parquet"), p
@@ -351,7 +345,7 @@ def test_kill_9_during_db_upgrade_loses_nothing(killed, tmp_path, then):
         again = sweep(f, db)
         assert again.exit_code == 0, again.output
         assert "18 already stored, 0 run" in again.stderr
-    assert all(version(p) == V for p in db_files(db))
+    assert all(version(p) == NOW for p in db_files(db))
     assert not list(db.rglob("*.tmp"))
     for p in files:
         if p.name != "study.parquet":

@@ -1,8 +1,9 @@
 """Where the well is: the survey's position error, the target zone and the offset wells.
 
-One section (:func:`positions_section`) for a study whose runs have survey stations, a
-target zone or offset wells: the per-controller summary of
-:func:`drillctl.wellpath.summary.position_summary` as two tables,
+The data of the report's "Where the well is" section
+(:func:`drillctl.report.sections.positions.positions_section`) for a study whose runs have
+survey stations, a target zone or offset wells: the per-controller summary of
+:func:`drillctl.wellpath.summary.position_summary` as two tables (:func:`position_tables`),
 
 * **target zone and survey error**: runs through the zone (true and surveyed hole), the
   Monte Carlo share of true holes through it with its 95 % Wilson interval beside the
@@ -12,15 +13,15 @@ target zone or offset wells: the per-controller summary of
 * **offset wells**: the smallest and the median of the runs' minimum ISCWSA separation
   factors (k = 3.5), the runs below 1, and the true holes' closest approach.
 
-and, given the database (:func:`position_plots`, :mod:`drillctl.report.positions_figures`),
-the figures: the error model's ellipses at :data:`~.positions_figures.ELLIPSE_K` sigma
-along the reference path (the plan, resampled every survey interval from its first station;
-without a plan the first drawn run's hole, its stations every interval from its start) with
-the target zone and the true and surveyed paths of the first :data:`SAMPLE_RUNS` ok runs of
-each controller (design order); with drawn errors, every run's surveyed minus true at its
-last station against the model's ellipse of the drawn terms there (along the first drawn
-run's stations down to its last); with offset wells, the separation factor over depth of
-the runs drawn.
+and the figures (:func:`position_plots`, drawn by
+:mod:`drillctl.report.positions_figures`): the error model's ellipses at
+:data:`~.positions_figures.ELLIPSE_K` sigma along the reference path (the plan, resampled
+every survey interval from its first station; without a plan the first drawn run's hole,
+its stations every interval from its start) with the target zone and the true and surveyed
+paths of the first :data:`SAMPLE_RUNS` ok runs of each controller (design order); with
+drawn errors, every run's surveyed minus true at its last station against the model's
+ellipse of the drawn terms there (along the deepest drawn run's stations); with offset
+wells, the separation factor over depth of the runs drawn.
 """
 
 from __future__ import annotations
@@ -28,23 +29,16 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..analysis import wilson_interval
 from ..wellpath.summary import position_summary
 from . import positions_figures as PF
-from .html import Plot, Section, Table
+from .html import Plot, Table
 from .labels import header
-from .tables import wilson_interval
 
 #: Runs of each controller whose true and surveyed paths are drawn.
 SAMPLE_RUNS = 3
 _TRACK = ("md_ft", "tvd_ft", "north_ft", "east_ft", "inc_rad", "azi_rad", "surveyed_tvd_ft",
           "surveyed_north_ft", "surveyed_east_ft", "separation_factor")
-
-
-def _sample(runs: pd.DataFrame) -> pd.DataFrame:
-    ok = runs[runs["status"].astype(str) == "ok"]
-    order = "point_index" if "point_index" in ok else "run_id"
-    return (ok.sort_values(order).groupby("controller", sort=True, group_keys=False)
-            .head(SAMPLE_RUNS))
 
 
 def _reference(plan, em, interval_ft: float, first: dict):
@@ -99,16 +93,18 @@ def _spread_plot(drawn: pd.DataFrame, tracks: dict, survey, vs_azi: float) -> Pl
                         f"model's {k:g}-sigma ellipse of the drawn terms.")
 
 
-def position_plots(db, study_id: str, runs: pd.DataFrame, defn) -> tuple[list[Plot], str]:
-    """The section's figures (module docstring) and a paragraph saying what they show;
-    none for a study without an error model or without stored positions."""
+def position_plots(ctx) -> tuple[list[Plot], str]:
+    """The section's figures (module docstring) and a paragraph saying what they show, from
+    a :class:`~drillctl.report.context.ReportContext`; none for a study without an error
+    model or without stored positions."""
+    defn = ctx.definition
     base = getattr(defn, "base", None)
     survey = getattr(base, "survey", None)
     em = getattr(survey, "error_model", None)
-    sample = _sample(runs) if em is not None and len(runs) else runs.iloc[:0]
-    if not len(sample):
+    sample = ctx.sample(SAMPLE_RUNS) if em is not None and ctx.n_runs else None
+    if sample is None or not len(sample):
         return [], ""
-    ts = db.read_timeseries(study_id, run_ids=sample["run_id"].astype(str).tolist())
+    ts = ctx.timeseries(sample["run_id"].astype(str).tolist(), _TRACK)
     if ts.empty or not set(_TRACK) <= set(ts.columns):
         return [], ""
     from .responses import run_labels
@@ -116,10 +112,14 @@ def position_plots(db, study_id: str, runs: pd.DataFrame, defn) -> tuple[list[Pl
     labels = run_labels(sample, defn)
     kind = dict(zip(sample["run_id"].astype(str), sample["controller"].astype(str),
                     strict=True))
-    tracks = {}
-    for rid, g in ts.sort_values("t_min").groupby(ts["run_id"].astype(str), sort=False):
-        g = g[np.isfinite(g["md_ft"].to_numpy(float))]
-        tracks[labels.get(rid, rid)] = (kind[rid], {c: g[c].to_numpy(float) for c in _TRACK})
+    groups = dict(tuple(ts.groupby(ts["run_id"].astype(str))))
+    tracks = {}  # in the sample's order: the first is the first run of the first controller
+    for rid in sample["run_id"].astype(str):
+        if rid in groups:
+            g = groups[rid].sort_values("t_min")
+            g = g[np.isfinite(g["md_ft"].to_numpy(float))]
+            tracks[labels.get(rid, rid)] = (kind[rid], {c: g[c].to_numpy(float)
+                                                        for c in _TRACK})
     first = next(iter(tracks.values()))[1]
     k = PF.ELLIPSE_K
     ref, cov, vs_azi = _reference(defn.plan, em, survey.interval_ft, first)
@@ -138,7 +138,8 @@ def position_plots(db, study_id: str, runs: pd.DataFrame, defn) -> tuple[list[Pl
                 "the first drawn run's hole, every survey interval from its start")
              + f"; the true and surveyed (known) paths of the first {SAMPLE_RUNS} ok runs "
              "of each controller.")
-    done = runs[runs["status"].astype(str) == "ok"]
+    done = ctx.runs(["controller", "survey_error_north_ft", "survey_error_east_ft",
+                     "survey_error_tvd_ft", "last_station_md_ft"], ok=True)
     drawn = done[done["survey_error_north_ft"].notna()]
     if survey.draw_errors and len(drawn):
         plots.append(_spread_plot(drawn, tracks, survey, vs_azi))
@@ -158,10 +159,9 @@ def position_plots(db, study_id: str, runs: pd.DataFrame, defn) -> tuple[list[Pl
     return plots, words
 
 
-def positions_section(runs: pd.DataFrame, db=None, study_id: str | None = None,
-                      defn=None) -> Section | None:
-    """The section (module docstring), or None when no run has positions to show; the
-    figures only given the database, the study and its definition."""
+def position_tables(runs: pd.DataFrame) -> tuple[list[Table], tuple[str, ...]] | None:
+    """The section's tables and paragraph (module docstring) from the runs table, or None
+    when no run has positions to show."""
     summary = position_summary(runs)
     if summary.empty:
         return None
@@ -207,6 +207,4 @@ def positions_section(runs: pd.DataFrame, db=None, study_id: str | None = None,
              "chance the ISCWSA model gives each run's true hole, given its surveyed path. "
              "The separation factor is taken at the bit's known position at every record "
              "(Sawaryn et al., SPE Drilling & Completion 2019).",)
-    plots, words = position_plots(db, study_id, runs, defn) if db is not None else ([], "")
-    return Section("Where the well is", paragraphs=paras + ((words,) if words else ()),
-                   tables=tuple(tables), figures=tuple(plots), anchor="positions")
+    return tables, paras

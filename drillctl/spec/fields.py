@@ -29,7 +29,7 @@ SCHEMA: dict[str, dict[str, P.Param]] = {
     if name not in ("plan", "offset_wells")
 }
 #: Sections that are well paths: ``[plan]`` (:mod:`drillctl.wellpath.plan`) and the array
-#: of tables ``[[offset_wells]]`` (:mod:`drillctl.wellpath.offsets`).
+#: of tables ``[[offset_wells]]`` (:mod:`drillctl.wellpath.offset_wells`).
 WELL_SECTIONS = ("plan", "offset_wells")
 
 #: Sections that belong to a study (design, storage, stability): the design is checked by

@@ -23,7 +23,7 @@ from .. import scenario as sc
 from .. import stepsize
 from ..errors import SpecError
 from ..parameters import MIN_INC_DEG, REQUIRED, Field
-from ..wellpath.offsets import OffsetWell
+from ..wellpath.offset_wells import OffsetWell
 from ..wellpath.plan import STRUCTURE_KEYS, WellPlan, plan_at, plan_from_raw, reference_attitude
 from ..wellpath.survey import Survey
 from ..wellpath.target import TargetZone
@@ -147,7 +147,7 @@ def read_target_zone(ctx: Context, get: Callable, plan: WellPlan | None) -> Targ
 
 def read_offset_wells(ctx: Context, raw: Mapping, survey: Survey | None
                       ) -> tuple[OffsetWell, ...]:
-    """``[[offset_wells]]`` (:mod:`drillctl.wellpath.offsets`): each entry's well path (read
+    """``[[offset_wells]]`` (:mod:`drillctl.wellpath.offset_wells`): each entry's well path (read
     as ``[plan]`` is), name, hole diameter and error model (default: the run's)."""
     body = raw.get("offset_wells")
     if body is None:

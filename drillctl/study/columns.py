@@ -206,14 +206,9 @@ def _unit_factor(unit: str | None, column_unit: str) -> float:
     plain number), pint's otherwise (NaN: another dimension)."""
     if unit is None or unit.replace(" ", "") == column_unit.replace(" ", ""):
         return 1.0
-    import pint
+    from ..units import same_dimension, unit_factor  # the parent only: the design is built there
 
-    from ..units import unit_factor  # the parent only: the design is built there
-
-    try:
-        return unit_factor(unit, column_unit)
-    except pint.DimensionalityError:
-        return math.nan
+    return unit_factor(unit, column_unit) if same_dimension(unit, column_unit) else math.nan
 
 
 def written_values(raw: Mapping) -> dict[str, float]:

@@ -1,140 +1,62 @@
-"""Offset wells and the separation factor along a run: ``[[offset_wells]]``.
+"""Where the bit is relative to the plan: high/low and left/right of it, as a driller reads it.
 
-Each offset well is a surveyed well path (stations inline or in a CSV file and a tie-in, read
-as ``[plan]`` is, :func:`drillctl.wellpath.plan.plan_from_raw`) with its own ISCWSA error
-model (its first station is its tie-in, with zero uncertainty)::
+For a point x (the bit), the nearest point of the plan P(s*) at plan depth s*
+(:func:`drillctl.wellpath.metrics.distance_to_plan`: on the arcs between its stations, so a
+point beyond the last station is measured from that station) carries the toolface frame
+of the plan's direction t = (cos I, sin I cos A, sin I sin A) in (TVD, north, east):
 
-    [[offset_wells]]
-    name = "A-2"
-    stations = [{ md = "0 ft", inc = "0 deg", azi = "0 deg" }, ...]
-    tie_in = { md = "0 ft", tvd = "0 ft", north = "120 ft", east = "0 ft" }
-    hole_diameter = "8.5 in"
-    error_model = { model = "ISCWSA MWD Rev4", latitude = "60 deg", b_total = "50000 nT",
-                    dip = "72 deg", declination = "-4 deg" }     # default: the run's own
+    h = dt/dI            = (-sin I, cos I cos A, cos I sin A)     high side
+    r = (dt/dA) / sin I  = (0, -sin A, cos A)                     right (clockwise)
 
-**The separation factor along a run** (:func:`separation_along`).  At every point of the
-run's surveyed path (for a run: the bit's known position at every record,
-:func:`drillctl.wellpath.surveyed.known_positions`, with the covariance the run's error model
-gives there), the offset's nearest point (closest approach on its minimum-curvature arcs,
-:func:`drillctl.wellpath.metrics.distance_to_arcs`) with the offset's covariance there, and
-the ISCWSA separation factor of the pair (Sawaryn et al., SPE Drilling & Completion 34(1),
-2019, k = 3.5: :func:`drillctl.wellpath.uncertainty.separation.separation_factor`).  The
-run's value is the smallest over its points and offset wells.
+(at I = 0, r is the same formula and h points along the plan's azimuth).  The offsets
+
+    e_hs = (x - P(s*)) . h      positive: the bit is above the plan (on its high side)
+    e_rt = (x - P(s*)) . r      positive: right of the plan, looking down the hole
+
+are the components of the offset in the plane normal to the plan: the view of a
+travelling cylinder plot, with the plan as its axis.  Their root sum of squares is the
+distance to the plan wherever the nearest point lies inside the plan (the offset is then
+normal to t); the along-hole remainder ``(x - P(s*)) . t`` (non-zero only beyond an end of
+the plan) is returned too.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from functools import lru_cache
-
 import numpy as np
 
-from .metrics import distance_to_arcs
+from .metrics import distance_to_plan
 from .plan import WellPlan, plan_at
-from .uncertainty.propagation import ErrorModel, covariance_along
-from .uncertainty.separation import separation_factor
 
-_NEV = [1, 2, 0]  # (TVD, N, E) -> (N, E, V)
+__all__ = ["frame_at", "plan_offsets"]
 
 
-@dataclass(frozen=True)
-class OffsetWell:
-    """One ``[[offset_wells]]`` entry (internal units, ft, rad).
+def frame_at(inc_rad, azi_rad) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The unit tangent t, high-side h and right r [m, 3] in (TVD, N, E) at attitudes: the
+    borehole frame of :func:`drillctl.wellpath.uncertainty.ellipsoid.hla_rotation` (its
+    lateral is the right), reordered from (north, east, vertical)."""
+    from .uncertainty.ellipsoid import hla_rotation
 
-    Attributes
-    ----------
-    name : str
-    path : WellPlan
-        Its survey stations and tie-in (``look_ahead`` unused).
-    error_model : ErrorModel
-    hole_diameter_ft : float or None
-        Its hole diameter (None: taken as 0, the rule between hole centres).
-    """
-
-    name: str
-    path: WellPlan
-    error_model: ErrorModel
-    hole_diameter_ft: float | None = None
-
-    @property
-    def radius_ft(self) -> float:
-        return 0.5 * (self.hole_diameter_ft or 0.0)
+    rows = hla_rotation(np.atleast_1d(np.asarray(inc_rad, dtype=float)),
+                        np.atleast_1d(np.asarray(azi_rad, dtype=float)))[..., [2, 0, 1]]
+    return rows[:, 2], rows[:, 0], rows[:, 1]
 
 
-@lru_cache(maxsize=64)
-def _stations(well: OffsetWell):
-    md, inc, azi, pos = well.path.stations
-    return md, inc, azi, pos
+def plan_offsets(points_ft, plan: WellPlan) -> dict[str, np.ndarray]:
+    """High/low and left/right offsets of bit positions ``points_ft`` [m, 3] (TVD, north,
+    east) [ft] from the plan ``plan``.
 
-
-def offset_covariance(well: OffsetWell, md_ft) -> np.ndarray:
-    """The offset well's covariance [m, 3, 3] (north, east, vertical) [ft^2] at depths on it
-    (:func:`drillctl.wellpath.uncertainty.propagation.covariance_along` over its stations)."""
-    md, inc, azi, pos = _stations(well)
-    return covariance_along(well.error_model, md, inc, azi, pos[:, 0], md_ft)
-
-
-@dataclass(frozen=True)
-class Separation:
-    """The separation factor at the points of a reference path (arrays over points [m]).
-
-    Attributes
-    ----------
-    factor : ndarray [m]
-        The smallest over the offset wells (NaN without offsets).
-    offset : ndarray of int [m]
-        The offset well it belongs to (index; -1: none).
-    distance_ft : ndarray [m]
-        Centre-to-centre distance to that offset's nearest point.
-    """
-
-    factor: np.ndarray
-    offset: np.ndarray
-    distance_ft: np.ndarray
-
-
-def separation_along(points_ft, cov_nev_ft2, radius_ft: float,
-                     offsets: tuple[OffsetWell, ...]) -> Separation:
-    """The separation factor of reference points against offset wells (module docstring).
-
-    Parameters
-    ----------
-    points_ft : array_like [m, 3]
-        Reference positions (TVD, north, east).
-    cov_nev_ft2 : array_like [m, 3, 3]
-        Their covariances (north, east, vertical).
-    radius_ft : float
-        The reference hole's radius.
-    offsets : tuple of OffsetWell
+    Returns
+    -------
+    dict of ndarray [m]
+        ``plan_md_ft`` (depth of the nearest plan point s*), ``high_ft`` (e_hs),
+        ``right_ft`` (e_rt), ``along_ft`` (the remainder along the plan's tangent), and
+        ``distance_ft`` (3-D distance to the plan).
     """
     pts = np.atleast_2d(np.asarray(points_ft, dtype=float))
-    m = pts.shape[0]
-    best = np.full(m, np.nan)
-    which = np.full(m, -1, dtype=np.int64)
-    dist = np.full(m, np.nan)
-    for k, well in enumerate(offsets):
-        md, inc, azi, pos = _stations(well)
-        d, near = distance_to_arcs(pts, md, inc, azi, pos)
-        _, _, off_pos = plan_at(well.path, near)
-        sf = separation_factor(pts[:, _NEV], cov_nev_ft2, off_pos[:, _NEV],
-                               offset_covariance(well, near), radius_ft, well.radius_ft)
-        better = ~(sf >= best)  # NaN best: the first offset
-        better &= np.isfinite(sf)
-        best = np.where(better, sf, best)
-        which = np.where(better, k, which)
-        dist = np.where(better, d, dist)
-    return Separation(best, which, dist)
-
-
-def closest_distance(points_ft, offsets: tuple[OffsetWell, ...]) -> float:
-    """The smallest centre-to-centre distance [ft] of points (TVD, N, E) to the offset
-    wells' paths (NaN without offsets or points)."""
-    pts = np.atleast_2d(np.asarray(points_ft, dtype=float))
-    out = math.nan
-    for well in offsets:
-        md, inc, azi, pos = _stations(well)
-        if pts.shape[0]:
-            d, _ = distance_to_arcs(pts, md, inc, azi, pos)
-            out = float(np.nanmin([out, d.min()]))
-    return out
+    dist, s = distance_to_plan(pts, plan)
+    inc, azi, pos = plan_at(plan, s)
+    t, h, r = frame_at(inc, azi)
+    d = pts - pos
+    return {"plan_md_ft": s, "high_ft": np.einsum("mk,mk->m", d, h),
+            "right_ft": np.einsum("mk,mk->m", d, r), "along_ft": np.einsum("mk,mk->m", d, t),
+            "distance_ft": dist}

@@ -234,7 +234,7 @@ def plan_from_raw(body: Mapping[str, Any], error: ErrorAt, toml_name: str,
         The TOML text, to find the line of a station.
     key : str
         The table's dotted key in error messages (``"offset_wells[0]"`` for an offset
-        well, :mod:`drillctl.wellpath.offsets`).
+        well, :mod:`drillctl.wellpath.offset_wells`).
     accepted : tuple of str
         The keys the table may hold.
 

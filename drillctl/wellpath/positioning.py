@@ -167,7 +167,7 @@ def batch_positions(t_min, rec, packed, positioning: Sequence, plans: Sequence,
         if pos.target_zone is not None:
             _zone_true(cols, i, pos.target_zone, run)
         if pos.offset_wells:
-            from .offsets import closest_distance
+            from .offset_wells import closest_distance
 
             cols["min_offset_distance_ft"][i] = closest_distance(run.pos, pos.offset_wells)
         if pos.survey is None or packed.survey_n[i] == 0:
@@ -307,7 +307,7 @@ def _separation(cols: dict, i: int, pos: Positioning, path: SurveyedPath, known,
                 run: _Run) -> np.ndarray:
     """The separation factor at every record (module docstring); the run's minimum into
     ``cols``."""
-    from .offsets import separation_along
+    from .offset_wells import separation_along
     from .uncertainty.propagation import covariance_along
 
     cov = covariance_along(pos.error_model, path.md_ft, path.inc_rad, path.azi_rad,
