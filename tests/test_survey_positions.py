@@ -125,15 +125,22 @@ def _antithetic(model: str, scens: list[Scenario]
     return e[0], e[1], final
 
 
-def _model_covariance(model: str, scen: Scenario) -> tuple[np.ndarray, np.ndarray]:
+def _zeroed(packed):
+    """``packed`` with its drawn values 0 (error-free stations)."""
+    return dataclasses.replace(packed, draws=dataclasses.replace(
+        packed.draws, values=0.0 * packed.draws.values))
+
+
+def _model_covariance(model: str, scen: Scenario, every: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """(the true stations' MD [ft], the model's covariance of the drawn terms at the last
-    one [ft^2, north-east-vertical]) along the error-free run of ``scen``."""
-    nominal = pack([scen])
-    nominal = dataclasses.replace(nominal, draws=dataclasses.replace(
-        nominal.draws, values=0.0 * nominal.draws.values))
+    one [ft^2, north-east-vertical]; at every one with ``every``) along the error-free run
+    of ``scen``."""
+    nominal = _zeroed(pack([scen]))
     res = simulate_packed(model, scen.solver, nominal, positioning=[Positioning.of(scen)])
     _, md, inc, azi, pos = _true_stations(nominal, res.rec[0])
-    return md, draws.measurement_covariance(EM, md, inc, azi, pos[:, 0])[-1]
+    cov = draws.measurement_covariance(scen.survey.error_model, md, inc, azi, pos[:, 0])
+    return md, (cov if every else cov[-1])
 
 
 def _true_stations(packed, rec: np.ndarray):
@@ -265,3 +272,52 @@ def test_closed_loop_spread_at_the_last_station_is_the_model_covariance(model):
     lr, t2 = spread_statistics(odd, sigma)
     assert lr < CHI2_6_0999, lr
     assert t2 < CHI2_3_0999, t2
+
+
+def test_target_zone_hits_are_the_model_probability_in_the_closed_loop():
+    """Over a closed-loop Monte Carlo the share of true holes through the target zone is
+    the mean of the stored probabilities the model gives each run (total probability:
+    each hit is a Bernoulli of its run's probability, the runs independent), so
+    z = (hits - sum p) / sqrt(sum p (1 - p)) is standard normal; refused beyond 3.29 (0.1 %
+    two-sided).  The stored probability is the chance given the run's surveyed path: this
+    holds when the loop holds the surveyed path where it steers it (the true hole the
+    surveyed one minus the errors), here the QBPI gains of the paper's Table 3; a loop too
+    gentle to steer (the closed-loop spread test's gains) leaves the true hole where the
+    formation takes it and the surveyed one spread instead (300 runs: 99.7 % hits against a
+    mean probability of 0.32).  MWD Rev4 from a tie-in at 1000 ft: every term of the model
+    is drawn (no curvature terms, no slot allowance), so the stored probability's covariance
+    is that of the draws.  The zone: radius one lateral sigma of the drawn errors at 2500 ft
+    MD of the error-free hole (7.8 ft), its centre half a sigma off that hole.  Measured:
+    49.3 % hits, mean probability 0.444, z = 1.73."""
+    from drillctl.wellpath.target import TargetZone
+
+    em4 = dataclasses.replace(EM, model="ISCWSA MWD Rev4")
+    assert draws.measurement_terms(em4) == em4.terms and not em4.surface_allowance
+    sv = Survey(95.0, error_model=em4, draw_errors=True)
+    base = dataclasses.replace(
+        open_loop(sv, minutes=600.0, disturbance=Disturbance(-1.0 * DEG / 100.0,
+                                                             -0.8 * DEG / 100.0)),
+        controller=Controller(kind="qbpi", kpi=0.15, kii_per_min=0.01, kpa=0.13,
+                              kia_per_min=0.01),
+        target=Attitude(35.0 * DEG, 40.0 * DEG))
+    md, sigma_all = _model_covariance("lfm", base, every=True)
+    nominal = simulate_packed("lfm", base.solver, _zeroed(pack([base])), positioning=[None])
+    rec = nominal.rec[0]
+    inc, azi, pos = true_at([2500.0], rec[:, L.S_MD], rec[:, L.S_TVD:L.S_EAST + 1],
+                            rec[:, L.S_INC], rec[:, L.S_AZI])
+    t = mc.direction(inc, azi)[0]
+    across = np.cross(t, [1.0, 0.0, 0.0])
+    across /= np.linalg.norm(across)
+    j = int(np.argmin(np.abs(md - 2500.0)))
+    c = sigma_all[j][np.ix_([2, 0, 1], [2, 0, 1])]  # (TVD, N, E)
+    lateral = math.sqrt(0.5 * (np.trace(c) - t @ c @ t))
+    centre = pos[0] + 0.5 * lateral * across
+    zone = TargetZone(*centre, radius_ft=lateral)
+    scens = [dataclasses.replace(base, seed=30_000 + r, target_zone=zone) for r in range(300)]
+    res = simulate_packed("lfm", base.solver, pack(scens),
+                          positioning=[Positioning.of(s) for s in scens])
+    hits = res.metrics["target_zone_hit"].astype(bool)
+    p = res.metrics["target_zone_probability"]
+    assert np.isfinite(p).all() and 0.1 < p.mean() < 0.9
+    z = (hits.sum() - p.sum()) / math.sqrt(np.sum(p * (1.0 - p)))
+    assert abs(z) < 3.29, (hits.mean(), p.mean(), z)

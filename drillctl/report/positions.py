@@ -204,7 +204,9 @@ def position_tables(runs: pd.DataFrame) -> tuple[list[Table], tuple[str, ...]] |
              "measured; surveyed minus true is the position error the survey leaves. The "
              "Monte Carlo share counts the runs whose true hole passed within the target "
              "zone's radius; the error-model probability is the mean over the runs of the "
-             "chance the ISCWSA model gives each run's true hole, given its surveyed path. "
+             "chance the ISCWSA model gives each run's true hole, given its surveyed path; "
+             "the two agree when the loop holds the surveyed path where it steers it, and "
+             "differ when the formation, not the controller, decides where the hole goes. "
              "The separation factor is taken at the bit's known position at every record "
              "(Sawaryn et al., SPE Drilling & Completion 2019).",)
     return tables, paras
