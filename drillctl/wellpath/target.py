@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ndtr
 
 from .metrics import distance_to_arcs
 
@@ -97,7 +96,8 @@ def disc_probability(mean, cov, radius: float) -> float:
     is steepest for a small s2).  A vanishing s2 makes the bracket an indicator and the
     integral a difference of two normal integrals; a vanishing s1 too, a point's test.
     """
-    from scipy.integrate import quad
+    from scipy.integrate import quad  # scipy where a probability is asked for: the spec
+    from scipy.special import ndtr  # reads this module's TargetZone without it
 
     mu = np.asarray(mean, dtype=float)
     vals, vecs = np.linalg.eigh(np.asarray(cov, dtype=float))
