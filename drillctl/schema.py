@@ -269,11 +269,14 @@ METRICS: tuple[Column, ...] = tuple(
              "largest DLS of the drilled path over any 100 ft course (null: no plan)",
              "ISCWSA unwanted curvature of the drilled path, 100 ft courses (null: no plan)",
              "unwanted curvature as a percentage of the plan's own curvature over the "
-             "drilled depths (null: no plan)"), strict=True))
+             "drilled depths (null: no plan)"), strict=True)) + (
+    _c("final_md_ft", _F, "ft", "metric", "measured depth of the bit at the run's last "
+       "record (solver.until_md when it got there; null: diverged at once)", nullable=True,
+       since=3),
+)
 #: Where the well is, as surveyed and as drilled (:mod:`drillctl.wellpath.positioning`):
 #: null where the run has no survey stations, target zone or offset well.
 POSITIONS: tuple[Column, ...] = _since(3, (
-    _c("final_md_ft", _F, "ft", "metric", "the bit's measured depth at the run's last record"),
     _null("last_station_md_ft", _F, "ft", "metric",
           "true measured depth of the last survey station taken (null: no survey)"),
     _null("survey_error_north_ft", _F, "ft", "metric",

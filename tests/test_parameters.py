@@ -48,13 +48,15 @@ PARTS = {"": sc.Scenario, "solver": sc.AutoSolver, "tool": sc.Tool, "initial": s
          "survey.error_model": ErrorModel, "target_zone": TargetZone}
 #: Attributes that are the structure of a scenario, not one key's value: its parts, the ROP
 #: and formation schedules, the integral gains per controller domain (``controller.kii``
-#: reads ``kii_internal``), the plan's stations and tie-in (``drillctl.wellpath.plan``).
+#: reads ``kii_internal``), the plan's stations and tie-in (``drillctl.wellpath.plan``), the
+#: automatic step's rule version (hashed into the run id, no key).
 STRUCTURE = {"solver", "tool", "initial", "target", "start", "disturbance", "controller",
              "servo", "openloop", "survey", "plan", "tool.rop_schedule", "disturbance.steps",
              "disturbance.random", "controller.kii_per_min", "controller.kia_per_min",
              "controller.kii_per_ft", "controller.kia_per_ft", "plan.md_ft", "plan.inc_rad",
              "plan.azi_rad", "plan.tie_md_ft", "plan.tie_pos_ft", "survey.error_model",
-             "survey.error_model.slot_allowance", "target_zone", "offset_wells"}
+             "survey.error_model.slot_allowance", "target_zone", "offset_wells",
+             "solver.rule_version"}
 #: Attributes whose dataclass default is not the key's: an AutoSolver's tolerance (the key
 #: has none, ``step = "auto"`` needs it; the field's value stands over Solver's property).
 OWN_DEFAULT = {"solver.tolerance_rad"}

@@ -98,32 +98,33 @@ def weighted(hist, j, w, lane):
 
 
 @njit(**JIT)
-def take_station(z, o, i, h, hist, sv, n_sv, k, t, inc0, azi0, md0, depth, rop_t, rop_v,
-                 rop_n, r, draw_ids, draw_n, draw_field, draw_values, stations):
-    """Survey mode: the stations taken by time t (step i), in order; the latest becomes the
-    measurement of every stage until the next; returns the next station's index.
+def take_station(z, o, n_avail, h, hist, sv, n_sv, k, t, inc0, azi0, t_pos, md0, depth, rop_t,
+                 rop_v, rop_n, r, draw_ids, draw_n, draw_field, draw_values, stations):
+    """Survey mode: the stations taken by time t, in order (read from the history's rows
+    up to ``n_avail``); the latest becomes the measurement of every stage until the next;
+    returns the next station's index.
 
-    Each station reads the attitude the bit had at the station's time ``sv[k, 1]`` from
-    the history; with drawn ISCWSA errors (``draw_n[r]`` > 0 weighting functions) its true
-    depth (the ROP schedule's integral, from ``md0`` and the lane's segment depths
-    ``depth``) and attitude are turned into the measured ones by
-    :func:`.survey_errors.measured_station` (station 0, the tie-in, exact; its TVD the
-    bit's back along the station's direction over the hole drilled since), then the
-    additive errors ``sv[k, 2:4]`` added.  Every station taken is written to
-    ``stations[r, k]`` (measured MD [ft], inclination, azimuth [rad])."""
+    Each station reads the attitude the bit had at the station's time ``sv[k, 1]``; with
+    drawn ISCWSA errors (``draw_n[r]`` > 0 weighting functions) its true depth (the ROP
+    schedule's integral from ``md0`` and the lane's segment depths ``depth``) and attitude
+    are turned into the measured ones by :func:`.survey_errors.measured_station` (station
+    0, the tie-in, exact; its TVD the lane's TVD at ``t_pos`` projected along the station's
+    direction to its depth), then the additive errors ``sv[k, 2:4]`` added.  Every station
+    taken is written to ``stations[r, k]`` (measured MD [ft], inclination, azimuth
+    [rad])."""
     W = LANES
     a = 0.0
     b = 0.0
-    md_bit = _md_at_time(t, md0, depth, rop_t, rop_v, rop_n)
+    md_pos = _md_at_time(t_pos, md0, depth, rop_t, rop_v, rop_n)
     while k < n_sv and t >= sv[k, 0]:
-        a, b, _ = measure(sv[k, 1], i - 1, h, hist, o, inc0, azi0, z[X_SIN0 * W + o])
+        a, b, _ = measure(sv[k, 1], n_avail, h, hist, o, inc0, azi0, z[X_SIN0 * W + o])
         md_st = _md_at_time(sv[k, 1], md0, depth, rop_t, rop_v, rop_n)
         md_meas = md_st
         n_w = draw_n[r]
         if n_w > 0 and k > 0:
             course = md_st - _md_at_time(sv[k - 1, 1], md0, depth, rop_t, rop_v, rop_n)
             md_meas, a, b = measured_station(
-                md_st, z[X_TV * W + o] - (md_bit - md_st) * math.cos(a), a, b, course,
+                md_st, z[X_TV * W + o] - (md_pos - md_st) * math.cos(a), a, b, course,
                 draw_ids[r, :n_w], draw_values[r, k, :n_w], draw_field[r])
         a += sv[k, 2]
         b += sv[k, 3]

@@ -21,6 +21,7 @@ from ..wellpath.uncertainty.propagation import ErrorModel
 from .fields import SCHEMA, STUDY_SECTIONS, WELL_SECTIONS
 from .sections import (
     auto_step,
+    check_lfm_only,
     plan_reference,
     read_controller,
     read_disturbance,
@@ -154,6 +155,7 @@ def scenario_from_raw(
             and (stale("controller") or stale("study"))):
         raise ctx.error("controller.predictor", "the Smith predictors are implemented in the "
                         "LFM only; expected predictor = \"none\" with study.model = \"hfm\"")
+    check_lfm_only(ctx, model, solver, plan, start)
     survey = read_survey(ctx, raw, get, model, controller) if stale("survey") else base.survey
     if stale("target_zone"):
         target_zone = read_target_zone(ctx, get, plan) if "target_zone" in raw else None

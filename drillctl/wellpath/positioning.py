@@ -3,7 +3,6 @@
 For a batch of simulated runs (their records and kernel arrays), :func:`batch_positions`
 computes
 
-* ``final_md_ft``: the bit's measured depth at the run's last record;
 * with survey stations (:mod:`.surveyed`): the surveyed path, the position error at the
   last station taken (``survey_error_north_ft``, ``..._east_ft``, ``..._tvd_ft``, surveyed
   minus true, at ``last_station_md_ft``), the bit's known position at every record (time
@@ -149,11 +148,7 @@ def batch_positions(t_min, rec, packed, positioning: Sequence, plans: Sequence,
     n, m = rec.shape[0], rec.shape[1]
     cols: dict = {c: np.full(n, np.nan) for c in FLOAT_COLUMNS}
     cols.update({c: np.full(n, None, dtype=object) for c in BOOL_COLUMNS + TEXT_COLUMNS})
-    md = rec[:, :, L.S_MD]
-    finite = np.isfinite(md) & np.isfinite(rec[:, :, L.S_T])
-    for i in range(n):
-        if finite[i].any():
-            cols["final_md_ft"][i] = md[i, finite[i]][-1]
+    finite = np.isfinite(rec[:, :, L.S_MD]) & np.isfinite(rec[:, :, L.S_T])
     surveyed = sep = None
     if any(p is not None and p.survey is not None for p in positioning):
         surveyed = np.full((n, m, 3), np.nan)
