@@ -181,10 +181,10 @@ def test_drawn_errors_spread_is_the_model_covariance():
 
 #: Each kernel's tolerances on its stations against the compiled station of the records'
 #: true ones: (MD [ft], attitude [rad]) (test_the_kernels_take_their_stations_...).
-STATION_TOL = {"hfm": (1e-5, 1e-12), "lfm": (1e-5, 1e-12)}
+STATION_TOL = {"hfm": (1e-5, 1e-12), "lfm": (1e-5, 1e-12), "lfm-auto": (1e-5, 1e-12)}
 
 
-@pytest.mark.parametrize("model", ["lfm", "hfm"])
+@pytest.mark.parametrize("model", ["lfm", "lfm-auto", "hfm"])
 def test_the_kernels_take_their_stations_through_the_compiled_station(model):
     """A run with drawn errors and a (gentle) closed loop: the stations the kernel
     returns are the compiled station of the true ones read off the records
@@ -192,8 +192,9 @@ def test_the_kernels_take_their_stations_through_the_compiled_station(model):
     (measured: 3e-14; the kernel reads its attitude history at the station's time, the
     records hold the same attitudes), measured depths to 1e-5 ft (measured 9e-7 ft: the
     depth-stretch term sees the kernel's station TVD, the bit's back along the station's
-    direction, against the records' interpolated one).  LFM: (STATION_TOL).  The controller
-    holds each station (the recorded measured attitude between takes)."""
+    direction, against the records' interpolated one).  LFM, with fixed steps and with
+    step = "auto" (each station taken at the event of its take time): STATION_TOL.  The
+    controller holds each station (the recorded measured attitude between takes)."""
     from drillctl.scenario import Servo
     from drillctl.wellpath.positioning import measured_stations
 
@@ -204,12 +205,17 @@ def test_the_kernels_take_their_stations_through_the_compiled_station(model):
     if model == "hfm":
         scen = dataclasses.replace(scen, model="hfm", servo=Servo(), solver=Solver(
             duration_min=120.0, step_min=0.1, record_every_min=0.5, servo_step_s=0.005))
+    if model == "lfm-auto":  # the stations taken at their events (step = "auto")
+        from drillctl.scenario import AutoSolver
+
+        scen = dataclasses.replace(scen, solver=AutoSolver(120.0, 0.5, 0.5,
+                                                           tolerance_rad=1e-6))
     pk = pack([scen])
     res = simulate_batch([scen])
     assert res.status[0] == "ok"
     from drillctl.kernels.registry import kernel
 
-    *_, stations = kernel(model).run(pk.arrays, scen.solver, pk.draws)
+    *_, stations = kernel(scen.model).run(pk.arrays, scen.solver, pk.draws)
     rec = res.rec[0]
     rows, md, inc, azi, pos = _true_stations(pk, rec)
     d = pk.draws
