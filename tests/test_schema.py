@@ -117,7 +117,8 @@ def test_schema_matches_what_metrics_and_margins_compute():
     metrics = {c.name: c.unit for c in schema.by_role("metric")}
     assert metrics == {**{f"{ch}_{k}": u for ch in ("inc", "azi")
                           for k, u in METRIC_UNITS.items()}, "saturated_share": "",
-                       "max_duty": "", **PLAN_METRIC_UNITS, **schema.units(schema.POSITIONS)}
+                       "max_duty": "", **PLAN_METRIC_UNITS, "final_md_ft": "ft",
+                       **schema.units(schema.POSITIONS)}
     from drillctl.wellpath import positioning as wp
 
     assert set(wp.FLOAT_COLUMNS + wp.BOOL_COLUMNS + wp.TEXT_COLUMNS) == {
