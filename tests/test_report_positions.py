@@ -133,8 +133,8 @@ def test_the_section_draws_what_is_stored(stored):
         x, y = ln.get_xdata(), ln.get_ydata()
         half = 0.5 * np.array([x.max() - x.min(), y.max() - y.min()])
         np.testing.assert_allclose(half, k * np.sqrt([cov[j, 1, 1], cov[j, 0, 0]]), rtol=2e-3)
-    # true and surveyed paths: the stored time series of the first runs of the controller
-    drawn = runs.sort_values("point_index").head(SAMPLE_RUNS)
+    # true and surveyed paths: the stored time series of the runs the context samples
+    drawn = ctx.sample(SAMPLE_RUNS)  # the context's fixed sample of runs to draw
     ts = db.read_timeseries(sid, run_ids=drawn["run_id"].tolist()).sort_values("t_min")
     true, surveyed = _lines(ellipses, "true-", 1), _lines(ellipses, "surveyed-", 1)
     assert len(true) == len(surveyed) == SAMPLE_RUNS
