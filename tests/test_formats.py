@@ -24,7 +24,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
-from test_store_engines import ENGINES
+from test_store_engines import ENGINES, nulls_as_none
 from typer.testing import CliRunner
 
 from drillctl import schema
@@ -88,23 +88,25 @@ def same(a: pa.Table, b: pa.Table) -> bool:
 
 
 def in_current_format(table: pa.Table, dataset: str) -> pa.Table:
-    """A format-1 file's rows as this format stores them (drillctl.schema, "Format
-    versions"): runs without ``sensor_offset_ft`` (format 2), the columns added since
-    (format 3: the loops as they run, ``max_duty``) null, in the declared order;
-    time-series ``run_id`` a ``large_string``; the rest as it was."""
+    """A format-1 file's rows as this drillctl stores them (drillctl.schema, "Format
+    versions"): runs without ``sensor_offset_ft`` (format 2); time-series ``run_id`` a
+    ``large_string``; the declared columns in the declared order, those added since
+    version 1 null (format 3: the loops as they run, ``max_duty``, the positions; none of
+    them derivable from a format-1 part)."""
     if dataset == "runs":
         table = table.drop_columns(["sensor_offset_ft"])
-        for c in schema.RUNS:
-            if c.name not in table.column_names:
-                assert c.since > 1, c.name
-                table = table.append_column(
-                    pa.field(c.name, c.arrow_type, metadata={b"unit": c.unit.encode()}),
-                    pa.nulls(table.num_rows, c.arrow_type))
-        table = table.select([c.name for c in schema.RUNS])
     elif dataset == "timeseries":
         i = table.column_names.index("run_id")
         table = table.set_column(i, table.schema.field(i).with_type(pa.large_string()),
                                  table.column(i).cast(pa.large_string()))
+    if dataset in ("runs", "timeseries"):
+        cols = schema.TABLES[dataset]
+        assert all(c.derive is None for c in cols if c.since > 1)
+        table = pa.Table.from_arrays(
+            [table.column(c.name) if c.name in table.column_names
+             else pa.nulls(table.num_rows, c.arrow_type) for c in cols],
+            schema=pa.schema([table.schema.field(c.name) if c.name in table.column_names
+                              else pa.field(c.name, c.arrow_type) for c in cols]))
     return table
 
 
@@ -260,7 +262,8 @@ def test_every_engine_reads_an_upgraded_format_1_database(v1, engine):
         theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
         want = ours if study is None else ours[ours["study_id"] == study].reset_index(drop=True)
         assert sorted(theirs.columns) == sorted(want.columns)
-        pd.testing.assert_frame_equal(theirs[want.columns], want, check_dtype=False,
+        pd.testing.assert_frame_equal(nulls_as_none(theirs[want.columns]),
+                                      nulls_as_none(want), check_dtype=False,
                                       check_exact=True)
 
 
@@ -281,7 +284,7 @@ def test_a_resumed_sweep_upgrades_its_study_and_computes_only_what_is_missing(v1
     assert f"v1-grid: 4 files upgraded from format version 1 to {V}" in result.stderr
     assert ("1 other study of this database in an older format version (v1-plan): "
             "`drillctl db upgrade` rewrites it") in result.stderr
-    assert same(data(kept), in_current_format(kept_rows, "runs"))  # wall_time_s: not rerun
+    assert same(data(kept), in_current_format(kept_rows, "runs"))  # wall_time_s too: not rerun
     assert all(version(p) == V for p in db_files(db) if "v1-grid" in str(p))
     assert {p: p.read_bytes() for p in db_files(db) if "v1-plan" in str(p)} == plan_files
     listed = RunDatabase(db).list_studies().set_index("study_id")
@@ -376,19 +379,19 @@ def _next(table: tuple[schema.Column, ...], dataset: str) -> tuple[schema.Column
 #: this release's (a format-1 part goes through both).
 NEXT = Layout(V + 1, {**schema.TABLES, "runs": _next(schema.RUNS, "runs"),
                       "timeseries": _next(schema.TIMESERIES, "timeseries")},
-              removed=schema.REMOVED + (
-                  schema.Removed("runs", "saturated_share", V + 1, "gone"),),
+              removed=schema.REMOVED + (schema.Removed("runs", "saturated_share", V + 1,
+                                                       "gone"),),
               retyped=schema.RETYPED + tuple(
                   schema.Retyped(ds, "run_id", V + 1, "32-bit offsets") for ds in
                   ("runs", "timeseries")))
 
 
-def _version_2_part_without(db: Path, sid: str, column: str, tmp: Path
-                            ) -> tuple[Path, pa.Table]:
-    """A runs part of this format version (V) written before ``column`` existed, added to
-    ``db`` (with its timeseries part): the study's first part as format V stores it
-    (upgraded in a copy of the database), under a new part id, its runs renamed (so they
-    are not duplicates), ``column`` dropped."""
+def _current_part_without(db: Path, sid: str, column: str, tmp: Path
+                          ) -> tuple[Path, pa.Table]:
+    """A runs part of this format version written before ``column`` existed, added to
+    ``db`` (with its timeseries part): the study's first part as this format stores it
+    (upgraded in a copy of the database), under a new part id, its runs renamed (so they are
+    not duplicates), ``column`` dropped."""
     shutil.copytree(db, tmp)
     assert all(u.done for u in upgrade_database(RunDatabase(tmp)))
     src = sorted((tmp / "runs" / f"study_id={sid}").glob("part-*.parquet"))[0]
@@ -407,7 +410,7 @@ def _version_2_part_without(db: Path, sid: str, column: str, tmp: Path
 
 
 def test_a_part_missing_a_newer_column_reads_it_derived(v1, tmp_path):
-    path, full = _version_2_part_without(v1 / "db", "v1-grid", "inc_delay_margin_ft",
+    path, full = _current_part_without(v1 / "db", "v1-grid", "inc_delay_margin_ft",
                                          tmp_path / "upgraded")
     table, fmt = read_current(path, "runs", layout=NEXT)
     assert fmt.version == V and fmt.older(NEXT)
@@ -423,11 +426,11 @@ def test_a_part_missing_a_newer_column_reads_it_derived(v1, tmp_path):
 
 def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkeypatch):
     """This drillctl as the next release (NEXT): a database holding format-1 parts and a
-    format-V part without a column added since reads with the next layout's columns in
+    part of this format without a column added since reads with the next layout's columns in
     every row, `db upgrade` rewrites every file in version V + 1, and then every engine reads
     what drillctl reads, run_id of one type in every part."""
     db = v1 / "db"
-    path, full = _version_2_part_without(db, "v1-grid", "inc_delay_margin_ft",
+    path, full = _current_part_without(db, "v1-grid", "inc_delay_margin_ft",
                                          tmp_path / "upgraded")
     monkeypatch.setattr(formats, "CURRENT", NEXT)
     database = RunDatabase(db)
@@ -438,8 +441,8 @@ def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkey
     np.testing.assert_allclose(derived["inc_delay_margin_ft"],
                                full.column("inc_delay_margin_ft").to_numpy(), rtol=1e-14)
     found = cli("db", "check", "--db", db)
-    assert (f"format version {V} (2 files), 1 (12 files); this drillctl writes {V + 1}"
-            in found.stdout)
+    assert f"format version {V} (2 files), 1 (12 files); this drillctl writes {V + 1}" in \
+        found.stdout
 
     upgraded = upgrade_database(database)
     assert all(u.done for u in upgraded)
@@ -456,7 +459,8 @@ def test_a_newer_layout_reads_and_upgrades_every_older_part(v1, tmp_path, monkey
         theirs = theirs.assign(study_id=theirs["study_id"].astype(str))
         theirs = theirs.sort_values(["study_id", "run_id"]).reset_index(drop=True)
         assert sorted(theirs.columns) == sorted(after.columns), engine
-        pd.testing.assert_frame_equal(theirs[after.columns], after, check_dtype=False,
+        pd.testing.assert_frame_equal(nulls_as_none(theirs[after.columns]),
+                                      nulls_as_none(after), check_dtype=False,
                                       check_exact=True)
 
 
