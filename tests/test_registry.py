@@ -38,7 +38,7 @@ def scenario(tmp_path_factory):
 
 def test_lfm_through_the_registry_is_the_kernel(scenario):
     pk = pack([scenario] * 3)
-    rec, status, share = kernel("lfm").run(pk.arrays, scenario.solver)
+    rec, status, share, _ = kernel("lfm").run(pk.arrays, scenario.solver)
     n_steps = 1000  # 50 min at 0.05 min
     ref_rec, ref_status, ref_sat = simulate_lfm_batch(*pk.arrays, 0.05, n_steps, 20)
     np.testing.assert_array_equal(rec, ref_rec)
@@ -55,7 +55,7 @@ def test_hfm_through_the_registry_is_the_kernel(scenario):
     servo = [dataclasses.replace(hfm.servo, cycle_s=c) for c in (10.0, 7.0)]
     runs = [dataclasses.replace(hfm, servo=s) for s in servo]
     pk = pack(runs)
-    rec, status, share = kernel("hfm").run(pk.arrays, sv)
+    rec, status, share, _ = kernel("hfm").run(pk.arrays, sv)
     a = pk.arrays
     ref_rec, ref_status, ref_sat = simulate_hfm_batch(*a[:8], 2.0, sv.servo_step_s, 0.5,
                                                       plan=a[8:13], survey=a[13:])
@@ -87,7 +87,7 @@ def test_lfm_saturated_share_is_the_share_of_recorded_steps(scenario, saturate):
     i0 = sc.initial
     runs = [dataclasses.replace(sc, target=Attitude(i0.inc_rad + d, i0.azi_rad + d))
             for d in (0.015, 0.03, 0.2)]
-    rec, status, share = kernel("lfm").run(pack(runs).arrays, sc.solver)
+    rec, status, share, _ = kernel("lfm").run(pack(runs).arrays, sc.solver)
     assert rec.shape[1] == 1001 and (status == L.STATUS_OK).all()
     duty = np.abs(rec[:, :, L.S_DLS]) / sc.tool.kdls_rad_per_ft
     over = np.isclose(duty, 1.0, rtol=0, atol=1e-12) if saturate else duty > 1.0

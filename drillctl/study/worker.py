@@ -36,6 +36,7 @@ from ..stability.run_margins import (
     batch_points,
 )
 from ..store.batch import EncodedBatch, encode_batch
+from ..wellpath.positioning import Positioning
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
 
 _DIVERGED = "state non-finite or error beyond solver.error_bound"
@@ -120,8 +121,10 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
                                    b.rows.seed)
         first = b.groups[b.group_of[0]].scenario
         plans = [g.scenario.plan for g in b.groups]
-        res = _simulate(ctx, first.model, solver, pk,
-                        [plans[g] for g in b.group_of.tolist()], steps)
+        located = [Positioning.of(g.scenario) for g in b.groups]
+        of = b.group_of.tolist()
+        res = _simulate(ctx, first.model, solver, pk, [plans[g] for g in of], steps,
+                        [located[g] for g in of])
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
@@ -160,21 +163,25 @@ class _Reduced:
     kernel_s: float
 
 
-def _simulate(ctx: BatchContext, model: str, solver, pk, plans, steps: np.ndarray):
-    """:func:`~drillctl.simulate.simulate_packed` of a part.  With several steps and no time
+def _simulate(ctx: BatchContext, model: str, solver, pk, plans, steps: np.ndarray,
+              positioning):
+    """:func:`~drillctl.simulate.simulate_packed` of a part (``positioning``: each run's
+    survey, target zone and offset wells).  With several steps and no time
     series to keep, one call per step, each step's records reduced to metrics before the
     next step runs: the part's records are never held whole in run order (half the memory
     of a batch), and each run's metrics are the same (computed run by run)."""
     distinct = np.unique(steps)
     if len(distinct) == 1 or ctx.storage.timeseries != "none":
-        return simulate_packed(model, solver, pk, plans, steps_min=steps)
+        return simulate_packed(model, solver, pk, plans, steps_min=steps,
+                               positioning=positioning)
     status = np.empty(len(pk), dtype=object)
     metrics: dict[str, np.ndarray] = {}
     kernel_s = 0.0
     for h in distinct.tolist():
         rows = np.flatnonzero(steps == h)
         res = simulate_packed(model, solver, pk.take(rows), [plans[i] for i in rows],
-                              steps_min=steps[rows])
+                              steps_min=steps[rows],
+                              positioning=[positioning[i] for i in rows])
         status[rows] = res.status
         for k, v in res.metrics.items():
             v = np.asarray(v)
