@@ -6,7 +6,8 @@ columns are a study's own design parameters).  Three datasets:
 
 * :data:`RUNS`: one row per run (``runs/``);
 * :data:`TIMESERIES`: long format, one row per recorded time of a kept run (``timeseries/``);
-* :data:`STABILITY`: one row per analysis and verdict of a study (``stability/``).
+* :data:`STABILITY`: one row per analysis and verdict of a study (``stability/``);
+* :data:`TUNING`: one row per candidate of a study's tuning (``tunings/``).
 
 Roles (:data:`ROLES`)
 ---------------------
@@ -22,6 +23,8 @@ Roles (:data:`ROLES`)
     their fixed units, never stored a second time under their dotted key.
 ``metric``, ``margin``
     Simulation metrics (:mod:`drillctl.metrics`) and per-run loop margins.
+``acceptance``
+    Whether a run meets the study's ``[criteria]`` (:mod:`drillctl.acceptance`).
 ``status``
     ``status`` (ok, diverged, failed: :mod:`drillctl.run_status`) and its ``message``.
 ``provenance``
@@ -30,6 +33,8 @@ Roles (:data:`ROLES`)
     Time-series signals.
 ``stability``
     The columns of the stability table.
+``tuning``
+    The columns of the tunings table (``drillctl tune``).
 
 Format versions
 ---------------
@@ -66,6 +71,9 @@ before versions were recorded.  The versions:
     factor), the parameter columns of the error-model header, ``draw``, the target zone and
     the hole diameter, and the time series' known position and separation factor, all
     ``since=3`` (older parts read them as null).
+    The runs columns ``accepted`` and ``failed_criteria`` (``[criteria]``); an older part
+    derives them from its ``status`` (accepted when ok: it had no criteria).  The
+    ``tunings`` dataset (:data:`TUNING`, ``drillctl tune``).
 
 The layout evolves additively, and every change is declared here so that a part of any
 version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
@@ -77,6 +85,7 @@ in :data:`RETYPED` (cast on reading).  Any such change bumps :data:`FORMAT_VERSI
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
@@ -84,21 +93,21 @@ from typing import TYPE_CHECKING
 from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
-from .parameters import STORED
+from .parameters import PARAMS, STORED, value_columns
 
 if TYPE_CHECKING:  # pyarrow is imported where a column's type is asked for (arrow_type)
     import pyarrow as pa
 
 __all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "POSITIONS", "REMOVED", "RETYPED", "RUNS", "ROLES",
-           "STABILITY", "STUDY_STABILITY", "TABLES", "TIMESERIES", "Column", "Derived",
+           "STABILITY", "STUDY_STABILITY", "TABLES", "TIMESERIES", "TUNING", "Column", "Derived",
            "Removed", "Retyped", "arrow_type", "by_role", "column", "key_column", "runs_units",
            "units"]
 
 #: The layout version this drillctl writes (module docstring, "Format versions").
 FORMAT_VERSION = 3
 
-ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
-         "stability")
+ROLES = ("index", "parameter", "metric", "margin", "acceptance", "status", "provenance",
+         "signal", "stability", "tuning")
 #: Column dtype name -> the pyarrow type factory (called on first use: commands that only
 #: read a study file import no pyarrow).
 _TYPES = {
@@ -359,10 +368,34 @@ RUN_MARGINS: tuple[Column, ...] = tuple(
        "continuous | sampled | smith | filtered-smith, +guidance, +frozen-rop", since=3),
 )
 
+
+def _ok(status: pa.Array) -> pa.Array:
+    import pyarrow.compute as pc
+
+    return pc.equal(status, run_status.OK)
+
+
+def _failed_of_status(status: pa.Array) -> pa.Array:
+    import pyarrow.compute as pc
+
+    return pc.if_else(pc.equal(status, run_status.OK), "", "status")
+
+
+ACCEPTANCE: tuple[Column, ...] = (
+    _c("accepted", _B, "", "acceptance", "status ok and every [criteria] met (without "
+       "[criteria]: status ok)", since=3,
+       derive=Derived(("status",), _ok, "status == 'ok' (no criteria before version 3)")),
+    _c("failed_criteria", _S, "", "acceptance", "the criteria the run fails, comma-separated "
+       "(status: not ok; empty: accepted)", since=3,
+       derive=Derived(("status",), _failed_of_status,
+                      "'' when status is ok, else 'status' (no criteria before version 3)")),
+)
+
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
-#: metrics, positions, margins.  Every runs part of every study has exactly these columns.
+#: metrics, positions, margins, acceptance.  Every runs part of every study has exactly these
+#: columns.
 RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS + _PROVENANCE[1:]
-                            + METRICS + POSITIONS + MARGINS + RUN_MARGINS)
+                            + METRICS + POSITIONS + MARGINS + RUN_MARGINS + ACCEPTANCE)
 
 def _sig(name, unit, slot, recorded, help, dtype=_F):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, "signal", help, signal=(slot, recorded))
@@ -447,9 +480,54 @@ STABILITY: tuple[Column, ...] = STUDY_STABILITY + (
           "inclination"),
 )
 
+#: Tuning columns every candidate fills (the others: null where not tuned or not simulated).
+_TUNING_FILLED = frozenset({"candidate", "phase", "delay_margin_ft", "delay_margin_min",
+                            "phase_margin_deg", "gain_margin", "stability", "margins_ok",
+                            "binding", "worst_point_index", "worst_loop"})
+
+#: The candidates of a tuning (``drillctl tune``), one row each, in the order it made them:
+#: the values of the tunable keys in fixed units (null: not tuned), the margins over the
+#: whole design and, for the candidates it simulated, the objective.  The objective's unit
+#: and the tuning's record (spec, result, requirements) are in the file's metadata
+#: (:mod:`drillctl.store.tunings`).
+TUNING: tuple[Column, ...] = tuple(dataclasses.replace(
+    c, since=3, nullable=c.name not in _TUNING_FILLED) for c in (
+    _c("candidate", _I, "", "tuning", "order in which the tuning made the candidate"),
+    _c("phase", _S, "", "tuning", "start (the study's own values) | map | closest | global | "
+       "refine | tradeoff | slice (the report's feasible-region grid)"),
+    *(_c(c.name, c.dtype, c.unit, "tuning", f"{p.key}: {c.help.split(' (null')[0]} (null: "
+         "not tuned)") for p in PARAMS.values() if p.tunable for c in value_columns(p)),
+    _c("delay_margin_ft", _F, "ft", "tuning", "smallest delay margin tau* V_rop over both "
+       "loops of every design point"),
+    _c("delay_margin_min", _F, "min", "tuning", "smallest delay margin tau* over both loops "
+       "of every design point"),
+    _c("phase_margin_deg", _F, "deg", "tuning", "smallest phase margin over both loops of "
+       "every design point"),
+    _c("gain_margin", _F, "", "tuning", "smallest gain margin over both loops of every "
+       "design point"),
+    _c("stability", _F, "", "tuning", "smallest 1 - tau/tau* over the loops (-1: a loop "
+       "unstable with its delay)"),
+    _c("margins_ok", _B, "", "tuning", "every margin requirement holds at every design point"),
+    _c("binding", _S, "", "tuning", "the margin requirement (or stability) with the least "
+       "slack"),
+    _c("worst_point_index", _I, "", "tuning", "the design point where it is tightest"),
+    _c("worst_loop", _S, "", "tuning", "inc | azi: the loop where it is tightest"),
+    _c("objective", _F, "", "tuning", "the objective's statistic over the design's runs "
+       "(null: not simulated; unit in the field metadata)"),
+    _c("runs_not_ok", _I, "", "tuning", "runs of the design that diverged or failed (null: "
+       "not simulated)"),
+    _c("violation", _F, "", "tuning", "how far from feasible (0: every requirement holds and "
+       "every run ok; null: not simulated)"),
+    _c("feasible", _B, "", "tuning", "violation == 0 (null: not simulated)"),
+    _c("level_delay_margin_ft", _F, "ft", "tuning", "trade-off rows: the required delay "
+       "margin of the search that made it"),
+    _c("level_delay_margin_min", _F, "min", "tuning", "trade-off rows: the required delay "
+       "margin of the search that made it"),
+))
+
 #: The declared tables by dataset name (the directories of a database).
 TABLES: dict[str, tuple[Column, ...]] = {"runs": RUNS, "timeseries": TIMESERIES,
-                                         "stability": STABILITY}
+                                         "stability": STABILITY, "tunings": TUNING}
 #: Columns no longer written (dropped from older parts on reading).
 REMOVED: tuple[Removed, ...] = (
     Removed("runs", "sensor_offset_ft", 2, "the loops' delay as a length (tau V_rop): "

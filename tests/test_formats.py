@@ -92,16 +92,25 @@ def in_current_format(table: pa.Table, dataset: str) -> pa.Table:
     versions"): runs without ``sensor_offset_ft`` (format 2); time-series ``run_id`` a
     ``large_string``; the declared columns in the declared order, those added since
     version 1 null (format 3: the loops as they run, ``max_duty``, the positions; none of
-    them derivable from a format-1 part)."""
+    them derivable from a format-1 part), except ``accepted`` (status ok: there were no
+    criteria) and ``failed_criteria`` (empty, or ``status``)."""
     if dataset == "runs":
+        ok = pc.equal(table.column("status"), "ok")
+        derived = {"accepted": ok, "failed_criteria": pc.if_else(ok, "", "status")}
         table = table.drop_columns(["sensor_offset_ft"])
+        for name, values in derived.items():
+            c = schema.column(name)
+            table = table.append_column(
+                pa.field(name, c.arrow_type, metadata={b"unit": c.unit.encode()}),
+                values.cast(c.arrow_type))
     elif dataset == "timeseries":
         i = table.column_names.index("run_id")
         table = table.set_column(i, table.schema.field(i).with_type(pa.large_string()),
                                  table.column(i).cast(pa.large_string()))
     if dataset in ("runs", "timeseries"):
         cols = schema.TABLES[dataset]
-        assert all(c.derive is None for c in cols if c.since > 1)
+        assert all(c.derive is None or c.name in table.column_names
+                   for c in cols if c.since > 1)
         table = pa.Table.from_arrays(
             [table.column(c.name) if c.name in table.column_names
              else pa.nulls(table.num_rows, c.arrow_type) for c in cols],

@@ -37,6 +37,7 @@ from .sections.responses import responses_section
 from .sections.stability import stability_section
 from .sections.sweep import sweep_section
 from .sections.wellpath import wellpath_section
+from .tuning import study_tuning_section
 
 __all__ = ["SECTIONS", "SectionBuilder", "build_sections"]
 
@@ -59,6 +60,7 @@ SECTIONS: dict[str, SectionBuilder] = {
     "convergence": convergence_section,
     "montecarlo": montecarlo_section,
     "stability": stability_section,
+    "tuning": study_tuning_section,
     "provenance": provenance_section,
 }
 

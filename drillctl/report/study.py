@@ -10,7 +10,8 @@ into ``out_dir``:
     the swept keys (maps or lines of the headline metrics, tables per swept value), the
     well path (plan vs drilled, offsets from the plan, DLS), the responses, the metrics
     that vary (percentiles) and those that do not (constants), convergence, Monte Carlo
-    distributions, rank correlations and Sobol' indices, the stability table, the record.
+    distributions, rank correlations and Sobol' indices, the stability table, the study's
+    tuning when ``drillctl tune`` stored one (:mod:`drillctl.report.tuning`), the record.
 ``fig-NN-<section>.png`` / ``.svg``
     Every figure of the page as files.
 ``summary.md``
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..store.db import RunDatabase
+from ..store.tunings import has_tuning
 from .context import open_context
 from .html import Plot, render_markdown, render_page, write_figures
 from .registry import build_sections
@@ -80,9 +82,15 @@ def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:
     Raises
     ------
     StoreError
-        Unknown study, a study without a record, or one holding runs beyond its plan.
+        Unknown study, a study without a record (and without a tuning: a study that was
+        tuned but never swept gets the tuning's report, :mod:`drillctl.report.tuning`), or
+        one holding runs beyond its plan.
     """
     out_dir = Path(out_dir)
+    if not db.has_study_record(study_id) and has_tuning(db.root, study_id):
+        from .tuning import build_tuning_report
+
+        return build_tuning_report(db.root, study_id, out_dir)  # tuned, never swept
     ctx = open_context(db, study_id)
     sections = build_sections(ctx)
     title = f"Study report: {ctx.record.get('name', study_id)}"

@@ -18,6 +18,8 @@ Parquet datasets (zstd-compressed) and a lock directory::
       timeseries/study_id=<id>/part-<part>.parquet
                                                  long format: study_id, run_id, t_min, signals
       stability/study_id=<id>/stability.parquet  free-form table of stability results
+      tunings/study_id=<id>/tuning.parquet       drillctl tune: its candidates and record
+                                                 (drillctl.store.tunings)
       locks/<id>.lock                            flock(2) lock of a study (holder pid/host/time)
 
 The study id is the Hive partition key only: no file stores a ``study_id`` column, so every
@@ -126,7 +128,7 @@ ENV_VAR = "DRILLCTL_DB"
 #: Database directory when neither ``--db`` nor :data:`ENV_VAR` is given (relative to CWD).
 DEFAULT_ROOT = Path("data") / "db"
 #: The datasets of a database, each a directory of ``study_id=<id>`` partitions.
-DATASETS = ("studies", "runs", "timeseries", "stability")
+DATASETS = ("studies", "runs", "timeseries", "stability", "tunings")
 #: The values of the runs' ``status`` column counted by :meth:`RunDatabase.list_studies`
 #: (:data:`drillctl.run_status.STATUSES`).
 RUN_STATUSES = STATUSES
@@ -149,7 +151,8 @@ def resolve_db_root(cli_value: str | os.PathLike[str] | None) -> Path:
 def database_problem(root: Path, *, creating: bool = False) -> str | None:
     """Why ``root`` is not a run database to read (``creating``: to write), or None.
 
-    A database is a directory holding ``studies/`` or ``runs/`` (a sweep makes both).  To
+    A database is a directory holding ``studies/`` or ``runs/`` (a sweep makes both), or
+    ``tunings/`` (``drillctl tune`` makes it).  To
     read, a missing directory or one without them is refused; to write (``sweep``), a
     missing directory is fine (it is created, with its parents) and so is one that holds
     nothing but drillctl's own directories (empty, or only the ``locks/`` of a sweep that
@@ -163,7 +166,7 @@ def database_problem(root: Path, *, creating: bool = False) -> str | None:
             "makes one; --db DIR or $DRILLCTL_DB points to another)")
     if not root.is_dir():
         return f"no run database at {root}: it is a file, not a directory"
-    if any((root / d).is_dir() for d in ("studies", "runs")):
+    if any((root / d).is_dir() for d in ("studies", "runs", "tunings")):
         return None
     found = sorted(p.name + ("/" if p.is_dir() else "") for p in root.iterdir())
     # the repository's own placeholder (data/db/.gitkeep) is not a foreign file

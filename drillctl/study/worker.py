@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow as pa
 
 from .. import schema
+from ..acceptance import Criterion, acceptance_columns
 from ..kernels.registry import kernel
 from ..run_status import FAILED, OK
 from ..scenario import Storage
@@ -58,6 +59,8 @@ class BatchContext:
         Linearised drop-rate pole in the inclination-loop margins.
     units : mapping
         Column -> unit, for the parts' field metadata.
+    criteria : tuple of Criterion
+        ``[criteria]``: every run's ``accepted`` and ``failed_criteria``.
     """
 
     study_id: str
@@ -65,6 +68,7 @@ class BatchContext:
     storage: Storage
     include_drop_rate: bool
     units: Mapping[str, str]
+    criteria: tuple[Criterion, ...] = ()
 
 
 def _table(ctx: BatchContext, b: RunBatch, cols: Mapping[str, object]) -> pa.Table:
@@ -125,7 +129,8 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
             cols = {**_parameters(ctx, b), "status": [FAILED], "message": [msg],
-                    "wall_time_s": [time.perf_counter() - t0]}
+                    "wall_time_s": [time.perf_counter() - t0],
+                    **acceptance_columns(ctx.criteria, {}, [FAILED])}
             return _table(ctx, b, cols), None
         parts = [_simulate_part(ctx, b.take(np.array([i])), solver, steps[i:i + 1])
                  for i in range(len(b))]
@@ -144,6 +149,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         **res.metrics,
         **margins,
     }
+    cols.update(acceptance_columns(ctx.criteria, cols, status))
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
 
 
@@ -299,6 +305,13 @@ class BatchOutcome:
 
     def __len__(self) -> int:
         return len(self.encoded)
+
+
+def batch_rows(ctx: BatchContext, batch: RunBatch) -> pa.Table:
+    """Worker side, in memory: the runs rows of a batch as :func:`run_batch` stores them (its
+    time series as ``ctx.storage`` keeps them, not returned); what ``drillctl tune``
+    evaluates a candidate with."""
+    return _simulate_rows(ctx, batch)[0]
 
 
 def run_batch(ctx: BatchContext, batch: RunBatch) -> BatchOutcome:
