@@ -65,9 +65,15 @@ before versions were recorded.  The versions:
     loops as they run depend on the ROP schedule and the plan, which the runs table does not
     hold, so they are not derived, and ``drillctl sweep --fresh`` computes them; the older
     runs table did not keep the demand (their stored time series do, as
-    ``dls_deg_per_100ft``).  The runs columns ``accepted`` and ``failed_criteria``
-    (``[criteria]``); an older part derives them from its ``status`` (accepted when ok: it
-    had no criteria).  The ``tunings`` dataset (:data:`TUNING`, ``drillctl tune``).
+    ``dls_deg_per_100ft``).
+    The positions of a run (:data:`POSITIONS`: the final MD, the survey's position error at
+    the last station, the surveyed path's plan metrics, the target zone, the separation
+    factor), the parameter columns of the error-model header, ``draw``, the target zone and
+    the hole diameter, and the time series' known position and separation factor, all
+    ``since=3`` (older parts read them as null).
+    The runs columns ``accepted`` and ``failed_criteria`` (``[criteria]``); an older part
+    derives them from its ``status`` (accepted when ok: it had no criteria).  The
+    ``tunings`` dataset (:data:`TUNING`, ``drillctl tune``).
 
 The layout evolves additively, and every change is declared here so that a part of any
 version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
@@ -81,7 +87,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from . import run_status
@@ -92,9 +98,10 @@ from .parameters import PARAMS, STORED, value_columns
 if TYPE_CHECKING:  # pyarrow is imported where a column's type is asked for (arrow_type)
     import pyarrow as pa
 
-__all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS", "ROLES", "STABILITY",
-           "STUDY_STABILITY", "TABLES", "TIMESERIES", "TUNING", "Column", "Derived", "Removed",
-           "Retyped", "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
+__all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "POSITIONS", "REMOVED", "RETYPED", "RUNS", "ROLES",
+           "STABILITY", "STUDY_STABILITY", "TABLES", "TIMESERIES", "TUNING", "Column", "Derived",
+           "Removed", "Retyped", "arrow_type", "by_role", "column", "key_column", "runs_units",
+           "units"]
 
 #: The layout version this drillctl writes (module docstring, "Format versions").
 FORMAT_VERSION = 3
@@ -221,6 +228,11 @@ def _null(name, dtype, unit, role, help=""):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, role, help, nullable=True)
 
 
+def _since(version: int, columns: tuple[Column, ...]) -> tuple[Column, ...]:
+    """``columns`` declared as added in format ``version``."""
+    return tuple(replace(c, since=version) for c in columns)
+
+
 _S, _F, _I, _B = "large_string", "float64", "int64", "bool"
 
 _INDEX = (
@@ -271,6 +283,54 @@ METRICS: tuple[Column, ...] = tuple(
        "record (solver.until_md when it got there; null: diverged at once)", nullable=True,
        since=3),
 )
+#: Where the well is, as surveyed and as drilled (:mod:`drillctl.wellpath.positioning`):
+#: null where the run has no survey stations, target zone or offset well.
+POSITIONS: tuple[Column, ...] = _since(3, (
+    _null("last_station_md_ft", _F, "ft", "metric",
+          "true measured depth of the last survey station taken (null: no survey)"),
+    _null("survey_error_north_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: north (null: no survey)"),
+    _null("survey_error_east_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: east (null: no survey)"),
+    _null("survey_error_tvd_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: TVD (null: no survey)"),
+) + tuple(_null(f"surveyed_{name}", _F, unit, "metric", f"surveyed path: {help}")
+          for (name, unit), help in zip(PLAN_METRIC_UNITS.items(), (
+              "largest distance from the bit's known position to the plan over the records "
+              "(null: no plan or no survey)",
+              "distance from the bit's known position to the plan at the last record (null: "
+              "no plan or no survey)",
+              "largest DLS of the measured stations over any 100 ft course (null: no plan or "
+              "no survey)",
+              "ISCWSA unwanted curvature of the measured stations, 100 ft courses (null: no "
+              "plan or no survey)",
+              "unwanted curvature as a percentage of the plan's own over the surveyed depths "
+              "(null: no plan or no survey)"), strict=True)) + (
+    _null("target_zone_hit", _B, "", "metric",
+          "the true path passes within the target zone's radius (null: no zone)"),
+    _null("target_zone_distance_ft", _F, "ft", "metric",
+          "closest approach of the true path to the target zone's centre (null: no zone)"),
+    _null("target_zone_hit_surveyed", _B, "", "metric",
+          "the surveyed path passes within the target zone's radius (null: no zone or no "
+          "survey)"),
+    _null("target_zone_surveyed_distance_ft", _F, "ft", "metric",
+          "closest approach of the surveyed path to the target zone's centre (null: no zone "
+          "or no survey)"),
+    _null("target_zone_probability", _F, "", "metric",
+          "probability from the survey error model that the true hole passes through the "
+          "zone, given the surveyed path (null: no zone or no error model)"),
+    _null("min_separation_factor", _F, "", "metric",
+          "smallest ISCWSA separation factor against the offset wells over the records "
+          "(null: no offset wells)"),
+    _null("min_separation_md_ft", _F, "ft", "metric",
+          "the bit's measured depth where the separation factor is smallest (null: no "
+          "offset wells)"),
+    _null("min_separation_offset", _S, "", "metric",
+          "the offset well of the smallest separation factor (null: no offset wells)"),
+    _null("min_offset_distance_ft", _F, "ft", "metric",
+          "smallest centre-to-centre distance of the true path to an offset well (null: no "
+          "offset wells)"),
+))
 MARGINS: tuple[Column, ...] = tuple(
     _c(f"{ch}_{name}", _F, unit, "margin", f"{loop} loop at the run's operating point",
        nullable=name == "crossover_rad_per_min")  # NaN: no gain crossover
@@ -332,10 +392,10 @@ ACCEPTANCE: tuple[Column, ...] = (
 )
 
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
-#: metrics, margins, acceptance.  Every runs part of every study has exactly these columns.
-RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
-                            + _PROVENANCE[1:] + METRICS + MARGINS + RUN_MARGINS
-                            + ACCEPTANCE)
+#: metrics, positions, margins, acceptance.  Every runs part of every study has exactly these
+#: columns.
+RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS + _PROVENANCE[1:]
+                            + METRICS + POSITIONS + MARGINS + RUN_MARGINS + ACCEPTANCE)
 
 def _sig(name, unit, slot, recorded, help, dtype=_F):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, "signal", help, signal=(slot, recorded))
@@ -369,7 +429,16 @@ TIMESERIES: tuple[Column, ...] = (
     _c("azi_error_rad", _F, "rad", "signal", "azimuth target minus azimuth"),
     _null("plan_distance_ft", _F, "ft", "signal", "3-D distance from the bit to the plan "
           "(NaN: no plan)"),
-)
+) + _since(3, (
+    _null("surveyed_tvd_ft", _F, "ft", "signal", "the bit's known position (surveyed path "
+          "projected to the bit): TVD (NaN: no survey)"),
+    _null("surveyed_north_ft", _F, "ft", "signal", "the bit's known position: north (NaN: no "
+          "survey)"),
+    _null("surveyed_east_ft", _F, "ft", "signal", "the bit's known position: east (NaN: no "
+          "survey)"),
+    _null("separation_factor", _F, "", "signal", "ISCWSA separation factor of the bit's known "
+          "position against the offset wells (NaN: no offset wells)"),
+))
 
 #: The columns of a study's own stability table (:func:`drillctl.stability.study.
 #: study_stability_frame`, written by every sweep); the loop columns are null but on the

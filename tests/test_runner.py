@@ -289,10 +289,10 @@ def _marked_simulate(monkeypatch, marker_kpi: float):
 
     real = worker_mod.simulate_packed
 
-    def fake(model, solver, packed, plans=None, steps_min=None):
+    def fake(model, solver, packed, plans=None, steps_min=None, **kw):
         if (packed.params[:, L.KPI] == marker_kpi).any():
             raise RuntimeError("marker run blew up")
-        return real(model, solver, packed, plans, steps_min)
+        return real(model, solver, packed, plans, steps_min, **kw)
 
     monkeypatch.setattr(worker_mod, "simulate_packed", fake)
 
@@ -516,8 +516,9 @@ def test_runs_of_several_steps_store_what_the_whole_batch_gives(tmp_path, monkey
     study = load_study(path)
     run_study(study, RunDatabase(tmp_path / "by-step"), RunOptions(jobs=1))
     monkeypatch.setattr(worker_mod, "_simulate",
-                        lambda ctx, model, solver, pk, plans, steps:
-                        simulate_packed(model, solver, pk, plans, steps_min=steps))
+                        lambda ctx, model, solver, pk, plans, steps, positioning:
+                        simulate_packed(model, solver, pk, plans, steps_min=steps,
+                                        positioning=positioning))
     run_study(study, RunDatabase(tmp_path / "whole"), RunOptions(jobs=1))
     timing = ["wall_time_s", "kernel_time_s"]
     a, b = (RunDatabase(tmp_path / d).read_runs(study.study_id).drop(columns=timing)

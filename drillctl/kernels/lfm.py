@@ -52,6 +52,8 @@ sin/cos).
 Survey mode (``survey_n > 0``): the controller sees MWD stations, not a continuous
 measurement: each station's attitude (from the stored history at the time the bit was at
 the station's depth) plus its errors, held from the step at which the sensor reaches it.
+With drawn ISCWSA errors the station's true depth and attitude are first turned into the
+measured ones (:func:`.survey_errors.measured_station`, as the HFM's stations).
 
 With a well plan (``layout.PLAN`` >= 0) the targets r_inc, r_azi are the plan's attitude at
 the bit's measured depth plus ``layout.LOOK_AHEAD``, read from the tabulated plan once per
@@ -172,6 +174,7 @@ from .lfm_steps import (
     keep_values,
     plan_targets,
 )
+from .survey_errors import FIELD_SIZE
 
 #: The position history's rows: at most HP_FT of hole apart [ft], every HP_MAX_EVERY steps
 #: at most.
@@ -183,7 +186,8 @@ HP_MAX_EVERY = 64
 def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                        dist_alpha_rad_per_ft, dist_vtr_rad_per_ft, dist_n,
                        plan_md_ft, plan_inc_rad, plan_azi_rad, plan_geom, plan_n, survey,
-                       survey_n, step_min, n_steps, rec_every):
+                       survey_n, step_min, n_steps, rec_every, draw_ids=None, draw_n=None,
+                       draw_field=None, draw_values=None, stations=None):
     """Integrate a batch of closed-loop LFM runs (RK4, continuous controller, delay).
 
     Parameters
@@ -210,6 +214,15 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
         Number of steps (duration = n_steps h).
     rec_every : int
         Record every this many steps (t = 0 included).
+    draw_ids : int64 [n, W]; draw_n : int64 [n]; draw_field : float64 [n, FIELD_SIZE];
+    draw_values : float64 [n, S, W], optional
+        The drawn ISCWSA survey errors (:class:`drillctl.packing.SurveyDraws`: weighting
+        functions, their count, the header's field, the values per station); each station
+        of a run with ``draw_n > 0`` is the compiled station of the true one
+        (:func:`.lfm_history.take_station`) before its additive errors.  None: none.
+    stations : float64 [n, S, 3], optional
+        Filled with each run's stations as taken (measured MD [ft], inclination, azimuth
+        [rad]; rows not taken untouched).
 
     Returns
     -------
@@ -235,6 +248,17 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
     sat_steps = np.zeros(n, dtype=np.int64)
     if n == 0:
         return rec, status, sat_steps
+    if draw_n is None:  # no drawn errors (a compile-time branch: the argument's type)
+        d_ids = np.zeros((n, 1), np.int64)
+        d_n = np.zeros(n, np.int64)
+        d_field = np.zeros((n, FIELD_SIZE))
+        d_values = np.zeros((n, 1, 1))
+    else:
+        d_ids, d_n, d_field, d_values = draw_ids, draw_n, draw_field, draw_values
+    if stations is None:
+        taken = np.empty((n, max(1, survey.shape[1]), 3))
+    else:
+        taken = stations
     hist = np.zeros((n_steps + 2, 6, W))
     hm_on = 0  # 1: some run of the batch has the Smith predictor (its model history is kept)
     for r in range(n):
@@ -330,7 +354,10 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                     if ks[o] < survey_n[r] and t >= survey[r, ks[o], 0]:
                         # the derivative at t_i is not known yet: intervals up to [i-2, i-1]
                         ks[o] = take_station(z, o, i - 1, h, hist, survey[r], survey_n[r], ks[o],
-                                              t, inc0[o], azi0[o])
+                                              t, inc0[o], azi0[o], t, z[X_MD0 * W + o],
+                                              depth[o], rop_t_min[r], rop_ft_per_min[r],
+                                              rop_n[r], r, d_ids, d_n, d_field, d_values,
+                                              taken)
                         if z[X_GUIDE * W + o] > 0.5:
                             guide_take(z, o, survey[r, ks[o] - 1, L.SV_MEAS], kr[o],
                                        z[X_MD0 * W + o], depth[o], rop_t_min[r],
@@ -444,7 +471,8 @@ def simulate_lfm_batch(params, rop_t_min, rop_ft_per_min, rop_n, dist_t_min,
                         rop_ft_per_min[r], rop_n[r], depth[o], dist_t_min[r],
                         dist_alpha_rad_per_ft[r], dist_vtr_rad_per_ft[r], dist_n[r], prow[o],
                         kp, ks, plan_md_ft[jp], plan_inc_rad[jp], plan_azi_rad[jp],
-                        plan_geom[jp], plan_n[jp], survey[r], survey_n[r], scratch, ev_out)
+                        plan_geom[jp], plan_n[jp], survey[r], survey_n[r], scratch, ev_out, r,
+                        d_ids, d_n, d_field, d_values, taken)
                     if ended and z[X_OK * W + o] > 0.5:  # the end depth: the last record
                         t_end = z[X_TEND * W + o]
                         j = i // rec_every + 1

@@ -32,6 +32,7 @@ from .sections.overview import (
     status_section,
     summary_section,
 )
+from .sections.positions import positions_section
 from .sections.responses import responses_section
 from .sections.stability import stability_section
 from .sections.sweep import sweep_section
@@ -50,6 +51,7 @@ SECTIONS: dict[str, SectionBuilder] = {
     "status": status_section,
     "sweep": sweep_section,
     "wellpath": wellpath_section,
+    "positions": positions_section,
     "guidance": guidance_section,
     "responses": responses_section,
     "domains": domain_section,
