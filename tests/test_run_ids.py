@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import platform
+import re
 from pathlib import Path
 
 import pytest
@@ -29,8 +31,22 @@ ROOT = Path(__file__).resolve().parents[1]
 PINNED = json.loads((Path(__file__).parent / "run_ids.json").read_text(encoding="utf-8"))
 
 
+#: The architecture the pins were taken on: the draws through ``ndtri`` and ``exp`` are
+#: pinned bit for bit there only (another architecture's compiler and C library may
+#: contract or round them differently in the last bit; tests/README.md).
+PINNED_ON = "x86_64"
+_TRANSCENDENTAL = re.compile(r'dist\s*=\s*"(normal|lognormal|truncnormal|triangular)"')
+
+
+def _draws_through_libm(name: str) -> bool:
+    return bool(_TRANSCENDENTAL.search((ROOT / "studies" / f"{name}.toml").read_text()))
+
+
 @pytest.mark.parametrize("name", sorted(PINNED))
 def test_run_ids_are_unchanged(name):
+    if _draws_through_libm(name) and platform.machine() != PINNED_ON:
+        pytest.skip(f"{name} draws through ndtri/exp: its ids are pinned on {PINNED_ON} "
+                    f"only, this is {platform.machine()} (tests/README.md)")
     ids = list(make_plan(load_study(ROOT / "studies" / f"{name}.toml")).run_ids_all())
     assert len(ids) == PINNED[name]["runs"]
     assert hashlib.sha256("\n".join(ids).encode()).hexdigest() == PINNED[name]["sha256"]
