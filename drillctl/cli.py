@@ -29,6 +29,7 @@ from .terminal import (
     render_domains,
     render_frame,
     render_margin_curve,
+    render_records,
     render_stability,
     render_summary,
 )
@@ -380,15 +381,20 @@ def runs_list(
     fmt: Annotated[str, typer.Option("--format", metavar="FORMAT",
                                      help="table, csv or json.")] = "table",
 ) -> None:
-    """List the studies in the database."""
+    """List the studies in the database (from the study records and the footers of the runs
+    parts: no row is read)."""
     with _Guard():
-        df = _existing_db(db).list_studies()
-        render_frame(out, err, df, fmt, title="studies")
+        from .store.status import LIST_COLUMNS, study_rows
+
+        rows = study_rows(_existing_db(db))
+        render_records(out, err, rows, LIST_COLUMNS, fmt, title="studies")
 
 
-WHERE_HELP = ("pandas query over the runs' stored columns, e.g. \"status == 'ok' and "
-              "rop_ft_per_hr > 100\" (a design key is stored in fixed units: tool.rop as "
-              "rop_ft_per_hr); odd names in backquotes.")
+WHERE_HELP = ("condition in pandas query syntax over the runs' stored columns, e.g. "
+              "\"status == 'ok' and rop_ft_per_hr > 100\" (comparisons, and/or/not, in "
+              "[...], arithmetic, x.isna(); evaluated by the Parquet reader; a design key is "
+              "stored in fixed units: tool.rop as rop_ft_per_hr); odd names in backquotes.")
+FORMATS = ("table", "csv", "json")
 
 
 @runs_app.command("show")
@@ -403,28 +409,74 @@ def runs_show(
     fmt: Annotated[str, typer.Option("--format", metavar="FORMAT",
                                      help="table, csv (units in the header) or json.")]
     = "table",
-    limit: Annotated[int, typer.Option(metavar="N", help="Rows shown in a table (0: all).")]
-    = 50,
+    sort: Annotated[str | None, typer.Option(
+        metavar="COLUMN[:desc]", help="Order by a column (ascending, or :desc; ties in "
+        "stored order, missing values last).")] = None,
+    limit: Annotated[int | None, typer.Option(
+        metavar="N", help="At most N rows (default: 50 in a table, all in csv/json; 0: all)."
+    )] = None,
 ) -> None:
     """Show the runs of a study.
 
     A table shows a narrow default set (run id, design parameters, controller, status, the
-    main metrics); --columns picks others, --format csv or json exports every column."""
+    main metrics); --columns picks others, --format csv or json exports every column,
+    streamed (a million runs are never held at once).  --where, --columns, --sort and
+    --limit are evaluated while the Parquet files are read: only the columns and rows they
+    need are read."""
     with _Guard():
+        if fmt not in FORMATS:
+            raise SpecError(f"unknown format {fmt!r}; expected table, csv or json",
+                            key="--format")
+        if limit is not None and limit < 0:
+            raise SpecError(f"expected a number of rows >= 0 (0: all); got {limit}",
+                            key="--limit")
         cols = [c.strip() for c in columns.split(",")] if columns else None
         database = _existing_db(db)
         _require_study(database, study)
+        rows = (50 if fmt == "table" else None) if limit is None else (limit or None)
         from .store.formats import NewerFormat
 
         try:
-            df = database.read_runs(study, where=where, columns=cols)
+            scan = database.scan_runs(study, where=where, sort=sort, limit=rows)
+            if cols is None and fmt == "table":
+                cols = default_show_columns(_Columns(scan.available), DEFAULT_SHOW,
+                                            _design_columns(database, study))
+            scan = scan.replace(columns=cols)
         except NewerFormat:
             raise
-        except StoreError as exc:  # a bad --where or --columns: the user's input
-            raise SpecError(str(exc), key="--where" if where else "--columns") from None
-        if cols is None and fmt == "table":
-            df = df[default_show_columns(df, DEFAULT_SHOW, _design_columns(database, study))]
-        render_frame(out, err, df, fmt, title=study, limit=limit)
+        except StoreError as exc:  # a bad --where, --columns or --sort: the user's input
+            key = ("--where" if where and "where" in str(exc) else
+                   "--sort" if sort and "sort" in str(exc) else "--columns")
+            raise SpecError(str(exc), key=key) from None
+        if fmt == "table":
+            df = scan.to_pandas()
+            render_frame(out, err, df, fmt, title=study, total=scan.matched())
+            return
+        _stream(scan, fmt)
+
+
+class _Columns:
+    """The column names of a scan where a frame's are read (``.columns``)."""
+
+    def __init__(self, columns: list[str]):
+        self.columns = columns
+
+
+def _stream(scan, fmt: str) -> None:
+    """Write a scan's rows to stdout as CSV or JSON as they are read; a part found damaged
+    midway ends with a message and exit 1 (the rows written before it stand)."""
+    from .export import write_csv, write_json
+    from .store.scan import DamagedPart
+
+    try:
+        if fmt == "csv":
+            write_csv(scan.tables(), scan.columns, scan.units, sys.stdout)
+        else:
+            write_json(scan.tables(), sys.stdout)
+    except DamagedPart as exc:
+        sys.stdout.flush()
+        raise StoreError(f"{exc}; the output above is incomplete: run the command "
+                         "again") from None
 
 
 def _design_columns(database, study: str) -> list[str]:
@@ -483,8 +535,9 @@ def db_check(
     something is wrong or older."""
     with _Guard():
         from .store.check import check_database
+        from .study.stored import stored_run_ids
 
-        rep = check_database(_existing_db(db), repair=repair)
+        rep = check_database(_existing_db(db), repair=repair, planner=stored_run_ids)
     if as_json:
         _print_json({"ok": rep.ok, "summary": rep.summary(), "counts": rep.counts(),
                      "format_versions": {str(v): n for v, n in sorted(rep.versions.items())},
@@ -538,11 +591,10 @@ def db_upgrade(
 
 def _require_study(database, study: str) -> None:
     """An unknown study id is a user error (exit 2), named with the known ones."""
-    if study not in database.study_ids():
-        try:
-            database.read_study(study)
-        except DrillctlError as exc:
-            raise SpecError(str(exc), key="STUDY") from None
+    try:
+        database.require_study(study)
+    except StoreError as exc:
+        raise SpecError(str(exc), key="STUDY") from None
 
 
 #: The columns a `runs show` table starts from (the design parameters go after run_id);

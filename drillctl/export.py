@@ -13,18 +13,27 @@ row that any reader (pandas, a spreadsheet, duckdb) takes as it is:
 JSON numbers are written with Python's shortest round-trip ``repr``: every float comes back
 bit for bit (``1.2889689315898067e-13`` stays that, not ``0.0``); NaN and infinities (and
 pandas' missing values) become ``null``.
+
+:func:`write_csv` and :func:`write_json` stream the Arrow tables of a database query
+(:class:`drillctl.store.scan.RunsScan`) one at a time, so an export of a million runs never
+holds them all: the same text as :func:`to_csv` and :func:`records` of the whole frame,
+except that an integer column with missing values keeps its integers (``3``, not ``3.0``).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from .errors import SpecError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pyarrow as pa
 
 #: File suffixes of the time-series export and their format.
 TIMESERIES_FORMATS = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
@@ -73,6 +82,56 @@ def _plain(v):
 def records(df: pd.DataFrame) -> list[dict]:
     """JSON-ready rows of a frame at full float precision (missing values as ``None``)."""
     return [{str(k): _plain(v) for k, v in row.items()} for row in df.to_dict(orient="records")]
+
+
+def _frame(table: pa.Table) -> pd.DataFrame:
+    """One streamed table as a frame: integers and booleans nullable (a chunk with a
+    missing value then reads as the others do)."""
+    import pyarrow as pa
+
+    def mapper(t: pa.DataType):
+        if pa.types.is_integer(t):
+            return pd.Int64Dtype()
+        if pa.types.is_boolean(t):
+            return pd.BooleanDtype()
+        return None
+
+    return table.replace_schema_metadata(None).to_pandas(types_mapper=mapper)
+
+
+def write_csv(tables: Iterable[pa.Table], columns: list[str], units: Mapping[str, str],
+              out: IO[str]) -> int:
+    """Stream tables as one CSV text to ``out`` (units in the header as :func:`to_csv`
+    writes them); returns the rows written.  The header is written first, also without
+    rows."""
+    header = [csv_column_name(str(c), units.get(c)) for c in columns]
+    out.write(pd.DataFrame(columns=header).to_csv(index=False))
+    n = 0
+    for table in tables:
+        out.write(_frame(table).to_csv(index=False, header=False, float_format=None))
+        n += table.num_rows
+    return n
+
+
+def write_json(tables: Iterable[pa.Table], out: IO[str]) -> int:
+    """Stream tables as one JSON array of records to ``out``, the text of
+    :func:`drillctl.terminal.print_json` of :func:`records` of the whole frame (two-space
+    indents, one record after the other); returns the rows written."""
+    import json
+
+    n = 0
+    for table in tables:
+        for rec in records(_frame(table)):
+            body = json.dumps(rec, indent=2, allow_nan=False, default=_json_default)
+            out.write(("[\n" if n == 0 else ",\n") + "\n".join(
+                "  " + line for line in body.splitlines()))
+            n += 1
+    out.write("[]\n" if n == 0 else "\n]\n")
+    return n
+
+
+def _json_default(v):
+    return v.item() if isinstance(v, np.generic) else str(v)
 
 
 def timeseries_format(path: str | Path) -> str:

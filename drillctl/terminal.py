@@ -100,9 +100,10 @@ def default_show_columns(df, default: Sequence[str], design: Sequence[str] = ())
 
 
 def render_frame(console: Console, note: Console, df, fmt: str, title: str,
-                 limit: int = 0) -> None:
+                 limit: int = 0, total: int | None = None) -> None:
     """A frame as a rich table (floats at 4 digits; numbers never folded), CSV with units or
-    JSON at full precision (:mod:`drillctl.export`)."""
+    JSON at full precision (:mod:`drillctl.export`); ``total``: the rows of which ``df``
+    holds the first (a table says so), default ``len(df)``."""
     from .export import records, to_csv
 
     if fmt == "csv":
@@ -110,28 +111,55 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
     elif fmt == "json":
         print_json(records(df))
     elif fmt == "table":
-        table = Table(title=f"{title} ({len(df)} rows)")
         shown = df if not limit else df.head(limit)
-        cells = [[_cell(v) for v in row] for row in shown.itertuples(index=False)]
         units = df.attrs.get("units", {})
         heads = []
         for c in df.columns:
             unit = units.get(c)
             heads.append(f"{c} \\[{unit}]" if unit and "." in str(c) else escape(str(c)))
-        # numbers never fold: a column is at least as wide as its widest cell (whole run
-        # ids, to copy); long headers fold instead, the longest first, onto two lines at
-        # most, as far as the table needs to fit the terminal
-        widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(heads))]
-        caps = _header_caps(widths, [len(h) for h in heads], console.width)
-        for head, width, cap in zip(heads, widths, caps, strict=True):
-            table.add_column(head, min_width=width, overflow="fold", max_width=cap)
-        for r in cells:
-            table.add_row(*r)
-        console.print(table)
-        if limit and len(df) > limit:
-            note.print(f"({len(df) - limit} more rows: --limit 0 shows all, --format csv exports)")
+        cells = [[_cell(v) for v in row] for row in shown.itertuples(index=False)]
+        _print_table(console, note, title, heads, cells, len(df) if total is None else total)
     else:
         raise SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format")
+
+
+def render_records(console: Console, note: Console, rows: Sequence[dict],
+                   columns: Sequence[str], fmt: str, title: str) -> None:
+    """Records (dicts of plain values) as :func:`render_frame` renders a frame of them,
+    without building one (``drillctl runs list`` imports no pandas)."""
+    if fmt == "csv":
+        import csv
+
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(columns)
+        writer.writerows([["" if r.get(c) is None else r.get(c) for c in columns]
+                          for r in rows])
+    elif fmt == "json":
+        print_json([{c: r.get(c) for c in columns} for r in rows])
+    elif fmt == "table":
+        _print_table(console, note, title, [escape(str(c)) for c in columns],
+                     [[_cell(r.get(c)) for c in columns] for r in rows], len(rows))
+    else:
+        raise SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format")
+
+
+def _print_table(console: Console, note: Console, title: str, heads: list[str],
+                 cells: list[list[str]], total: int) -> None:
+    """A rich table of some cells (the first of ``total`` rows; a note says how many more)."""
+    table = Table(title=f"{title} ({total} rows)")
+    # numbers never fold: a column is at least as wide as its widest cell (whole run
+    # ids, to copy); long headers fold instead, the longest first, onto two lines at
+    # most, as far as the table needs to fit the terminal
+    widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(heads))]
+    caps = _header_caps(widths, [len(h) for h in heads], console.width)
+    for head, width, cap in zip(heads, widths, caps, strict=True):
+        table.add_column(head, min_width=width, overflow="fold", max_width=cap)
+    for r in cells:
+        table.add_row(*r)
+    console.print(table)
+    if len(cells) < total:
+        note.print(f"({total - len(cells)} more rows: --limit 0 shows all, --format csv "
+                   "exports)")
 
 
 def _header_caps(cells: list[int], heads: list[int], width: int | None) -> list[int | None]:

@@ -134,6 +134,13 @@ def test_a_damaged_part_is_quarantined_and_recomputed(two_studies, damage, datas
         assert any(f"moved unreadable {victim}" in str(w.message) for w in caught)
         assert any(reason in str(w.message) for w in caught)
         listing = cli("runs", "list", "--db", db, "--format", "csv")
+    elif damage == "page-checksum":  # the listing reads footers only: reading rows finds it
+        assert "warning" not in listing.stderr
+        shown = cli("runs", "show", "heal", "--db", db, "--format", "csv")
+        assert shown.exit_code == 0, shown.output
+        assert f"moved unreadable {victim}" in shown.stderr and reason in shown.stderr
+        assert len(shown.stdout.splitlines()) == 1 + 10
+        listing = cli("runs", "list", "--db", db, "--format", "csv")
     else:
         assert f"moved unreadable {victim}" in listing.stderr
         assert reason in listing.stderr
@@ -262,7 +269,7 @@ def test_set_on_a_swept_key_is_an_error(tmp_path):
 def test_disk_full_ends_with_a_message_and_resumes(tmp_path, monkeypatch):
     db = tmp_path / "db"
     f = make_study(tmp_path)
-    real = parquet_mod._atomic_write
+    real = parquet_mod.atomic_write
     calls = {"n": 0}
 
     def full_after_three_batches(path, write):
@@ -275,7 +282,7 @@ def test_disk_full_ends_with_a_message_and_resumes(tmp_path, monkeypatch):
                 return real(path, failing)
         return real(path, write)
 
-    monkeypatch.setattr(parquet_mod, "_atomic_write", full_after_three_batches)
+    monkeypatch.setattr(parquet_mod, "atomic_write", full_after_three_batches)
     result = sweep(f, db)
     assert result.exit_code == 1
     assert "no space left on the device" in result.stderr
@@ -287,7 +294,7 @@ def test_disk_full_ends_with_a_message_and_resumes(tmp_path, monkeypatch):
     assert len(parts(db, "heal")) == 3
     assert not completeness(RunDatabase(db), "heal").complete
 
-    monkeypatch.setattr(parquet_mod, "_atomic_write", real)  # space freed
+    monkeypatch.setattr(parquet_mod, "atomic_write", real)  # space freed
     resumed = sweep(f, db)
     assert resumed.exit_code == 0
     assert "6 already stored, 6 run" in resumed.stderr

@@ -29,6 +29,7 @@ from drillctl.schema import FORMAT_VERSION
 from drillctl.store import db as dbmod
 from drillctl.store import ids, provenance
 from drillctl.store.db import RunDatabase, resolve_db_root
+from drillctl.store.status import completeness
 
 REPO = Path(__file__).resolve().parents[1]
 SID = "delay-sweep"
@@ -520,7 +521,10 @@ def test_duplicated_part_is_read_once(db):
     np.testing.assert_array_equal(
         got_ts[got_ts.run_id == "r2"].inc_rad, ts[ts.run_id == "r2"].inc_rad
     )
-    assert db.list_studies().n_runs.tolist() == [3]
+    # The listing adds up the parts' footers (no rows read): it counts the copies; the
+    # completeness of the study reads the run ids and counts each once.
+    assert db.list_studies().n_runs.tolist() == [6]
+    assert completeness(db, SID).stored == 3
 
 
 def test_duckdb_reads_the_same_rows(db):

@@ -60,14 +60,20 @@ def read_toml(path: str | Path) -> tuple[dict, Source]:
         raise SpecError("no such file", file=str(p)) from None
     except OSError as exc:
         raise SpecError(f"cannot read file ({exc.strerror})", file=str(p)) from None
+    return parse_toml(text, str(p))
+
+
+def parse_toml(text: str, name: str) -> tuple[dict, Source]:
+    """Parse the TOML ``text`` of a file called ``name`` (a study record's spec text);
+    syntax errors become :class:`SpecError` with the line."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         m = re.search(r"line (\d+)", str(exc))
         raise SpecError(
-            f"not valid TOML: {exc}", file=str(p), line=int(m.group(1)) if m else None
+            f"not valid TOML: {exc}", file=name, line=int(m.group(1)) if m else None
         ) from None
-    return raw, Source(str(p), text)
+    return raw, Source(name, text)
 
 
 def parse_set_value(text: str) -> Any:

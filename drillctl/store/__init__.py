@@ -8,12 +8,16 @@ Parquet files in :mod:`drillctl.store.parquet`, the study record in
 :mod:`drillctl.store.provenance` the provenance of a study record.  Self-healing and
 checks: unreadable files go to quarantine (:mod:`drillctl.store.quarantine`),
 :mod:`drillctl.store.check` verifies a database against its studies' plans,
-:mod:`drillctl.store.status` says how complete a study is and :mod:`drillctl.store.studyspec`
-refuses a changed spec in an existing study.  Across releases: every file records its format
+:mod:`drillctl.store.status` says how complete a study is.  At scale: the footers of the
+runs parts say their rows and counts (:mod:`drillctl.store.parts`), queries are pushed down
+to the Parquet reader (:mod:`drillctl.store.scan`, :mod:`drillctl.store.where`) and ``drillctl
+db compact`` rewrites a study's parts into a few large files (:mod:`drillctl.store.compact`).
+Across releases: every file records its format
 version, older files read as this drillctl's layout (:mod:`drillctl.store.formats`) and
 ``drillctl db upgrade`` rewrites them (:mod:`drillctl.store.upgrade`); parts that need
-simulating again are superseded (:mod:`drillctl.store.heal`).  Nothing here imports the
-CLI or the simulator.
+simulating again are superseded (:mod:`drillctl.store.heal`).  The store knows of a study
+only what it stores: nothing here imports the CLI, the study layer or the simulator (the
+study layer plans, compares specs and tells ``db check`` a study's plan).
 """
 
 from drillctl.store.db import (

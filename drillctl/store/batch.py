@@ -13,14 +13,15 @@ from __future__ import annotations
 import dataclasses
 from collections import Counter
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from drillctl.errors import StoreError
 from drillctl.schema import RUNS
 
+from .formats import stamp
 from .ids import check_study_id
 from .parquet import (
     arrow_with_study_and_units,
@@ -28,6 +29,10 @@ from .parquet import (
     encode_table,
     with_study_and_units,
 )
+from .parts import add_counts
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,5 +165,6 @@ def encode_batch(
     stray = sorted(set(units) - known_cols)
     if stray:
         raise StoreError(f"units given for unknown column(s): {', '.join(stray)}")
-    return EncodedBatch(sid, run_ids, encode_table(runs_table),
-                        None if ts_table is None else encode_table(ts_table))
+    # the footer counts its runs per status and controller (what `runs list` adds up)
+    return EncodedBatch(sid, run_ids, encode_table(stamp(add_counts(runs_table))),
+                        None if ts_table is None else encode_table(stamp(ts_table)))

@@ -1,22 +1,29 @@
 """``drillctl db check [--repair]``: verify every file of a run database against the plans.
 
 For each study it reads every file whole (footer, every page and its checksum) and checks
-the schema of its parts, then compares the stored runs with the study's plan (planned again
-from the spec text and ``--set`` overrides kept in the study record).  What it finds:
+the schema of its parts, then compares the stored runs with the study's plan: the run ids
+that a ``planner`` given by the caller makes of the study record (the study layer plans
+again from the spec text and ``--set`` overrides kept there:
+:func:`drillctl.study.stored.stored_run_ids`; the store itself knows no study).  What it
+finds:
 
 ``unreadable``      a file that cannot be read (bad footer, truncated, failing page checksum,
                     wrong schema); repaired by moving it (and its batch) to quarantine
 ``temp-file``       a temporary file of an interrupted write; repaired by deleting it
 ``orphan``          a timeseries part without its runs part (an interrupted batch); deleted
+``replaced``        a runs part a compacted part replaces (:mod:`drillctl.store.compact`:
+                    a compaction was interrupted after its commit); readers skip it;
+                    repaired by deleting it (and its timeseries part)
 ``duplicate``       a run id stored in more than one part (readers return its first write);
                     a part holding only duplicates is moved to quarantine
 ``missing``         planned runs that are not stored; ``drillctl sweep`` of the study file
-                    computes them (the check does not simulate)
+                    computes them (the check does not simulate; with a planner)
 ``unplanned``       a runs part holding runs that are not in the study's plan (superseded:
                     made by an older drillctl, whose run ids differ); repaired by moving it
                     (and its batch) to quarantine: ``drillctl sweep`` of the study file
                     recomputes the planned runs it held (:mod:`drillctl.store.heal`)
-``no-record``       runs without a study record (so without a plan to check against)
+``no-record``       runs without a study record (so without a plan to check against), or a
+                    record the planner cannot plan again
 ``old-layout``      a runs part in the layout before format version 1 (``study_id`` inside,
                     dotted design copies such as ``tool.rop``), which does not read as this
                     drillctl's columns; repaired like ``unplanned``
@@ -34,7 +41,6 @@ in quarantine are listed, not counted as problems.
 
 from __future__ import annotations
 
-import tempfile
 from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -46,20 +52,23 @@ from drillctl.errors import DrillctlError, LockedError
 from . import formats
 from .db import DATASETS, RunDatabase
 from .formats import FileFormat, NewerFormat, read_current
-from .heal import heal_study, stale_parts
+from .heal import stale_parts
 from .parquet import (
     UnreadableFile,
     is_temp,
     open_parquet,
-    part_files,
     part_id,
     read_file,
 )
-from .quarantine import quarantine, quarantined_files
+from .parts import read_parts
+from .quarantine import batch_files, quarantined_files
 from .reading import schema_problem
-from .records import STUDY_FILE, decode_record
+from .records import decode_record
 
-__all__ = ["CheckReport", "Finding", "check_database", "planned_run_ids"]
+__all__ = ["CheckReport", "Finding", "Planner", "check_database"]
+
+#: ``planner(record) -> run ids`` of a study's plan (None: it cannot be planned again).
+Planner = Callable[[Mapping[str, Any]], "frozenset[str] | None"]
 
 
 @dataclass(frozen=True)
@@ -121,36 +130,6 @@ class CheckReport:
                    else ""))
 
 
-def _lookup(tree: Mapping[str, Any], dotted: str) -> Any:
-    node: Any = tree
-    for part in dotted.split("."):
-        node = node[part]
-    return node
-
-
-def planned_run_ids(record: Mapping[str, Any]) -> frozenset[str] | None:
-    """Run ids of a study's plan, from the spec text and overrides of its record (None when
-    the record cannot be planned: no spec text, or a spec this drillctl refuses)."""
-    from drillctl.study.plan import load_study, make_plan  # lazy: the study layer sits above
-
-    text = record.get("spec_text")
-    if not isinstance(text, str):
-        return None
-    eff = record.get("spec_effective") or {}
-    try:
-        overrides = {k: _lookup(eff, k) for k in (record.get("overrides") or {})}
-    except (KeyError, TypeError):
-        return None
-    name = Path(str(record.get("file") or "study.toml")).name
-    with tempfile.TemporaryDirectory(prefix="drillctl-check-") as tmp:
-        path = Path(tmp) / name
-        path.write_text(text, encoding="utf-8")
-        try:
-            return frozenset(make_plan(load_study(path, overrides)).run_ids_all())
-        except DrillctlError:
-            return None
-
-
 def _read_whole(path: Path, dataset: str) -> tuple[str | None, FileFormat | None]:
     """Why ``path`` is unreadable (or None) and its format (reads every page: checksums
     verified; checks the schema of a part in this drillctl's layout).
@@ -176,8 +155,7 @@ def _read_whole(path: Path, dataset: str) -> tuple[str | None, FileFormat | None
         return f"{type(exc).__name__}: {exc}", None
 
 
-def _check_study(db: RunDatabase, sid: str, repair: bool,
-                 planner: Callable[[Mapping[str, Any]], frozenset[str] | None],
+def _check_study(db: RunDatabase, sid: str, repair: bool, planner: Planner | None,
                  found: list[Finding], versions: Counter) -> tuple[int, int]:
     """Check one study (its lock held when repairing); returns (files, runs) checked."""
     n_files = 0
@@ -188,7 +166,7 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
     seen_formats: list[tuple[Path, str, FileFormat]] = []
     newer: list[NewerFormat] = []
     for dataset in DATASETS:
-        directory = db._dir(dataset, sid)
+        directory = db.partition(dataset, sid)
         if not directory.is_dir():
             continue
         for entry in sorted(directory.iterdir()):
@@ -208,7 +186,7 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
                 continue
             if reason is not None:
                 if repair and entry.exists():
-                    db.quarantined += quarantine(db.root, entry, reason)
+                    db.quarantine(entry, reason)
                 add("unreadable", reason, entry, repair)
             elif fmt is not None:
                 versions[fmt.version] += 1
@@ -224,6 +202,13 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
         add("older-format", f"{n} file(s) in format version {version} (this drillctl "
             f"writes {formats.CURRENT.version}); they read as they are: `drillctl db upgrade "
             f"{sid}` rewrites them in this version without simulating")
+    parts = read_parts(db.partition("runs", sid))  # moves nothing (unreadable: found above)
+    for part in parts.replaced:
+        if repair:
+            for p in batch_files(db.root, part.path):
+                p.unlink(missing_ok=True)
+        add("replaced", "replaced by a compacted part (an interrupted `drillctl db compact`); "
+            "readers skip it", part.path, repair)
     for orphan in db.orphan_parts(sid):
         if repair:
             orphan.unlink(missing_ok=True)
@@ -233,14 +218,14 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
     stale = stale_parts(db.root, sid, planned)
     for part in stale:
         if repair:
-            db.quarantined += heal_study(db.root, sid, planned or (), [part]).moved
+            db.heal(sid, planned or (), [part])
         kind = "unplanned" if part.superseded else "old-layout"
         add(kind, f"{part.reason}; moved to quarantine by `drillctl db check --repair` or "
             f"the next `drillctl sweep {_file(record)}`, which recomputes its planned runs",
             part.path, repair)
     seen: dict[str, str] = {}
     dup_parts: Counter = Counter()
-    for path in part_files(db._dir("runs", sid)):
+    for path in (p.path for p in parts.live):
         try:
             ids = read_file(path, ["run_id"]).column("run_id").to_pylist()
         except (UnreadableFile, KeyError, OSError):
@@ -252,7 +237,7 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
             dup_parts[path] = len(dups)
             whole = len(dups) == len(ids)
             if repair and whole:
-                db.quarantined += quarantine(db.root, path, "every run is stored earlier")
+                db.quarantine(path, "every run is stored earlier")
             add("duplicate", f"{len(dups)} of its {len(ids)} run(s) stored in an earlier part"
                 + ("" if whole else " (readers return the first write)"), path,
                 repair and whole)
@@ -261,7 +246,7 @@ def _check_study(db: RunDatabase, sid: str, repair: bool,
         if stored:
             add("no-record", f"{len(stored)} run(s) stored without a study record")
         return n_files, len(stored)
-    if record is None:
+    if record is None or planner is None:
         return n_files, len(stored)
     if planned is None:
         add("no-record", "the study record's spec cannot be planned again")
@@ -277,23 +262,22 @@ def _file(record: Mapping[str, Any] | None) -> str:
     return str((record or {}).get("file") or "STUDY.toml")
 
 
-def _plan_of(db: RunDatabase, sid: str,
-             planner: Callable[[Mapping[str, Any]], frozenset[str] | None]
+def _plan_of(db: RunDatabase, sid: str, planner: Planner | None
              ) -> tuple[frozenset[str] | None, dict[str, Any] | None]:
     """The run ids of a study's plan and its record (None for what cannot be had)."""
     if not db.has_study_record(sid):
         return None, None
     try:  # read directly: without --repair the check moves nothing
-        record = decode_record(read_file(db._dir("studies", sid) / STUDY_FILE))
+        record = decode_record(read_file(db.record_path(sid)))
     except (DrillctlError, OSError):
         return None, None
-    return planner(record), record
+    return (None if planner is None else planner(record)), record
 
 
 def check_database(
     db: RunDatabase,
     repair: bool = False,
-    planner: Callable[[Mapping[str, Any]], frozenset[str] | None] = planned_run_ids,
+    planner: Planner | None = None,
 ) -> CheckReport:
     """Verify every study of a database (module docstring); with ``repair``, fix what can
     be fixed without simulating (under each study's lock).
@@ -304,8 +288,10 @@ def check_database(
     repair : bool
         Quarantine unreadable files and parts of duplicates only, delete temporary files and
         orphan timeseries parts.
-    planner : callable
-        ``planner(record) -> run ids`` of a study's plan (default :func:`planned_run_ids`).
+    planner : callable, optional
+        ``planner(record) -> run ids`` of a study's plan, or None when the record cannot
+        be planned again (:func:`drillctl.study.stored.stored_run_ids`); without one the
+        stored runs are not compared with a plan (no ``missing`` or ``unplanned``).
 
     Returns
     -------

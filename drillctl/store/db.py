@@ -81,11 +81,10 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Collection, Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
-import pandas as pd
 import pyarrow as pa
 
 from drillctl.errors import LockedError, StoreError
@@ -103,8 +102,15 @@ from .parquet import (
     new_part_id,
     with_study_and_units,
 )
-from .reading import STABILITY_FILE, DatabaseReader
-from .records import STUDY_FILE, record_table
+from .reading import DatabaseReader
+from .records import record_table
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from .heal import Healed, StalePart
+
+T = TypeVar("T")
 
 __all__ = [
     "DATASETS",
@@ -180,10 +186,14 @@ class Cleanup:
         Temporary files of interrupted writes.
     orphan_parts : tuple of Path
         Timeseries parts whose runs part (commit record) was never written.
+    replaced_parts : tuple of Path
+        Runs parts a compacted part replaces, left by an interrupted compaction
+        (:mod:`drillctl.store.compact`; their timeseries parts are among the orphans).
     """
 
     temp_files: tuple[Path, ...] = ()
     orphan_parts: tuple[Path, ...] = ()
+    replaced_parts: tuple[Path, ...] = ()
 
 
 class RunDatabase(DatabaseReader):
@@ -247,6 +257,14 @@ class RunDatabase(DatabaseReader):
         if sid not in self._held:
             raise StoreError(f"{what}({sid!r}) must be called under RunDatabase.lock({sid!r})")
 
+    def list_studies(self) -> pd.DataFrame:
+        """One row per study with its planned, stored and per-status run counts and whether
+        it is complete, from the study records and the runs parts' footers
+        (:func:`drillctl.store.status.list_studies`)."""
+        from .status import list_studies
+
+        return list_studies(self)
+
     def delete_study(self, study_id: str) -> None:
         """Delete every stored file of a study (``--fresh``); call under :meth:`lock`.
 
@@ -256,7 +274,7 @@ class RunDatabase(DatabaseReader):
         sid = self._check_id(study_id)
         self._require_lock(sid, "delete_study")
         for dataset in ("runs", "timeseries", "stability", "studies"):
-            directory = self._dir(dataset, sid)
+            directory = self.partition(dataset, sid)
             if not directory.is_dir():
                 continue
             for entry in directory.iterdir():
@@ -280,7 +298,7 @@ class RunDatabase(DatabaseReader):
         self._require_lock(sid, "open_for_writing")
         temp: list[Path] = []
         for dataset in DATASETS:
-            directory = self._dir(dataset, sid)
+            directory = self.partition(dataset, sid)
             try:
                 directory.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
@@ -289,13 +307,53 @@ class RunDatabase(DatabaseReader):
                 if is_temp(entry):
                     entry.unlink(missing_ok=True)
                     temp.append(entry)
+        replaced = [p.path for p in self.runs_parts(sid).replaced]
+        for p in replaced:  # the commit records first: their time series are orphans then
+            p.unlink(missing_ok=True)
         orphans = self.orphan_parts(sid)
         for p in orphans:
             p.unlink(missing_ok=True)
-        if temp or orphans:
+        if temp or orphans or replaced:
             for dataset in DATASETS:
-                fsync_dir(self._dir(dataset, sid))
-        return Cleanup(temp_files=tuple(sorted(temp)), orphan_parts=tuple(orphans))
+                fsync_dir(self.partition(dataset, sid))
+        return Cleanup(temp_files=tuple(sorted(temp)), orphan_parts=tuple(orphans),
+                       replaced_parts=tuple(replaced))
+
+    def heal(self, study_id: str, planned: Collection[str],
+             parts: list[StalePart] | None = None) -> Healed:
+        """Move a study's runs parts that hold runs not in ``planned`` (the run ids of its
+        current plan) or are in the layout before format version 1 (or just ``parts``,
+        found by :func:`drillctl.store.heal.stale_parts`) to quarantine, with their batches
+        (:func:`drillctl.store.heal.heal_study`); call under :meth:`lock`."""
+        from .heal import heal_study
+
+        sid = self._check_id(study_id)
+        self._require_lock(sid, "heal")
+        healed = heal_study(self.root, sid, planned, parts)
+        self._moved += healed.moved
+        return healed
+
+    def rewrite_studies(self, study_ids: list[str] | None,
+                        work: Callable[[str, Cleanup], T],
+                        skipped: Callable[[str, LockedError], T]) -> list[T]:
+        """``work(study_id, cleanup)`` for some studies (default: every study), each under
+        its lock after :meth:`open_for_writing`; a study another process writes gets
+        ``skipped(study_id, error)`` instead (``db upgrade``, ``db compact``).
+
+        Raises
+        ------
+        StoreError
+            An unknown study id (before anything is done).
+        """
+        sids = [self.require_study(s) for s in study_ids] if study_ids else self.study_ids()
+        out = []
+        for sid in sids:
+            try:
+                with self.lock(sid, wait=0):
+                    out.append(work(sid, self.open_for_writing(sid)))
+            except LockedError as exc:
+                out.append(skipped(sid, exc))
+        return out
 
     def write_study(self, study_id: str, record: Mapping[str, Any]) -> None:
         """Write (replace, atomically) the one-row record of a study.
@@ -313,7 +371,8 @@ class RunDatabase(DatabaseReader):
         """
         sid = self._check_id(study_id)
         record = {**record, "format_version": formats.CURRENT.version}
-        atomic_write_table(record_table(sid, record), self._dir("studies", sid) / STUDY_FILE)
+        atomic_write_table(formats.stamp(record_table(sid, record)),
+                           self.record_path(sid))
 
     def write_batch(
         self,
@@ -342,11 +401,11 @@ class RunDatabase(DatabaseReader):
         sid = self._check_id(batch.study_id)
         part = new_part_id()
         name = f"{PART_PREFIX}{part}{PARQUET}"
-        ts_path = self._dir("timeseries", sid) / name
+        ts_path = self.partition("timeseries", sid) / name
         if batch.timeseries is not None:
             atomic_write_bytes(batch.timeseries, ts_path)
         try:
-            atomic_write_bytes(batch.runs, self._dir("runs", sid) / name)
+            atomic_write_bytes(batch.runs, self.partition("runs", sid) / name)
         except Exception:  # a failed write (disk full); a kill leaves an orphan instead
             if batch.timeseries is not None:
                 ts_path.unlink(missing_ok=True)
@@ -359,8 +418,8 @@ class RunDatabase(DatabaseReader):
         stray = sorted(set(units) - set(df.columns) - {"study_id"})
         if stray:
             raise StoreError(f"units given for unknown column(s): {', '.join(stray)}")
-        table = with_study_and_units(df, sid, units, "stability")
-        path = self._dir("stability", sid) / STABILITY_FILE
+        table = formats.stamp(with_study_and_units(df, sid, units, "stability"))
+        path = self.stability_path(sid)
         atomic_write_table(table, path)
         return path
 

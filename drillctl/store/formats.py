@@ -42,11 +42,12 @@ from .parquet import (
     UnreadableFile,
     open_parquet,
     read_file,
-    stamp,
 )
+from .parquet import stamp as stamp_version
 
 __all__ = ["CURRENT", "FORMAT_KEY", "FileFormat", "Layout", "NewerFormat", "as_current",
-           "current_layout", "current_schema", "file_format", "read_current", "stamp"]
+           "current_layout", "current_schema", "file_columns", "file_format", "read_current",
+           "readable_format", "stamp"]
 
 #: The version of a file without :data:`FORMAT_KEY` (written up to commit f761749).
 UNSTATED = 1
@@ -76,6 +77,13 @@ class Layout:
 #: This drillctl's layout (:mod:`drillctl.schema`); every function here reads it when called
 #: without a ``layout``.
 CURRENT = Layout(schema.FORMAT_VERSION, schema.TABLES, schema.REMOVED, schema.RETYPED)
+
+
+def stamp(table: pa.Table, version: int | None = None) -> pa.Table:
+    """``table`` with a format version in its schema metadata (default: this drillctl's,
+    :data:`CURRENT`), which the Parquet writer puts into the file's key-value metadata.
+    Every file of the database is written stamped."""
+    return stamp_version(table, CURRENT.version if version is None else version)
 
 
 def current_layout(layout: Layout | None = None) -> Layout:
@@ -211,12 +219,13 @@ def as_current(table: pa.Table, version: int, dataset: str,
     return table.select(order + [n for n in table.column_names if n not in order])
 
 
-def _wanted_from_file(names: Sequence[str], columns: Sequence[str] | None, version: int,
-                      dataset: str, layout: Layout) -> list[str] | None:
+def file_columns(names: Sequence[str], columns: Sequence[str] | None, version: int,
+                 dataset: str, layout: Layout | None = None) -> list[str] | None:
     """The file's columns to read for ``columns`` of today's layout (None: all): those it
-    has, and the inputs of the ones derived for it."""
+    has, and the inputs of the ones derived for it (``names``: the file's columns)."""
     if columns is None:
         return None
+    layout = current_layout(layout)
     have = set(names)
     out = [c for c in columns if c in have]
     for c in columns:
@@ -227,10 +236,11 @@ def _wanted_from_file(names: Sequence[str], columns: Sequence[str] | None, versi
     return out
 
 
-def _readable_format(path: Path, file_schema: pa.Schema, dataset: str,
-                     layout: Layout) -> FileFormat:
+def readable_format(path: Path, file_schema: pa.Schema, dataset: str,
+                    layout: Layout | None = None) -> FileFormat:
     """The format of a file this drillctl reads (UnreadableFile for a bad key, NewerFormat
     for a newer drillctl's)."""
+    layout = current_layout(layout)
     try:
         fmt = file_format(file_schema, dataset)
     except ValueError as exc:
@@ -264,10 +274,10 @@ def read_current(path: Path, dataset: str, columns: list[str] | None = None, *,
     """
     layout = current_layout(layout)
     pf = open_parquet(path)
-    fmt = _readable_format(path, pf.schema_arrow, dataset, layout)
+    fmt = readable_format(path, pf.schema_arrow, dataset, layout)
     if fmt.old_layout or fmt.version >= layout.version:
         return read_file(path, columns, strict=strict, pf=pf), fmt
-    wanted = _wanted_from_file(pf.schema_arrow.names, columns, fmt.version, dataset, layout)
+    wanted = file_columns(pf.schema_arrow.names, columns, fmt.version, dataset, layout)
     table = as_current(read_file(path, wanted, pf=pf), fmt.version, dataset, layout)
     if columns is not None:
         keep = [PARTITION_KEY, *columns]
@@ -278,15 +288,17 @@ def read_current(path: Path, dataset: str, columns: list[str] | None = None, *,
     return table, fmt
 
 
-def current_schema(path: Path, dataset: str, layout: Layout | None = None
-                   ) -> tuple[pa.Schema, FileFormat]:
-    """The Arrow schema a file reads with (:func:`read_current`), from its footer alone.
+def current_schema(path: Path, dataset: str, layout: Layout | None = None,
+                   file_schema: pa.Schema | None = None) -> tuple[pa.Schema, FileFormat]:
+    """The Arrow schema a file reads with (:func:`read_current`), from its footer alone
+    (``file_schema``: the Arrow schema it stores, read already).
 
     Raises as :func:`read_current`.
     """
     layout = current_layout(layout)
-    file_schema = open_parquet(path).schema_arrow
-    fmt = _readable_format(path, file_schema, dataset, layout)
+    if file_schema is None:
+        file_schema = open_parquet(path).schema_arrow
+    fmt = readable_format(path, file_schema, dataset, layout)
     if fmt.old_layout or fmt.version >= layout.version:
         return file_schema, fmt
     return as_current(file_schema.empty_table(), fmt.version, dataset, layout).schema, fmt

@@ -18,7 +18,7 @@ they are (:mod:`drillctl.store.formats`) and ``drillctl db upgrade`` or the next
 rewrites them without simulating (:mod:`drillctl.store.upgrade`); parts of a newer drillctl
 are left alone.
 
-A study grown on purpose (grid values or samples added, :mod:`drillctl.store.studyspec`)
+A study grown on purpose (grid values or samples added, :mod:`drillctl.study.extension`)
 keeps its runs: their ids are in the grown plan.  Only the runs of the current plan count,
 so the caller must hold the study's lock (a sweep does) and pass the plan's run ids.
 

@@ -20,14 +20,17 @@ import errno
 import os
 import secrets
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, BinaryIO
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from drillctl.errors import StoreError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 COMPRESSION = "zstd"
 UNIT_KEY = b"unit"
@@ -54,14 +57,10 @@ def fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-def stamp(table: pa.Table, version: int | None = None) -> pa.Table:
-    """``table`` with a format version (default: this drillctl's,
-    :data:`drillctl.store.formats.CURRENT`) in its schema metadata, which
-    :func:`pyarrow.parquet.write_table` writes into the file's key-value metadata."""
-    if version is None:
-        from .formats import CURRENT  # the layout module reads this one
-
-        version = CURRENT.version
+def stamp(table: pa.Table, version: int) -> pa.Table:
+    """``table`` with a format version in its schema metadata, which
+    :func:`pyarrow.parquet.write_table` writes into the file's key-value metadata (the
+    version of this drillctl: :func:`drillctl.store.formats.stamp`)."""
     meta = dict(table.schema.metadata or {})
     meta[FORMAT_KEY] = str(version).encode("ascii")
     return table.replace_schema_metadata(meta)
@@ -78,24 +77,20 @@ def write_options(table: pa.Table) -> dict:
 
 
 def encode_table(table: pa.Table) -> bytes:
-    """A table as the bytes of a Parquet file of this drillctl's format version (zstd,
-    page checksums; stamped by :func:`stamp` unless it states a version)."""
+    """A table as the bytes of a Parquet file (zstd, page checksums; its format version as
+    :func:`stamp` put it into its metadata)."""
     sink = pa.BufferOutputStream()
     write_parquet(table, sink)
     return sink.getvalue().to_pybytes()
 
 
 def write_parquet(table: pa.Table, where) -> None:
-    """Write a table to a path or file object as a Parquet file of this drillctl (see
-    :func:`encode_table`)."""
-    if FORMAT_KEY not in (table.schema.metadata or {}):
-        table = stamp(table)
+    """Write a table to a path or file object as a Parquet file (see :func:`encode_table`)."""
     pq.write_table(table, where, **write_options(table))
 
 
 def atomic_write_table(table: pa.Table, path: Path) -> None:
-    """Write ``table`` to ``path`` (zstd Parquet, its format version stamped) so that no
-    reader ever sees a partial file.
+    """Write ``table`` to ``path`` (zstd Parquet) so that no reader ever sees a partial file.
 
     The table goes to a hidden temporary name in the same directory, is fsync'd, and is
     renamed into place; the directory is fsync'd after the rename.
@@ -105,15 +100,15 @@ def atomic_write_table(table: pa.Table, path: Path) -> None:
     StoreError
         If the file cannot be written (disk full, permissions ...); nothing is left behind.
     """
-    _atomic_write(path, lambda fh: write_parquet(table, fh))
+    atomic_write(path, lambda fh: write_parquet(table, fh))
 
 
 def atomic_write_bytes(data: bytes, path: Path) -> None:
     """Write ``data`` to ``path`` atomically (temporary name, fsync, rename, fsync dir)."""
-    _atomic_write(path, lambda fh: fh.write(data))
+    atomic_write(path, lambda fh: fh.write(data))
 
 
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write: Callable[[BinaryIO], object]) -> None:
     """Call ``write(fh)`` on a hidden temporary file beside ``path``, fsync it, rename it
     into place and fsync the directory; on any failure the temporary file is removed and an
     OSError (disk full, ...) becomes a :class:`StoreError` naming the file."""
@@ -170,11 +165,12 @@ class UnreadableFile(StoreError):
         super().__init__(f"cannot read {path}: {reason}")
 
 
-def open_parquet(path: Path) -> pq.ParquetFile:
-    """Open a Parquet file with page checksum verification; :class:`UnreadableFile` if its
-    footer cannot be read (FileNotFoundError passes through: a file moved away meanwhile)."""
+def open_parquet(path: Path, metadata: pq.FileMetaData | None = None) -> pq.ParquetFile:
+    """Open a Parquet file with page checksum verification (``metadata``: its footer, read
+    already); :class:`UnreadableFile` if its footer cannot be read (FileNotFoundError passes
+    through: a file moved away meanwhile)."""
     try:
-        return pq.ParquetFile(path, page_checksum_verification=True)
+        return pq.ParquetFile(path, metadata=metadata, page_checksum_verification=True)
     except FileNotFoundError:
         raise
     except (OSError, pa.ArrowException) as exc:
@@ -217,15 +213,36 @@ def read_file(path: Path, columns: list[str] | None = None, *, strict: bool = Fa
         raise
     except (OSError, pa.ArrowException) as exc:
         raise UnreadableFile(path, str(exc)) from exc
-    # Older files hold a dictionary-encoded study_id: decode it to a plain string.
+    table = decode_dictionaries(table)
+    sid = study_of(path)
+    if PARTITION_KEY not in table.column_names and sid is not None:
+        col = constant_strings(sid, table.num_rows)
+        table = table.add_column(0, pa.field(PARTITION_KEY, pa.string()), col)
+    return table
+
+
+def constant_strings(value: str, n: int) -> pa.Array:
+    """A string array of ``n`` times ``value``, built from its buffers (``pa.array`` of
+    Python objects imports pandas, which a command that lists studies does without)."""
+    import array
+
+    data = value.encode("utf-8")
+    large = n * len(data) >= 2**31  # beyond 32-bit offsets
+    ends = range(0, (n + 1) * len(data), len(data)) if data else [0] * (n + 1)
+    offsets = array.array("q" if large else "i", ends)
+    out = pa.Array.from_buffers(pa.large_string() if large else pa.string(), n,
+                                [None, pa.py_buffer(offsets.tobytes()),
+                                 pa.py_buffer(data * n)])
+    return out
+
+
+def decode_dictionaries(table: pa.Table) -> pa.Table:
+    """``table`` with dictionary-encoded columns decoded (older files hold a
+    dictionary-encoded ``study_id``)."""
     for i, field in enumerate(table.schema):
         if pa.types.is_dictionary(field.type):
             plain = pa.field(field.name, field.type.value_type, field.nullable, field.metadata)
             table = table.set_column(i, plain, table.column(i).cast(plain.type))
-    sid = study_of(path)
-    if PARTITION_KEY not in table.column_names and sid is not None:
-        col = pa.array([sid] * table.num_rows, pa.string())
-        table = table.add_column(0, pa.field(PARTITION_KEY, pa.string()), col)
     return table
 
 

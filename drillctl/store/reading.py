@@ -1,8 +1,11 @@
 """Reading the run database: paths, study ids, self-healing reads and the queries.
 
 :class:`DatabaseReader` is the reading half of :class:`~drillctl.store.db.RunDatabase`
-(layout in :mod:`drillctl.store.db`).  Every read of a file goes through
-:meth:`DatabaseReader.read_part`: a file of an older format version is read as this
+(layout in :mod:`drillctl.store.db`).  The runs of a study are its *live* runs parts
+(:mod:`drillctl.store.parts`: parts a compacted part replaces are skipped), known from
+their footers; queries over them are pushed down to the Parquet reader
+(:mod:`drillctl.store.scan`).  Every read of a file goes through
+:meth:`DatabaseReader.read_part` or a scan: a file of an older format version is read as this
 drillctl's layout (:func:`drillctl.store.formats.read_current`: columns added since derived
 or null, removed ones dropped, retyped ones cast), a file of a newer drillctl is refused
 (:class:`~drillctl.store.formats.NewerFormat`, nothing moved), and a file that cannot be
@@ -17,17 +20,17 @@ from __future__ import annotations
 import difflib
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from drillctl.errors import StoreError
 
-from .formats import current_schema, read_current
+from .formats import current_schema, read_current, readable_format
 from .ids import check_study_id, is_valid_study_id
 from .parquet import (
+    PARTITION_KEY,
     UnreadableFile,
     combine,
     part_files,
@@ -35,9 +38,13 @@ from .parquet import (
     to_pandas,
     units_of,
 )
+from .parts import Parts, read_parts
 from .quarantine import Quarantined, quarantine
-from .query import quote_columns, stored_as
 from .records import STUDY_FILE, decode_record
+from .scan import DamagedPart, RunsScan, Source, parse_sort
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 __all__ = ["REQUIRED_COLUMNS", "STABILITY_FILE", "DatabaseReader", "schema_problem"]
 
@@ -52,15 +59,17 @@ REQUIRED_COLUMNS = {
 STABILITY_FILE = "stability.parquet"
 
 
-def schema_problem(table: pa.Table, dataset: str, *, whole: bool = False) -> str | None:
-    """Why ``table`` (a part of ``dataset``: all its columns if ``whole``, else perhaps only
-    some) has the wrong schema, or None."""
+def schema_problem(table: pa.Table | pa.Schema, dataset: str, *, whole: bool = False
+                   ) -> str | None:
+    """Why ``table`` (a part of ``dataset``, or its schema: all its columns if ``whole``,
+    else perhaps only some) has the wrong schema, or None."""
+    schema = table if isinstance(table, pa.Schema) else table.schema
     for name, is_type in REQUIRED_COLUMNS.get(dataset, {}).items():
-        if name not in table.column_names:
+        if name not in schema.names:
             if whole:
                 return f"wrong schema: no {name} column"
             continue  # only some columns read: read_file(strict=True) checks presence
-        typ = table.schema.field(name).type
+        typ = schema.field(name).type
         if not (is_type(typ) or pa.types.is_large_string(typ) and is_type(pa.string())):
             return f"wrong schema: column {name} is {typ}"
     return None
@@ -73,20 +82,41 @@ class DatabaseReader:
     Attributes
     ----------
     root : Path
-    quarantined : list of Quarantined
-        Files this object moved to quarantine (each also warned with
-        :class:`~drillctl.store.quarantine.QuarantineWarning`).
     """
 
     def __init__(self, root: str | os.PathLike[str]):
         self.root = Path(root)
-        self.quarantined: list[Quarantined] = []
+        self._moved: list[Quarantined] = []
+
+    @property
+    def quarantined(self) -> tuple[Quarantined, ...]:
+        """Files this object moved to quarantine (each also warned with
+        :class:`~drillctl.store.quarantine.QuarantineWarning` when damaged)."""
+        return tuple(self._moved)
+
+    def quarantine(self, path: Path, reason: str, *, damaged: bool = True
+                   ) -> list[Quarantined]:
+        """Move a file of this database (and the other part of its batch) to quarantine
+        (:func:`drillctl.store.quarantine.quarantine`); returns what was moved."""
+        moved = quarantine(self.root, path, reason, damaged=damaged)
+        self._moved += moved
+        return moved
 
     def _check_id(self, study_id: str) -> str:
         return check_study_id(study_id)
 
-    def _dir(self, dataset: str, study_id: str) -> Path:
-        return self.root / dataset / f"study_id={study_id}"
+    def partition(self, dataset: str, study_id: str) -> Path:
+        """The directory of a study's files in one dataset (``runs``, ``timeseries``,
+        ``stability``, ``studies``), whether it exists or not."""
+        return self.root / dataset / f"{PARTITION_KEY}={self._check_id(study_id)}"
+
+    def record_path(self, study_id: str) -> Path:
+        """The file of a study's record."""
+        return self.partition("studies", study_id) / STUDY_FILE
+
+    def stability_path(self, study_id: str) -> Path:
+        """The file of a study's stability table."""
+        return self.partition("stability", study_id) / STABILITY_FILE
 
     def study_ids(self) -> list[str]:
         """Ids of the studies in the database (with a study record or a runs partition)."""
@@ -103,7 +133,14 @@ class DatabaseReader:
                         found.add(sid)
         return sorted(found)
 
-    def _require_study(self, study_id: str) -> str:
+    def require_study(self, study_id: str) -> str:
+        """``study_id`` if the database holds that study.
+
+        Raises
+        ------
+        StoreError
+            Naming the database, the closest known study and the known ones.
+        """
         known = self.study_ids()
         if study_id in known:
             return study_id
@@ -113,9 +150,6 @@ class DatabaseReader:
         raise StoreError(
             f"unknown study {study_id!r} in database {self.root}.{hint} Known studies: {listing}"
         )
-
-    def _quarantine(self, path: Path, reason: str) -> None:
-        self.quarantined += quarantine(self.root, path, reason)
 
     def read_part(self, path: Path, dataset: str, columns: list[str] | None = None, *,
                   strict: bool = False) -> pa.Table | None:
@@ -137,26 +171,42 @@ class DatabaseReader:
         except FileNotFoundError:
             return None
         except UnreadableFile as exc:
-            self._quarantine(path, exc.reason)
+            self.quarantine(path, exc.reason)
             return None
         return table
 
-    def _schema(self, path: Path, dataset: str) -> pa.Schema | None:
+    def _schema(self, path: Path, dataset: str,
+                file_schema: pa.Schema | None = None) -> pa.Schema | None:
         """The schema ``path`` reads with (this drillctl's layout), or None (moved away, or
         unreadable: then quarantined)."""
         try:
-            return current_schema(path, dataset)[0]
+            return current_schema(path, dataset, file_schema=file_schema)[0]
         except FileNotFoundError:
             return None
         except UnreadableFile as exc:
-            self._quarantine(path, exc.reason)
+            self.quarantine(path, exc.reason)
             return None
+
+    def runs_parts(self, study_id: str) -> Parts:
+        """A study's runs parts from their footers: the live ones (in write order), the
+        ones a compacted part replaces (:mod:`drillctl.store.parts`); a part whose footer
+        does not read, or says a wrong schema, is moved to quarantine (and left out)."""
+        parts = read_parts(self.partition("runs", study_id))
+        for path, reason in parts.unreadable:
+            self.quarantine(path, reason)
+        live = []
+        for part in parts.live:  # the footer's schema, checked as a read would
+            bad = schema_problem(part.schema, "runs", whole=True)
+            if bad:
+                self.quarantine(part.path, bad)
+            else:
+                live.append(part)
+        return Parts(tuple(live), parts.replaced)
 
     def orphan_parts(self, study_id: str) -> list[Path]:
         """Timeseries parts of a study without their runs part (interrupted batches)."""
-        sid = self._check_id(study_id)
-        committed = {part_id(p) for p in part_files(self._dir("runs", sid))}
-        return [p for p in part_files(self._dir("timeseries", sid))
+        committed = {part_id(p) for p in part_files(self.partition("runs", study_id))}
+        return [p for p in part_files(self.partition("timeseries", study_id))
                 if part_id(p) not in committed]
 
     def _run_ids(self, path: Path) -> list[str] | None:
@@ -169,53 +219,117 @@ class DatabaseReader:
         A study that does not exist yet has none; an unreadable part is quarantined and its
         runs are not done.
         """
-        sid = self._check_id(study_id)
         done: set[str] = set()
-        for path in part_files(self._dir("runs", sid)):
-            done.update(self._run_ids(path) or ())
+        for part in self.runs_parts(study_id).live:
+            done.update(self._run_ids(part.path) or ())
         return frozenset(done)
 
     def runs_table(self, study_ids: list[str], columns: list[str] | None) -> pa.Table | None:
-        """The committed runs parts of some studies, concatenated (not deduplicated)."""
+        """The live runs parts of some studies, concatenated (not deduplicated)."""
         tables = []
         for sid in study_ids:
-            for path in part_files(self._dir("runs", sid)):
-                table = self.read_part(path, "runs", columns)
+            for part in self.runs_parts(sid).live:
+                table = self.read_part(part.path, "runs", columns)
                 if table is not None:
                     tables.append(table)
         return combine(tables) if tables else None
 
-    def _runs_schemas(self, study_ids: list[str]) -> list[pa.Schema]:
-        schemas = [self._schema(path, "runs") for sid in study_ids
-                   for path in part_files(self._dir("runs", sid))]
-        return [s for s in schemas if s is not None]
+    def _sources(self, study_ids: list[str]) -> list[Source]:
+        """The live runs parts of some studies as a scan reads them."""
+        out = []
+        for sid in study_ids:
+            for part in self.runs_parts(sid).live:
+                try:
+                    fmt = readable_format(part.path, part.schema, "runs")
+                except UnreadableFile as exc:
+                    self.quarantine(part.path, exc.reason)
+                    continue
+                schema = self._schema(part.path, "runs", part.schema)
+                if schema is not None:
+                    out.append(Source(sid, part, fmt, schema))
+        return out
 
-    def read_runs(
+    def scan_runs(
         self,
         study_id: str | None = None,
         where: str | None = None,
         columns: list[str] | None = None,
-    ) -> pd.DataFrame:
-        """Runs of one study (or of all studies), one row per run id.
+        sort: str | None = None,
+        limit: int | None = None,
+    ) -> RunsScan:
+        """The runs of one study (or of all studies), filtered, projected, sorted and
+        limited as the Parquet files are read (:mod:`drillctl.store.scan`).
 
         Parameters
         ----------
         study_id : str, optional
             The study; ``None`` reads every study.
         where : str, optional
-            A :meth:`pandas.DataFrame.query` expression, e.g.
-            ``"status == 'ok' and delay_min > 1"``; a design key is named by its stored
-            column (``rop_ft_per_hr > 100``, not ``tool.rop``: an error says which), other
-            odd names backquoted (`` `a b` ``).
+            A condition in :meth:`pandas.DataFrame.query` syntax, e.g. ``"status == 'ok'
+            and delay_min > 1"`` (the part of it the reader evaluates:
+            :mod:`drillctl.store.where`); a design key is named by its stored column
+            (``rop_ft_per_hr > 100``, not ``tool.rop``: an error says which), other odd
+            names backquoted (`` `a b` ``).
         columns : list of str, optional
             Columns to return, in this order (default: all).
+        sort : str, optional
+            ``COLUMN`` or ``COLUMN:desc`` (stable; missing values last).
+        limit : int, optional
+            At most this many rows (None: all).
+
+        Raises
+        ------
+        StoreError
+            Unknown study, unknown column, bad ``where``, ``sort`` or ``limit``; the
+            message lists the available columns.
+        NewerFormat
+            A part of a newer drillctl.
+        """
+        from .where import parse_where
+
+        sids = [self.require_study(study_id)] if study_id is not None else self.study_ids()
+        sources = self._sources(sids)
+        schemas: list[pa.Schema] = []  # the distinct ones (the parts of a study share one)
+        for s in sources:
+            plain = s.schema.remove_metadata()
+            if not any(plain.equals(o, check_metadata=True) for o in schemas):
+                schemas.append(plain)
+        units = units_of(schemas)
+        fields: dict[str, pa.Field | None] = {PARTITION_KEY: pa.field(PARTITION_KEY,
+                                                                      pa.string()),
+                                              "run_id": None}
+        for f in (f for schema in schemas for f in schema if f.name != PARTITION_KEY):
+            if pa.types.is_dictionary(f.type):  # read decoded (older files)
+                f = f.with_type(f.type.value_type)
+            known = fields.get(f.name)
+            fields[f.name] = f if known is None else (
+                known if known.type == f.type else _promoted(known, f))
+        schema = pa.schema([f or pa.field(name, pa.large_string())
+                            for name, f in fields.items()])
+        cond = None
+        if where is not None and where.strip():
+            cond = parse_where(where, schema)
+        return RunsScan(self.quarantine, sources, schema, units, columns, cond,
+                        None if sort is None else parse_sort(sort), limit)
+
+    def read_runs(
+        self,
+        study_id: str | None = None,
+        where: str | None = None,
+        columns: list[str] | None = None,
+        sort: str | None = None,
+        limit: int | None = None,
+    ) -> pd.DataFrame:
+        """Runs of one study (or of all studies), one row per run id, as a frame.
+
+        Parameters as :meth:`scan_runs`.
 
         Returns
         -------
         DataFrame
             Parts with different columns are unified (missing values are null); a run id
-            stored twice in a study is returned once (its first write).  ``df.attrs["units"]``
-            maps columns to their units.
+            stored twice in a study is returned once.  ``df.attrs["units"]`` maps columns
+            to their units.
 
         Raises
         ------
@@ -223,76 +337,38 @@ class DatabaseReader:
             Unknown study, unknown column or bad ``where`` expression; the message lists the
             available columns.
         """
-        sids = [self._require_study(study_id)] if study_id is not None else self.study_ids()
-        schemas = self._runs_schemas(sids)
-        units = units_of(schemas)
-        available: list[str] = ["study_id", "run_id"]
-        for schema in schemas:
-            available += [n for n in schema.names if n not in available]
-        if columns is not None:
-            columns = list(columns)
-            unknown = [c for c in columns if c not in available]
-            if unknown:
-                raise StoreError(
-                    f"unknown column(s) {', '.join(map(repr, unknown))}; available columns: "
-                    + ", ".join(available)
-                )
-        where = quote_columns(where.strip(), available) if where else None
-        hint = stored_as(where) if where else ""
-        if hint:  # a design key: its values are in a fixed-unit schema column
-            raise StoreError(f"bad where expression {where!r}: {hint}; write the column "
-                             "(its values in that unit)")
-        needed = (
-            None
-            if (columns is None or where)
-            else list(dict.fromkeys(["study_id", "run_id", *columns]))
-        )
-        table = self.runs_table(sids, needed)
-        if table is None:
-            df = pd.DataFrame({c: pd.Series(dtype=object) for c in (needed or available)})
-        else:
-            df = table.to_pandas()
-            df = df.drop_duplicates(subset=["study_id", "run_id"], keep="first")
-            df = df.reset_index(drop=True)
-        if where:
+        for _ in range(8):  # a part found damaged is quarantined: read again without it
             try:
-                df = df.query(where).reset_index(drop=True)
-            except Exception as exc:  # a user expression may fail in any way
-                raise StoreError(
-                    f"bad where expression {where!r}: {type(exc).__name__}: {exc}; "
-                    "available columns: " + ", ".join(available)
-                ) from exc
-        if columns is not None:
-            df = df[columns]
-        df.attrs["units"] = {c: u for c, u in units.items() if c in df.columns}
-        return df
+                return self.scan_runs(study_id, where, columns, sort, limit).to_pandas()
+            except DamagedPart:
+                continue
+        return self.scan_runs(study_id, where, columns, sort, limit).to_pandas()
 
     def read_timeseries(self, study_id: str, run_ids: list[str] | None = None) -> pd.DataFrame:
         """Time series of a study's committed runs (long format), optionally of some runs only.
 
-        Rows of interrupted batches are skipped, and a run stored twice contributes only the
-        time series of the part that :meth:`read_runs` returns it from.
-        ``df.attrs["units"]`` maps columns to their units.
+        Rows of interrupted batches and of replaced parts are skipped, and a run stored
+        twice contributes only the time series of the part that :meth:`read_runs` returns
+        it from.  ``df.attrs["units"]`` maps columns to their units.
         """
-        sid = self._require_study(study_id)
+        sid = self.require_study(study_id)
         owner: dict[str, str] = {}
         committed: dict[str, set[str]] = {}
-        for path in part_files(self._dir("runs", sid)):
-            ids = self._run_ids(path)
+        for part in self.runs_parts(sid).live:
+            ids = self._run_ids(part.path)
             if ids is None:
                 continue
-            part = part_id(path)
-            committed[part] = set(ids)
+            committed[part.id] = set(ids)
             for r in ids:
-                owner.setdefault(r, part)
+                owner.setdefault(r, part.id)
         if isinstance(run_ids, str):
             run_ids = [run_ids]
         wanted = None if run_ids is None else set(run_ids)
         tables, schemas = [], []
-        for path in part_files(self._dir("timeseries", sid)):
+        for path in part_files(self.partition("timeseries", sid)):
             part = part_id(path)
             if part not in committed:
-                continue  # interrupted batch: no commit record
+                continue  # interrupted batch, or replaced: no live commit record
             keep = {r for r in committed[part] if owner[r] == part}
             if wanted is not None:
                 keep &= wanted
@@ -307,6 +383,8 @@ class DatabaseReader:
                 table = table.filter(mask)
             tables.append(table)
         if not tables:
+            import pandas as pd
+
             return pd.DataFrame(
                 {c: pd.Series(dtype=object) for c in ("study_id", "run_id", "t_min")}
             )
@@ -315,20 +393,22 @@ class DatabaseReader:
     def read_stability(self, study_id: str) -> pd.DataFrame:
         """The stability results table of a study (empty if none was written or it was
         unreadable: the next sweep writes it again)."""
-        sid = self._require_study(study_id)
-        path = self._dir("stability", sid) / STABILITY_FILE
+        path = self.stability_path(self.require_study(study_id))
         table = self.read_part(path, "stability") if path.is_file() else None
         if table is None:
+            import pandas as pd
+
             return pd.DataFrame({"study_id": pd.Series(dtype=object)})
         return to_pandas(table.replace_schema_metadata(None), units_of([table.schema]))
 
     def has_study_record(self, study_id: str) -> bool:
-        return (self._dir("studies", self._check_id(study_id)) / STUDY_FILE).is_file()
+        return self.record_path(study_id).is_file()
 
     def read_study(self, study_id: str) -> dict[str, Any]:
-        """The study record written by :meth:`write_study` (JSON fields decoded)."""
-        sid = self._require_study(study_id)
-        path = self._dir("studies", sid) / STUDY_FILE
+        """The study record written by :meth:`~drillctl.store.db.RunDatabase.write_study`
+        (JSON fields decoded)."""
+        sid = self.require_study(study_id)
+        path = self.record_path(sid)
         table = self.read_part(path, "studies") if path.is_file() else None
         if table is None:
             raise StoreError(f"study {sid!r} in database {self.root} has no study record")
@@ -336,20 +416,29 @@ class DatabaseReader:
 
     def column_units(self, study_id: str, dataset: str = "runs") -> dict[str, str]:
         """Column -> unit of a study's ``runs`` (default), ``timeseries`` or ``stability``."""
-        sid = self._require_study(study_id)
+        sid = self.require_study(study_id)
         if dataset not in ("runs", "timeseries", "stability"):
             raise StoreError(
                 f"unknown dataset {dataset!r}; expected one of runs, timeseries, stability"
             )
-        directory = self._dir(dataset, sid)
+        if dataset == "runs":
+            schemas = [self._schema(p.path, "runs", p.schema)
+                       for p in self.runs_parts(sid).live]
+            return units_of([s for s in schemas if s is not None])
+        directory = self.partition(dataset, sid)
         paths = [directory / STABILITY_FILE] if dataset == "stability" else part_files(directory)
         schemas = [self._schema(p, dataset) for p in paths if p.is_file()]
         return units_of([s for s in schemas if s is not None])
 
-    def list_studies(self) -> pd.DataFrame:
-        """One row per study with its planned, stored and per-status run counts and whether
-        it is complete (:func:`drillctl.store.status.list_studies`)."""
-        from .status import list_studies
 
-        return list_studies(self)
-
+def _promoted(a: pa.Field, b: pa.Field) -> pa.Field:
+    """The field of a column two parts store with different types (string and large_string
+    as large_string; else the type Arrow promotes both to), keeping the first's unit."""
+    try:
+        typ = pa.unify_schemas([pa.schema([a.remove_metadata()]),
+                                pa.schema([b.remove_metadata().with_name(a.name)])],
+                               promote_options="permissive").field(0).type
+    except pa.ArrowException as exc:
+        raise StoreError(f"parts of the dataset have incompatible column types: {a.name} is "
+                         f"{a.type} and {b.type} ({exc})") from exc
+    return a.with_type(typ)

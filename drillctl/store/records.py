@@ -1,7 +1,7 @@
 """The study record: one row per study (``studies/study_id=<id>/study.parquet``).
 
 Free-form fields: ``name``, ``spec_text``, ``spec_hash``, ``spec_effective`` (the study file
-with its ``--set`` overrides, as parsed TOML: what :mod:`drillctl.store.studyspec` compares),
+with its ``--set`` overrides, as parsed TOML: what :mod:`drillctl.study.extension` compares),
 ``seed``, ``planned_runs``, ``planned_by_controller``, ``started``, ``finished`` and the
 :func:`~drillctl.store.provenance.provenance` fields.  Mappings and lists are stored as JSON text
 (field metadata ``b"json"``) and decoded again on reading.

@@ -5,6 +5,13 @@ A sweep writes the size of its plan into the study record (``planned_runs``, and
 kill, disk full) says so: :func:`completeness` compares the runs stored with the plan, and
 ``drillctl runs list`` and the study report show it.  Stored runs include failed ones (a
 failed run is a result: it is not rerun).
+
+:func:`completeness` counts distinct run ids (it reads the run_id, status and controller
+columns); :func:`list_studies`, which ``drillctl runs list`` prints for every study, reads
+no rows: it adds up the rows and value counts in the footers of the live runs parts
+(:mod:`drillctl.store.parts`; a part of an older drillctl without counts has its status and
+controller columns read).  The two agree unless a part was copied by hand (drillctl stores
+every run once): the footers then count the copy, and ``drillctl db check`` reports it.
 """
 
 from __future__ import annotations
@@ -13,14 +20,17 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-
 from drillctl.errors import StoreError
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .db import RunDatabase
+from .parts import COUNTED, sum_counts, table_counts
 
-__all__ = ["Completeness", "completeness", "list_studies", "require_planned_only"]
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from .reading import DatabaseReader as RunDatabase
+
+__all__ = ["LIST_COLUMNS", "Completeness", "completeness", "list_studies",
+           "require_planned_only", "study_rows"]
 
 _STATUSES = ("ok", "diverged", "failed")
 
@@ -119,6 +129,8 @@ def require_planned_only(db: RunDatabase, study_id: str, command: str | None = N
 
 
 def _stored(db: RunDatabase, sid: str) -> pd.DataFrame:
+    import pandas as pd
+
     table = db.runs_table([sid], ["run_id", "status", "controller"])
     if table is None:
         return pd.DataFrame({"run_id": [], "status": [], "controller": []})
@@ -144,7 +156,7 @@ def completeness(db: RunDatabase, study_id: str,
                  record: Mapping[str, Any] | None = None) -> Completeness:
     """Planned and stored runs of one study (reads the run_id, status and controller
     columns and the study record; ``record`` saves reading it again)."""
-    sid = db._require_study(study_id)
+    sid = db.require_study(study_id)
     rec = dict(record) if record is not None else _record(db, sid)
     df = _stored(db, sid)
     planned = rec.get("planned_runs")
@@ -165,14 +177,33 @@ LIST_COLUMNS = ("study_id", "name", "planned", "n_runs", *[f"n_{s}" for s in _ST
                 "complete", "started", "finished")
 
 
-def list_studies(db: RunDatabase) -> pd.DataFrame:
-    """One row per study: study_id, name, planned, n_runs (stored), n_ok, n_diverged,
+def _footer_counts(db: RunDatabase, sid: str) -> tuple[int, dict[str, dict[str, int]]]:
+    """Rows and value counts of a study's live runs parts, from their footers (the
+    counted columns of a part without them read instead)."""
+    rows, counts = 0, []
+    for part in db.runs_parts(sid).live:
+        if part.counts is None:
+            table = db.read_part(part.path, "runs", list(COUNTED))
+            if table is None:  # unreadable: quarantined, its runs not stored
+                continue
+            counts.append(table_counts(table))
+        else:
+            counts.append(part.counts)
+        rows += part.rows
+    return rows, sum_counts(counts)
+
+
+def study_rows(db: RunDatabase) -> list[dict[str, Any]]:
+    """One record per study: study_id, name, planned, n_runs (stored), n_ok, n_diverged,
     n_failed, complete, started, finished (name/planned/started/finished from the study
-    record, null without one)."""
+    record, None without one), from the records and the footers (module docstring)."""
     rows = []
     for sid in db.study_ids():
         rec = _record(db, sid)
-        c = completeness(db, sid, rec)
+        stored, counts = _footer_counts(db, sid)
+        planned = rec.get("planned_runs")
+        c = Completeness(study_id=sid, planned=None if planned is None else int(planned),
+                         stored=stored, by_status=counts.get("status", {}))
         rows.append({
             "study_id": sid,
             "name": rec.get("name"),
@@ -183,5 +214,12 @@ def list_studies(db: RunDatabase) -> pd.DataFrame:
             "started": rec.get("started"),
             "finished": rec.get("finished"),
         })
-    df = pd.DataFrame(rows, columns=list(LIST_COLUMNS))
+    return rows
+
+
+def list_studies(db: RunDatabase) -> pd.DataFrame:
+    """:func:`study_rows` as a frame (``planned`` a nullable integer)."""
+    import pandas as pd
+
+    df = pd.DataFrame(study_rows(db), columns=list(LIST_COLUMNS))
     return df.astype({"planned": "Int64"}) if len(df) else df

@@ -34,10 +34,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from drillctl.errors import LockedError
-
 from . import formats
-from .formats import FileFormat, NewerFormat, file_format
+from .formats import FileFormat, NewerFormat, file_format, stamp
 from .heal import StalePart, stale_parts
 from .parquet import (
     PARTITION_KEY,
@@ -46,10 +44,8 @@ from .parquet import (
     open_parquet,
     part_files,
     part_id,
-    stamp,
 )
-from .reading import STABILITY_FILE
-from .records import STUDY_FILE
+from .parts import add_counts
 
 if TYPE_CHECKING:  # pragma: no cover
     from .db import Cleanup, RunDatabase
@@ -122,14 +118,14 @@ def study_files(db: RunDatabase, study_id: str) -> list[tuple[Path, str, FileFor
     NewerFormat
         For the first file of a newer drillctl.
     """
-    runs = {part_id(p): p for p in part_files(db._dir("runs", study_id))}
-    ts = {part_id(p): p for p in part_files(db._dir("timeseries", study_id))}
+    runs = {part_id(p): p for p in part_files(db.partition("runs", study_id))}
+    ts = {part_id(p): p for p in part_files(db.partition("timeseries", study_id))}
     paths: list[tuple[Path, str]] = []
     for part in sorted(set(runs) | set(ts)):
         paths += [(d[part], name) for name, d in (("timeseries", ts), ("runs", runs))
                   if part in d]
-    for dataset, name in (("stability", STABILITY_FILE), ("studies", STUDY_FILE)):
-        path = db._dir(dataset, study_id) / name
+    for dataset, path in (("stability", db.stability_path(study_id)),
+                          ("studies", db.record_path(study_id))):
         if path.is_file():
             paths.append((path, dataset))
     out = []
@@ -171,10 +167,13 @@ def upgrade_study(db: RunDatabase, study_id: str, cleanup: Cleanup | None = None
                 continue
             if PARTITION_KEY in table.column_names:
                 table = table.drop_columns([PARTITION_KEY])
+            if dataset == "runs":  # its footer counts, for `runs list`
+                table = add_counts(table)
             atomic_write_table(stamp(table), path)
         rewritten.append((path, fmt.version))
     left = stale_parts(db.root, study_id, None) if old_layout else []
-    cleaned = 0 if cleanup is None else len(cleanup.temp_files) + len(cleanup.orphan_parts)
+    cleaned = 0 if cleanup is None else (len(cleanup.temp_files) + len(cleanup.orphan_parts)
+                                         + len(cleanup.replaced_parts))
     return Upgraded(study_id, tuple(rewritten), tuple(left), cleaned,
                     time.perf_counter() - t0)
 
@@ -191,16 +190,9 @@ def upgrade_database(db: RunDatabase, study_ids: list[str] | None = None) -> lis
     StoreError
         An unknown study id.
     """
-    sids = [db._require_study(s) for s in study_ids] if study_ids else db.study_ids()
-    out = []
-    for sid in sids:
-        try:
-            with db.lock(sid, wait=0):
-                cleanup = db.open_for_writing(sid)
-                out.append(upgrade_study(db, sid, cleanup))
-        except LockedError as exc:
-            out.append(Upgraded(sid, skipped=f"{exc}; its sweep upgrades it"))
-    return out
+    return db.rewrite_studies(
+        study_ids, lambda sid, cleanup: upgrade_study(db, sid, cleanup),
+        lambda sid, exc: Upgraded(sid, skipped=f"{exc}; its sweep upgrades it"))
 
 
 def older_studies(db: RunDatabase, but: str | None = None) -> list[str]:
@@ -208,7 +200,7 @@ def older_studies(db: RunDatabase, but: str | None = None) -> list[str]:
     last sweep or upgrade was by an older drillctl (reads the records' footers only)."""
     out = []
     for sid in db.study_ids():
-        path = db._dir("studies", sid) / STUDY_FILE
+        path = db.record_path(sid)
         if sid == but or not path.is_file():
             continue
         try:

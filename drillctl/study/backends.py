@@ -24,8 +24,8 @@ from .options import SCHEDULER_TIMEOUT_S
 from .worker import BatchContext, run_batch
 
 if TYPE_CHECKING:
+    from .options import RunOptions
     from .plan import Study
-    from .runner import RunOptions
 
 __all__ = ["IN_PROCESS_BELOW_S", "Results", "execute", "n_workers", "start_workers"]
 

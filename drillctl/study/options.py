@@ -1,6 +1,6 @@
-"""Checks of the options of a study run (``drillctl sweep``), before anything runs.
+"""The options of a study run (``drillctl sweep``) and their checks, before anything runs.
 
-The options themselves are :class:`drillctl.study.runner.RunOptions`; the ranges:
+:class:`RunOptions` (also :class:`drillctl.study.runner.RunOptions`); the ranges:
 ``jobs`` N >= 1 or -1 (all cores; 0 is not a number of workers), ``batch_size`` N >= 1, a lock
 wait >= 0 s, a known backend, and a dask scheduler address (``tcp://HOST:PORT``) only with the
 dask backend.
@@ -9,10 +9,11 @@ dask backend.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 from ..errors import SpecError
 
-__all__ = ["BACKENDS", "SCHEDULER_TIMEOUT_S", "check_options"]
+__all__ = ["BACKENDS", "SCHEDULER_TIMEOUT_S", "RunOptions", "check_options"]
 
 #: joblib backends: ``threads`` (default: the compiled kernels release the GIL, so threads
 #: run them on every core with no process start-up), ``loky`` (worker processes), ``dask``
@@ -25,7 +26,43 @@ _SCHEDULER_RE = re.compile(r"^(tcp|tls|ws|wss|ucx|inproc)://[^\s/:]+(:\d{1,5})?/
 SCHEDULER_TIMEOUT_S = 5
 
 
-def check_options(options) -> None:
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run a study.
+
+    Attributes
+    ----------
+    jobs : int
+        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
+        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
+        scheduler's cluster brings its own workers).  A study too small to gain from them
+        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
+    backend : {"threads", "loky", "dask"}
+        ``threads``: joblib's threading backend (the kernels run without the GIL);
+        ``loky``: worker processes; ``dask``: a dask.distributed cluster.
+    scheduler : str or None
+        dask.distributed scheduler address (``tcp://HOST:PORT``); None with ``dask`` starts
+        a LocalCluster.
+    fresh : bool
+        Delete the study's stored runs first.
+    fail_fast : bool
+        Stop at the first run that fails or diverges.
+    batch_size : int or None
+        Runs per batch (default: chosen from the number of runs and workers).
+    lock_wait_s : float
+        How long to wait for another process holding the study's lock.
+    """
+
+    jobs: int = -1
+    backend: str = "threads"
+    scheduler: str | None = None
+    fresh: bool = False
+    fail_fast: bool = False
+    batch_size: int | None = None
+    lock_wait_s: float = 0.0
+
+
+def check_options(options: RunOptions) -> None:
     """Reject options that make no sense, before anything runs.
 
     Raises

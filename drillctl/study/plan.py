@@ -40,10 +40,9 @@ from ..packing import pack
 from ..scenario import Scenario, StabilitySpec, Storage
 from ..spec.fields import SCHEMA, STUDY_SECTIONS, convert, field_unit, kind_of
 from ..spec.scenario import scenario_from_raw
-from ..spec.source import Source, apply_overrides, read_toml
+from ..spec.source import Source, apply_overrides, parse_toml, read_toml
 from ..spec.study import parse_stability, parse_storage
 from ..store.ids import canonical_json, spec_hash, study_id_for
-from ..store.studyspec import check_overrides
 from .columns import (
     Group,
     Layout,
@@ -54,10 +53,11 @@ from .columns import (
     written_values,
 )
 from .design import build_design
+from .extension import check_overrides
 from .points import Design, DesignRows, Parameter
 
 __all__ = ["KERNEL_VERSION", "MAX_GROUPS", "Plan", "Study", "load_study", "make_plan",
-           "point_scenarios", "run_payload"]
+           "point_scenarios", "run_payload", "study_from_text"]
 
 
 @dataclass(frozen=True)
@@ -109,9 +109,25 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
     ------
     SpecError
         For anything wrong in the file, before any run; for a ``--set`` on a key the design
-        varies (:func:`drillctl.store.studyspec.check_overrides`).
+        varies (:func:`drillctl.study.extension.check_overrides`).
     """
     raw, source = read_toml(path)
+    return _study(raw, source, overrides)
+
+
+def study_from_text(text: str, file: str, overrides: Mapping[str, Any] | None = None) -> Study:
+    """A study from its file's text (a study record's ``spec_text``; ``file`` names it in
+    messages), validated as :func:`load_study` validates a file.
+
+    Raises
+    ------
+    SpecError
+        As :func:`load_study`.
+    """
+    return _study(*parse_toml(text, file), overrides)
+
+
+def _study(raw: dict, source: Source, overrides: Mapping[str, Any] | None) -> Study:
     overrides = dict(overrides or {})
     raw = apply_overrides(raw, overrides)
     base_raw = {k: v for k, v in raw.items() if k not in STUDY_SECTIONS}
@@ -134,7 +150,7 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
     return Study(
         name=scen.name,
         study_id=study_id_for(scen.name),
-        file=str(path),
+        file=source.name,
         text=source.text,
         spec_hash=spec_hash(source.text),
         raw=base_raw,

@@ -29,52 +29,15 @@ from ..kernels.registry import KERNELS
 from ..plain import PlainData
 from ..stability.study import STABILITY_UNITS, study_stability_frame
 from ..store.db import RunDatabase
-from ..store.heal import heal_study
 from ..store.parquet import part_files
 from ..store.provenance import provenance
 from ..store.records import override_texts
-from ..store.studyspec import check_same_spec
 from ..store.upgrade import older_studies, study_files, upgrade_study
 from .backends import IN_PROCESS_BELOW_S, Results, execute, n_workers, start_workers
-from .options import check_options
+from .extension import check_same_spec
+from .options import RunOptions, check_options
 from .plan import Plan, Study, make_plan
 from .worker import BatchContext
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """How to run a study.
-
-    Attributes
-    ----------
-    jobs : int
-        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
-        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
-        scheduler's cluster brings its own workers).  A study too small to gain from them
-        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
-    backend : {"threads", "loky", "dask"}
-        ``threads``: joblib's threading backend (the kernels run without the GIL);
-        ``loky``: worker processes; ``dask``: a dask.distributed cluster.
-    scheduler : str or None
-        dask.distributed scheduler address (``tcp://HOST:PORT``); None with ``dask`` starts
-        a LocalCluster.
-    fresh : bool
-        Delete the study's stored runs first.
-    fail_fast : bool
-        Stop at the first run that fails or diverges.
-    batch_size : int or None
-        Runs per batch (default: chosen from the number of runs and workers).
-    lock_wait_s : float
-        How long to wait for another process holding the study's lock.
-    """
-
-    jobs: int = -1
-    backend: str = "threads"
-    scheduler: str | None = None
-    fresh: bool = False
-    fail_fast: bool = False
-    batch_size: int | None = None
-    lock_wait_s: float = 0.0
 
 
 @dataclass
@@ -230,7 +193,7 @@ def _todo_batches(plan: Plan, done: frozenset, size: int, prog: Progress, n_jobs
 def run_study(
     study: Study,
     db: RunDatabase,
-    options: RunOptions = RunOptions(),
+    options: RunOptions = RunOptions(),  # noqa: B008 - frozen (study.options)
     progress: Callable[[Progress], None] | None = None,
 ) -> StudySummary:
     """Plan, skip what is stored, run the rest, store it.
@@ -359,10 +322,9 @@ def run_study(
 def _heal(db: RunDatabase, sid: str, plan: Plan) -> str:
     """Move the study's superseded and old-format runs parts to quarantine (the study lock
     held); one line saying so, or empty (:mod:`drillctl.store.heal`)."""
-    if not part_files(db._dir("runs", sid)):
+    if not part_files(db.partition("runs", sid)):
         return ""  # a new study: nothing to hash the plan for
-    healed = heal_study(db.root, sid, frozenset(plan.run_ids_all()))
-    db.quarantined += healed.moved
+    healed = db.heal(sid, frozenset(plan.run_ids_all()))
     return healed.summary() if healed else ""
 
 
@@ -385,7 +347,7 @@ def _upgrade(db: RunDatabase, sid: str, cleanup) -> str:
 
 def _same_spec(study: Study, db: RunDatabase, fresh: bool) -> dict:
     """The study's effective spec; raises SpecError if the database holds the study under
-    another spec that this one does not extend (:mod:`drillctl.store.studyspec`)."""
+    another spec that this one does not extend (:mod:`drillctl.study.extension`)."""
     record = None
     if not fresh and db.has_study_record(study.study_id):
         try:

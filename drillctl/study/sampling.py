@@ -18,6 +18,11 @@ import numpy as np
 
 #: Sampling methods of ``[montecarlo] method``.
 METHODS = ("random", "lhs", "sobol", "saltelli")
+#: The methods whose first ``n`` samples do not depend on the number of samples asked for
+#: (a random stream; a Sobol' sequence taken in order), so that raising
+#: ``montecarlo.samples`` extends a stored study (:mod:`drillctl.study.extension`).  A Latin
+#: hypercube stratifies by the count, and Saltelli's blocks are laid out by it.
+EXTENSIBLE = ("random", "sobol")
 #: Distributions: name -> (required fields, optional fields).  ``lognormal``'s ``sigma`` is
 #: the standard deviation of ``log(x)`` (a bare number); every other field carries the
 #: parameter's unit, except ``choice``'s ``weights``.

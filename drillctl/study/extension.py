@@ -11,9 +11,10 @@ An extension grows the design and keeps every stored run in it; it is, exactly:
 
 * a ``[sweep]`` key given as a list whose new list holds every old value (values added, none
   removed or changed; the order may change), and/or
-* ``montecarlo.samples`` raised with ``method = "random"`` or ``"sobol"`` (whose first samples
-  do not depend on the sample count; ``lhs`` and ``saltelli`` designs change every sample
-  when the count changes, so they are not extended),
+* ``montecarlo.samples`` raised with a method whose first samples do not depend on the
+  sample count (:data:`drillctl.study.sampling.EXTENSIBLE`: ``random``, ``sobol``; ``lhs``
+  and ``saltelli`` designs change every sample when the count changes, so they are not
+  extended),
 
 with every other key of the effective spec equal.  A stored run is identified by its content
 (run id), so the runs of the old design are recognised in the extended one and only the new
@@ -33,14 +34,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from drillctl.errors import SpecError
-from drillctl.store.records import override_texts
+from ..errors import SpecError
+from ..store.records import override_texts
+from .sampling import EXTENSIBLE
 
-__all__ = ["EXTENSIBLE_METHODS", "Change", "check_overrides", "check_same_spec",
-           "effective_spec", "not_extensions", "spec_changes"]
-
-#: Monte Carlo methods whose first samples do not depend on the number of samples.
-EXTENSIBLE_METHODS = ("random", "sobol")
+__all__ = ["Change", "check_overrides", "check_same_spec", "effective_spec",
+           "not_extensions", "spec_changes"]
 
 _ABSENT = "(absent)"
 
@@ -76,7 +75,7 @@ def _plain(obj: Any) -> Any:
 def effective_spec(text: str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The study file ``text`` as parsed TOML with dotted-key ``overrides`` set, as plain
     JSON data (what the study record stores as ``spec_effective``)."""
-    from drillctl.spec.source import apply_overrides  # the one place that applies --set
+    from ..spec.source import apply_overrides  # the one place that applies --set
 
     raw = tomllib.loads(text)
     return _plain(apply_overrides(raw, dict(overrides or {})))
@@ -110,7 +109,7 @@ def _is_extension(c: Change, old: Mapping[str, Any], new: Mapping[str, Any]) -> 
         return all(v in c.new for v in c.old)
     if c.key == "montecarlo.samples":
         return (type(c.old) is int and type(c.new) is int and c.new >= c.old
-                and _method(old) == _method(new) and _method(new) in EXTENSIBLE_METHODS)
+                and _method(old) == _method(new) and _method(new) in EXTENSIBLE)
     return False
 
 
