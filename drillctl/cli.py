@@ -477,6 +477,11 @@ def _stream(scan, fmt: str) -> None:
         sys.stdout.flush()
         raise StoreError(f"{exc}; the output above is incomplete: run the command "
                          "again") from None
+    if scan.vanished:
+        sys.stdout.flush()
+        raise StoreError("a runs part was deleted while it was read (`drillctl db compact` "
+                         "committed meanwhile): the output above may lack its runs; run "
+                         "the command again")
 
 
 def _design_columns(database, study: str) -> list[str]:
@@ -587,6 +592,51 @@ def db_upgrade(
         for u in done:
             out.print(u.summary(), markup=False, highlight=False)
     raise typer.Exit(0 if all(u.done for u in done) else 1)
+
+
+@db_app.command("compact")
+def db_compact(
+    study: Annotated[str | None, typer.Argument(
+        help="Study id (default: every study of the database).")] = None,
+    db: DbOpt = None,
+    file_rows: Annotated[int, typer.Option(
+        "--file-rows", metavar="N", help="Most runs per compacted file (in row groups of "
+        "65,536 runs).")] = 1_048_576,
+    as_json: Annotated[bool, typer.Option("--json", help="Print what was done as JSON.")]
+    = False,
+) -> None:
+    """Rewrite a study's runs parts (and their time series) into a few large files.
+
+    A sweep writes one part per batch; compacting rewrites the parts smaller than
+    --file-rows runs, in order, into files of whole row groups, with the same rows.  Each
+    file is committed atomically and replaces its parts at once: readers see the rows
+    before and after, never half; killed, nothing is lost and the next write of the study
+    (or `db check --repair`) removes the leftovers.  Exit 1 when something is left (a
+    study being written, a damaged part)."""
+    with _Guard():
+        from .store.compact import compact_database
+
+        if file_rows < 1:
+            raise SpecError(f"expected a number of runs per file >= 1; got {file_rows}",
+                            key="--file-rows")
+        database = _existing_db(db)
+        if study is not None:
+            _require_study(database, study)
+        done = compact_database(database, None if study is None else [study],
+                                file_rows=file_rows)
+    if as_json:
+        _print_json([{"study_id": c.study_id, "done": c.done, "summary": c.summary(),
+                      "parts_before": c.parts_before, "parts_after": c.parts_after,
+                      "seconds": c.seconds,
+                      "files": [{"path": str(f.path), "rows": f.rows,
+                                 "row_groups": f.row_groups, "replaced": list(f.replaced),
+                                 "timeseries": None if f.timeseries is None
+                                 else str(f.timeseries)} for f in c.files]}
+                     for c in done])
+    else:
+        for c in done:
+            out.print(c.summary(), markup=False, highlight=False)
+    raise typer.Exit(0 if all(c.done for c in done) else 1)
 
 
 def _require_study(database, study: str) -> None:

@@ -185,19 +185,37 @@ def _footer(path: Path, fh: pa.NativeFile, identity: tuple[int, ...]) -> Part:
 
 
 def read_parts(directory: Path) -> Parts:
-    """The runs parts of one partition directory, from their footers (module docstring)."""
+    """The runs parts of one partition directory, from their footers (module docstring).
+
+    A part that vanishes between the listing and its footer (deleted by a compaction that
+    committed meanwhile, or quarantined by another reader) makes the directory be listed
+    again, so the compacted part that holds its rows is found."""
+    for _ in range(_RELIST):
+        found, bad, vanished = _footers(directory)
+        if not vanished:
+            break
+    gone = {r for p in found for r in p.replaces}
+    return Parts(tuple(p for p in found if p.id not in gone),
+                 tuple(p for p in found if p.id in gone), tuple(bad))
+
+
+#: Listings of a partition tried while its parts keep vanishing (each a commit of
+#: another process between a listing and a footer).
+_RELIST = 8
+
+
+def _footers(directory: Path) -> tuple[list[Part], list[tuple[Path, str]], bool]:
     found: list[Part] = []
     bad: list[tuple[Path, str]] = []
+    vanished = False
     for path in part_files(directory):
         try:
             found.append(read_footer(path))
         except FileNotFoundError:
-            continue
+            vanished = True
         except UnreadableFile as exc:
             bad.append((path, exc.reason))
-    gone = {r for p in found for r in p.replaces}
-    return Parts(tuple(p for p in found if p.id not in gone),
-                 tuple(p for p in found if p.id in gone), tuple(bad))
+    return found, bad, vanished
 
 
 def sum_counts(counts: Iterable[Counts]) -> dict[str, dict[str, int]]:

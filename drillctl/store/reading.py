@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import difflib
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -57,6 +58,10 @@ REQUIRED_COLUMNS = {
 
 #: File name of the stability results table in its partition.
 STABILITY_FILE = "stability.parquet"
+#: Reads of a query while other processes keep changing the study's parts under it.
+_TRIES = 8
+
+T = TypeVar("T")
 
 
 def schema_problem(table: pa.Table | pa.Schema, dataset: str, *, whole: bool = False
@@ -226,13 +231,16 @@ class DatabaseReader:
 
     def runs_table(self, study_ids: list[str], columns: list[str] | None) -> pa.Table | None:
         """The live runs parts of some studies, concatenated (not deduplicated)."""
-        tables = []
-        for sid in study_ids:
-            for part in self.runs_parts(sid).live:
-                table = self.read_part(part.path, "runs", columns)
-                if table is not None:
-                    tables.append(table)
-        return combine(tables) if tables else None
+        def read() -> pa.Table | None:
+            tables = []
+            for sid in study_ids:
+                for part in self.runs_parts(sid).live:
+                    table = self.read_part(part.path, "runs", columns)
+                    if table is not None:
+                        tables.append(table)
+            return combine(tables) if tables else None
+
+        return self._steady(study_ids, read)
 
     def _sources(self, study_ids: list[str]) -> list[Source]:
         """The live runs parts of some studies as a scan reads them."""
@@ -337,12 +345,32 @@ class DatabaseReader:
             Unknown study, unknown column or bad ``where`` expression; the message lists the
             available columns.
         """
-        for _ in range(8):  # a part found damaged is quarantined: read again without it
+        for _ in range(_TRIES - 1):
+            # a part found damaged is quarantined, one deleted by a compaction is in the
+            # compacted part: read again from a new listing
             try:
-                return self.scan_runs(study_id, where, columns, sort, limit).to_pandas()
+                scan = self.scan_runs(study_id, where, columns, sort, limit)
+                df = scan.to_pandas()
             except DamagedPart:
                 continue
+            if not scan.vanished:
+                return df
         return self.scan_runs(study_id, where, columns, sort, limit).to_pandas()
+
+    def _listing(self, study_ids: list[str]) -> list[list[str]]:
+        """The runs part names of some studies (a commit of another process changes it)."""
+        return [[p.name for p in part_files(self.partition("runs", sid))]
+                for sid in study_ids]
+
+    def _steady(self, study_ids: list[str], read: Callable[[], T]) -> T:
+        """``read()`` again while the studies' runs parts changed during it (a compaction
+        or a batch committed meanwhile: what it listed may be gone), a few times at most."""
+        for _ in range(_TRIES - 1):
+            before = self._listing(study_ids)
+            out = read()
+            if self._listing(study_ids) == before:
+                return out
+        return read()
 
     def read_timeseries(self, study_id: str, run_ids: list[str] | None = None) -> pd.DataFrame:
         """Time series of a study's committed runs (long format), optionally of some runs only.
@@ -352,6 +380,9 @@ class DatabaseReader:
         it from.  ``df.attrs["units"]`` maps columns to their units.
         """
         sid = self.require_study(study_id)
+        return self._steady([sid], lambda: self._timeseries(sid, run_ids))
+
+    def _timeseries(self, sid: str, run_ids: list[str] | None) -> pd.DataFrame:
         owner: dict[str, str] = {}
         committed: dict[str, set[str]] = {}
         for part in self.runs_parts(sid).live:

@@ -26,6 +26,9 @@ copies of a run hold the same results).  :meth:`RunsScan.matched` counts the mat
 rows; once a limit stopped the reading, it counts the rest from the condition's columns
 alone (or the footers, without a condition), copies included.
 
+A part deleted between the listing and its reading (by a compaction that committed
+meanwhile, :mod:`drillctl.store.compact`) is skipped and said so (:attr:`RunsScan.vanished`).
+
 A part that turns out to be damaged while it is read (a page failing its checksum) is moved
 to quarantine with its batch, with a warning, and the scan goes on without it, as every
 reader does, unless some of its rows were handed out already (a compacted part of several
@@ -140,6 +143,7 @@ class _Progress:
     next_source: int = 0
     next_group: int = 0
     complete: bool = False
+    vanished: bool = False
     seen: set[str] = field(default_factory=set)
 
 
@@ -305,8 +309,8 @@ class RunsScan:
                         progress.matched += table.num_rows
                         handed = True
                         yield table
-            except FileNotFoundError:  # moved away meanwhile (another reader quarantined it)
-                pass
+            except FileNotFoundError:  # deleted by a compaction, or quarantined, meanwhile
+                progress.vanished = True
             except UnreadableFile as exc:
                 self._quarantine(exc.path, exc.reason)
                 if handed:  # some of its rows are out: the rest cannot be left out quietly
@@ -378,6 +382,15 @@ class RunsScan:
         for start in range(0, whole.num_rows, step):
             yield whole.slice(start, step).select(self.columns)
 
+    @property
+    def vanished(self) -> bool:
+        """Whether a part listed when the scan began was gone when it came to be read: a
+        compaction committed meanwhile (its rows are in the compacted part, which this
+        scan did not list) or another reader quarantined it.  A collecting reader reads
+        again (:meth:`~drillctl.store.reading.DatabaseReader.read_runs`); a streaming one
+        says its output may lack rows."""
+        return self._progress is not None and self._progress.vanished
+
     def matched(self) -> int:
         """Rows matching the condition (all of them, not only those a limit lets through).
 
@@ -409,6 +422,7 @@ class RunsScan:
                     count += pa.concat_tables(pending).filter(self.where.expression).num_rows
                     pending = []
             except FileNotFoundError:
+                progress.vanished = True
                 continue
             except UnreadableFile as exc:  # counted without it, as it is read without it
                 self._quarantine(exc.path, exc.reason)
