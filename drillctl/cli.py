@@ -4,9 +4,9 @@ Exit codes: 0 success, 1 failure (a run failed or diverged where that counts, a 
 problem), 2 user error (bad file, key, unit or value).  Data goes to stdout, progress and
 messages to stderr.
 
-One module of about 690 lines: the commands' options and help texts are most of it (typer
-declares them in the signatures), each command body a few lines over one library call;
-tables and JSON are rendered by :mod:`drillctl.terminal`.
+The commands' options and help texts are most of the module (typer declares them in the
+signatures), each command body a few lines over one library call; tables and JSON are
+rendered by :mod:`drillctl.terminal`.
 """
 
 from __future__ import annotations
@@ -23,18 +23,20 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import DrillctlError, SpecError, StoreError
+from .errors import DrillctlError, QuarantineWarning, SpecError, StoreError
+from .terminal import print_json as _print_json
 from .terminal import (
-    default_show_columns,
+    render_as_run,
+    render_demand,
+    render_design_scan,
     render_domains,
     render_frame,
     render_margin_curve,
     render_records,
+    render_resolved,
     render_stability,
     render_summary,
 )
-from .terminal import fmt_value as _fmt
-from .terminal import print_json as _print_json
 
 
 def _no_flag_metavars() -> None:
@@ -108,8 +110,6 @@ class _Guard:
     def __enter__(self):
         self._warnings = warnings.catch_warnings(record=True)
         self._caught = self._warnings.__enter__()
-        from .store.quarantine import QuarantineWarning
-
         warnings.simplefilter("always", QuarantineWarning)
         return self
 
@@ -136,6 +136,7 @@ def simulate(
     """Run one scenario and print its metrics."""
     with _Guard():
         from .export import timeseries_format
+        from .run_status import OK
         from .scenario_result import run_scenario, write_timeseries
         from .spec import load_scenario, parse_set_options
 
@@ -155,7 +156,7 @@ def simulate(
         render_summary(out, summary)
     if out_path is not None:
         err.print(f"time series written to {out_path}")
-    raise typer.Exit(0 if summary["status"] == "ok" else 1)
+    raise typer.Exit(0 if summary["status"] == OK else 1)
 
 
 @app.command()
@@ -184,15 +185,10 @@ def validate(
     if as_json:
         _print_json(info)
         return
-    out.print(f"[bold]{escape(str(file))}[/] is valid.  Resolved scenario "
-              "(internal units: min, rad, ft):")
-    for section, body in resolved.items():
-        if isinstance(body, dict):
-            out.print(f"  [{section}]", markup=False, highlight=False)
-            for k, v in body.items():
-                out.print(f"    {k} = {_fmt(v)}", highlight=False)
-        else:
-            out.print(f"  {section} = {_fmt(body)}", highlight=False)
+    from .question import question_from_raw
+    from .resolved import describe, design_rows
+
+    render_resolved(out, str(file), describe(study.scenario, study.raw))
     if study.design is not None:
         d = study.design
         params = ", ".join(f"{p.key} [{p.unit or '-'}]" for p in d.parameters)
@@ -200,8 +196,10 @@ def validate(
             f"design: {len(d)} runs = {d.n_grid} grid points x {d.n_samples} samples; "
             f"parameters: {params}", markup=False, highlight=False
         )
-        for row in d.head(5):
+        for row in design_rows(d, 5):
             out.print(f"  {row}", markup=False, highlight=False)
+    for note in question_from_raw(study.raw, study.design).defaults_said():
+        out.print(f"note: {note}", markup=False, highlight=False)
 
 
 DbOpt = Annotated[
@@ -324,7 +322,7 @@ def sweep(
                 progress=view,
             )
             ctrl_c.check()  # a SIGINT whose KeyboardInterrupt was lost on its way
-            _print_summary(summary, as_json)
+            _print_summary(summary, as_json, _demand(database, study.study_id))
         except BaseException as exc:
             if not ctrl_c.caused(exc):
                 raise
@@ -337,9 +335,17 @@ def sweep(
     raise typer.Exit(summary.exit_code)
 
 
-def _print_summary(summary, as_json: bool) -> None:
+def _demand(database, study_id: str):
+    """The curvature demand of the study's runs without saturation (None: all clipped)."""
+    from .analysis.runs import DEMAND_COLUMNS, curvature_demand
+
+    return curvature_demand(database.read_runs(study_id, columns=list(DEMAND_COLUMNS)))
+
+
+def _print_summary(summary, as_json: bool, demand=None) -> None:
     if as_json:
-        _print_json(summary.to_dict())
+        _print_json({**summary.to_dict(),
+                     "curvature_demand": None if demand is None else asdict(demand)})
         return
     for line in (summary.healed, summary.upgraded):
         if line:
@@ -356,6 +362,8 @@ def _print_summary(summary, as_json: bool) -> None:
         err.print(f"(`drillctl runs show {summary.study_id} --where \"status != 'ok'\" "
                   "--columns run_id,status,message` lists them with their run ids)",
                   highlight=False)
+    if demand is not None:
+        render_demand(err, demand)
 
 
 def _interrupted(study, database, view) -> None:
@@ -418,8 +426,10 @@ def runs_show(
 ) -> None:
     """Show the runs of a study.
 
-    A table shows a narrow default set (run id, design parameters, controller, status, the
-    main metrics); --columns picks others, --format csv or json exports every column,
+    A table shows the columns of the study's question (run id, design parameters,
+    controller, status; the plan metrics on a plan study, settling times and final errors
+    otherwise; the largest curvature demand when saturation is off); runs not ok are
+    marked *. --columns picks others, --format csv or json exports every column,
     streamed (a million runs are never held at once).  --where, --columns, --sort and
     --limit are evaluated while the Parquet files are read: only the columns and rows they
     need are read."""
@@ -436,30 +446,30 @@ def runs_show(
         rows = (50 if fmt == "table" else None) if limit is None else (limit or None)
         from .store.formats import NewerFormat
 
-        try:
-            scan = database.scan_runs(study, where=where, sort=sort, limit=rows)
-            if cols is None and fmt == "table":
-                cols = default_show_columns(_Columns(scan.available), DEFAULT_SHOW,
-                                            _design_columns(database, study))
-            scan = scan.replace(columns=cols)
-        except NewerFormat:
-            raise
-        except StoreError as exc:  # a bad --where, --columns or --sort: the user's input
-            key = ("--where" if where and "where" in str(exc) else
-                   "--sort" if sort and "sort" in str(exc) else "--columns")
-            raise SpecError(str(exc), key=key) from None
-        if fmt == "table":
-            df = scan.to_pandas()
-            render_frame(out, err, df, fmt, title=study, total=scan.matched())
+        def scan_of(cols):
+            try:
+                scan = database.scan_runs(study, where=where, sort=sort, limit=rows)
+                if cols is None and fmt == "table":
+                    cols = show_columns(database, study, scan.available)
+                return scan.replace(columns=cols)
+            except NewerFormat:
+                raise
+            except StoreError as exc:  # a bad --where, --columns or --sort: the user's input
+                key = ("--where" if where and "where" in str(exc) else
+                       "--sort" if sort and "sort" in str(exc) else "--columns")
+                raise SpecError(str(exc), key=key) from None
+
+        scan = scan_of(cols)
+        if fmt != "table":
+            _stream(scan, fmt)
             return
-        _stream(scan, fmt)
-
-
-class _Columns:
-    """The column names of a scan where a frame's are read (``.columns``)."""
-
-    def __init__(self, columns: list[str]):
-        self.columns = columns
+        df = scan.to_pandas()
+        for _ in range(3):  # a compaction committed while it read: read again
+            if not scan.vanished:
+                break
+            scan = scan_of(cols)
+            df = scan.to_pandas()
+        render_frame(out, err, df, fmt, title=study, total=scan.matched())
 
 
 def _stream(scan, fmt: str) -> None:
@@ -484,20 +494,15 @@ def _stream(scan, fmt: str) -> None:
                          "the command again")
 
 
-def _design_columns(database, study: str) -> list[str]:
-    """The stored columns of a study's design keys, from the spec in its record (none when
-    the record cannot be read back)."""
-    import tomllib
+def show_columns(database, study: str, available: list[str]) -> list[str]:
+    """The default columns of a `runs show` table: those of the study's own question
+    (:meth:`drillctl.question.StudyQuestion.show_columns`: the design's columns, status,
+    plan metrics on a plan study, settling and final errors on a step study); a record that
+    cannot be read back gets the step study's."""
+    from .question import StudyQuestion, stored_question
 
-    from .schema import key_column
-    from .study.stored import stored_design
-
-    try:
-        design = stored_design(database.read_study(study))
-    except (DrillctlError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError):
-        return []
-    return [] if design is None else [key_column(p.key, p.unit).name
-                                      for p in design.parameters]
+    q = stored_question(database.read_study(study)) or StudyQuestion(plan=False, model="lfm")
+    return q.show_columns(available)
 
 
 def _existing_db(db: str | None):
@@ -647,12 +652,6 @@ def _require_study(database, study: str) -> None:
         raise SpecError(str(exc), key="STUDY") from None
 
 
-#: The columns a `runs show` table starts from (the design parameters go after run_id);
-#: declared in :data:`drillctl.schema.RUNS`.
-DEFAULT_SHOW = ("run_id", "controller", "status", "inc_settling_time_min",
-                "azi_settling_time_min", "azi_final_abs_error_rad", "azi_delay_margin_min")
-
-
 @app.command()
 def report(
     study: Annotated[str, typer.Argument(help="Study id (see `drillctl runs list`).")],
@@ -679,30 +678,41 @@ def stability(
     set_: SetOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Stability of a scenario: eigenvalues, loop margins, Kharitonov/Routh.
+    """Stability of a study: the loops as they run, the worst over its design, eigenvalues,
+    Kharitonov/Routh.
 
-    Eq (71) eigenvalues, exact delay/phase/gain margins of both attitude loops for PI and
-    QBPI, and Kharitonov/Routh for the servo loops over the file's [stability.servo]
-    intervals."""
+    The exact delay/phase/gain margins of both attitude loops as they run (surveys sampled
+    and held, position guidance, Smith predictor; frozen along the ROP schedule and the
+    inclinations of the run) for the file's controller and the other kind; the worst over
+    every design point of [sweep] / [montecarlo] and what the analysis does not cover; eq
+    (71) eigenvalues; the paper's continuous loops; Kharitonov/Routh for the servo loops
+    over the file's [stability.servo] intervals."""
     with _Guard():
         from .spec import parse_set_options
         from .stability.analysis import analyse
         from .stability.attitude import delay_margin_vs_inclination
+        from .stability.design_scan import as_run, method_words, scan_design
         from .study.plan import load_study
 
         study = load_study(file, parse_set_options(set_))
         rep = analyse(study.scenario, study.stability.servo_intervals,
                       include_drop_rate=study.stability.include_drop_rate)
+        running = () if study.scenario.model == "openloop" else as_run(
+            study.scenario, study.stability.include_drop_rate)
+        scan = scan_design(study)
         curve = delay_margin_vs_inclination(
             study.scenario, [math.radians(d) for d in MARGIN_CURVE_INC_DEG])
         from .stability.depth import domain_margins
 
         feet = domain_margins(study.scenario, study.stability.include_drop_rate)
     if as_json:
-        _print_json({**rep.to_dict(), "delay_margin_vs_inclination": curve.to_dict(),
+        _print_json({**rep.to_dict(), "as_run": [r.to_dict() for r in running],
+                     "design": scan.to_dict(),
+                     "delay_margin_vs_inclination": curve.to_dict(),
                      "margins_by_domain": feet})
         return
-    render_stability(out, rep)
+    render_stability(out, rep, lambda: render_as_run(out, running, method_words))
+    render_design_scan(out, scan, method_words)
     render_margin_curve(out, curve, study.scenario.tool.rop_ft_per_min)
     render_domains(out, feet)
 
@@ -730,14 +740,17 @@ def reproduce(
     with _Guard():
         from .report.reproduction import build_reproduction_report
         from .reproduce import run_reproduction
+        from .store.status import completeness
 
         def said(name: str, summary) -> None:
             for line in (summary.healed, summary.upgraded):
                 if line:
                     err.print(line, highlight=False)
-            err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored), "
-                      f"{summary.ok} ok, {summary.diverged} diverged, {summary.failed} failed",
-                      highlight=False)
+            done = completeness(database, summary.study_id)  # every stored run, not the new
+            err.print(f"{name}: {summary.planned} runs ({summary.skipped} already stored, "
+                      f"{summary.ran} run now): {done.by_status.get('ok', 0)} ok, "
+                      f"{done.by_status.get('diverged', 0)} diverged, "
+                      f"{done.by_status.get('failed', 0)} failed", highlight=False)
 
         database = _db_to_write(db)  # it sweeps: creates the database like `sweep`
         run_reproduction(database, jobs, said)

@@ -8,7 +8,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,8 +16,8 @@ import pandas as pd
 import pyarrow as pa
 
 from . import metrics as M
+from . import run_status
 from .gains import gain_scale
-from .kernels import layout as L
 from .scenario import Scenario
 from .simulate import TIMESERIES_UNITS, BatchResult, simulate
 
@@ -52,7 +51,7 @@ class ScenarioResult:
         }
         if self.batch is None:
             ol = self.openloop
-            base["status"] = "ok"
+            base["status"] = run_status.OK
             base["models"] = {
                 m: {"azi_rms_diff_rad": ol.azi_rms_diff_rad[m],
                     "azi_max_diff_rad": ol.azi_max_diff_rad[m]}
@@ -62,8 +61,7 @@ class ScenarioResult:
             return base
         b = self.batch
         met = {k: _scalar(v[0]) for k, v in b.metrics.items()}
-        duty = b.rec[0, :, L.S_DLS] / s.tool.kdls_rad_per_ft
-        max_duty = float(np.nanmax(duty)) if np.isfinite(duty).any() else math.nan
+        max_duty = float(b.metrics["max_duty"][0])
         notes = []
         if s.controller.gain_basis == "per-a" and s.controller.domain == "depth":
             notes.append(
@@ -80,7 +78,7 @@ class ScenarioResult:
                 f"the curvature demand reached {max_duty:.3g} x K_dls: not achievable by a real "
                 "tool (set controller.saturate = true to clip it)"
             )
-        if b.status[0] == "diverged":
+        if b.status[0] == run_status.DIVERGED:
             notes.append("the run diverged: state non-finite or error beyond solver.error_bound")
         base.update(
             status=str(b.status[0]),

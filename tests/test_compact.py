@@ -24,6 +24,7 @@ from test_formats import v1, version
 from test_selfheal import cli, lost_and_duplicated, make_study, parts, sweep
 from test_store_engines import ENGINES
 
+from drillctl.schema import FORMAT_VERSION
 from drillctl.store.compact import compact_study
 from drillctl.store.db import RunDatabase
 from drillctl.store.parts import COUNTS_KEY, REPLACES_KEY
@@ -91,7 +92,7 @@ def test_compacting_keeps_every_row_for_every_reader(study):
         assert json.loads(meta[REPLACES_KEY]) == replaced
         assert sum(json.loads(meta[COUNTS_KEY])["status"].values()) == pq.read_metadata(
             path).num_rows
-        assert version(path) == 2
+        assert version(path) == FORMAT_VERSION
     assert sum(len(r) for r in names) == 6
     assert cli("db", "check", "--db", db).exit_code == 0
     again = sweep(f, db)
@@ -150,7 +151,7 @@ def test_format_1_parts_are_compacted_into_this_format(v1):
     after = RunDatabase(db).read_runs()
     pd.testing.assert_frame_equal(after, before, check_exact=True)
     for p in (db / "runs").rglob("part-*.parquet"):
-        assert version(p) == 2
+        assert version(p) == FORMAT_VERSION
 
 
 def _compact_after_listing(monkeypatch, db: Path) -> list[int]:
@@ -211,6 +212,7 @@ KILLER = """
 import os, signal, sys
 from pathlib import Path
 import pyarrow.parquet as pq
+from drillctl.schema import FORMAT_VERSION
 from drillctl.store.compact import compact_study
 from drillctl.store.db import RunDatabase
 

@@ -20,6 +20,7 @@ from typer.testing import CliRunner
 from drillctl import schema
 from drillctl.cli import app
 from drillctl.metrics import METRIC_UNITS, PLAN_METRIC_UNITS
+from drillctl.stability.design_margins import RUN_MARGIN_COLUMNS
 from drillctl.stability.run_margins import MARGIN_COLUMNS
 
 ROP = '[sweep]\ntool.rop = ["100 ft/hr", "250 ft/hr"]\n'
@@ -116,21 +117,28 @@ def test_schema_matches_what_metrics_and_margins_compute():
     metrics = {c.name: c.unit for c in schema.by_role("metric")}
     assert metrics == {**{f"{ch}_{k}": u for ch in ("inc", "azi")
                           for k, u in METRIC_UNITS.items()}, "saturated_share": "",
-                       **PLAN_METRIC_UNITS}
+                       "max_duty": "", **PLAN_METRIC_UNITS}
     from drillctl.spec import load_scenario
     from drillctl.stability.run_margins import margin_columns
 
     scen = load_scenario(Path(__file__).resolve().parents[1] / "studies"
                          / "paper-table3-lfm.toml")[0]
     computed = margin_columns([scen])  # what a run stores: exactly the declared margins
-    assert list(computed) == [c.name for c in schema.by_role("margin")] == list(MARGIN_COLUMNS)
+    declared = MARGIN_COLUMNS | RUN_MARGIN_COLUMNS
+    assert list(computed) == [c.name for c in schema.by_role("margin")] == list(declared)
+    assert {c.name: c.unit for c in schema.by_role("margin")} == declared
     names = [c.name for c in schema.RUNS]
     assert len(names) == len(set(names))
-    from drillctl.cli import DEFAULT_SHOW
+    from drillctl.question import PLAN_HEADLINE, STEP_HEADLINE, StudyQuestion
     from drillctl.scenario import StabilitySpec
     from drillctl.stability.study import STABILITY_UNITS, study_stability_frame
 
-    assert set(DEFAULT_SHOW) <= set(names)
+    # every column `runs show` picks for a study's question is declared
+    for plan in (False, True):
+        q = StudyQuestion(plan=plan, model="lfm", saturation_off=True,
+                          headline=PLAN_HEADLINE if plan else STEP_HEADLINE)
+        every = ["run_id", "controller", "status", *q.headline, "max_duty"]
+        assert q.show_columns(names) == every
     frame = study_stability_frame(scen, StabilitySpec())
     assert list(frame.columns) == [c.name for c in schema.STUDY_STABILITY]
     assert set(STABILITY_UNITS) == set(frame.select_dtypes("number").columns)

@@ -13,8 +13,10 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -99,7 +101,30 @@ def test_help_has_no_flag_metavars(cmd):
     res = invoke(*cmd, "--help")
     assert res.exit_code == 0, res.output
     assert "<bool>" not in res.output  # a flag takes no value
-    assert "Worker processes" not in res.output  # the default backend runs threads
+
+
+def test_sweep_runs_worker_threads_by_default(tmp_path, monkeypatch):
+    """Without --backend, --jobs N is N threads of this process (the compiled kernels run
+    without the GIL), as ``sweep --help`` says: every batch runs in this process, on a
+    thread other than the main one (loky or dask would run it in another process)."""
+    import drillctl.study.backends as backends
+
+    ran_on = []
+    run_batch = backends.run_batch
+
+    def spy(ctx, batch):
+        ran_on.append((os.getpid(), threading.current_thread() is threading.main_thread()))
+        return run_batch(ctx, batch)
+
+    monkeypatch.setattr(backends, "run_batch", spy)
+    study = tmp_path / "threads.toml"
+    study.write_text(STUDY)
+    res = invoke("sweep", str(study), "--db", str(tmp_path / "db"), "--jobs", "2",
+                 "--batch-size", "1")
+    assert res.exit_code == 0, res.output
+    assert ran_on == [(os.getpid(), False)] * 4  # the 4 runs, one batch each
+    shown = " ".join(invoke("sweep", "--help").output.split())
+    assert "[default: threads]" in shown and "(-1: one per core)" in shown
 
 
 def test_stability_help_keeps_bracketed_section_name():
@@ -178,18 +203,26 @@ def test_csv_carries_units_in_the_header(swept):
 def test_default_table_is_narrow_and_has_no_duplicates(swept, monkeypatch):
     root, _ = swept
     df = RunDatabase(root).read_runs("manners")
-    design = cli_module._design_columns(RunDatabase(root), "manners")
-    assert design == ["controller", "rop_ft_per_hr"]  # controller.kind, tool.rop
-    cols = cli_module.default_show_columns(df, cli_module.DEFAULT_SHOW, design)
-    assert cols[:3] == ["run_id", "controller", "rop_ft_per_hr"]
-    assert len(cols) == len(set(cols)) and "status" in cols
+    cols = cli_module.show_columns(RunDatabase(root), "manners", list(df.columns))
+    # run id, the design's columns (controller.kind, tool.rop), status, the step study's
+    # headline metrics (settling times, final errors) and, saturation being off (the
+    # default), the largest curvature demand
+    assert not df["saturate"].any()
+    assert cols == ["run_id", "controller", "rop_ft_per_hr", "status",
+                    "inc_settling_time_min", "azi_settling_time_min",
+                    "inc_final_abs_error_rad", "azi_final_abs_error_rad", "max_duty"]
     buf = io.StringIO()
     monkeypatch.setattr(cli_module, "out", Console(file=buf, width=120, soft_wrap=True))
     res = invoke("runs", "show", "manners", "--db", str(root))
     assert res.exit_code == 0, res.output
     text = buf.getvalue()
     assert max(len(line) for line in text.splitlines()) <= 120
-    assert "rop_ft_per_hr" in text
+    # headers wrap after underscores: each column's header lines read its whole name
+    lines = text.splitlines()
+    head = [ln for ln in lines[lines.index(next(x for x in lines if x.startswith("┏"))) + 1:
+                                 lines.index(next(x for x in lines if x.startswith("┡")))]]
+    parts = [[c.strip() for c in ln.strip("┃").split("┃")] for ln in head]
+    assert ["".join(col) for col in zip(*parts, strict=True)] == cols
     # every number is on one line, whole (not folded over two)
     for v in df["azi_final_abs_error_rad"]:
         assert f"{v:.4g}" in text
@@ -277,7 +310,17 @@ def test_stability_dataset_has_margin_columns(tmp_path):
                              ("gain_margin", f"{ch}_gain_margin"),
                              ("delay_margin_min", f"{ch}_delay_margin_min")):
             assert row[col] == pytest.approx(runs[run_col].iloc[0], rel=1e-9), col
-    other = stab[stab.analysis != "delay_margin"]
+    # the loops as they run: the run's *_run_* columns (the value is the headroom in ft)
+    rows = stab[(stab.analysis == "delay_margin_as_run") & (stab.controller == "qbpi")]
+    assert len(rows) == 2
+    for _, row in rows.iterrows():
+        ch = "inc" if row["loop"] == "inclination" else "azi"
+        for col, run_col in (("phase_margin_deg", f"{ch}_run_phase_margin_deg"),
+                             ("gain_margin", f"{ch}_run_gain_margin"),
+                             ("delay_margin_min", f"{ch}_run_delay_margin_min"),
+                             ("value", f"{ch}_run_delay_headroom_ft")):
+            assert row[col] == pytest.approx(runs[run_col].iloc[0], rel=1e-9), col
+    other = stab[~stab.analysis.isin(["delay_margin", "delay_margin_as_run"])]
     assert other["phase_margin_deg"].isna().all()
 
 

@@ -20,15 +20,15 @@ import matplotlib
 import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+
+from .labels import CONTROLLER_LABELS, controller_words
 
 __all__ = [
     "CONTROLLER_COLORS",
     "CONTROLLER_LABELS",
     "Envelope",
+    "legend_or_note",
     "controller_color",
     "convergence_figure",
     "ecdf_figure",
@@ -36,16 +36,10 @@ __all__ = [
     "figure_png_base64",
     "histogram_figure",
     "new_figure",
-    "sweep_line_figure",
-    "sweep_map_figure",
-    "boundary_segments",
-    "cell_edges",
 ]
 
 #: Colour of each controller kind, the same in every figure (colour-blind safe pair).
 CONTROLLER_COLORS = {"pi": "#0072B2", "qbpi": "#D55E00"}
-#: Legend label of each controller kind.
-CONTROLLER_LABELS = {"pi": "PI", "qbpi": "QBPI"}
 _OTHER_COLOR = "#555555"
 #: Colour of the stability-boundary contours in maps.
 BOUNDARY_COLORS = {"converged": "black", "diverged": "#CC0000"}
@@ -54,10 +48,6 @@ BOUNDARY_COLORS = {"converged": "black", "diverged": "#CC0000"}
 def controller_color(kind: str) -> str:
     """Colour of a controller kind (grey for an unknown one)."""
     return CONTROLLER_COLORS.get(kind, _OTHER_COLOR)
-
-
-def _label(kind: str) -> str:
-    return CONTROLLER_LABELS.get(kind, kind)
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, *, width_in: float = 10.0,
@@ -80,17 +70,13 @@ def figure_png_base64(fig: Figure, dpi: int = 110) -> str:
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def _legend(ax, **kw) -> None:
+def legend_or_note(ax, **kw) -> None:
     """A legend only when something is labelled (an empty panel says so instead)."""
     if ax.get_legend_handles_labels()[0]:
         ax.legend(**kw)
     elif not ax.has_data():
         ax.text(0.5, 0.5, "no finite values", transform=ax.transAxes, ha="center",
                 va="center", color="0.4")
-
-
-def _axis_label(name: str, unit: str | None) -> str:
-    return f"{name} [{unit}]" if unit else name
 
 
 # ----------------------------------------------------------------------------- envelopes
@@ -146,216 +132,15 @@ def envelope_figure(envelopes: Mapping[str, Envelope], title: str = "") -> Figur
             lo, med, hi = env.band(which)
             c = controller_color(kind)
             ax.fill_between(env.t_min, lo, hi, color=c, alpha=0.22, linewidth=0,
-                            label=f"{_label(kind)} 5–95 %")
+                            label=f"{controller_words(kind)} 5–95 %")
             ax.plot(env.t_min, med, color=c, lw=1.8,
-                    label=f"{_label(kind)} median (n = {env.n_runs})")
+                    label=f"{controller_words(kind)} median (n = {env.n_runs})")
         ax.axhline(0.0, color="0.4", lw=0.8, ls=":")
         ax.set_xlabel("time [min]")
         ax.set_ylabel("error [deg]")
         ax.set_title(names[which])
         ax.grid(alpha=0.3)
-        _legend(ax, fontsize="small", loc="best")
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-# ----------------------------------------------------------------------------- sweep maps
-
-
-def cell_edges(centres: np.ndarray) -> np.ndarray:
-    """Cell edges around sorted centres (midpoints; end cells mirrored)."""
-    c = np.asarray(centres, dtype=float)
-    if c.size == 1:
-        w = abs(c[0]) * 0.1 or 0.5
-        return np.array([c[0] - w, c[0] + w])
-    mid = 0.5 * (c[1:] + c[:-1])
-    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
-
-
-def _pivot(df: pd.DataFrame, x: str, y: str, col: str, how: str = "median") -> pd.DataFrame:
-    return df.pivot_table(index=y, columns=x, values=col, aggfunc=how, dropna=False)
-
-
-def sweep_map_figure(
-    runs: pd.DataFrame,
-    x: str,
-    y: str,
-    metric: str,
-    *,
-    x_label: str,
-    y_label: str,
-    metric_label: str,
-    log_color: bool = False,
-    log_floor: float | None = None,
-    title: str = "",
-) -> Figure:
-    """Map of a metric over two swept keys, one panel per controller, boundaries drawn.
-
-    Cells show the median of ``metric`` over the runs at a grid cell (Monte Carlo samples
-    and further swept keys pooled); grey cells have no finite value (e.g. never settled).
-    The black line separates cells where at least half the runs converged from the others,
-    the red dashed one cells where at least half diverged (:func:`boundary_segments`,
-    along cell edges).
-
-    Parameters
-    ----------
-    runs : DataFrame
-        Needs ``controller``, ``x``, ``y``, ``metric``, ``status`` and the boolean
-        ``_converged`` column (added by the caller, see tables.converged_mask).
-    log_color, log_floor : bool, float
-        A logarithmic colour scale from ``log_floor`` (the metric's resolution, in the
-        metric's unit): smaller positive values are drawn at the floor, exact zeros white.
-    """
-    kinds = [k for k in ("pi", "qbpi") if k in set(runs["controller"])]
-    kinds += sorted(set(runs["controller"]) - set(kinds))
-    fig, axes = new_figure(1, len(kinds), width_in=5.2 * len(kinds) + 0.8, height_in=4.3)
-    df = runs.copy()
-    df["_metric"] = pd.to_numeric(df[metric], errors="coerce").astype(float)
-    df["_diverged"] = (df["status"].astype(str) != "ok").astype(float)
-    df["_conv"] = df["_converged"].astype(float)
-    vals = df["_metric"].to_numpy()
-    fin = vals[np.isfinite(vals)]
-    norm = vmin = vmax = None
-    if log_color:
-        # a floor at the metric's resolution: finite values below it (round-off) are drawn
-        # at the floor, exact zeros in their own colour (the colour bar's "under" end)
-        floor = log_floor if log_floor is not None else (fin[fin > 0].min() if
-                                                         (fin > 0).any() else 1.0)
-        top = max(float(fin.max()) if fin.size else floor, floor * 10.0)
-        norm = LogNorm(vmin=floor, vmax=top)
-        df["_metric"] = np.where(df["_metric"] == 0.0, floor * 1e-3,
-                                 np.where(df["_metric"] > 0, np.maximum(df["_metric"], floor),
-                                          df["_metric"]))
-    elif fin.size:
-        vmin, vmax = float(fin.min()), float(fin.max())
-        if vmin == vmax:
-            vmin, vmax = vmin - 0.5, vmax + 0.5
-    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d9d9d9", under="#ffffff")
-    mesh = None
-    handles: dict[str, object] = {}
-    for ax, kind in zip(axes[0], kinds, strict=True):
-        sub = df[df["controller"] == kind]
-        z = _pivot(sub, x, y, "_metric")
-        xs = np.asarray(z.columns, dtype=float)
-        ys = np.asarray(z.index, dtype=float)
-        data = np.ma.masked_invalid(z.to_numpy(dtype=float))
-        if log_color:
-            data = np.ma.masked_where(~(data > 0), data)
-            if np.any(data <= floor * 1e-3 * 1.0001):
-                handles["zero"] = Patch(facecolor="#ffffff", edgecolor="0.5",
-                                        label="exactly 0")
-        mesh = ax.pcolormesh(cell_edges(xs), cell_edges(ys), data, cmap=cmap, norm=norm,
-                             vmin=None if norm else vmin, vmax=None if norm else vmax,
-                             shading="flat")
-        for col, key, ls in (("_conv", "converged", "-"), ("_diverged", "diverged", "--")):
-            share = _pivot(sub, x, y, col, "mean").to_numpy(dtype=float)
-            segs = boundary_segments(cell_edges(xs), cell_edges(ys), share >= 0.5)
-            for (x0, y0), (x1, y1) in segs:
-                ax.plot([x0, x1], [y0, y1], color=BOUNDARY_COLORS[key], lw=2.4, ls=ls,
-                        solid_capstyle="butt", zorder=4)
-            if segs:
-                handles[key] = Line2D([], [], color=BOUNDARY_COLORS[key], lw=2.4, ls=ls,
-                                      label=f"{key} / not {key} boundary")
-        div = _pivot(sub, x, y, "_diverged", "mean")
-        yy, xx = np.nonzero(div.to_numpy(dtype=float) >= 0.5)
-        if yy.size:
-            ax.scatter(xs[xx], ys[yy], marker="x", color=BOUNDARY_COLORS["diverged"], s=36,
-                       linewidths=1.5, zorder=5)
-            handles["x"] = Line2D([], [], marker="x", ls="", color=BOUNDARY_COLORS["diverged"],
-                                  label="cell: most runs diverged")
-        ax.set_xlabel(x_label)
-        ax.set_ylabel(y_label)
-        ax.set_title(_label(kind), color=controller_color(kind), fontweight="bold")
-    handles["grey"] = Patch(color="#d9d9d9", label="no finite value")
-    fig.legend(handles=list(handles.values()), loc="outside lower center",
-               ncols=len(handles), fontsize="small", frameon=False)
-    if mesh is not None:
-        cb = fig.colorbar(mesh, ax=list(axes[0]), shrink=0.9,
-                          extend="min" if log_color else "neither")
-        cb.set_label(metric_label + (f" (floor {floor:.2g})" if log_color else ""))
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-def boundary_segments(x_edges: np.ndarray, y_edges: np.ndarray,
-                      inside: np.ndarray) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    """Cell edges separating ``inside`` cells from outside ones on a rectilinear grid.
-
-    Parameters
-    ----------
-    x_edges, y_edges : ndarray [nx + 1], [ny + 1]
-    inside : ndarray of bool [ny, nx]
-        Class of each cell (row = y index); cells with NaN data count as outside.
-
-    Returns
-    -------
-    list of ((x0, y0), (x1, y1))
-        One segment per shared edge whose two cells differ (a staircase boundary that
-        follows the grid: no interpolation between grid points is implied).
-    """
-    a = np.asarray(inside, dtype=bool)
-    segs = []
-    ny, nx = a.shape
-    for j in range(ny):
-        for i in range(nx - 1):
-            if a[j, i] != a[j, i + 1]:
-                segs.append(((x_edges[i + 1], y_edges[j]), (x_edges[i + 1], y_edges[j + 1])))
-    for j in range(ny - 1):
-        for i in range(nx):
-            if a[j, i] != a[j + 1, i]:
-                segs.append(((x_edges[i], y_edges[j + 1]), (x_edges[i + 1], y_edges[j + 1])))
-    return segs
-
-
-def sweep_line_figure(
-    runs: pd.DataFrame,
-    x: str,
-    metrics: Sequence[tuple[str, str]],
-    *,
-    x_label: str,
-    title: str = "",
-) -> Figure:
-    """Metrics over one swept key, a line per controller (median over pooled runs, with the
-    5-95 % range as error bars when several runs share a value); diverged-majority points
-    are drawn as open markers.
-
-    Parameters
-    ----------
-    metrics : sequence of (column, axis label)
-    """
-    n = len(metrics)
-    fig, axes = new_figure(1, n, width_in=min(5.0 * n, 15.0), height_in=3.8)
-    kinds = [k for k in ("pi", "qbpi") if k in set(runs["controller"])]
-    kinds += sorted(set(runs["controller"]) - set(kinds))
-    for ax, (col, label) in zip(axes[0], metrics, strict=True):
-        for kind in kinds:
-            sub = runs[runs["controller"] == kind]
-            g = sub.groupby(x)
-            xs = np.asarray(list(g.groups), dtype=float)
-            med = g[col].median().to_numpy(dtype=float)
-            lo = g[col].quantile(0.05).to_numpy(dtype=float)
-            hi = g[col].quantile(0.95).to_numpy(dtype=float)
-            div = g["status"].apply(lambda s: float((s.astype(str) != "ok").mean()))
-            c = controller_color(kind)
-            first = kind == kinds[0]  # wider, below: a coinciding curve stays visible
-            ax.errorbar(xs, med, yerr=[med - lo, hi - med], color=c, marker="o", capsize=3,
-                        lw=3.2 if first else 1.5, ms=7 if first else 5,
-                        zorder=2 if first else 3, label=_label(kind))
-            bad = div.to_numpy() >= 0.5
-            if bad.any():
-                ax.plot(xs[bad], np.nan_to_num(med[bad]), ls="", marker="o", ms=10,
-                        mfc="none", mec=BOUNDARY_COLORS["diverged"])
-        ax.set_xlabel(x_label)
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-        if not ax.has_data():
-            _legend(ax)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    if handles:  # one legend below the panels: it covers no curve
-        fig.legend(handles, labels, loc="outside lower center", ncols=len(labels),
-                   fontsize="small", frameon=False)
+        legend_or_note(ax, fontsize="small", loc="best")
     if title:
         fig.suptitle(title)
     return fig
@@ -413,10 +198,10 @@ def histogram_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
         for kind, x in reversed(data.items()):
             if x.size:
                 ax.hist(x, bins=bins, color=controller_color(kind), histtype="step",
-                        linewidth=1.8, label=f"{_label(kind)} (n = {x.size})")
+                        linewidth=1.8, label=f"{controller_words(kind)} (n = {x.size})")
         ax.set_xlabel(label)
         ax.set_ylabel("runs")
-        _legend(ax, fontsize="x-small")
+        legend_or_note(ax, fontsize="x-small")
         ax.grid(alpha=0.3)
     return _finish_grid(fig, axes, len(metrics), title)
 
@@ -436,11 +221,11 @@ def ecdf_figure(runs: pd.DataFrame, metrics: Sequence[tuple[str, str]],
                 y = np.arange(1, x.size + 1) / n
                 ax.step(np.r_[x[0], x], np.r_[0.0, y], where="post",
                         color=controller_color(kind), lw=1.6,
-                        label=f"{_label(kind)} ({x.size}/{n} finite)")
+                        label=f"{controller_words(kind)} ({x.size}/{n} finite)")
         ax.set_xlabel(label)
         ax.set_ylabel("share of runs")
         ax.set_ylim(0, 1.02)
-        _legend(ax, fontsize="x-small", loc="best")
+        legend_or_note(ax, fontsize="x-small", loc="best")
         ax.grid(alpha=0.3)
     return _finish_grid(fig, axes, len(metrics), title)
 
@@ -451,7 +236,7 @@ def convergence_figure(prob: pd.DataFrame, title: str = "") -> Figure:
     Parameters
     ----------
     prob : DataFrame
-        :func:`drillctl.report.tables.convergence_probability` per controller only.
+        :func:`drillctl.analysis.convergence_probability` per controller only.
     """
     fig, axes = new_figure(1, 1, width_in=5.0, height_in=3.0)
     ax = axes[0, 0]
@@ -463,7 +248,7 @@ def convergence_figure(prob: pd.DataFrame, title: str = "") -> Figure:
                     color="black", capsize=6)
         ax.text(i, min(row.ci_high + 0.03, 1.06), f"{row.converged}/{row.n}", ha="center",
                 fontsize="small")
-    ax.set_xticks(range(len(prob)), [_label(k) for k in prob["controller"]])
+    ax.set_xticks(range(len(prob)), [controller_words(k) for k in prob["controller"]])
     ax.set_ylim(0, 1.12)
     ax.set_ylabel("P(converged) [-]")
     ax.grid(alpha=0.3, axis="y")

@@ -1,48 +1,35 @@
-"""Where the hole went: plan vs drilled, distance to the plan, dogleg severity along the hole.
+"""Where the hole went: the stored positions of a plan study's runs, ready to draw.
 
-For a study whose runs follow a well plan (``[plan]``, :mod:`drillctl.wellpath.plan`) and
-store their positions (time series ``md_ft, tvd_ft, north_ft, east_ft`` and
-``plan_distance_ft``), :func:`wellpath_section` draws
-
-* plan vs drilled in vertical section (the horizontal displacement along the plan's final
-  azimuth, :func:`vertical_section_ft`, against TVD increasing downward) and in plan view
-  (east vs north), both at true scale;
-* the distance from the bit to the plan over measured depth;
-* the ECDF of the runs' largest and final distance to the plan per controller (runs table);
-* the dogleg severity along the hole over :data:`COURSE_FT` courses, by minimum curvature
-  (:mod:`drillctl.wellpath.mincurve`) over the recorded attitude, against the plan's own.
-
-A small study (every controller fewer than :data:`~drillctl.report.responses.SMALL_GRID_RUNS`
-runs) gets one curve per ok run; a larger one the median and the 5-95 % band per
-controller over its ok runs, on a common measured-depth grid every :data:`GRID_STEP_FT`
-and only down to the depth at least half of a controller's runs reach.  In the two
-position views the band is taken across the median path (the offsets of the runs from the
-median path along its normal in the plane of the view): a band in one coordinate alone
-would be thin where the path runs along that coordinate.  The plan is drawn resampled
-every :data:`GRID_STEP_FT` by :func:`drillctl.wellpath.plan.resample`.
+:func:`read_wellpath` reads, for a study whose runs follow a well plan (``[plan]``,
+:mod:`drillctl.wellpath.plan`) and store their positions (time series ``md_ft, tvd_ft,
+north_ft, east_ft`` and ``plan_distance_ft``), a fixed sample of its ok runs
+(:meth:`ReportContext.sample`) into a :class:`WellPathData`: the tracks with their vertical
+section and their offsets from the plan (high/low, left/right:
+:mod:`drillctl.wellpath.offsets`), the DLS along the hole over :data:`COURSE_FT` courses
+(:func:`dls_along_hole`, minimum curvature over the recorded attitude), the plan resampled
+over the drilled depths, its landmarks (:mod:`drillctl.wellpath.landmarks`), the survey
+stations the runs took, and the tolerance of ``[criteria]`` when a study has one.  The
+figures are in :mod:`drillctl.report.wellpath_figures`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 
 from ..wellpath import mincurve as mc
 from ..wellpath import plan as wp
+from ..wellpath.landmarks import Landmark, landmarks
 from ..wellpath.metrics import RUN_COURSE_FT
-from . import figures as F
-from . import tables as T
-from .definition import StudyDefinition
-from .html import Plot, Section, Table
-from .labels import header, metric_words
+from ..wellpath.offsets import plan_offsets
+from ..wellpath.survey import station_depths
+from .context import ReportContext
 from .responses import MAX_ENVELOPE_RUNS, SMALL_GRID_RUNS, run_labels
 
-__all__ = ["COURSE_FT", "GRID_STEP_FT", "WellPathData", "dls_along_hole",
-           "read_wellpath", "vertical_section_ft", "wellpath_section"]
+__all__ = ["COURSE_FT", "GRID_STEP_FT", "MIN_SHARE", "RUN_COLUMNS", "WellPathData",
+           "dls_along_hole", "read_wellpath", "vertical_section_ft"]
 
 #: Course length [ft] of the DLS along the hole: that of the runs' ``max_dls_deg_per_100ft``.
 COURSE_FT = RUN_COURSE_FT
@@ -50,7 +37,6 @@ COURSE_FT = RUN_COURSE_FT
 GRID_STEP_FT = 10.0
 #: Depths that fewer than this share of a controller's runs reach are not drawn as a band.
 MIN_SHARE = 0.5
-PLAN_COLOR = "black"
 _TS_COLUMNS = ("md_ft", "tvd_ft", "north_ft", "east_ft")
 #: Per-run well-path columns shown for a small study.
 RUN_COLUMNS = ("max_plan_distance_ft", "final_plan_distance_ft", "max_dls_deg_per_100ft",
@@ -65,7 +51,9 @@ class WellPathData:
     ----------
     tracks : DataFrame
         Long format, the time series as stored: ``run_id, controller, md_ft, tvd_ft,
-        north_ft, east_ft, vs_ft, plan_distance_ft`` (``vs_ft`` from north and east).
+        north_ft, east_ft, vs_ft, plan_distance_ft`` (``vs_ft`` from north and east) and the
+        offsets from the plan ``high_ft, right_ft`` (:func:`drillctl.wellpath.offsets.
+        plan_offsets`).
     dls : DataFrame
         ``run_id, controller, md_ft, dls_deg_per_100ft``: DLS of the course of
         :data:`COURSE_FT` ending at each recorded depth (:func:`dls_along_hole`).
@@ -81,6 +69,14 @@ class WellPathData:
         Runs not drawn (status not ok).
     md_drawn_ft : (float, float)
         Measured depths the curves span (a band ends where half the runs end).
+    landmarks : tuple of Landmark
+        The plan's landmarks in the depths drawn.
+    stations : DataFrame
+        The survey stations of the runs drawn (empty without ``[survey]``): ``run_id,
+        controller, md_ft, tvd_ft, north_ft, east_ft, vs_ft``, one row per station the
+        sensor passed.
+    tolerance_ft : float or None
+        The largest distance to the plan ``[criteria]`` accepts (None: no criteria).
     """
 
     tracks: pd.DataFrame
@@ -91,6 +87,9 @@ class WellPathData:
     labels: dict
     n_left_out: int
     md_drawn_ft: tuple[float, float] = (0.0, 0.0)
+    landmarks: tuple[Landmark, ...] = ()
+    stations: pd.DataFrame = field(default_factory=pd.DataFrame)
+    tolerance_ft: float | None = None
 
 
 def vertical_section_ft(north_ft, east_ft, azi_rad: float) -> np.ndarray:
@@ -126,28 +125,47 @@ def dls_along_hole(md_ft, inc_rad, azi_rad, course_ft: float = COURSE_FT
     return md[end], mc.dls_deg_per_100ft(beta / course_ft)
 
 
-def _select(runs: pd.DataFrame) -> tuple[pd.DataFrame, bool]:
-    kinds = T.group_keys(runs)
-    ok = runs[runs["status"].astype(str) == "ok"]
-    per_run = int(runs.groupby("controller").size().max()) < SMALL_GRID_RUNS
-    order = "point_index" if "point_index" in runs else "run_id"
-    parts = [ok[ok["controller"] == k].sort_values(order).head(MAX_ENVELOPE_RUNS)
-             for k in kinds]
-    return pd.concat(parts), per_run
+def _stations(sel: pd.DataFrame, tracks: pd.DataFrame) -> pd.DataFrame:
+    """Survey stations of the runs drawn: every ``survey_interval_ft`` from the run's start
+    depth that its sensor (``tool_sensor_offset_ft`` behind the bit) passed, at the run's
+    recorded position there (linear between records)."""
+    if "survey_interval_ft" not in sel:
+        return pd.DataFrame()
+    parts = []
+    meta = sel.set_index(sel["run_id"].astype(str))
+    for rid, sub in tracks.groupby("run_id", sort=False):
+        interval = float(meta.loc[rid, "survey_interval_ft"])
+        if not np.isfinite(interval) or interval <= 0:
+            continue
+        md = sub["md_ft"].to_numpy(float)
+        offset = float(meta.loc[rid, "tool_sensor_offset_ft"])
+        at = station_depths(md[0], md[-1] - offset, interval)
+        if not at.size:
+            continue
+        part = pd.DataFrame({"run_id": rid, "controller": sub["controller"].iloc[0],
+                             "md_ft": at})
+        for c in ("tvd_ft", "north_ft", "east_ft", "vs_ft", "high_ft", "right_ft",
+                  "plan_distance_ft"):
+            part[c] = np.interp(at, md, sub[c].to_numpy(float))
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
-def read_wellpath(db, study_id: str, runs: pd.DataFrame,
-                  defn: StudyDefinition) -> WellPathData | None:
+def read_wellpath(ctx: ReportContext) -> WellPathData | None:
     """The positions to draw, or None when the study has no plan or no stored positions."""
-    if defn.plan is None or not len(runs):
+    defn = ctx.definition
+    if defn.plan is None or not ctx.n_runs:
         return None
-    sel, per_run = _select(runs)
+    n_ctl = ctx.runs(["controller"]).groupby("controller").size()
+    per_run = int(n_ctl.max()) < SMALL_GRID_RUNS
+    extra = ["point_index", "survey_interval_ft", "tool_sensor_offset_ft",
+             *(p.key for p in defn.parameters)]
+    sel = ctx.sample(MAX_ENVELOPE_RUNS, columns=extra)
     if not len(sel):
         return None
-    ts = db.read_timeseries(study_id, run_ids=sel["run_id"].tolist())
+    ts = ctx.timeseries(sel["run_id"].tolist())
     if ts.empty or not set(_TS_COLUMNS) <= set(ts.columns):
         return None
-    ts = ts.sort_values(["run_id", "t_min"]).reset_index(drop=True)
     plan = defn.plan
     azi_vs = float(plan.azi_rad[-1])
     tracks = pd.DataFrame({"run_id": ts["run_id"].astype(str)})
@@ -158,6 +176,8 @@ def read_wellpath(db, study_id: str, runs: pd.DataFrame,
     tracks["vs_ft"] = vertical_section_ft(tracks["north_ft"], tracks["east_ft"], azi_vs)
     tracks["plan_distance_ft"] = (ts["plan_distance_ft"].to_numpy(dtype=float)
                                   if "plan_distance_ft" in ts else np.nan)
+    off = plan_offsets(tracks[["tvd_ft", "north_ft", "east_ft"]].to_numpy(), plan)
+    tracks["high_ft"], tracks["right_ft"] = off["high_ft"], off["right_ft"]
     parts = []
     for rid, sub in ts.groupby(ts["run_id"].astype(str), sort=False):
         md, dls = dls_along_hole(sub["md_ft"], sub["inc_rad"], sub["azi_rad"])
@@ -176,202 +196,14 @@ def read_wellpath(db, study_id: str, runs: pd.DataFrame,
     shown = {k: v[cut] for k, v in full.items()}
     shown["vs_ft"] = vertical_section_ft(shown["north_ft"], shown["east_ft"], azi_vs)
     labels = run_labels(sel, defn) if per_run else {}
-    return WellPathData(tracks, dls, shown, azi_vs, per_run, labels,
-                        int(len(runs) - (runs["status"].astype(str) == "ok").sum()), (lo, hi))
+    marks = tuple(lm for lm in landmarks(plan) if lo - pad <= lm.md_ft <= hi + pad)
+    n_bad = int(ctx.n_runs - len(ctx.runs(["status"], ok=True)))
+    return WellPathData(tracks, dls, shown, azi_vs, per_run, labels, n_bad, (lo, hi), marks,
+                        _stations(sel, tracks), _tolerance(ctx))
 
 
-# ----------------------------------------------------------------------------- envelopes
-
-
-def _gridded(frame: pd.DataFrame, cols: tuple[str, ...], kind: str
-             ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """The runs of one controller on a common depth grid: (grid [m], [n_runs, m] per col);
-    NaN outside a run's depths; grid cut where fewer than MIN_SHARE of the runs reach."""
-    sub = frame[frame["controller"] == kind]
-    groups = [g for _, g in sub.groupby("run_id", sort=False)]
-    lo = min(float(g["md_ft"].min()) for g in groups)
-    hi = max(float(g["md_ft"].max()) for g in groups)
-    grid = np.arange(np.ceil(lo / GRID_STEP_FT), np.floor(hi / GRID_STEP_FT) + 1) * GRID_STEP_FT
-    out = [np.full((len(groups), grid.size), np.nan) for _ in cols]
-    for i, g in enumerate(groups):
-        md = g["md_ft"].to_numpy(dtype=float)
-        inside = (grid >= md[0]) & (grid <= md[-1])
-        for arr, c in zip(out, cols, strict=True):
-            arr[i, inside] = np.interp(grid[inside], md, g[c].to_numpy(dtype=float))
-    reach = np.isfinite(out[0]).sum(axis=0) >= max(1.0, MIN_SHARE * len(groups))
-    return grid[reach], [a[:, reach] for a in out]
-
-
-def _band_1d(ax, frame: pd.DataFrame, y: str, kind: str) -> None:
-    grid, (v,) = _gridded(frame, (y,), kind)
-    if not grid.size:
-        return
-    q = np.nanpercentile(v, (5.0, 50.0, 95.0), axis=0)
-    c = F.controller_color(kind)
-    lab = F.CONTROLLER_LABELS.get(kind, kind)
-    ax.fill_between(grid, q[0], q[2], color=c, alpha=0.22, lw=0, label=f"{lab} 5–95 %")
-    ax.plot(grid, q[1], color=c, lw=1.8, label=f"{lab} median (n = {v.shape[0]})",
-            gid=f"median-{kind}")
-
-
-def _band_2d(ax, frame: pd.DataFrame, x: str, y: str, kind: str) -> None:
-    """Median path and the 5-95 % band of the runs' offsets across it (along its normal)."""
-    grid, (xs, ys) = _gridded(frame, (x, y), kind)
-    if grid.size < 2:
-        return
-    mx, my = np.nanmedian(xs, axis=0), np.nanmedian(ys, axis=0)
-    tx, ty = np.gradient(mx), np.gradient(my)
-    n = np.hypot(tx, ty)
-    n[n == 0.0] = 1.0
-    nx, ny = -ty / n, tx / n
-    d = (xs - mx) * nx + (ys - my) * ny
-    lo, hi = np.nanpercentile(d, (5.0, 95.0), axis=0)
-    c = F.controller_color(kind)
-    lab = F.CONTROLLER_LABELS.get(kind, kind)
-    ax.fill(np.r_[mx + lo * nx, (mx + hi * nx)[::-1]], np.r_[my + lo * ny, (my + hi * ny)[::-1]],
-            color=c, alpha=0.25, lw=0, label=f"{lab} 5–95 % across the path")
-    ax.plot(mx, my, color=c, lw=1.6, label=f"{lab} median (n = {xs.shape[0]})",
-            gid=f"median-{kind}")
-
-
-def _per_run(ax, data: WellPathData, frame: pd.DataFrame, x: str, y: str) -> None:
-    # the first controller drawn wide, the next ones narrower on top: coinciding paths
-    # (PI and QBPI a few feet apart on a plot of a thousand) stay visible
-    for j, kind in enumerate(T.group_keys(frame)):
-        runs = list(dict.fromkeys(frame.loc[frame["controller"] == kind, "run_id"]))
-        for i, rid in enumerate(runs):
-            sub = frame[frame["run_id"] == rid]
-            ax.plot(sub[x], sub[y], color=F.controller_color(kind), lw=max(3.2 - 1.6 * j, 1.0),
-                    ls=("-", "--", "-.", ":")[i % 4], label=data.labels.get(rid, rid),
-                    gid=f"run-{rid}")
-
-
-def _draw(ax, data: WellPathData, frame: pd.DataFrame, x: str, y: str, two_d: bool) -> None:
-    if data.per_run:
-        _per_run(ax, data, frame, x, y)
-        return
-    for kind in T.group_keys(frame):
-        (_band_2d(ax, frame, x, y, kind) if two_d else _band_1d(ax, frame, y, kind))
-
-
-def _legend_below(fig: Figure, axes, extra: list[Line2D]) -> None:
-    handles, labels = [], []
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-            if lab not in labels:
-                handles.append(h)
-                labels.append(lab)
-    handles += extra
-    labels += [h.get_label() for h in extra]
-    fig.legend(handles, labels, loc="outside lower center", fontsize="small",
-               ncols=min(3, len(labels)), frameon=False)
-
-
-def _plan_handle(what: str = "plan") -> Line2D:
-    return Line2D([], [], color=PLAN_COLOR, lw=1.4, ls="--", label=what)
-
-
-def position_figure(data: WellPathData, title: str = "") -> Figure:
-    """Vertical section (VS vs TVD, TVD down) and plan view (east vs north), true scale."""
-    fig, axes = F.new_figure(1, 2, width_in=11.5, height_in=5.6)
-    vs_deg = np.degrees(data.vs_azi_rad) % 360.0
-    views = (("vs_ft", "tvd_ft", f"vertical section along {vs_deg:.0f}° [ft]", "TVD [ft]",
-              "Vertical section"),
-             ("east_ft", "north_ft", "east [ft]", "north [ft]", "Plan view"))
-    for ax, (x, y, xl, yl, name) in zip(axes[0], views, strict=True):
-        _draw(ax, data, data.tracks, x, y, two_d=True)
-        ax.plot(data.plan[x], data.plan[y], color=PLAN_COLOR, lw=1.4, ls="--", gid="plan",
-                zorder=5)
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
-        ax.set_title(name, fontsize="medium")
-        ax.grid(alpha=0.3)
-    axes[0, 0].invert_yaxis()
-    _legend_below(fig, axes[0], [_plan_handle()])
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-def depth_figure(data: WellPathData, which: str, title: str = "") -> Figure:
-    """Distance to the plan (``which = "distance"``) or DLS along the hole (``"dls"``, with
-    the plan's own DLS) over measured depth."""
-    fig, axes = F.new_figure(1, 1, width_in=11.0, height_in=4.2)
-    ax = axes[0, 0]
-    if which == "distance":
-        frame, y, ylab = data.tracks, "plan_distance_ft", "distance to the plan [ft]"
-        extra = []
-    else:
-        frame, y = data.dls, "dls_deg_per_100ft"
-        ylab = f"DLS over {COURSE_FT:.0f} ft [deg/100ft]"
-        ax.plot(data.plan["md_ft"], data.plan["dls_deg_per_100ft"], color=PLAN_COLOR, lw=1.4,
-                ls="--", drawstyle="steps-post", gid="plan", zorder=5)
-        extra = [_plan_handle("plan (its own DLS, course by course)")]
-    _draw(ax, data, frame, "md_ft", y, two_d=False)
-    ax.set_xlabel("measured depth [ft]")
-    ax.set_ylabel(ylab)
-    ax.set_ylim(bottom=0.0)
-    ax.set_xlim(*data.md_drawn_ft)
-    ax.grid(alpha=0.3)
-    _legend_below(fig, axes[0], extra)
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-def wellpath_section(db, study_id: str, runs: pd.DataFrame, defn: StudyDefinition,
-                     units: dict[str, str] | None = None) -> Section | None:
-    """The well-path section (None for a study without a plan or without positions)."""
-    data = read_wellpath(db, study_id, runs, defn)
-    if data is None:
-        return None
-    units = dict(units or runs.attrs.get("units", {}))
-    how = ("one curve per ok run" if data.per_run else
-           "median and 5–95 % band per controller over the ok runs, on a measured-depth grid "
-           f"every {GRID_STEP_FT:.0f} ft, down to the depth half of a controller's runs reach")
-    vs = np.degrees(data.vs_azi_rad) % 360.0
-    n = data.tracks.groupby("controller")["run_id"].nunique()
-    counts = ", ".join(f"{F.CONTROLLER_LABELS.get(k, k)} {n[k]}" for k in T.group_keys(
-        data.tracks))
-    paras = [f"Positions as stored in the time series (md, TVD, north, east) of the runs "
-             f"that store one ({counts} run(s)); {how}."
-             + (f" {data.n_left_out} run(s) with a status other than ok are left out."
-                if data.n_left_out else ""),
-             f"Vertical section: horizontal displacement along the plan's final azimuth "
-             f"({vs:.1f}°), VS = N cos(azimuth) + E sin(azimuth), against TVD increasing "
-             "downward; both views at true scale, the plan (dashed) resampled every "
-             f"{GRID_STEP_FT:.0f} ft by minimum curvature over the drilled depths. In the "
-             "views the band runs across the median path (offsets of the runs along its "
-             "normal).",
-             f"DLS along the hole: the dogleg over the {COURSE_FT:.0f} ft course ending at "
-             "each recorded depth, by minimum curvature over the recorded attitude (the "
-             "course of the runs' max DLS metric); the plan's DLS is that of its station-to-"
-             "station arcs."]
-    figs = [Plot(position_figure(data, "Plan vs drilled"),
-                 caption="Plan (dashed) vs drilled: vertical section and plan view."),
-            Plot(depth_figure(data, "distance", "Distance to the plan over measured depth"),
-                 caption="Distance from the bit to the nearest point of the plan (stored "
-                         "plan_distance_ft).")]
-    mets = [(c, lab) for c, lab in (("max_plan_distance_ft", "max distance to plan [ft]"),
-                                    ("final_plan_distance_ft", "final distance to plan [ft]"))
-            if c in runs and pd.to_numeric(runs[c], errors="coerce").notna().any()]
-    ok = runs[runs["status"].astype(str) == "ok"]
-    tables = []
-    if mets and data.per_run:
-        cols = [c for c in RUN_COLUMNS if c in runs]
-        df = pd.DataFrame({"run": [data.labels.get(str(r), str(r)) for r in ok["run_id"]]})
-        for c in cols:
-            df[header(metric_words(c), units.get(c, ""))] = ok[c].to_numpy(float)
-        tables.append(Table(df, caption="Well-path metrics of each ok run (runs table)",
-                            table_id="wellpath-runs"))
-    elif mets:
-        figs.append(Plot(F.ecdf_figure(ok, mets, title="Distance to the plan per run"),
-                         caption="ECDF per controller of the runs' largest and final distance "
-                                 "to the plan (runs table, ok runs: all of them, not only "
-                                 "those that store a time series)."))
-    figs.append(Plot(depth_figure(data, "dls", "Dogleg severity along the hole"),
-                     caption=f"DLS over {COURSE_FT:.0f} ft courses, drilled vs plan "
-                             "(dashed)."))
-    return Section("Well path", paragraphs=paras, tables=tables, figures=figs,
-                   anchor="wellpath", figures_first=True)
+def _tolerance(ctx: ReportContext) -> float | None:
+    """The largest distance to the plan the study's acceptance criteria allow (None
+    without ``[criteria]``)."""
+    crit = ctx.criteria
+    return None if crit is None else getattr(crit, "max_plan_distance_ft", None)

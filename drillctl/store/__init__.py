@@ -20,18 +20,6 @@ only what it stores: nothing here imports the CLI, the study layer or the simula
 study layer plans, compares specs and tells ``db check`` a study's plan).
 """
 
-from drillctl.store.db import (
-    DEFAULT_ROOT,
-    ENV_VAR,
-    RUN_STATUSES,
-    Cleanup,
-    RunDatabase,
-    resolve_db_root,
-)
-from drillctl.store.ids import run_id, spec_hash, study_id_for
-from drillctl.store.quarantine import QuarantineWarning
-from drillctl.store.status import Completeness, completeness
-
 __all__ = [
     "DEFAULT_ROOT",
     "ENV_VAR",
@@ -46,3 +34,25 @@ __all__ = [
     "spec_hash",
     "study_id_for",
 ]
+
+#: Where each name of the package lives: imported on first use, so that importing one
+#: module of the store (ids, records, quarantine) does not import pyarrow for the others.
+_HOME = {
+    **dict.fromkeys(("DEFAULT_ROOT", "ENV_VAR", "RUN_STATUSES", "Cleanup", "RunDatabase",
+                     "resolve_db_root"), "db"),
+    **dict.fromkeys(("run_id", "spec_hash", "study_id_for"), "ids"),
+    "QuarantineWarning": "quarantine",
+    **dict.fromkeys(("Completeness", "completeness"), "status"),
+}
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(f"{__name__}.{_HOME[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -34,6 +34,9 @@ from .parts import add_counts
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
 
 @dataclasses.dataclass(frozen=True)
 class EncodedBatch:

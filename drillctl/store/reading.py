@@ -47,6 +47,9 @@ from .scan import DamagedPart, RunsScan, Source, parse_sort
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
 __all__ = ["REQUIRED_COLUMNS", "STABILITY_FILE", "DatabaseReader", "schema_problem"]
 
 #: Columns a part must have (and their Arrow type test) to be readable: a part without them

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from drillctl.errors import StoreError
+from drillctl.run_status import FAILED, STATUSES
 
 from .parts import COUNTED, sum_counts, table_counts
 
@@ -31,9 +32,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["LIST_COLUMNS", "Completeness", "completeness", "list_studies",
            "require_planned_only", "study_rows"]
-
-_STATUSES = ("ok", "diverged", "failed")
-
 
 @dataclass(frozen=True)
 class Completeness:
@@ -64,7 +62,7 @@ class Completeness:
 
     @property
     def failed(self) -> int:
-        return int(self.by_status.get("failed", 0))
+        return int(self.by_status.get(FAILED, 0))
 
     @property
     def missing(self) -> int | None:
@@ -173,7 +171,7 @@ def completeness(db: RunDatabase, study_id: str,
 
 
 #: Columns of :func:`list_studies`.
-LIST_COLUMNS = ("study_id", "name", "planned", "n_runs", *[f"n_{s}" for s in _STATUSES],
+LIST_COLUMNS = ("study_id", "name", "planned", "n_runs", *[f"n_{s}" for s in STATUSES],
                 "complete", "started", "finished")
 
 
@@ -209,7 +207,7 @@ def study_rows(db: RunDatabase) -> list[dict[str, Any]]:
             "name": rec.get("name"),
             "planned": c.planned,
             "n_runs": c.stored,
-            **{f"n_{s}": int(c.by_status.get(s, 0)) for s in _STATUSES},
+            **{f"n_{s}": int(c.by_status.get(s, 0)) for s in STATUSES},
             "complete": c.complete,
             "started": rec.get("started"),
             "finished": rec.get("finished"),

@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import SpecError
-from ..store.records import override_texts
 from .sampling import EXTENSIBLE
 
 __all__ = ["Change", "check_overrides", "check_same_spec", "effective_spec",
@@ -156,6 +155,8 @@ def check_same_spec(record: Mapping[str, Any], study_id: str, db_root: str,
     if old is None:
         return new
     if not record.get("spec_effective"):  # older record: its overrides were text
+        from ..store.records import override_texts  # (pyarrow: not for validate)
+
         new_cmp = effective_spec(text, override_texts(overrides))
     else:
         new_cmp = new

@@ -1,9 +1,10 @@
 """The options of a study run (``drillctl sweep``) and their checks, before anything runs.
 
 :class:`RunOptions` (also :class:`drillctl.study.runner.RunOptions`); the ranges:
-``jobs`` N >= 1 or -1 (all cores; 0 is not a number of workers), ``batch_size`` N >= 1, a lock
-wait >= 0 s, a known backend, and a dask scheduler address (``tcp://HOST:PORT``) only with the
-dask backend.
+``jobs`` N >= 1 or :data:`ALL_CORES` (-1; 0 is not a number of workers), ``batch_size``
+N >= 1, a lock wait >= 0 s, a known backend, and a dask scheduler address
+(``tcp://HOST:PORT``) only with the dask backend.  The code below trusts them:
+:func:`drillctl.study.backends.n_workers` turns ``jobs`` into the number of workers.
 """
 
 from __future__ import annotations
@@ -13,7 +14,10 @@ from dataclasses import dataclass
 
 from ..errors import SpecError
 
-__all__ = ["BACKENDS", "SCHEDULER_TIMEOUT_S", "RunOptions", "check_options"]
+__all__ = ["ALL_CORES", "BACKENDS", "SCHEDULER_TIMEOUT_S", "RunOptions", "check_options"]
+
+#: ``--jobs`` for one worker per core: the one accepted value below 1.
+ALL_CORES = -1
 
 #: joblib backends: ``threads`` (default: the compiled kernels release the GIL, so threads
 #: run them on every core with no process start-up), ``loky`` (worker processes), ``dask``
@@ -33,10 +37,12 @@ class RunOptions:
     Attributes
     ----------
     jobs : int
-        Parallel workers (-1 or 0: one per core): threads with ``threads``, processes with
-        ``loky``, the processes of a local cluster with ``dask`` and no ``scheduler`` (a
-        scheduler's cluster brings its own workers).  A study too small to gain from them
-        runs in-process with ``loky`` and ``jobs = -1`` (:data:`IN_PROCESS_BELOW_S`).
+        Parallel workers, N >= 1 or :data:`ALL_CORES` (-1: one per core; checked by
+        :func:`check_options`): threads with ``threads``, processes with ``loky``, the
+        processes of a local cluster with ``dask`` and no ``scheduler`` (a scheduler's
+        cluster brings its own workers).  A study too small to gain from them runs
+        in-process with ``loky`` and ``jobs = -1``
+        (:data:`drillctl.study.backends.IN_PROCESS_BELOW_S`).
     backend : {"threads", "loky", "dask"}
         ``threads``: joblib's threading backend (the kernels run without the GIL);
         ``loky``: worker processes; ``dask``: a dask.distributed cluster.
@@ -53,7 +59,7 @@ class RunOptions:
         How long to wait for another process holding the study's lock.
     """
 
-    jobs: int = -1
+    jobs: int = ALL_CORES
     backend: str = "threads"
     scheduler: str | None = None
     fresh: bool = False
@@ -68,12 +74,12 @@ def check_options(options: RunOptions) -> None:
     Raises
     ------
     SpecError
-        ``jobs`` 0 or below -1 (-1 means all cores), ``batch_size`` below 1, a negative
+        ``jobs`` 0 or below -1 (:data:`ALL_CORES`), ``batch_size`` below 1, a negative
         lock wait, an unknown backend, a ``scheduler`` without the dask backend or one that
         is not an address ``tcp://HOST:PORT``.
     """
     if isinstance(options.jobs, bool) or not isinstance(options.jobs, int) or (
-            options.jobs < 1 and options.jobs != -1):
+            options.jobs < 1 and options.jobs != ALL_CORES):
         raise SpecError(f"expected a number of workers >= 1, or -1 for all cores; got "
                         f"{options.jobs!r}", key="--jobs")
     if options.batch_size is not None and (isinstance(options.batch_size, bool)
