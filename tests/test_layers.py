@@ -146,3 +146,58 @@ def test_the_graph_finds_a_circle_where_there_is_one(tmp_path, files, expected):
     or deferred imports is found; importing a sibling through its package is none."""
     root = _write(tmp_path, files)
     assert circles(import_graph(root, "pkg")) == expected
+
+
+def private_members(root: Path) -> set[str]:
+    """The private names (``_x``, not dunders) the classes of some modules define: methods
+    and class attributes in their bodies, and ``self._x = ...`` in their methods."""
+    names: set[str] = set()
+    for path in sorted(root.rglob("*.py")):
+        for cls in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(cls, ast.ClassDef):
+                continue
+            for node in ast.walk(cls):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    names.add(node.name)
+                elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                    names.add(node.id)
+                elif (isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store)
+                      and isinstance(node.value, ast.Name) and node.value.id == "self"):
+                    names.add(node.attr)
+    return {n for n in names if n.startswith("_") and not n.startswith("__")}
+
+
+def private_uses(path: Path, private: set[str]) -> list[str]:
+    """``obj._x`` in a module, for ``_x`` in ``private`` and ``obj`` other than self/cls,
+    and imports of private names from drillctl.store."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if (isinstance(node, ast.Attribute) and node.attr in private
+                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
+            found.append(f"{path.name}:{node.lineno} {ast.unparse(node)}")
+        elif (isinstance(node, ast.ImportFrom) and "store" in (node.module or "").split(".")
+              and any(a.name.startswith("_") for a in node.names)):
+            found.append(f"{path.name}:{node.lineno} from {node.module} import "
+                         + ", ".join(a.name for a in node.names))
+    return found
+
+
+STORE_PRIVATE = private_members(PACKAGE / "store")
+MODULES = modules(PACKAGE, "drillctl")
+
+
+@pytest.mark.parametrize("module", sorted(m for m in GRAPH if not m.startswith("drillctl.store")))
+def test_callers_use_the_stores_public_interface(module):
+    """No module above the store reaches into a store object's private members (a
+    database's directories, its quarantine list, its checks) or imports a private name."""
+    assert not private_uses(MODULES[module], STORE_PRIVATE)
+
+
+def test_the_private_use_check_finds_one(tmp_path):
+    root = _write(tmp_path, {"store/db.py": "class D:\n    def _dir(self):\n        pass\n"
+                             "    def __init__(self):\n        self._moved = []\n",
+                             "cli.py": "def f(db):\n    db._dir()\n    db._moved += [1]\n"
+                             "    from .store.db import _helper\n"})
+    private = private_members(root / "store")
+    assert {"_dir", "_moved"} <= private
+    assert len(private_uses(root / "cli.py", private)) == 3
