@@ -10,7 +10,6 @@ with pyarrow.parquet) for the layout; the study's plan for lost and duplicated r
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -266,6 +265,8 @@ def test_kill_9_during_compaction_loses_nothing(study, moment, then):
     pd.testing.assert_frame_equal(_rows(database.read_timeseries(SID), ("run_id", "t_min")),
                                   before["timeseries"], check_exact=True)
     assert len(ENGINES["pandas"](database, SID)) == 12 + twice  # the glob sees leftovers
+    if moment == "committed":
+        _the_commit_is_one_rename(db)
     found = cli("db", "check", "--db", db, "--json")
     assert found.exit_code == 1
     assert {x["kind"] for x in json.loads(found.stdout)["findings"]} == kinds
@@ -284,11 +285,9 @@ def test_kill_9_during_compaction_loses_nothing(study, moment, then):
         assert len(parts(db, SID)) == 1  # finished: one file (the default size)
 
 
-def test_the_commit_is_one_rename(study):
+def _the_commit_is_one_rename(db: Path) -> None:
     """Between the commit and the deletion every file is whole and the replaced parts are
     named by the compacted part's footer (what the kill at ``committed`` leaves)."""
-    db, _, _ = study
-    subprocess.run([sys.executable, "-c", KILLER, "committed", str(db), SID], timeout=120)
     names = {p.name.removeprefix("part-").removesuffix(".parquet"): p for p in parts(db, SID)}
     compacted = [p for p in names.values() if REPLACES_KEY in pq.read_metadata(p).metadata]
     (new,) = compacted
@@ -299,4 +298,3 @@ def test_the_commit_is_one_rename(study):
     assert (db / "timeseries" / f"study_id={SID}" / new.name).is_file()
     for p in db.rglob("*.parquet"):
         pq.read_table(p)  # every visible file whole
-    assert os.path.getsize(new) > 0
