@@ -99,6 +99,26 @@ def _frame(table: pa.Table) -> pd.DataFrame:
     return table.replace_schema_metadata(None).to_pandas(types_mapper=mapper)
 
 
+#: Rows a streamed CSV formats at once (fewer, larger calls of the formatter).
+CSV_CHUNK_ROWS = 65_536
+
+
+def _chunks(tables: Iterable[pa.Table], rows: int) -> Iterable[pa.Table]:
+    """``tables`` gathered into tables of at least ``rows`` rows (the last one shorter)."""
+    import pyarrow as pa
+
+    held: list[pa.Table] = []
+    n = 0
+    for table in tables:
+        held.append(table)
+        n += table.num_rows
+        if n >= rows:
+            yield pa.concat_tables(held)
+            held, n = [], 0
+    if held:
+        yield pa.concat_tables(held)
+
+
 def write_csv(tables: Iterable[pa.Table], columns: list[str], units: Mapping[str, str],
               out: IO[str]) -> int:
     """Stream tables as one CSV text to ``out`` (units in the header as :func:`to_csv`
@@ -107,7 +127,7 @@ def write_csv(tables: Iterable[pa.Table], columns: list[str], units: Mapping[str
     header = [csv_column_name(str(c), units.get(c)) for c in columns]
     out.write(pd.DataFrame(columns=header).to_csv(index=False))
     n = 0
-    for table in tables:
+    for table in _chunks(tables, CSV_CHUNK_ROWS):
         out.write(_frame(table).to_csv(index=False, header=False, float_format=None))
         n += table.num_rows
     return n

@@ -196,9 +196,10 @@ def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
     """``table`` with exactly the columns of ``schema``, in its order and types (a column
     it lacks as nulls)."""
     arrays = []
+    index = {n: i for i, n in enumerate(table.column_names)}  # by name is a linear search
     for f in schema:
-        if f.name in table.column_names:
-            col = table.column(f.name)
+        if f.name in index:
+            col = table.column(index[f.name])
             arrays.append(col if col.type == f.type else col.cast(f.type))
         else:
             arrays.append(pa.nulls(table.num_rows, f.type))

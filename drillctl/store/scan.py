@@ -242,17 +242,18 @@ class RunsScan:
         if not src.fmt.old_layout and src.fmt.older():
             table = as_current(table, src.fmt.version, "runs")
         arrays = []
-        for name in columns:
-            typ = self._all.field(name).type
+        index = {n: i for i, n in enumerate(table.column_names)}  # by name is a linear search
+        fields = [self._all.field(c) for c in columns]
+        for name, f in zip(columns, fields, strict=True):
+            typ = f.type
             if name == PARTITION_KEY:
                 arrays.append(constant_strings(src.study_id, table.num_rows).cast(typ))
-            elif name in table.column_names:
-                col = table.column(name)
+            elif name in index:
+                col = table.column(index[name])
                 arrays.append(col if col.type == typ else col.cast(typ))
             else:  # a column other parts have
                 arrays.append(pa.nulls(table.num_rows, typ))
-        return pa.Table.from_arrays(arrays, schema=pa.schema(
-            [self._all.field(c) for c in columns]))
+        return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
     def _needed(self) -> list[str]:
         extra = [self.sort.column] if self.sort is not None else []
@@ -273,8 +274,11 @@ class RunsScan:
         rest = [c for c in needed if c not in cond]
         picked = first.take(rows)
         more = self._read(src, pf, group, rest).take(rows) if rest else None
+        at_cond = {c: i for i, c in enumerate(cond)}  # columns by position: fast
+        at_rest = {c: i for i, c in enumerate(rest)}
         return pa.Table.from_arrays(
-            [picked.column(c) if c in cond else more.column(c) for c in needed],
+            [picked.column(at_cond[c]) if c in at_cond else more.column(at_rest[c])
+             for c in needed],
             schema=pa.schema([self._all.field(c) for c in needed]))
 
     def _once(self, table: pa.Table, progress: _Progress, first_source: bool) -> pa.Table:
