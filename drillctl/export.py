@@ -100,7 +100,7 @@ def _frame(table: pa.Table) -> pd.DataFrame:
 
 
 #: Rows a streamed CSV formats at once (fewer, larger calls of the formatter).
-CSV_CHUNK_ROWS = 65_536
+CSV_CHUNK_ROWS = 16_384
 
 
 def _chunks(tables: Iterable[pa.Table], rows: int) -> Iterable[pa.Table]:
