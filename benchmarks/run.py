@@ -2,8 +2,10 @@
 plan following (bench_wellpath.py), the error model in ``drillctl plan``
 (bench_plan_uncertainty.py), the per-run loop margins against the kernel (bench_margins.py),
 the auto-step Monte Carlo (bench_autostep.py), the campaign engine's (bench_engine.py), the
-commands' start-up (bench_startup.py), then the million-run campaign (bench_campaign.py; the
-ten-million-run one with ``DRILLCTL_BENCH_BIG=1``, else extrapolated).
+commands' start-up (bench_startup.py), the million-run campaign (bench_campaign.py; the
+ten-million-run one with ``DRILLCTL_BENCH_BIG=1``, else extrapolated), then reading a
+million-run database and compacting it (bench_read.py: the database is made once and kept
+outside the repository, see its docstring).
 
 Each benchmark runs in its own process (so one's compiled kernels and worker pools do not
 disturb the other's timings); a summary of the exit codes is printed at the end.  Extra
@@ -35,6 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     jobs.append(("a million-run campaign: threads, dask, memory, where the time goes "
                  "(DRILLCTL_BENCH_BIG=1: also ten million)",
                  [sys.executable, str(HERE / "bench_campaign.py")]))
+    jobs.append(("reading a million-run database: runs list, runs show, db compact",
+                 [sys.executable, str(HERE / "bench_read.py")]))
     codes = []
     for name, cmd in jobs:
         print(f"=== {name}: {' '.join(Path(c).name for c in cmd[1:])}", flush=True)
