@@ -39,7 +39,7 @@ from .parquet import (
     to_pandas,
     units_of,
 )
-from .parts import Parts, read_parts
+from .parts import Part, Parts, read_parts
 from .quarantine import Quarantined, quarantine
 from .records import STUDY_FILE, decode_record
 from .scan import DamagedPart, RunsScan, Source, parse_sort
@@ -204,7 +204,8 @@ class DatabaseReader:
             self.quarantine(path, reason)
         live = []
         for part in parts.live:  # the footer's schema, checked as a read would
-            bad = schema_problem(part.schema, "runs", whole=True)
+            bad = None if _run_id_first(part) else schema_problem(part.schema, "runs",
+                                                                  whole=True)
             if bad:
                 self.quarantine(part.path, bad)
             else:
@@ -463,6 +464,16 @@ class DatabaseReader:
         paths = [directory / STABILITY_FILE] if dataset == "stability" else part_files(directory)
         schemas = [self._schema(p, dataset) for p in paths if p.is_file()]
         return units_of([s for s in schemas if s is not None])
+
+
+def _run_id_first(part: Part) -> bool:
+    """Whether a part's first column is a text ``run_id`` (as this drillctl writes every
+    part), seen in the Parquet schema of its footer: what :func:`schema_problem` requires
+    of a runs part, without converting the footer's whole Arrow schema (a tenth of
+    ``runs list`` on a few hundred parts)."""
+    col = part.metadata.schema.column(0)
+    return (col.path == "run_id" and col.physical_type == "BYTE_ARRAY"
+            and col.logical_type.type == "STRING")
 
 
 def _promoted(a: pa.Field, b: pa.Field) -> pa.Field:
