@@ -25,7 +25,8 @@ from .parameters import PARAMS
 from .scenario import Scenario
 
 __all__ = ["SLOTTED", "Packed", "delay0_min", "depth_at", "derive_slots", "formation_of",
-           "formation_schedule", "pack", "slice_runs", "stack", "survey_stations",
+           "formation_schedule", "pack", "schedule_time_at_depth", "slice_runs", "stack",
+           "survey_stations",
            "time_at_depth"]
 
 #: The declarations that fill a kernel slot from the scenario (:mod:`drillctl.parameters`).
@@ -92,7 +93,7 @@ def formation_of(d, seed: int, rop_schedule, duration_min: float
     rng = np.random.default_rng(seed)
     drops = rng.normal(0.0, 1.0, n_draw) * rnd.drop_std_rad_per_ft
     turns = rng.normal(0.0, 1.0, n_draw) * rnd.turn_std_rad_per_ft
-    draw_t = np.array([_time_at_depth(rop_schedule, k * rnd.interval_ft)
+    draw_t = np.array([schedule_time_at_depth(rop_schedule, k * rnd.interval_ft)
                        for k in range(n_draw)])
     base_t = np.array([x[0] for x in sched])
     out = []
@@ -120,10 +121,11 @@ def _depth_at(sched, t_min: float) -> float:
 
 def time_at_depth(scen: Scenario, depth_ft: float) -> float:
     """Inverse of :func:`depth_at` [min]."""
-    return _time_at_depth(scen.tool.rop_schedule, depth_ft)
+    return schedule_time_at_depth(scen.tool.rop_schedule, depth_ft)
 
 
-def _time_at_depth(sched, depth_ft: float) -> float:
+def schedule_time_at_depth(sched, depth_ft: float) -> float:
+    """:func:`time_at_depth` of a piecewise-constant ROP schedule ((t_min, ft/min) pairs)."""
     depth = 0.0
     for k, (t0, v) in enumerate(sched):
         t1 = sched[k + 1][0] if k + 1 < len(sched) else math.inf
@@ -149,6 +151,7 @@ class Packed:
     plan_md_ft: np.ndarray
     plan_inc_rad: np.ndarray
     plan_azi_rad: np.ndarray
+    plan_geom: np.ndarray
     plan_n: np.ndarray
     survey: np.ndarray
     survey_n: np.ndarray
@@ -161,21 +164,21 @@ class Packed:
         """The kernel's array arguments, in the order of the kernels' signatures."""
         return (self.params, self.rop_t_min, self.rop_ft_per_min, self.rop_n, self.dist_t_min,
                 self.dist_alpha_rad_per_ft, self.dist_vtr_rad_per_ft, self.dist_n,
-                self.plan_md_ft, self.plan_inc_rad, self.plan_azi_rad, self.plan_n,
-                self.survey, self.survey_n)
+                self.plan_md_ft, self.plan_inc_rad, self.plan_azi_rad, self.plan_geom,
+                self.plan_n, self.survey, self.survey_n)
 
     def take(self, rows) -> Packed:
         """The runs at ``rows`` (index array), as new arrays; the plan tables (shared by the
         batch, rows named by each run's params column PLAN) kept whole."""
         a = self.arrays
-        return Packed(*(x[rows] for x in a[:8]), *(x.copy() for x in a[8:12]),
-                      *(x[rows] for x in a[12:]))
+        return Packed(*(x[rows] for x in a[:8]), *(x.copy() for x in a[8:13]),
+                      *(x[rows] for x in a[13:]))
 
 
 def slice_runs(arrays: tuple[np.ndarray, ...], sl) -> tuple[np.ndarray, ...]:
     """:attr:`Packed.arrays` of the runs ``sl`` (a slice): the per-run arrays sliced, the
     plan tables (shared by the batch, rows named by params) whole."""
-    return (*(x[sl] for x in arrays[:8]), *arrays[8:12], *(x[sl] for x in arrays[12:]))
+    return (*(x[sl] for x in arrays[:8]), *arrays[8:13], *(x[sl] for x in arrays[13:]))
 
 
 def survey_stations(scen: Scenario) -> np.ndarray:
@@ -224,22 +227,26 @@ def _plan_tables(scenarios: Sequence[Scenario], params: np.ndarray):
     params[:, L.PLAN] = -1.0
     params[:, L.LOOK_AHEAD] = 0.0
     params[:, L.PLAN_AZI_SHIFT] = 0.0
+    params[:, L.GUIDANCE] = L.GUIDE_ATTITUDE
     rows: dict = {}
     for s in scenarios:
         if s.plan is not None and s.plan not in rows:
             rows[s.plan] = len(rows)
     if not rows:
-        return np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1, np.int64)
-    from .wellpath.plan import table  # only with a plan (it reads units: pint)
+        return (np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)),
+                np.zeros((1, 2, L.N_GEOM)), np.zeros(1, np.int64))
+    from .wellpath.plan import table, table_geometry  # only with a plan (pint)
 
     tabs = [table(p) for p in rows]
     q = max(t[0].size for t in tabs)
     md = np.full((len(tabs), q), np.inf)
     inc = np.zeros((len(tabs), q))
     azi = np.zeros((len(tabs), q))
+    geom = np.zeros((len(tabs), q, L.N_GEOM))
     cnt = np.zeros(len(tabs), dtype=np.int64)
-    for j, (m, i_, a) in enumerate(tabs):
+    for j, ((m, i_, a), p) in enumerate(zip(tabs, rows, strict=True)):
         md[j, : m.size], inc[j, : m.size], azi[j, : m.size] = m, i_, a
+        geom[j, : m.size] = table_geometry(p, m)
         cnt[j] = m.size
     for i, s in enumerate(scenarios):
         if s.plan is None:
@@ -253,7 +260,11 @@ def _plan_tables(scenarios: Sequence[Scenario], params: np.ndarray):
         a_ref = np.interp(s.start.md_ft + look, m, a)
         params[i, L.PLAN_AZI_SHIFT] = 2.0 * math.pi * round((s.initial.azi_rad - a_ref)
                                                             / (2.0 * math.pi))
-    return md, inc, azi, cnt
+        if s.plan.guidance == "position":
+            params[i, L.GUIDANCE] = L.GUIDE_POSITION
+            params[i, L.CONV_LEN] = s.plan.convergence_length_ft
+            params[i, L.MAX_INTERCEPT] = s.plan.max_intercept_rad
+    return md, inc, azi, geom, cnt
 
 
 def stack(packs: Sequence[Packed]) -> Packed:
@@ -265,10 +276,10 @@ def stack(packs: Sequence[Packed]) -> Packed:
         out[:, : a.shape[1]] = a
         return out
 
-    def widen3(a, k):
+    def widen3(a, k, fill=np.inf):
         if a.shape[1] == k:
             return a
-        out = np.full((a.shape[0], k, a.shape[2]), np.inf)
+        out = np.full((a.shape[0], k, a.shape[2]), fill)
         out[:, : a.shape[1]] = a
         return out
 
@@ -296,6 +307,7 @@ def stack(packs: Sequence[Packed]) -> Packed:
         np.concatenate([widen(p.plan_md_ft, qk, np.inf) for p in packs]),
         np.concatenate([widen(p.plan_inc_rad, qk, 0.0) for p in packs]),
         np.concatenate([widen(p.plan_azi_rad, qk, 0.0) for p in packs]),
+        np.concatenate([widen3(p.plan_geom, qk, 0.0) for p in packs]),
         np.concatenate([p.plan_n for p in packs]),
         np.concatenate([widen3(p.survey, sk) for p in packs]),
         np.concatenate([p.survey_n for p in packs]),
@@ -319,6 +331,7 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
     params[:, _SLOT_INDEX] = [_slot_values(s) for s in scenarios]
     for i, s in enumerate(scenarios):
         tool = s.tool
+        params[i, L.EVENTS] = 0.0 if s.solver.tolerance_rad is None else 1.0
         k = len(tool.rop_schedule)
         rop_n[i] = k
         rop_t[i, :k] = [t for t, _ in tool.rop_schedule]

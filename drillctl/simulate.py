@@ -189,6 +189,7 @@ def simulate_packed(model: str, solver, packed: Packed, plans: Sequence | None =
     p = packed.params
     met = M.batch_metrics(t_min, rec, p[:, [L.R_INC, L.R_AZI]], p[:, [L.INC0, L.AZI0]])
     met["saturated_share"] = sat_share
+    met["final_md_ft"] = final_md_ft(rec)
     met["max_duty"] = M.max_duty(rec, p[:, L.KDLS])
     plans = plans if plans is not None else [None] * len(packed)
     plan_dist = _wellpath_metrics(plans, rec, met)
@@ -242,6 +243,16 @@ def _references(p: np.ndarray, rec: np.ndarray, plans: Sequence) -> np.ndarray:
         out[i, ok, 0] = inc
         out[i, ok, 1] = azi + p[i, L.PLAN_AZI_SHIFT]
     return out
+
+
+def final_md_ft(rec: np.ndarray) -> np.ndarray:
+    """The bit's measured depth at each run's last finite record [ft] (NaN: none), from
+    records [n, m, layout.N_SIGNALS]: where a run with ``solver.until_md`` ended (its last
+    record is on the end depth), or the depth it reached by its duration or divergence."""
+    md = rec[:, :, L.S_MD]
+    ok = np.isfinite(md)
+    last = md.shape[1] - 1 - np.argmax(ok[:, ::-1], axis=1)
+    return np.where(ok.any(axis=1), md[np.arange(md.shape[0]), last], np.nan)
 
 
 def _wellpath_metrics(plans: Sequence, rec: np.ndarray, met: dict) -> np.ndarray:

@@ -44,12 +44,13 @@ PARTS = {"": sc.Scenario, "solver": sc.AutoSolver, "tool": sc.Tool, "initial": s
          "servo": sc.Servo, "openloop": sc.OpenLoop, "survey": Survey, "plan": WellPlan}
 #: Attributes that are the structure of a scenario, not one key's value: its parts, the ROP
 #: and formation schedules, the integral gains per controller domain (``controller.kii``
-#: reads ``kii_internal``), the plan's stations and tie-in (``drillctl.wellpath.plan``).
+#: reads ``kii_internal``), the plan's stations and tie-in (``drillctl.wellpath.plan``), the
+#: automatic step's rule version (hashed into the run id, no key).
 STRUCTURE = {"solver", "tool", "initial", "target", "start", "disturbance", "controller",
              "servo", "openloop", "survey", "plan", "tool.rop_schedule", "disturbance.steps",
              "disturbance.random", "controller.kii_per_min", "controller.kia_per_min",
              "controller.kii_per_ft", "controller.kia_per_ft", "plan.md_ft", "plan.inc_rad",
-             "plan.azi_rad", "plan.tie_md_ft", "plan.tie_pos_ft"}
+             "plan.azi_rad", "plan.tie_md_ft", "plan.tie_pos_ft", "solver.rule_version"}
 #: Attributes whose dataclass default is not the key's: an AutoSolver's tolerance (the key
 #: has none, ``step = "auto"`` needs it; the field's value stands over Solver's property).
 OWN_DEFAULT = {"solver.tolerance_rad"}
@@ -59,7 +60,8 @@ def test_stored_parameter_columns_are_the_declarations():
     """schema.PARAMETERS is derived: the same columns, in declaration order, and no other
     column of the runs table claims a key."""
     assert schema.PARAMETERS == tuple(
-        schema.Column(c.name, c.dtype, c.unit, "parameter", c.help, p.key, c.nullable)
+        schema.Column(c.name, c.dtype, c.unit, "parameter", c.help, p.key, c.nullable,
+                      since=c.since)
         for p, c in P.STORED)
     assert schema.by_role("parameter") == schema.PARAMETERS
     keyed = [c for c in schema.RUNS if c.key]
