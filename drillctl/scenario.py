@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # not at run time: drillctl.wellpath.plan reads units (pint)
     from .wellpath.plan import WellPlan
     from .wellpath.survey import Survey
 
+from .hash_omit import HASH_OMIT  # a field at metadata[HASH_OMIT] is not hashed
 from .parameters import (  # noqa: F401 - the choices, re-exported for the readers of a scenario
     ANTIWINDUP,
     COMPENSATORS,
@@ -29,12 +30,6 @@ from .parameters import (  # noqa: F401 - the choices, re-exported for the reade
 )
 from .parameters import default as _d
 from .run_status import OK
-
-#: Field metadata key (:func:`drillctl.store.ids.run_id`): a field whose value equals
-#: ``metadata[HASH_OMIT]`` is left out of the run id.  For a field added to a scenario part,
-#: at the value that keeps what the part meant before the field existed, so that the runs
-#: that do not use it keep their ids.
-HASH_OMIT = "hash_omit"
 
 
 @dataclass(frozen=True)

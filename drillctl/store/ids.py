@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from drillctl.errors import SpecError, StoreError
-from drillctl.scenario import HASH_OMIT  # a field at metadata[HASH_OMIT] is not hashed
+from drillctl.hash_omit import HASH_OMIT  # a field at metadata[HASH_OMIT] is not hashed
 
 __all__ = [
     "STUDY_ID_MAX_LEN",
@@ -144,7 +144,7 @@ def canonical_json(payload: Any) -> str:
     Mapping keys are sorted (they must be ``str``), tuples are written as lists, floats by
     their ``repr`` (so ``0.1`` stays ``0.1``; ``nan`` and ``inf`` are written ``nan``/``inf``),
     numpy scalars and arrays as the Python numbers/lists they hold, dataclasses as the
-    mapping of their fields (without a field at its ``drillctl.scenario.HASH_OMIT`` value), enums by
+    mapping of their fields (without a field at its ``hash_omit.HASH_OMIT`` value), enums by
     value, paths as strings.  No whitespace.
 
     Note that ``1`` and ``1.0`` differ: the spec loader returns floats for physical

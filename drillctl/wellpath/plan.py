@@ -42,9 +42,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import SpecError
+from ..hash_omit import HASH_OMIT
 from ..kernels import layout as L
 from ..parameters import default, section
-from ..scenario import HASH_OMIT
 from ..units import parse_quantity
 from . import mincurve as mc
 
