@@ -6,7 +6,8 @@ columns are a study's own design parameters).  Three datasets:
 
 * :data:`RUNS`: one row per run (``runs/``);
 * :data:`TIMESERIES`: long format, one row per recorded time of a kept run (``timeseries/``);
-* :data:`STABILITY`: one row per analysis and verdict of a study (``stability/``).
+* :data:`STABILITY`: one row per analysis and verdict of a study (``stability/``);
+* :data:`TUNING`: one row per candidate of a study's tuning (``tunings/``).
 
 Roles (:data:`ROLES`)
 ---------------------
@@ -22,6 +23,8 @@ Roles (:data:`ROLES`)
     their fixed units, never stored a second time under their dotted key.
 ``metric``, ``margin``
     Simulation metrics (:mod:`drillctl.metrics`) and per-run loop margins.
+``acceptance``
+    Whether a run meets the study's ``[criteria]`` (:mod:`drillctl.acceptance`).
 ``status``
     ``status`` (ok, diverged, failed: :mod:`drillctl.run_status`) and its ``message``.
 ``provenance``
@@ -30,6 +33,8 @@ Roles (:data:`ROLES`)
     Time-series signals.
 ``stability``
     The columns of the stability table.
+``tuning``
+    The columns of the tunings table (``drillctl tune``).
 
 Format versions
 ---------------
@@ -61,6 +66,14 @@ before versions were recorded.  The versions:
     hold, so they are not derived, and ``drillctl sweep --fresh`` computes them; the older
     runs table did not keep the demand (their stored time series do, as
     ``dls_deg_per_100ft``).
+    The positions of a run (:data:`POSITIONS`: the final MD, the survey's position error at
+    the last station, the surveyed path's plan metrics, the target zone, the separation
+    factor), the parameter columns of the error-model header, ``draw``, the target zone and
+    the hole diameter, and the time series' known position and separation factor, all
+    ``since=3`` (older parts read them as null).
+    The runs columns ``accepted`` and ``failed_criteria`` (``[criteria]``); an older part
+    derives them from its ``status`` (accepted when ok: it had no criteria).  The
+    ``tunings`` dataset (:data:`TUNING`, ``drillctl tune``).
 
 The layout evolves additively, and every change is declared here so that a part of any
 version since 1 reads as today's (:mod:`drillctl.store.formats`): a column added in version
@@ -72,27 +85,29 @@ in :data:`RETYPED` (cast on reading).  Any such change bumps :data:`FORMAT_VERSI
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from . import run_status
 from .kernels import layout as L
 from .metrics import METRIC_UNITS, PLAN_METRIC_UNITS
-from .parameters import STORED
+from .parameters import PARAMS, STORED, value_columns
 
 if TYPE_CHECKING:  # pyarrow is imported where a column's type is asked for (arrow_type)
     import pyarrow as pa
 
-__all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "REMOVED", "RETYPED", "RUNS", "ROLES", "STABILITY",
-           "STUDY_STABILITY", "TABLES", "TIMESERIES", "Column", "Derived", "Removed", "Retyped",
-           "arrow_type", "by_role", "column", "key_column", "runs_units", "units"]
+__all__ = ["FORMAT_VERSION", "KEY_COLUMNS", "POSITIONS", "REMOVED", "RETYPED", "RUNS", "ROLES",
+           "STABILITY", "STUDY_STABILITY", "TABLES", "TIMESERIES", "TUNING", "Column", "Derived",
+           "Removed", "Retyped", "arrow_type", "by_role", "column", "key_column", "runs_units",
+           "units"]
 
 #: The layout version this drillctl writes (module docstring, "Format versions").
 FORMAT_VERSION = 3
 
-ROLES = ("index", "parameter", "metric", "margin", "status", "provenance", "signal",
-         "stability")
+ROLES = ("index", "parameter", "metric", "margin", "acceptance", "status", "provenance",
+         "signal", "stability", "tuning")
 #: Column dtype name -> the pyarrow type factory (called on first use: commands that only
 #: read a study file import no pyarrow).
 _TYPES = {
@@ -213,6 +228,11 @@ def _null(name, dtype, unit, role, help=""):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, role, help, nullable=True)
 
 
+def _since(version: int, columns: tuple[Column, ...]) -> tuple[Column, ...]:
+    """``columns`` declared as added in format ``version``."""
+    return tuple(replace(c, since=version) for c in columns)
+
+
 _S, _F, _I, _B = "large_string", "float64", "int64", "bool"
 
 _INDEX = (
@@ -263,6 +283,54 @@ METRICS: tuple[Column, ...] = tuple(
        "record (solver.until_md when it got there; null: diverged at once)", nullable=True,
        since=3),
 )
+#: Where the well is, as surveyed and as drilled (:mod:`drillctl.wellpath.positioning`):
+#: null where the run has no survey stations, target zone or offset well.
+POSITIONS: tuple[Column, ...] = _since(3, (
+    _null("last_station_md_ft", _F, "ft", "metric",
+          "true measured depth of the last survey station taken (null: no survey)"),
+    _null("survey_error_north_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: north (null: no survey)"),
+    _null("survey_error_east_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: east (null: no survey)"),
+    _null("survey_error_tvd_ft", _F, "ft", "metric",
+          "surveyed minus true position at the last station: TVD (null: no survey)"),
+) + tuple(_null(f"surveyed_{name}", _F, unit, "metric", f"surveyed path: {help}")
+          for (name, unit), help in zip(PLAN_METRIC_UNITS.items(), (
+              "largest distance from the bit's known position to the plan over the records "
+              "(null: no plan or no survey)",
+              "distance from the bit's known position to the plan at the last record (null: "
+              "no plan or no survey)",
+              "largest DLS of the measured stations over any 100 ft course (null: no plan or "
+              "no survey)",
+              "ISCWSA unwanted curvature of the measured stations, 100 ft courses (null: no "
+              "plan or no survey)",
+              "unwanted curvature as a percentage of the plan's own over the surveyed depths "
+              "(null: no plan or no survey)"), strict=True)) + (
+    _null("target_zone_hit", _B, "", "metric",
+          "the true path passes within the target zone's radius (null: no zone)"),
+    _null("target_zone_distance_ft", _F, "ft", "metric",
+          "closest approach of the true path to the target zone's centre (null: no zone)"),
+    _null("target_zone_hit_surveyed", _B, "", "metric",
+          "the surveyed path passes within the target zone's radius (null: no zone or no "
+          "survey)"),
+    _null("target_zone_surveyed_distance_ft", _F, "ft", "metric",
+          "closest approach of the surveyed path to the target zone's centre (null: no zone "
+          "or no survey)"),
+    _null("target_zone_probability", _F, "", "metric",
+          "probability from the survey error model that the true hole passes through the "
+          "zone, given the surveyed path (null: no zone or no error model)"),
+    _null("min_separation_factor", _F, "", "metric",
+          "smallest ISCWSA separation factor against the offset wells over the records "
+          "(null: no offset wells)"),
+    _null("min_separation_md_ft", _F, "ft", "metric",
+          "the bit's measured depth where the separation factor is smallest (null: no "
+          "offset wells)"),
+    _null("min_separation_offset", _S, "", "metric",
+          "the offset well of the smallest separation factor (null: no offset wells)"),
+    _null("min_offset_distance_ft", _F, "ft", "metric",
+          "smallest centre-to-centre distance of the true path to an offset well (null: no "
+          "offset wells)"),
+))
 MARGINS: tuple[Column, ...] = tuple(
     _c(f"{ch}_{name}", _F, unit, "margin", f"{loop} loop at the run's operating point",
        nullable=name == "crossover_rad_per_min")  # NaN: no gain crossover
@@ -300,10 +368,34 @@ RUN_MARGINS: tuple[Column, ...] = tuple(
        "continuous | sampled | smith | filtered-smith, +guidance, +frozen-rop", since=3),
 )
 
+
+def _ok(status: pa.Array) -> pa.Array:
+    import pyarrow.compute as pc
+
+    return pc.equal(status, run_status.OK)
+
+
+def _failed_of_status(status: pa.Array) -> pa.Array:
+    import pyarrow.compute as pc
+
+    return pc.if_else(pc.equal(status, run_status.OK), "", "status")
+
+
+ACCEPTANCE: tuple[Column, ...] = (
+    _c("accepted", _B, "", "acceptance", "status ok and every [criteria] met (without "
+       "[criteria]: status ok)", since=3,
+       derive=Derived(("status",), _ok, "status == 'ok' (no criteria before version 3)")),
+    _c("failed_criteria", _S, "", "acceptance", "the criteria the run fails, comma-separated "
+       "(status: not ok; empty: accepted)", since=3,
+       derive=Derived(("status",), _failed_of_status,
+                      "'' when status is ok, else 'status' (no criteria before version 3)")),
+)
+
 #: The runs table, in stored order: index, parameters, provenance seed, status, timings,
-#: metrics, margins.  Every runs part of every study has exactly these columns.
-RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS
-                            + _PROVENANCE[1:] + METRICS + MARGINS + RUN_MARGINS)
+#: metrics, positions, margins, acceptance.  Every runs part of every study has exactly these
+#: columns.
+RUNS: tuple[Column, ...] = (_INDEX + PARAMETERS + _PROVENANCE[:1] + _STATUS + _PROVENANCE[1:]
+                            + METRICS + POSITIONS + MARGINS + RUN_MARGINS + ACCEPTANCE)
 
 def _sig(name, unit, slot, recorded, help, dtype=_F):  # noqa: A002 - numpydoc name
     return Column(name, dtype, unit, "signal", help, signal=(slot, recorded))
@@ -337,7 +429,16 @@ TIMESERIES: tuple[Column, ...] = (
     _c("azi_error_rad", _F, "rad", "signal", "azimuth target minus azimuth"),
     _null("plan_distance_ft", _F, "ft", "signal", "3-D distance from the bit to the plan "
           "(NaN: no plan)"),
-)
+) + _since(3, (
+    _null("surveyed_tvd_ft", _F, "ft", "signal", "the bit's known position (surveyed path "
+          "projected to the bit): TVD (NaN: no survey)"),
+    _null("surveyed_north_ft", _F, "ft", "signal", "the bit's known position: north (NaN: no "
+          "survey)"),
+    _null("surveyed_east_ft", _F, "ft", "signal", "the bit's known position: east (NaN: no "
+          "survey)"),
+    _null("separation_factor", _F, "", "signal", "ISCWSA separation factor of the bit's known "
+          "position against the offset wells (NaN: no offset wells)"),
+))
 
 #: The columns of a study's own stability table (:func:`drillctl.stability.study.
 #: study_stability_frame`, written by every sweep); the loop columns are null but on the
@@ -379,9 +480,54 @@ STABILITY: tuple[Column, ...] = STUDY_STABILITY + (
           "inclination"),
 )
 
+#: Tuning columns every candidate fills (the others: null where not tuned or not simulated).
+_TUNING_FILLED = frozenset({"candidate", "phase", "delay_margin_ft", "delay_margin_min",
+                            "phase_margin_deg", "gain_margin", "stability", "margins_ok",
+                            "binding", "worst_point_index", "worst_loop"})
+
+#: The candidates of a tuning (``drillctl tune``), one row each, in the order it made them:
+#: the values of the tunable keys in fixed units (null: not tuned), the margins over the
+#: whole design and, for the candidates it simulated, the objective.  The objective's unit
+#: and the tuning's record (spec, result, requirements) are in the file's metadata
+#: (:mod:`drillctl.store.tunings`).
+TUNING: tuple[Column, ...] = tuple(dataclasses.replace(
+    c, since=3, nullable=c.name not in _TUNING_FILLED) for c in (
+    _c("candidate", _I, "", "tuning", "order in which the tuning made the candidate"),
+    _c("phase", _S, "", "tuning", "start (the study's own values) | map | closest | global | "
+       "refine | tradeoff | slice (the report's feasible-region grid)"),
+    *(_c(c.name, c.dtype, c.unit, "tuning", f"{p.key}: {c.help.split(' (null')[0]} (null: "
+         "not tuned)") for p in PARAMS.values() if p.tunable for c in value_columns(p)),
+    _c("delay_margin_ft", _F, "ft", "tuning", "smallest delay margin tau* V_rop over both "
+       "loops of every design point"),
+    _c("delay_margin_min", _F, "min", "tuning", "smallest delay margin tau* over both loops "
+       "of every design point"),
+    _c("phase_margin_deg", _F, "deg", "tuning", "smallest phase margin over both loops of "
+       "every design point"),
+    _c("gain_margin", _F, "", "tuning", "smallest gain margin over both loops of every "
+       "design point"),
+    _c("stability", _F, "", "tuning", "smallest 1 - tau/tau* over the loops (-1: a loop "
+       "unstable with its delay)"),
+    _c("margins_ok", _B, "", "tuning", "every margin requirement holds at every design point"),
+    _c("binding", _S, "", "tuning", "the margin requirement (or stability) with the least "
+       "slack"),
+    _c("worst_point_index", _I, "", "tuning", "the design point where it is tightest"),
+    _c("worst_loop", _S, "", "tuning", "inc | azi: the loop where it is tightest"),
+    _c("objective", _F, "", "tuning", "the objective's statistic over the design's runs "
+       "(null: not simulated; unit in the field metadata)"),
+    _c("runs_not_ok", _I, "", "tuning", "runs of the design that diverged or failed (null: "
+       "not simulated)"),
+    _c("violation", _F, "", "tuning", "how far from feasible (0: every requirement holds and "
+       "every run ok; null: not simulated)"),
+    _c("feasible", _B, "", "tuning", "violation == 0 (null: not simulated)"),
+    _c("level_delay_margin_ft", _F, "ft", "tuning", "trade-off rows: the required delay "
+       "margin of the search that made it"),
+    _c("level_delay_margin_min", _F, "min", "tuning", "trade-off rows: the required delay "
+       "margin of the search that made it"),
+))
+
 #: The declared tables by dataset name (the directories of a database).
 TABLES: dict[str, tuple[Column, ...]] = {"runs": RUNS, "timeseries": TIMESERIES,
-                                         "stability": STABILITY}
+                                         "stability": STABILITY, "tunings": TUNING}
 #: Columns no longer written (dropped from older parts on reading).
 REMOVED: tuple[Removed, ...] = (
     Removed("runs", "sensor_offset_ft", 2, "the loops' delay as a length (tau V_rop): "

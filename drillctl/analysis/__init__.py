@@ -13,7 +13,10 @@ draws or writes prose.
 * :mod:`~drillctl.analysis.spread` -- constant and near-constant columns, and identities
   (a column that is another times a design parameter);
 * :mod:`~drillctl.analysis.runs` -- what the runs table holds: its metric columns, the
-  controllers in their canonical order, convergence.
+  controllers in their canonical order, convergence;
+* :mod:`~drillctl.analysis.statistics` -- a named statistic of a column over runs (mean,
+  median, min, max, ``pNN`` as numpy's linear percentile): the tuner's objective and
+  requirements.
 """
 
 from .correlation import average_ranks, spearman, spearman_table

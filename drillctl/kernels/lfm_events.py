@@ -367,13 +367,16 @@ def next_known_event(z, o, ta, s_now, md_mode, rop_t, rop_n, depth, rop_v, dist_
 @njit(**JIT)
 def event_step(z, o, i, t, h, hist, hm, hp, md_mode, fx, dscale, smith, filtered, inc0, azi0,
                p, rop_t, rop_v, rop_n, depth, dist_t, dist_a, dist_v, dist_n, j, kp, ks,
-               plan_md, plan_inc, plan_azi, plan_geom, plan_n, sv, n_sv, scratch, out):
+               plan_md, plan_inc, plan_azi, plan_geom, plan_n, sv, n_sv, scratch, out, r,
+               draw_ids, draw_n, draw_field, draw_values, stations):
     """Redo lane ``o``'s step i from t (its kept step-start state) to t + h, or to the end of
     the run if that comes first, cut at its events (module docstring).
 
     The new state goes into the lane's slots (sin/cos exact, the divergence flag set); the
     survey pointer ``ks[o]`` advances over the stations taken (and with position guidance
-    the survey polyline).  Returns True if the run ended (then the lane's measurement,
+    the survey polyline; the stations into ``stations[r]``, through the run's drawn ISCWSA
+    errors if any: :func:`.lfm_history.take_station`).  Returns True if the run ended
+    (then the lane's measurement,
     controls and demand at the end are in its slots for the last record, and its time is
     ``z[X_TEND]``)."""
     W = LANES
@@ -478,7 +481,9 @@ def event_step(z, o, i, t, h, hist, hm, hp, md_mode, fx, dscale, smith, filtered
         # a survey station taken at ta: the held measurement jumps (mode from the values)
         taken = False
         if md_mode == 3 and ks[o] < n_sv and sv[ks[o], L.SV_TAKE] <= ta:
-            ks[o] = take_station(z, o, i, h, hist, sv, n_sv, ks[o], ta, inc0, azi0)
+            ks[o] = take_station(z, o, i, h, hist, sv, n_sv, ks[o], ta, inc0, azi0, t,
+                                 z[X_MD0 * W + o], depth, rop_t, rop_v, rop_n, r, draw_ids,
+                                 draw_n, draw_field, draw_values, stations)
             if z[X_GUIDE * W + o] > 0.5:
                 guide_take(z, o, sv[ks[o] - 1, L.SV_MEAS], advance(0, ta, rop_t, rop_n),
                            z[X_MD0 * W + o], depth, rop_t, rop_v, h)

@@ -91,8 +91,9 @@ class ReportContext:
         Planned and stored runs.
     raw : dict
         The study's TOML with its overrides (empty when the record has none).
-    criteria : object or None
-        The study's acceptance criteria (``[criteria]``), None without them.
+    criteria : dict or None
+        The study's acceptance criteria as written (``[criteria]``: key -> bound), None
+        without them.
     """
 
     db: RunDatabase
@@ -274,7 +275,8 @@ def open_context(db: RunDatabase, study_id: str) -> ReportContext:
     question = question_from_raw(raw, _design(record, raw)) if raw else StudyQuestion(
         plan=defn.plan is not None, model=str(model))
     return ReportContext(db, study_id, record, defn, question, runs.units,
-                         _completeness(runs, study_id, record), raw=raw, _runs=runs)
+                         _completeness(runs, study_id, record), raw=raw,
+                         criteria=raw.get("criteria") or None, _runs=runs)
 
 
 def _completeness(runs: StudyRuns, study_id: str, record: dict) -> Completeness:

@@ -32,10 +32,12 @@ from .sections.overview import (
     status_section,
     summary_section,
 )
+from .sections.positions import positions_section
 from .sections.responses import responses_section
 from .sections.stability import stability_section
 from .sections.sweep import sweep_section
 from .sections.wellpath import wellpath_section
+from .tuning import study_tuning_section
 
 __all__ = ["SECTIONS", "SectionBuilder", "build_sections"]
 
@@ -49,6 +51,7 @@ SECTIONS: dict[str, SectionBuilder] = {
     "status": status_section,
     "sweep": sweep_section,
     "wellpath": wellpath_section,
+    "positions": positions_section,
     "guidance": guidance_section,
     "responses": responses_section,
     "domains": domain_section,
@@ -57,6 +60,7 @@ SECTIONS: dict[str, SectionBuilder] = {
     "convergence": convergence_section,
     "montecarlo": montecarlo_section,
     "stability": stability_section,
+    "tuning": study_tuning_section,
     "provenance": provenance_section,
 }
 

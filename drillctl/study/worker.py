@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow as pa
 
 from .. import schema
+from ..acceptance import Criterion, acceptance_columns
 from ..kernels.registry import kernel
 from ..run_status import FAILED, OK
 from ..scenario import Storage
@@ -35,6 +36,7 @@ from ..stability.run_margins import (
     batch_points,
 )
 from ..store.batch import EncodedBatch, encode_batch
+from ..wellpath.positioning import Positioning
 from .columns import Layout, RunBatch, margin_inputs, pack_rows, parameter_columns, run_scenario
 
 _DIVERGED = "state non-finite or error beyond solver.error_bound"
@@ -57,6 +59,8 @@ class BatchContext:
         Linearised drop-rate pole in the inclination-loop margins.
     units : mapping
         Column -> unit, for the parts' field metadata.
+    criteria : tuple of Criterion
+        ``[criteria]``: every run's ``accepted`` and ``failed_criteria``.
     """
 
     study_id: str
@@ -64,6 +68,7 @@ class BatchContext:
     storage: Storage
     include_drop_rate: bool
     units: Mapping[str, str]
+    criteria: tuple[Criterion, ...] = ()
 
 
 def _table(ctx: BatchContext, b: RunBatch, cols: Mapping[str, object]) -> pa.Table:
@@ -116,13 +121,16 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
                                    b.rows.seed)
         first = b.groups[b.group_of[0]].scenario
         plans = [g.scenario.plan for g in b.groups]
-        res = _simulate(ctx, first.model, solver, pk,
-                        [plans[g] for g in b.group_of.tolist()], steps)
+        located = [Positioning.of(g.scenario) for g in b.groups]
+        of = b.group_of.tolist()
+        res = _simulate(ctx, first.model, solver, pk, [plans[g] for g in of], steps,
+                        [located[g] for g in of])
     except Exception:  # noqa: BLE001 - isolate the failing run(s), record, go on
         if len(b) == 1:
             msg = traceback.format_exc(limit=3).strip().splitlines()[-1]
             cols = {**_parameters(ctx, b), "status": [FAILED], "message": [msg],
-                    "wall_time_s": [time.perf_counter() - t0]}
+                    "wall_time_s": [time.perf_counter() - t0],
+                    **acceptance_columns(ctx.criteria, {}, [FAILED])}
             return _table(ctx, b, cols), None
         parts = [_simulate_part(ctx, b.take(np.array([i])), solver, steps[i:i + 1])
                  for i in range(len(b))]
@@ -141,6 +149,7 @@ def _simulate_part(ctx: BatchContext, b: RunBatch, solver, steps: np.ndarray
         **res.metrics,
         **margins,
     }
+    cols.update(acceptance_columns(ctx.criteria, cols, status))
     return _table(ctx, b, cols), _timeseries(ctx, b, res, status)
 
 
@@ -154,21 +163,25 @@ class _Reduced:
     kernel_s: float
 
 
-def _simulate(ctx: BatchContext, model: str, solver, pk, plans, steps: np.ndarray):
-    """:func:`~drillctl.simulate.simulate_packed` of a part.  With several steps and no time
+def _simulate(ctx: BatchContext, model: str, solver, pk, plans, steps: np.ndarray,
+              positioning):
+    """:func:`~drillctl.simulate.simulate_packed` of a part (``positioning``: each run's
+    survey, target zone and offset wells).  With several steps and no time
     series to keep, one call per step, each step's records reduced to metrics before the
     next step runs: the part's records are never held whole in run order (half the memory
     of a batch), and each run's metrics are the same (computed run by run)."""
     distinct = np.unique(steps)
     if len(distinct) == 1 or ctx.storage.timeseries != "none":
-        return simulate_packed(model, solver, pk, plans, steps_min=steps)
+        return simulate_packed(model, solver, pk, plans, steps_min=steps,
+                               positioning=positioning)
     status = np.empty(len(pk), dtype=object)
     metrics: dict[str, np.ndarray] = {}
     kernel_s = 0.0
     for h in distinct.tolist():
         rows = np.flatnonzero(steps == h)
         res = simulate_packed(model, solver, pk.take(rows), [plans[i] for i in rows],
-                              steps_min=steps[rows])
+                              steps_min=steps[rows],
+                              positioning=[positioning[i] for i in rows])
         status[rows] = res.status
         for k, v in res.metrics.items():
             v = np.asarray(v)
@@ -292,6 +305,13 @@ class BatchOutcome:
 
     def __len__(self) -> int:
         return len(self.encoded)
+
+
+def batch_rows(ctx: BatchContext, batch: RunBatch) -> pa.Table:
+    """Worker side, in memory: the runs rows of a batch as :func:`run_batch` stores them (its
+    time series as ``ctx.storage`` keeps them, not returned); what ``drillctl tune``
+    evaluates a candidate with."""
+    return _simulate_rows(ctx, batch)[0]
 
 
 def run_batch(ctx: BatchContext, batch: RunBatch) -> BatchOutcome:
