@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from test_formats import NEXT, _version_2_part_without, v1
+from test_formats import NEXT, _current_part_without, v1
 from test_selfheal import cli, make_study, sweep
 
 from drillctl.errors import StoreError
@@ -279,7 +279,7 @@ def test_older_parts_read_the_same_through_the_pushed_down_path(v1, tmp_path, mo
     derive inc_delay_margin_ft from two stored columns; a condition on it, a sort by it and
     a projection of it read what filtering the whole table reads."""
     db = v1 / "db"
-    _version_2_part_without(db, "v1-grid", "inc_delay_margin_ft", tmp_path / "upgraded")
+    _current_part_without(db, "v1-grid", "inc_delay_margin_ft", tmp_path / "upgraded")
     monkeypatch.setattr(formats, "CURRENT", NEXT)
     database = RunDatabase(db)
     whole = database.read_runs("v1-grid")
