@@ -5,8 +5,10 @@ plan following (bench_wellpath.py), the error model in ``drillctl plan``
 the auto-step Monte Carlo (bench_autostep.py), the campaign engine's (bench_engine.py), a
 2-parameter tuning against a dense grid (bench_tune.py), the
 commands' start-up (bench_startup.py), then the million-run campaign (bench_campaign.py; the
-ten-million-run one with ``DRILLCTL_BENCH_BIG=1``, else extrapolated) and the report of a
-million-run Monte Carlo study (bench_report.py).
+ten-million-run one with ``DRILLCTL_BENCH_BIG=1``, else extrapolated), the report of a
+million-run Monte Carlo study (bench_report.py), then reading a million-run database and
+compacting it (bench_read.py: the database is made once and kept outside the repository,
+see its docstring).
 
 Each benchmark runs in its own process (so one's compiled kernels and worker pools do not
 disturb the other's timings); a summary of the exit codes is printed at the end.  Extra
@@ -43,6 +45,8 @@ def main(argv: list[str] | None = None) -> int:
                  [sys.executable, str(HERE / "bench_campaign.py")]))
     jobs.append(("the report of a million-run Monte Carlo study",
                  [sys.executable, str(HERE / "bench_report.py")]))
+    jobs.append(("reading a million-run database: runs list, runs show, db compact",
+                 [sys.executable, str(HERE / "bench_read.py")]))
     codes = []
     for name, cmd in jobs:
         print(f"=== {name}: {' '.join(Path(c).name for c in cmd[1:])}", flush=True)

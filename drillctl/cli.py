@@ -32,6 +32,7 @@ from .terminal import (
     render_domains,
     render_frame,
     render_margin_curve,
+    render_records,
     render_resolved,
     render_stability,
     render_summary,
@@ -480,15 +481,20 @@ def runs_list(
     fmt: Annotated[str, typer.Option("--format", metavar="FORMAT",
                                      help="table, csv or json.")] = "table",
 ) -> None:
-    """List the studies in the database."""
+    """List the studies in the database (from the study records and the footers of the runs
+    parts: no row is read)."""
     with _Guard():
-        df = _existing_db(db).list_studies()
-        render_frame(out, err, df, fmt, title="studies")
+        from .store.status import LIST_COLUMNS, study_rows
+
+        rows = study_rows(_existing_db(db))
+        render_records(out, err, rows, LIST_COLUMNS, fmt, title="studies")
 
 
-WHERE_HELP = ("pandas query over the runs' stored columns, e.g. \"status == 'ok' and "
-              "rop_ft_per_hr > 100\" (a design key is stored in fixed units: tool.rop as "
-              "rop_ft_per_hr); odd names in backquotes.")
+WHERE_HELP = ("condition in pandas query syntax over the runs' stored columns, e.g. "
+              "\"status == 'ok' and rop_ft_per_hr > 100\" (comparisons, and/or/not, in "
+              "[...], arithmetic, x.isna(); evaluated by the Parquet reader; a design key is "
+              "stored in fixed units: tool.rop as rop_ft_per_hr); odd names in backquotes.")
+FORMATS = ("table", "csv", "json")
 
 
 @runs_app.command("show")
@@ -503,30 +509,81 @@ def runs_show(
     fmt: Annotated[str, typer.Option("--format", metavar="FORMAT",
                                      help="table, csv (units in the header) or json.")]
     = "table",
-    limit: Annotated[int, typer.Option(metavar="N", help="Rows shown in a table (0: all).")]
-    = 50,
+    sort: Annotated[str | None, typer.Option(
+        metavar="COLUMN[:desc]", help="Order by a column (ascending, or :desc; ties in "
+        "stored order, missing values last).")] = None,
+    limit: Annotated[int | None, typer.Option(
+        metavar="N", help="At most N rows (default: 50 in a table, all in csv/json; 0: all)."
+    )] = None,
 ) -> None:
     """Show the runs of a study.
 
     A table shows the columns of the study's question (run id, design parameters,
     controller, status; the plan metrics on a plan study, settling times and final errors
     otherwise; the largest curvature demand when saturation is off); runs not ok are
-    marked *. --columns picks others, --format csv or json exports every column."""
+    marked *. --columns picks others, --format csv or json exports every column,
+    streamed (a million runs are never held at once).  --where, --columns, --sort and
+    --limit are evaluated while the Parquet files are read: only the columns and rows they
+    need are read."""
     with _Guard():
+        if fmt not in FORMATS:
+            raise SpecError(f"unknown format {fmt!r}; expected table, csv or json",
+                            key="--format")
+        if limit is not None and limit < 0:
+            raise SpecError(f"expected a number of rows >= 0 (0: all); got {limit}",
+                            key="--limit")
         cols = [c.strip() for c in columns.split(",")] if columns else None
         database = _existing_db(db)
         _require_study(database, study)
+        rows = (50 if fmt == "table" else None) if limit is None else (limit or None)
         from .store.formats import NewerFormat
 
-        try:
-            df = database.read_runs(study, where=where, columns=cols)
-        except NewerFormat:
-            raise
-        except StoreError as exc:  # a bad --where or --columns: the user's input
-            raise SpecError(str(exc), key="--where" if where else "--columns") from None
-        if cols is None and fmt == "table":
-            df = df[show_columns(database, study, list(df.columns))]
-        render_frame(out, err, df, fmt, title=study, limit=limit)
+        def scan_of(cols):
+            try:
+                scan = database.scan_runs(study, where=where, sort=sort, limit=rows)
+                if cols is None and fmt == "table":
+                    cols = show_columns(database, study, scan.available)
+                return scan.replace(columns=cols)
+            except NewerFormat:
+                raise
+            except StoreError as exc:  # a bad --where, --columns or --sort: the user's input
+                key = ("--where" if where and "where" in str(exc) else
+                       "--sort" if sort and "sort" in str(exc) else "--columns")
+                raise SpecError(str(exc), key=key) from None
+
+        scan = scan_of(cols)
+        if fmt != "table":
+            _stream(scan, fmt)
+            return
+        df = scan.to_pandas()
+        for _ in range(3):  # a compaction committed while it read: read again
+            if not scan.vanished:
+                break
+            scan = scan_of(cols)
+            df = scan.to_pandas()
+        render_frame(out, err, df, fmt, title=study, total=scan.matched())
+
+
+def _stream(scan, fmt: str) -> None:
+    """Write a scan's rows to stdout as CSV or JSON as they are read; a part found damaged
+    midway ends with a message and exit 1 (the rows written before it stand)."""
+    from .export import write_csv, write_json
+    from .store.scan import DamagedPart
+
+    try:
+        if fmt == "csv":
+            write_csv(scan.tables(), scan.columns, scan.units, sys.stdout)
+        else:
+            write_json(scan.tables(), sys.stdout)
+    except DamagedPart as exc:
+        sys.stdout.flush()
+        raise StoreError(f"{exc}; the output above is incomplete: run the command "
+                         "again") from None
+    if scan.vanished:
+        sys.stdout.flush()
+        raise StoreError("a runs part was deleted while it was read (`drillctl db compact` "
+                         "committed meanwhile): the output above may lack its runs; run "
+                         "the command again")
 
 
 def show_columns(database, study: str, available: list[str]) -> list[str]:
@@ -580,8 +637,9 @@ def db_check(
     something is wrong or older."""
     with _Guard():
         from .store.check import check_database
+        from .study.stored import stored_run_ids
 
-        rep = check_database(_existing_db(db), repair=repair)
+        rep = check_database(_existing_db(db), repair=repair, planner=stored_run_ids)
     if as_json:
         _print_json({"ok": rep.ok, "summary": rep.summary(), "counts": rep.counts(),
                      "format_versions": {str(v): n for v, n in sorted(rep.versions.items())},
@@ -633,13 +691,57 @@ def db_upgrade(
     raise typer.Exit(0 if all(u.done for u in done) else 1)
 
 
+@db_app.command("compact")
+def db_compact(
+    study: Annotated[str | None, typer.Argument(
+        help="Study id (default: every study of the database).")] = None,
+    db: DbOpt = None,
+    file_rows: Annotated[int, typer.Option(
+        "--file-rows", metavar="N", help="Most runs per compacted file (in row groups of "
+        "65,536 runs).")] = 1_048_576,
+    as_json: Annotated[bool, typer.Option("--json", help="Print what was done as JSON.")]
+    = False,
+) -> None:
+    """Rewrite a study's runs parts (and their time series) into a few large files.
+
+    A sweep writes one part per batch; compacting rewrites the parts smaller than
+    --file-rows runs, in order, into files of whole row groups, with the same rows.  Each
+    file is committed atomically and replaces its parts at once: readers see the rows
+    before and after, never half; killed, nothing is lost and the next write of the study
+    (or `db check --repair`) removes the leftovers.  Exit 1 when something is left (a
+    study being written, a damaged part)."""
+    with _Guard():
+        from .store.compact import compact_database
+
+        if file_rows < 1:
+            raise SpecError(f"expected a number of runs per file >= 1; got {file_rows}",
+                            key="--file-rows")
+        database = _existing_db(db)
+        if study is not None:
+            _require_study(database, study)
+        done = compact_database(database, None if study is None else [study],
+                                file_rows=file_rows)
+    if as_json:
+        _print_json([{"study_id": c.study_id, "done": c.done, "summary": c.summary(),
+                      "parts_before": c.parts_before, "parts_after": c.parts_after,
+                      "seconds": c.seconds,
+                      "files": [{"path": str(f.path), "rows": f.rows,
+                                 "row_groups": f.row_groups, "replaced": list(f.replaced),
+                                 "timeseries": None if f.timeseries is None
+                                 else str(f.timeseries)} for f in c.files]}
+                     for c in done])
+    else:
+        for c in done:
+            out.print(c.summary(), markup=False, highlight=False)
+    raise typer.Exit(0 if all(c.done for c in done) else 1)
+
+
 def _require_study(database, study: str) -> None:
     """An unknown study id is a user error (exit 2), named with the known ones."""
-    if study not in database.study_ids():
-        try:
-            database.read_study(study)
-        except DrillctlError as exc:
-            raise SpecError(str(exc), key="STUDY") from None
+    try:
+        database.require_study(study)
+    except StoreError as exc:
+        raise SpecError(str(exc), key="STUDY") from None
 
 
 @app.command()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Sequence
 
 from rich.console import Console
 from rich.markup import escape
@@ -123,10 +124,11 @@ def render_demand(console: Console, d) -> None:
 
 
 def render_frame(console: Console, note: Console, df, fmt: str, title: str,
-                 limit: int = 0) -> None:
+                 limit: int = 0, total: int | None = None) -> None:
     """A frame as a rich table (floats at 4 digits; numbers never folded; a run whose
     status is not ok marked ``*``), CSV with units or JSON at full precision
-    (:mod:`drillctl.export`)."""
+    (:mod:`drillctl.export`); ``total``: the rows of which ``df`` holds the first (a table
+    says so), default ``len(df)``."""
     from .export import records, to_csv
 
     if fmt == "csv":
@@ -134,7 +136,6 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
     elif fmt == "json":
         print_json(records(df))
     elif fmt == "table":
-        table = Table(title=f"{title} ({len(df)} rows)")
         shown = df if not limit else df.head(limit)
         marked = 0
         if "status" in shown.columns:
@@ -144,31 +145,64 @@ def render_frame(console: Console, note: Console, df, fmt: str, title: str,
                 ~bad, shown["status"].astype(str) + "*"))
         cells = [[_cell(v) for v in row] for row in shown.itertuples(index=False)]
         styles = ["bold red" if str(r[list(shown.columns).index("status")]).endswith("*")
-                  else None for r in cells] if "status" in shown.columns else [None] * len(cells)
-        units = df.attrs.get("units", {})
-        names = [str(c) for c in df.columns]
-        # numbers never fold: a column is at least as wide as its widest cell (whole run
-        # ids, to copy); long headers wrap instead, the longest first, to about half their
-        # length (after an underscore where one falls in the line), as far as the table
-        # needs to fit the terminal
-        widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(names))]
-        caps = _header_caps(widths, [len(h) for h in names], console.width)
-        for c, name, width, cap in zip(df.columns, names, widths, caps, strict=True):
-            unit = units.get(c)
-            text = _wrapped(name, cap) if cap is not None and cap < len(name) else name
-            head = f"{text} \\[{unit}]" if unit and "." in name else escape(text)
-            table.add_column(head, min_width=width, overflow="fold", max_width=cap)
-        for r, style in zip(cells, styles, strict=True):
-            table.add_row(*r, style=style)
-        console.print(table)
+                  else None for r in cells] if "status" in shown.columns else None
+        total = len(df) if total is None else total
+        _print_table(console, title, list(df.columns), df.attrs.get("units", {}), cells,
+                     total, styles)
         if marked:
             note.print(f"* {marked} run(s) not ok: a diverged run's metrics cover only the "
                        "records before it left solver.error_bound (its distance to a plan "
                        "stops growing there); a failed run has none", highlight=False)
-        if limit and len(df) > limit:
-            note.print(f"({len(df) - limit} more rows: --limit 0 shows all, --format csv exports)")
+        _more_rows(note, len(cells), total)
     else:
         raise SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format")
+
+
+def render_records(console: Console, note: Console, rows: Sequence[dict],
+                   columns: Sequence[str], fmt: str, title: str) -> None:
+    """Records (dicts of plain values) as :func:`render_frame` renders a frame of them,
+    without building one (``drillctl runs list`` imports no pandas)."""
+    if fmt == "csv":
+        import csv
+
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(columns)
+        writer.writerows([["" if r.get(c) is None else r.get(c) for c in columns]
+                          for r in rows])
+    elif fmt == "json":
+        print_json([{c: r.get(c) for c in columns} for r in rows])
+    elif fmt == "table":
+        _print_table(console, title, list(columns), {},
+                     [[_cell(r.get(c)) for c in columns] for r in rows], len(rows))
+    else:
+        raise SpecError(f"unknown format {fmt!r}; expected table, csv or json", key="--format")
+
+
+def _print_table(console: Console, title: str, columns: list, units: dict,
+                 cells: list[list[str]], total: int, styles: list | None = None) -> None:
+    """A rich table of some cells, the first of ``total`` rows (``units``: column -> unit,
+    shown for a design key's column; ``styles``: one per row)."""
+    table = Table(title=f"{title} ({total} rows)")
+    names = [str(c) for c in columns]
+    # numbers never fold: a column is at least as wide as its widest cell (whole run
+    # ids, to copy); long headers wrap instead, the longest first, to about half their
+    # length (after an underscore where one falls in the line), as far as the table
+    # needs to fit the terminal
+    widths = [max((len(r[j]) for r in cells), default=1) for j in range(len(names))]
+    caps = _header_caps(widths, [len(h) for h in names], console.width)
+    for c, name, width, cap in zip(columns, names, widths, caps, strict=True):
+        unit = units.get(c)
+        text = _wrapped(name, cap) if cap is not None and cap < len(name) else name
+        head = f"{text} \\[{unit}]" if unit and "." in name else escape(text)
+        table.add_column(head, min_width=width, overflow="fold", max_width=cap)
+    for r, style in zip(cells, styles or [None] * len(cells), strict=True):
+        table.add_row(*r, style=style)
+    console.print(table)
+
+
+def _more_rows(note: Console, shown: int, total: int) -> None:
+    if shown < total:
+        note.print(f"({total - shown} more rows: --limit 0 shows all, --format csv exports)")
 
 
 def _header_caps(cells: list[int], heads: list[int], width: int | None) -> list[int | None]:

@@ -32,8 +32,8 @@ from .options import ALL_CORES, SCHEDULER_TIMEOUT_S
 from .worker import BatchContext, run_batch
 
 if TYPE_CHECKING:
+    from .options import RunOptions
     from .plan import Study
-    from .runner import RunOptions
 
 __all__ = ["IN_PROCESS_BELOW_S", "DaskPool", "Results", "execute", "n_workers", "start_workers"]
 

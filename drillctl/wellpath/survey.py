@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..scenario import HASH_OMIT
+from ..hash_omit import HASH_OMIT
 
 if TYPE_CHECKING:
     from .uncertainty.propagation import ErrorModel
