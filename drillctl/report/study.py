@@ -28,40 +28,16 @@ parameter names read as words (:mod:`drillctl.report.labels`).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from pathlib import Path
 
 from ..store.db import RunDatabase
 from ..store.tunings import has_tuning
 from .context import open_context
 from .html import Plot, render_markdown, render_page, write_figures
+from .paths import ReportPaths
 from .registry import build_sections
 
 __all__ = ["ReportPaths", "build_report"]
-
-
-@dataclass(frozen=True)
-class ReportPaths:
-    """Files written by :func:`build_report`.
-
-    Attributes
-    ----------
-    html, markdown, csv : Path
-        ``report.html``, ``summary.md``, ``metrics.csv``.
-    n_figures : int
-        Figures embedded in the HTML page.
-    figures : tuple of Path
-        The PNG files of the figures (an SVG beside each).
-    sections : tuple of str
-        The anchors of the sections on the page, in order.
-    """
-
-    html: Path
-    markdown: Path
-    csv: Path
-    n_figures: int
-    figures: tuple = ()
-    sections: tuple = ()
 
 
 def build_report(db: RunDatabase, study_id: str, out_dir: Path) -> ReportPaths:

@@ -31,6 +31,7 @@ from ..store.tunings import read_tuning
 from ..units import unit_factor
 from .figures import new_figure
 from .html import Plot, Section, Table, render_markdown, render_page, write_figures
+from .paths import ReportPaths
 
 __all__ = ["build_tuning_report", "tuning_section"]
 
@@ -263,7 +264,6 @@ def study_tuning_section(ctx) -> Section | None:
 def build_tuning_report(root: str | Path, study_id: str, out_dir: Path):
     """Write the report of a tuning alone (``report.html``, ``summary.md``, the figures,
     and ``candidates.csv``: the stored candidates)."""
-    from .study import ReportPaths
 
     out_dir = Path(out_dir)
     section = tuning_section(root, study_id)

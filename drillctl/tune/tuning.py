@@ -25,7 +25,7 @@ from .. import schema
 from ..errors import SpecError
 from ..plain import plain
 from ..spec.source import apply_overrides, read_toml
-from ..store.studyspec import check_overrides
+from ..study.extension import check_overrides
 from ..study.plan import Plan, Study, load_study, make_plan
 from .envelope import LOOPS, Envelope, build_envelope
 from .objective import MonteCarlo, candidate_study
