@@ -138,6 +138,16 @@ def _plan(s: Scenario) -> list[Line]:
                             "ft MD", "the plan's stations (drillctl plan lists it)"),
            Line("look_ahead", f"{number_text(p.look_ahead_ft)} ft",
                 "the reference is the plan at the bit's MD + look-ahead")]
+    if p.guidance == "position":
+        out += [Line("guidance", "position", "3-D line of sight from the position the "
+                     "controller knows (minimum curvature over what was measured)"),
+                Line("convergence_length", f"{number_text(p.convergence_length_ft)} ft",
+                     "an offset from the plan decays as exp(-MD / convergence_length)"),
+                Line("max_intercept", f"{number_text(math.degrees(p.max_intercept_rad))} deg",
+                     "the largest correction angle towards the plan")]
+    else:
+        out.append(Line("guidance", "attitude", "the plan's inclination and azimuth: an "
+                        "offset from the plan is not steered back"))
     if not math.isnan(p.tie_md_ft):
         out.append(Line("tie_in", f"MD {number_text(p.tie_md_ft)} ft at (TVD, N, E) = "
                         + ", ".join(f"{number_text(v)} ft" for v in p.tie_pos_ft),
@@ -215,6 +225,9 @@ def describe(scenario: Scenario, raw: Mapping[str, Any]) -> list[Block]:
             if auto:
                 lines[1] = Line("step", f"auto ({lines[1].value} at the base scenario)",
                                 "RK4 step chosen for the tolerance")
+            if s.solver.until_md_ft is not None:
+                lines.append(Line("until_md", f"{number_text(s.solver.until_md_ft)} ft",
+                                  "the bit's MD at which a run ends (duration caps it)"))
         elif section == "tool":
             lines = _tool(s, raw)
         elif section == "initial":

@@ -266,3 +266,16 @@ def test_kernel_agrees_with_the_linearised_guidance_loop_of_the_margins():
     ours = np.interp(s, t, np.abs(p_hat) / delta + np.abs(theta))
     assert np.max(np.abs(ours - ref)) <= 1e-2 * np.max(ref)
     assert ours[-1] < 1e-6 * ours[0]  # and it converges, as the reference
+
+
+def test_validate_prints_the_end_depth_and_the_guidance_law():
+    """validate shows what a plan study's runs do: where they end and how they steer, in
+    the file's units (plan-following: 3800 ft, position guidance over 150 ft, the default
+    10 deg cap)."""
+    import re
+
+    result = CliRunner().invoke(app, ["validate", str(_STUDY)])
+    assert result.exit_code == 0, result.output
+    for key, value in (("until_md", "3800 ft"), ("guidance", "position"),
+                       ("convergence_length", "150 ft"), ("max_intercept", "10 deg")):
+        assert re.search(rf"^\s+{key}\s+= {value}\s", result.stdout, re.M), key
