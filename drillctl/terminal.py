@@ -58,6 +58,37 @@ def print_json(obj: object) -> None:
     sys.stdout.write(json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n")
 
 
+#: The plan metrics `drillctl simulate` shows for a run that follows a plan: (column,
+#: words); the true hole's and, with surveys, the surveyed one's.
+_PLAN_ROWS = (("final_md_ft", "final MD \\[ft]"),
+              ("max_plan_distance_ft", "max distance to the plan \\[ft]"),
+              ("final_plan_distance_ft", "final distance to the plan \\[ft]"),
+              ("max_dls_deg_per_100ft", "max DLS \\[deg/100ft]"),
+              ("unwanted_curvature_pct_of_plan", "unwanted curvature \\[% of the plan's]"))
+
+
+def _render_plan_metrics(console: Console, metrics: dict) -> None:
+    """The well-path table of a plan-following run: the hole against the plan (the step
+    metrics above measure the attitude against its reference)."""
+    if metrics.get("max_plan_distance_ft") is None:
+        return
+    surveyed = metrics.get("surveyed_max_plan_distance_ft") is not None
+    table = Table(title="the hole against the plan")
+    table.add_column("metric")
+    table.add_column("true hole", justify="right")
+    if surveyed:
+        table.add_column("surveyed", justify="right")
+    for col, words in _PLAN_ROWS:
+        if col not in metrics:
+            continue
+        row = [words, fmt_value(metrics[col])]
+        if surveyed:
+            other = metrics.get(f"surveyed_{col}")
+            row.append("" if other is None else fmt_value(other))
+        table.add_row(*row)
+    console.print(table)
+
+
 def render_summary(console: Console, summary: dict) -> None:
     """The metrics table of `drillctl simulate` (or the open-loop comparison)."""
     what = "open-loop model comparison" if summary["model"] == "openloop" else (
@@ -81,6 +112,7 @@ def render_summary(console: Console, summary: dict) -> None:
             fmt_value(summary["metrics"][f"azi_{name}"]),
         )
     console.print(table)
+    _render_plan_metrics(console, summary["metrics"])
     console.print(
         f"status: [bold]{summary['status']}[/]   delay: {summary['delay_min']:.4g} min   "
         f"plant gain a: {summary['plant_gain_per_min']:.4g} rad/min   "

@@ -279,3 +279,22 @@ def test_validate_prints_the_end_depth_and_the_guidance_law():
     for key, value in (("until_md", "3800 ft"), ("guidance", "position"),
                        ("convergence_length", "150 ft"), ("max_intercept", "10 deg")):
         assert re.search(rf"^\s+{key}\s+= {value}\s", result.stdout, re.M), key
+
+
+def test_simulate_shows_the_hole_against_the_plan():
+    """simulate of a plan study prints its well-path metrics, the values of its --json (the
+    true hole and the surveyed one), not only the attitude's step metrics."""
+    import json
+
+    from drillctl.terminal import fmt_value
+
+    text = CliRunner().invoke(app, ["simulate", str(_STUDY)])
+    data = CliRunner().invoke(app, ["simulate", str(_STUDY), "--json"])
+    assert text.exit_code == 0 and data.exit_code == 0, text.output
+    m = json.loads(data.stdout)["metrics"]
+    assert m["final_md_ft"] == pytest.approx(3800.0, abs=1e-6)
+    rows = {ln.split("│")[1].strip(): [c.strip() for c in ln.split("│")[2:-1]]
+            for ln in text.stdout.splitlines() if ln.startswith("│") and "[" in ln}
+    assert rows["max distance to the plan [ft]"] == [
+        fmt_value(m["max_plan_distance_ft"]), fmt_value(m["surveyed_max_plan_distance_ft"])]
+    assert rows["max DLS [deg/100ft]"][0] == fmt_value(m["max_dls_deg_per_100ft"])
