@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ..metrics import METRIC_NAMES, METRIC_UNITS, PLAN_METRIC_UNITS
+from ..run_status import OK
 from ..schema import MARGINS
 from .proportions import proportion_table
 
@@ -106,7 +107,7 @@ def status_counts(runs: pd.DataFrame) -> pd.DataFrame:
 
 def converged_mask(runs: pd.DataFrame) -> pd.Series:
     """Whether each run converged: status ok and every channel's ``converged`` True."""
-    ok = runs["status"].astype(str) == "ok"
+    ok = runs["status"].astype(str) == OK
     for c in CHANNELS:
         col = f"{c}_converged"
         if col in runs.columns:

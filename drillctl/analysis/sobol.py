@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from ..run_status import OK
 from .runs import MARGIN_COLUMNS, controller_order, metric_columns
 
 __all__ = ["SOBOL_COLUMNS", "sobol_availability", "sobol_sensitivity"]
@@ -123,7 +124,7 @@ def sobol_sensitivity(
         ctl = _controller(sub)
         sub = sub.drop_duplicates("sample_index").set_index("sample_index")
         sub = sub.reindex(np.arange(total))
-        ok = (sub["status"].astype(str) == "ok").to_numpy()
+        ok = (sub["status"].astype(str) == OK).to_numpy()
         for m in metrics:
             y = pd.to_numeric(sub[m], errors="coerce").to_numpy(dtype=float)
             bad = int(np.sum(~(ok & np.isfinite(y))))

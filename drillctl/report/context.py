@@ -35,6 +35,7 @@ import pandas as pd
 
 from .. import analysis as A
 from ..question import StudyQuestion, question_from_raw
+from ..run_status import OK
 from ..store.db import RunDatabase
 from ..store.status import Completeness, require_planned_only
 from .definition import StudyDefinition, read_definition
@@ -128,7 +129,7 @@ class ReportContext:
 
     @cached_property
     def _ok_rows(self) -> np.ndarray:
-        return np.flatnonzero((self._runs.column("status") == "ok").to_numpy(bool))
+        return np.flatnonzero((self._runs.column("status") == OK).to_numpy(bool))
 
     def runs(self, columns: Sequence[str] | None = None, *, ok: bool = False) -> pd.DataFrame:
         """The runs table's ``columns`` (those present; all when None), every run or the ok
@@ -153,7 +154,7 @@ class ReportContext:
         if rows is not None:
             df = df.loc[rows]
         if ok:
-            df = df[df["status"].astype(str) == "ok"]
+            df = df[df["status"].astype(str) == OK]
         keys = df[order].to_numpy() if order else np.arange(len(df))
         prio = sample_order(keys)
         ctl = df["controller"].to_numpy()

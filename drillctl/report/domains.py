@@ -27,6 +27,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ..analysis import controller_order
+from ..run_status import OK
 from . import figures as F
 from .context import ReportContext
 from .definition import StudyDefinition
@@ -187,7 +188,7 @@ def margin_figure(runs: pd.DataFrame, x: str, x_label: str, keys: list[str],
 
 
 def _attitude_runs(runs: pd.DataFrame) -> pd.DataFrame:
-    ok = runs[runs["status"].astype(str) == "ok"]
+    ok = runs[runs["status"].astype(str) == OK]
     if "sample_index" in ok:
         ok = ok[ok["sample_index"] == ok["sample_index"].min()]
     order = "point_index" if "point_index" in ok else "run_id"

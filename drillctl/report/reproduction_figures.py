@@ -35,6 +35,7 @@ from ..claims import INVARIANCE_INCS_RAD, INVARIANCE_LABELS, normalised_azimuth
 from ..metrics import BAND_FRACTION
 from ..models.openloop import MODEL_NAMES
 from ..reproduce import READINGS
+from ..run_status import OK
 from .figures import CONTROLLER_COLORS, CONTROLLER_LABELS, new_figure
 from .html import Plot, Table
 from .reproduction_verdicts import HOLDS, NOT_HOLDS, READING_TITLES, unit_of_key
@@ -146,7 +147,7 @@ def _fig_c3(claim, data) -> list[Plot]:
             short = "inc" if ch == "inclination" else "azi"
             errs = {k: v[f"{short}_error_rad"].to_numpy(float) for k, v in ts.items()}
             for k, e in errs.items():
-                lab = CONTROLLER_LABELS[k] + (" (diverges)" if m[k]["status"] != "ok" else "")
+                lab = CONTROLLER_LABELS[k] + (" (diverges)" if m[k]["status"] != OK else "")
                 ax.plot(ts[k]["t_min"], e, color=CONTROLLER_COLORS[k],
                         lw=3.2 if k == "pi" else 1.4,
                         label=lab, zorder=2 if k == "pi" else 3)
@@ -154,7 +155,7 @@ def _fig_c3(claim, data) -> list[Plot]:
             ax.axvline(C3_DEADLINE_MIN, color="black", ls="--", lw=1.0, label="72 min")
             # clip a diverging PI to the QBPI's scale so the converging response stays legible
             qb = np.nanmax(np.abs(errs["qbpi"]))
-            lim = 1.25 * max(qb, np.nanmax(np.abs(errs["pi"])) if m["pi"]["status"] == "ok"
+            lim = 1.25 * max(qb, np.nanmax(np.abs(errs["pi"])) if m["pi"]["status"] == OK
                              else qb)
             ax.set_ylim(-lim, lim)
             ax.set_xlim(0.0, C3_WINDOW_MIN)

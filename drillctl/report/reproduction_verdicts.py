@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterator
 
 import pandas as pd
 
+from ..run_status import DIVERGED
 from .labels import CONTROLLER_LABELS, column_words, header
 
 __all__ = ["HOLDS", "NOT_APPLICABLE", "NOT_HOLDS", "READING_TITLES", "demand_text", "headline",
@@ -53,7 +54,7 @@ def demand_text(measured: dict) -> str:
     if not duties or max(duties.values()) <= 1.0:
         return ""
     parts = [f"{CONTROLLER_LABELS.get(k, k)} {d:.3g} x K_dls"
-             + (" (diverging)" if measured[k].get("status") == "diverged" else "")
+             + (" (diverging)" if measured[k].get("status") == DIVERGED else "")
              for k, d in duties.items()]
     return "curvature demand up to " + ", ".join(parts) + "; saturation off"
 
@@ -206,7 +207,7 @@ def _headline_c3(m: dict) -> str:
                       if x is not None), default=None)
         s = (f"QBPI settles in {_g3(settle)} min" if qb["inc_converged"]
              and qb["azi_converged"] else "QBPI does not converge")
-        pi_s = "diverges" if pi["status"] == "diverged" else "stays bounded"
+        pi_s = "diverges" if pi["status"] == DIVERGED else "stays bounded"
         parts.append(f"{READING_TITLES[k]}: {s}; PI {pi_s}, azimuth delay "
                      f"margin PI {_g3(pi['azi_delay_margin_min'])} min")
     return "; ".join(parts)

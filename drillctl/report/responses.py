@@ -37,6 +37,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..analysis import controller_order, converged_mask
+from ..run_status import OK
 from .context import MAX_DRAWN_RUNS, ReportContext
 from .definition import StudyDefinition
 from .figures import controller_color, new_figure
@@ -119,7 +120,7 @@ def run_labels(runs: pd.DataFrame, defn: StudyDefinition) -> dict[str, str]:
         parts = [f"{key_words(k)} {value_text(row[k], unit.get(k, ''))}" for k in keys]
         ctl = controller_words(row["controller"])
         lab = ctl + (": " + ", ".join(parts) if parts else "")
-        if str(row["status"]) != "ok":
+        if str(row["status"]) != OK:
             lab += f" ({row['status']})"
         out[str(row["run_id"])] = lab
     return out
@@ -254,7 +255,7 @@ def read_responses(ctx: ReportContext, subset: pd.Index | None = None) -> Respon
     elif plan:
         f = _on_depth_grid(f, [c for c in f.columns if c.endswith(("_deg", "duty"))])
     labels = run_labels(sel, defn) if per_run else {}
-    diverged = frozenset(sel.loc[sel["status"].astype(str) != "ok", "run_id"].astype(str))
+    diverged = frozenset(sel.loc[sel["status"].astype(str) != OK, "run_id"].astype(str))
     n = f["run_id"].nunique()
     reference, marks = None, ()
     if plan and len(f):

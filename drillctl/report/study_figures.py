@@ -21,6 +21,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ..analysis import controller_order
+from ..run_status import OK
 from .figures import BOUNDARY_COLORS, controller_color, new_figure
 from .labels import CONTROLLER_LABELS
 from .sweep_figures import boundary_segments, grid_axis
@@ -59,7 +60,7 @@ _OUTCOME_WORDS = {"converged": "converged (2 % band)", "bounded": "bounded, not 
 
 def _outcome(df: pd.DataFrame) -> np.ndarray:
     """0 converged, 1 bounded, 2 diverged per run (``_conv`` absent: 1 for every ok run)."""
-    div = df["status"].astype(str).to_numpy() != "ok"
+    div = df["status"].astype(str).to_numpy() != OK
     conv = df["_conv"].to_numpy(bool) if "_conv" in df else np.zeros(len(df), bool)
     return np.where(div, 2.0, np.where(conv, 0.0, 1.0))
 
@@ -96,7 +97,7 @@ def delay_margin_map_figure(runs: pd.DataFrame, y: str, *, x_label: str, y_label
     df = runs.copy()
     df[y] = pd.to_numeric(df[y]) * y_factor
     df["_tau"] = df[list(MARGIN_COLUMNS)].min(axis=1)
-    df["_div"] = (df["status"].astype(str) != "ok").astype(float)
+    df["_div"] = (df["status"].astype(str) != OK).astype(float)
     df["_outcome"] = _outcome(df)
     crit = critical_offsets(df, y)
     fin = df["_tau"].to_numpy(dtype=float)

@@ -21,6 +21,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ..analysis import controller_order
+from ..run_status import OK
 from .figures import BOUNDARY_COLORS, controller_color, legend_or_note, new_figure
 from .labels import controller_words
 
@@ -108,7 +109,7 @@ def sweep_map_figure(
                            height_in=3.9 * len(rows) + 0.6)
     df = runs.copy()
     df["_metric"] = pd.to_numeric(df[metric], errors="coerce").astype(float)
-    df["_diverged"] = (df["status"].astype(str) != "ok").astype(float)
+    df["_diverged"] = (df["status"].astype(str) != OK).astype(float)
     if converged_boundary:
         df["_conv"] = df["_converged"].astype(float)
     vals = df["_metric"].to_numpy()
@@ -260,7 +261,7 @@ def sweep_line_figure(
                     g[col].median().to_numpy(dtype=float),
                     g[col].quantile(0.05).to_numpy(dtype=float),
                     g[col].quantile(0.95).to_numpy(dtype=float)))
-                div = g["status"].apply(lambda s: float((s.astype(str) != "ok").mean()))
+                div = g["status"].apply(lambda s: float((s.astype(str) != OK).mean()))
                 c = controller_color(kind)
                 first = kind == kinds[0] and len(kinds) > 1  # wider, below: stays visible
                 lab = controller_words(kind) + (f", {facet}" if facet else "")

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ... import analysis as A
+from ...run_status import DIVERGED, FAILED
 from .. import text
 from ..context import ReportContext
 from ..html import Section, Table
@@ -108,7 +109,7 @@ def summary_section(ctx: ReportContext) -> Section:
     else:
         paras.append("Every headline metric is constant over the study or has no finite "
                      "value (see Constants).")
-    if int(ctx.done.by_status.get("diverged", 0)):
+    if int(ctx.done.by_status.get(DIVERGED, 0)):
         paras.append(text.DIVERGED_LEFT_OUT
                      + (text.DIVERGED_PLAN if ctx.question.plan else ""))
     paras += ctx.question.defaults_said()
@@ -159,7 +160,7 @@ def status_section(ctx: ReportContext) -> Section:
     counts.index.name = "controller"
     counts.columns = [f"{c} [runs]" for c in counts.columns]
     tables = [Table(counts, caption="Runs by controller and status", table_id="status")]
-    bad = runs[runs["status"].astype(str) == "failed"]
+    bad = runs[runs["status"].astype(str) == FAILED]
     if len(bad):
         bad = bad.assign(run_id=ctx.run_ids(bad.index))
         msgs = bad.groupby("message")["run_id"].agg(["size", "first"]).reset_index()

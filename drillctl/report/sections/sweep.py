@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ... import analysis as A
+from ...run_status import DIVERGED, OK
 from ..context import ReportContext
 from ..html import Plot, Section, Table
 from ..labels import (
@@ -192,7 +193,7 @@ def sweep_tables(ctx: ReportContext) -> list[Table]:
     keys = ctx.numeric_keys("swept") + ctx.category_keys("swept")
     mets = ctx.headline
     runs = ctx.runs(["controller", "status", "grid_index", *keys, *mets])
-    runs["_ok"] = runs["status"].astype(str) == "ok"
+    runs["_ok"] = runs["status"].astype(str) == OK
     tables = []
     groupings = [[k] for k in keys]
     n_rows = runs.groupby([*keys, "controller"]).ngroups if len(runs) and keys else 0
@@ -205,7 +206,7 @@ def sweep_tables(ctx: ReportContext) -> list[Table]:
             row = {key_words(k): value_text(v, ctx.unit_of(k))
                    for k, v in zip(by, vals, strict=True)}
             row.update({"controller": controller_words(kind), "runs": len(sub),
-                        "diverged [runs]": int((sub["status"].astype(str) == "diverged").sum())})
+                        "diverged [runs]": int((sub["status"].astype(str) == DIVERGED).sum())})
             for m in mets:
                 words, unit, f = shown_metric(m, ctx.units)
                 row[f"{words} median [{unit or '-'}]"] = \
@@ -241,7 +242,7 @@ def sweep_section(ctx: ReportContext) -> Section | None:
         df = _shown(ctx, df, [*numeric, *ctx.headline])
         df["_converged"] = A.converged_mask(df).to_numpy()
         df["_conv"] = df["_converged"]
-        ok = df["status"].astype(str) == "ok"
+        ok = df["status"].astype(str) == OK
         for m in ctx.headline:  # what a cell's median is taken over (see median_of_ok)
             v = pd.to_numeric(df[m], errors="coerce")
             df[m] = v.fillna(np.inf).where(ok) if _never(m) else v.where(ok)
