@@ -35,7 +35,8 @@ if TYPE_CHECKING:
     from .options import RunOptions
     from .plan import Study
 
-__all__ = ["IN_PROCESS_BELOW_S", "DaskPool", "Results", "execute", "n_workers", "start_workers"]
+__all__ = ["IN_PROCESS_BELOW_S", "DaskPool", "Results", "execute", "in_process", "n_workers",
+           "start_workers"]
 
 #: Worker processes ignore SIGINT: the parent's Ctrl-C stops them (the same parameters for
 #: the warm-up and the sweep, so that loky reuses the warmed workers).
@@ -46,6 +47,13 @@ _IN_PROCESS_BACKENDS = ("threads", "loky")
 #: Below this much estimated kernel work a study runs in the parent process: starting
 #: worker processes (and loading the compiled kernels there) costs seconds.
 IN_PROCESS_BELOW_S = 2.0
+
+
+def in_process(jobs: int, work_s: float) -> bool:
+    """Whether a study of ``work_s`` estimated seconds of kernel work runs in the parent
+    process: with ``--jobs`` left at all cores and less than :data:`IN_PROCESS_BELOW_S`
+    of work (an explicit ``--jobs`` is obeyed)."""
+    return jobs == ALL_CORES and work_s < IN_PROCESS_BELOW_S
 
 
 def n_workers(jobs: int) -> int:
@@ -103,8 +111,7 @@ def start_workers(study: Study, options: RunOptions):
     if options.backend != "loky" or n_jobs == 1 or study.scenario.model not in KERNELS:
         return None
     sc = study.scenario
-    if (options.jobs == ALL_CORES
-            and kernel(sc.model).cost_s(sc.solver) * len(study) < IN_PROCESS_BELOW_S):
+    if in_process(options.jobs, kernel(sc.model).cost_s(sc.solver) * len(study)):
         return None
 
     def warm() -> None:

@@ -36,15 +36,15 @@ from ..store.provenance import provenance
 from ..store.records import override_texts
 from ..store.upgrade import older_studies, study_files, upgrade_study
 from .backends import (
-    IN_PROCESS_BELOW_S,
     DaskPool,
     Results,
     execute,
+    in_process,
     n_workers,
     start_workers,
 )
 from .extension import check_same_spec
-from .options import ALL_CORES, RunOptions, check_options
+from .options import RunOptions, check_options
 from .plan import Plan, Study, make_plan
 from .worker import BatchContext
 
@@ -275,8 +275,7 @@ def run_study(
         prog = Progress(total=plan.n_unique, skipped=0, already_stored=len(done))
         n_jobs = n_workers(options.jobs) if pool is None else pool.threads
         cost = plan.cost_per_run_s
-        if (options.backend == "loky" and options.jobs == ALL_CORES
-                and cost * len(plan) < IN_PROCESS_BELOW_S):
+        if options.backend == "loky" and in_process(options.jobs, cost * len(plan)):
             n_jobs = 1
         size = options.batch_size or _batch_size(len(plan), n_jobs, cost,
                                                  _record_bytes_per_run(plan))
