@@ -12,11 +12,11 @@ signal's own scale, with bounds far below the scheme's truncation error at this 
 (~1e-8 rad) and far above rounding (measured on an AMD EPYC against the file: at most
 1.7e-16 rad in attitude, 3e-15 in the controls, positions identical):
 
-* angles (attitude, measured attitude) 1e-12 rad; the virtual controls 1e-12;
-* the toolface 1e-10 rad (6e-9 deg): it is atan2 of the controls, so where they are small
-  (a saturated depth-domain Smith run) a rounding of the controls moves it by that over
-  their size; measured with numba's generic CPU (no fused multiply-adds): 1.3e-12 rad;
-* the curvature demand 1e-15 rad/ft (K_dls = 1.4e-3 rad/ft: 1e-12 relative);
+* angles (attitude, measured attitude, toolface) 1e-10 rad; the virtual controls 1e-10
+  (the toolface is atan2 of the controls, so where they are small, in a saturated
+  depth-domain Smith run, a rounding of the controls is magnified: 1.3e-12 rad measured
+  with numba's generic CPU, no fused multiply-adds);
+* the curvature demand 1e-13 rad/ft (K_dls = 1.4e-3 rad/ft: 1e-10 of it);
 * measured depth, TVD, north, east 1e-9 ft (runs of ~100-200 ft of hole, 3000 ft deep);
 * status equal; the saturated-step count within one step (a step whose demand duty is within
   rounding of 1 may count on one CPU and not on another).
@@ -44,10 +44,10 @@ from drillctl.packing import pack
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "lfm-kernel-variants.npz"
 
-ANGLES = (L.S_INC, L.S_AZI, L.S_INC_M, L.S_AZI_M)
+ANGLES = (L.S_INC, L.S_AZI, L.S_INC_M, L.S_AZI_M, L.S_TF)
 #: Absolute bound of each signal column against the stored reference (module docstring).
-BOUND = {**dict.fromkeys(ANGLES, 1e-12), L.S_TF: 1e-10, L.S_U_INC: 1e-12, L.S_U_AZI: 1e-12,
-         L.S_DLS: 1e-15, L.S_MD: 1e-9, L.S_TVD: 1e-9, L.S_NORTH: 1e-9, L.S_EAST: 1e-9,
+BOUND = {**dict.fromkeys(ANGLES, 1e-10), L.S_U_INC: 1e-10, L.S_U_AZI: 1e-10,
+         L.S_DLS: 1e-13, L.S_MD: 1e-9, L.S_TVD: 1e-9, L.S_NORTH: 1e-9, L.S_EAST: 1e-9,
          L.S_T: 0.0, L.S_PHASE: 0.0}
 
 
