@@ -189,7 +189,7 @@ def _design_values(design, rows, i: int) -> dict:
 def scan_design(study, chunk: int = 4096) -> DesignScan:
     """Margins of the loops as they run at every design point of ``study`` (a
     :class:`drillctl.study.plan.Study`); repeated grid points counted once."""
-    from ..study.columns import pack_rows
+    from ..study.columns import packed_batches
     from ..study.plan import make_plan
     from .run_margins import batch_points
 
@@ -201,12 +201,7 @@ def scan_design(study, chunk: int = 4096) -> DesignScan:
     acc: dict[tuple[str, str], dict[str, list]] = {}
     keys = ("head_ft", "head_min", "dm_ft", "dm_min", "fixed", "point", "inc", "rop", "pm",
             "gm", "gm_low", "stable", "method")
-    for start in range(0, len(plan), chunk):
-        b, _ = plan.batch(start, start + chunk)
-        if b is None:
-            continue
-        groups = list(b.groups)
-        pk, drop, _ = pack_rows(plan.layout, groups, b.group_of, b.values, b.rows.seed)
+    for b, groups, pk, drop, _ in packed_batches(plan, chunk):
         pts = batch_points(pk, [g.scenario for g in groups], b.group_of, drop,
                            study.stability.include_drop_rate)
         m = design_margins(pts)

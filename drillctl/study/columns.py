@@ -302,6 +302,19 @@ def pack_rows(layout: Layout, groups: list[Group], group_of: np.ndarray,
     return pk, drop, turn
 
 
+
+def packed_batches(plan, chunk: int):
+    """The design of ``plan`` in chunks of ``chunk`` runs, packed as a sweep's worker packs
+    them (:func:`pack_rows`): ``(batch, groups, packed, drop, turn)`` for each chunk that
+    holds runs."""
+    for start in range(0, len(plan), chunk):
+        b, _ = plan.batch(start, start + chunk)
+        if b is None:
+            continue
+        groups = list(b.groups)
+        pk, drop, turn = pack_rows(plan.layout, groups, b.group_of, b.values, b.rows.seed)
+        yield b, groups, pk, drop, turn
+
 def _surveys(pk: Packed, layout: Layout, groups: list[Group], group_of: np.ndarray,
              seeds: np.ndarray, drop: np.ndarray, turn: np.ndarray) -> Packed:
     """Each surveyed run's stations (:func:`drillctl.packing.survey_stations`: they follow

@@ -45,7 +45,7 @@ from ..stability.depth import loop_margin_row
 from ..stability.design_margins import DesignPoints, design_margins
 from ..stability.operating import drilled_ft, inclination_range, inclination_samples
 from ..stability.run_margins import attitude_margin_columns, batch_points
-from ..study.columns import margin_inputs, pack_rows, run_scenario
+from ..study.columns import margin_inputs, packed_batches, run_scenario
 from ..study.plan import Plan
 
 __all__ = ["LOOPS", "Envelope", "Margins", "build_envelope"]
@@ -275,12 +275,7 @@ def build_envelope(plan: Plan, loops: str = "continuous") -> Envelope:
     idx, parts, scenarios, run_parts, packed = [], [], {}, [], []
     include_drop_rate = plan.study.stability.include_drop_rate
     offset = 0
-    for start in range(0, len(plan), READ_CHUNK):
-        b, _ = plan.batch(start, start + READ_CHUNK)
-        if b is None:
-            continue
-        groups = list(b.groups)
-        pk, drop, turn = pack_rows(plan.layout, groups, b.group_of, b.values, b.rows.seed)
+    for b, groups, pk, drop, turn in packed_batches(plan, READ_CHUNK):
         parts.append(margin_inputs(pk, groups, b.group_of, drop))
         if loops == "as-run":  # as the sweep's worker analyses them
             group_scenarios = [g.scenario for g in groups]
